@@ -1,0 +1,172 @@
+"""``mujoco_bridge``: the simulated FANUC LR Mate 200iD + ATI Mini45, as a robot driver.
+
+Publishes ``joint_states`` (sensor_msgs/JointState), ``ft_sensor/wrench``
+(geometry_msgs/WrenchStamped) and ``/clock``; applies ``effort_controller/commands``
+(std_msgs/Float64MultiArray, one torque per joint).
+
+* lock-step (``lockstep:=true``): after publishing the state of step k it waits for a torque,
+  then steps; if none arrives within ``step_timeout`` it steps with the last torque and counts a
+  miss. Until the first torque after a reset the brakes hold the arm and time stands still.
+* real-time (``lockstep:=false``): steps at ``rate`` x wall-clock speed with the latest torque.
+
+``~/reset`` (std_srvs/Trigger) starts a trial with the ``task`` and ``seed`` parameters; an
+unknown task is refused with a message and the current trial goes on. ``~/stats`` (Trigger)
+answers JSON counters: steps, misses, rejected commands, sim time.
+"""
+from __future__ import annotations
+
+import json
+import time
+
+import rclpy
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.qos import QoSProfile
+from rosgraph_msgs.msg import Clock
+from geometry_msgs.msg import WrenchStamped
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+from std_srvs.srv import Trigger
+
+from ..core.tasks import TaskError, TaskLibrary
+from ..sim.simulator import SimulationError, Simulator
+from . import messages
+
+
+class MujocoBridge(Node):
+    def __init__(self, **kwargs):
+        super().__init__("mujoco_bridge", **kwargs)
+        self.declare_parameter("task", "round")
+        self.declare_parameter("seed", 0)
+        self.declare_parameter("lockstep", True)
+        self.declare_parameter("rate", 1.0)
+        self.declare_parameter("step_timeout", 0.1)
+        self.declare_parameter("tasks_file", "")
+        self.declare_parameter("ft_frame_id", "ft_sensor")
+        tasks_file = self.get_parameter("tasks_file").value or None
+        self.sim = Simulator(TaskLibrary.load(tasks_file))
+        qos = QoSProfile(depth=10)
+        self.pub_joints = self.create_publisher(JointState, "joint_states", qos)
+        self.pub_wrench = self.create_publisher(WrenchStamped, "ft_sensor/wrench", qos)
+        self.pub_clock = self.create_publisher(Clock, "/clock", qos)
+        self.create_subscription(Float64MultiArray, "effort_controller/commands", self.on_command, qos)
+        self.create_service(Trigger, "~/reset", self.on_reset)
+        self.create_service(Trigger, "~/stats", self.on_stats)
+        self.steps = self.misses = self.rejected = 0
+        self.command = None            # last accepted torque; None = brakes on
+        self._cache_parameters()
+        self.add_post_set_parameters_callback(lambda _params: self._cache_parameters())
+        self._reset_trial(self.get_parameter("task").value, self.get_parameter("seed").value)
+
+    def _cache_parameters(self) -> None:
+        """Read the loop's parameters once per change, not once per 1 ms step."""
+        self.lockstep = bool(self.get_parameter("lockstep").value)
+        self.rate = max(1e-3, float(self.get_parameter("rate").value))
+        self.step_timeout = float(self.get_parameter("step_timeout").value)
+        self.ft_frame_id = self.get_parameter("ft_frame_id").value
+
+    # ------------------------------------------------------------------ trial and stepping
+    def _reset_trial(self, task: str, seed: int) -> str:
+        info = self.sim.reset(task, int(seed))
+        self.command = None
+        self.publish_state()
+        return f"trial started: task '{info.task.name}', seed {info.seed}"
+
+    def publish_state(self) -> None:
+        st = self.sim.state()
+        self.pub_clock.publish(messages.clock(st.time))
+        self.pub_wrench.publish(messages.wrench(st, self.ft_frame_id))
+        self.pub_joints.publish(messages.joint_state(st, self.sim.joint_names))
+        self._published_at = time.monotonic()
+
+    def advance(self) -> None:
+        try:
+            self.sim.step(self.command)
+        except SimulationError as exc:
+            self.get_logger().error(f"{exc}; brakes on until the next reset or command")
+            self.command = None
+            self._reset_trial(self.sim.info.task.name, self.sim.info.seed)
+            return
+        self.steps += 1
+        self.publish_state()
+
+    def on_command(self, msg: Float64MultiArray) -> None:
+        try:
+            self.command = messages.torques(msg, len(self.sim.joint_names))
+        except ValueError as exc:
+            self.rejected += 1
+            self.get_logger().error(f"{exc}; holding the last torque", throttle_duration_sec=1.0)
+            if self.command is None:
+                return
+        if self.lockstep:
+            self.advance()
+
+    def on_timeout(self) -> None:
+        """Lock-step: no torque in time. Brakes on: re-publish; otherwise hold the last torque."""
+        if self.command is None:
+            self.publish_state()
+            return
+        self.misses += 1
+        self.advance()
+
+    # ------------------------------------------------------------------ services
+    def on_reset(self, request, response):
+        task, seed = self.get_parameter("task").value, self.get_parameter("seed").value
+        try:
+            response.message = self._reset_trial(task, seed)
+            response.success = True
+        except (TaskError, SimulationError, ValueError) as exc:
+            response.success, response.message = False, f"reset refused: {exc}"
+            self.get_logger().error(response.message)
+        return response
+
+    def on_stats(self, request, response):
+        response.success = True
+        response.message = json.dumps({"steps": self.steps, "misses": self.misses, "rejected": self.rejected,
+                                       "time": self.sim.time, "task": self.sim.info.task.name,
+                                       "seed": self.sim.info.seed, "brakes": self.command is None})
+        return response
+
+    # ------------------------------------------------------------------ loop
+    def spin(self, executor: SingleThreadedExecutor) -> None:
+        """Lock-step: wait for torques, time out after ``step_timeout``. Real-time: pace steps."""
+        next_tick = time.monotonic()
+        while rclpy.ok():
+            now = time.monotonic()
+            if self.lockstep:
+                deadline = self._published_at + self.step_timeout
+                if now >= deadline:
+                    self.on_timeout()
+                    continue
+                executor.spin_once(timeout_sec=deadline - now)
+            else:
+                period = self.sim.dt / self.rate
+                if now >= next_tick:
+                    self.advance()
+                    next_tick = max(next_tick + period, now - 10 * period)
+                    continue
+                executor.spin_once(timeout_sec=next_tick - now)
+
+
+def main(args=None) -> None:
+    rclpy.init(args=args)
+    executor = SingleThreadedExecutor()
+    node = None
+    try:
+        node = MujocoBridge()
+        executor.add_node(node)
+        node.spin(executor)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except TaskError as exc:   # a bad startup task/tasks file: one clear line, no traceback
+        print(f"mujoco_bridge: {exc}")
+        raise SystemExit(2)
+    finally:
+        if node is not None:
+            node.destroy_node()
+        if rclpy.ok():
+            rclpy.shutdown()
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,40 @@
+"""The arm's kinematic/dynamic model for the controller: TCP pose, Jacobian, g(q), M(q).
+
+On a real robot this is the controller's own model of the arm (as a URDF + Pinocchio would be);
+here it is a MuJoCo model of the same arm and tool, evaluated on its own MjData at the joint
+state the controller received, so it sees only what a robot driver publishes.
+"""
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+
+from ..core.impedance import ArmState
+
+
+class MujocoArmModel:
+    def __init__(self, model: mujoco.MjModel, tcp_site: str = "peg_tip"):
+        self.model = model
+        self.data = mujoco.MjData(model)
+        self.site = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, tcp_site)
+        self._jp = np.zeros((3, model.nv))
+        self._jr = np.zeros((3, model.nv))
+        self._m = np.zeros((model.nv, model.nv))
+        # gravity torques come from mj_rne at zero velocity; keep a zero-velocity buffer
+        self._g = np.zeros(model.nv)
+
+    def state(self, q: np.ndarray, qd: np.ndarray) -> ArmState:
+        m, d = self.model, self.data
+        d.qpos[:] = q
+        d.qvel[:] = 0.0
+        mujoco.mj_kinematics(m, d)
+        mujoco.mj_comPos(m, d)
+        mujoco.mj_crb(m, d)
+        mujoco.mj_jacSite(m, d, self._jp, self._jr, self.site)
+        mujoco.mj_fullM(m, d, self._m)
+        mujoco.mj_rne(m, d, 0, self._g)      # bias at zero velocity = gravity torques
+        return ArmState(q=np.array(q, dtype=float), qd=np.array(qd, dtype=float),
+                        position=d.site_xpos[self.site].copy(),
+                        rotation=d.site_xmat[self.site].reshape(3, 3).copy(),
+                        jacobian=np.vstack([self._jp, self._jr]),
+                        gravity=self._g.copy(), mass_matrix=self._m.copy())

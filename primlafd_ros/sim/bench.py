@@ -1,0 +1,80 @@
+"""Benchmark of the bare physics: ``mj_step`` of a task's scene with the peg sliding on the plate.
+
+The sliding motion is produced once with the impedance controller (the peg pressed on the plate
+with ~5 N, circling the hole at 4 mm radius so it straddles the rim and cannot drop in); its
+torques are recorded and then replayed open-loop from the same initial state, so the timed loop
+is ``mj_step`` alone on exactly the contact situation of a search.
+"""
+from __future__ import annotations
+
+import math
+import statistics
+import time
+
+import mujoco
+import numpy as np
+
+from ..core.impedance import ImpedanceController, Target
+from .arm_model import MujocoArmModel
+from .perturbation import Perturbation
+from .simulator import Simulator, solve_ik
+
+SLIDE_STIFFNESS = np.array([2000.0, 2000.0, 500.0, 40.0, 40.0, 40.0])
+
+
+def sliding_torques(sim: Simulator, task: str, seconds: float) -> tuple[np.ndarray, np.ndarray]:
+    """Initial joint state and the torque sequence of a peg sliding on the plate around the hole."""
+    info = sim.reset(task, 0)
+    w = sim.world
+    hole = sim.true_hole_pose()
+    radius = 0.004
+    start = hole.copy()
+    start[:3, 3] = hole[:3, :3] @ np.array([radius, 0.0, 0.0005]) + hole[:3, 3]
+    q0 = solve_ik(w.model, w.tip_site, start, info.start_q)
+    w.data.qpos[:] = q0
+    mujoco.mj_forward(w.model, w.data)
+    arm = MujocoArmModel(w.model)
+    ctl = ImpedanceController(SLIDE_STIFFNESS, w.torque_limit)
+    n = int(round(seconds / sim.dt))
+    taus = np.zeros((n, w.nq))
+    qpos0, qvel0 = w.data.qpos.copy(), w.data.qvel.copy()
+    for i in range(n):
+        a = 2 * math.pi * 0.5 * i * sim.dt          # one turn every 2 s
+        p = np.array([radius * math.cos(a), radius * math.sin(a), -0.01])   # 10 mm into the plate: ~5 N
+        tgt = Target(hole[:3, :3] @ p + hole[:3, 3], hole[:3, :3])
+        taus[i] = ctl.update(arm.state(w.data.qpos, w.data.qvel), tgt, SLIDE_STIFFNESS)
+        w.data.ctrl[:] = taus[i]
+        mujoco.mj_step(w.model, w.data)
+    return np.concatenate([qpos0, qvel0]), taus
+
+
+def bare_physics_rate(task: str, seconds: float = 2.0, repeats: int = 3, sim: Simulator | None = None) -> dict:
+    """Median steps/s of ``mj_step`` replaying the sliding torques (no controller, no sensors)."""
+    sim = sim or Simulator(perturbation=Perturbation(0.0, 0.0))
+    x0, taus = sliding_torques(sim, task, seconds)
+    w = sim.world
+    m, d = w.model, w.data
+    rates, contacts = [], []
+    for _ in range(repeats):
+        mujoco.mj_resetData(m, d)
+        d.mocap_pos[:], d.mocap_quat[:] = sim.true_hole_pose()[:3, 3], _quat(sim.true_hole_pose())
+        d.qpos[:], d.qvel[:] = x0[:m.nq], x0[m.nq:]
+        ncon = 0
+        t0 = time.perf_counter()
+        for tau in taus:
+            d.ctrl[:] = tau
+            mujoco.mj_step(m, d)
+            ncon += d.ncon
+        rates.append(len(taus) / (time.perf_counter() - t0))
+        contacts.append(ncon / len(taus))
+    tip = sim.tip_in_true_hole()
+    return {"task": task, "pieces": len(w.scene.plate_pieces), "peg_pieces": len(w.scene.peg_pieces),
+            "steps_per_s": round(statistics.median(rates)), "steps_per_s_all": [round(r) for r in rates],
+            "mean_contacts": round(statistics.mean(contacts), 2), "sim_seconds": seconds,
+            "final_tip_z_mm": round(float(tip[2]) * 1e3, 2)}
+
+
+def _quat(t: np.ndarray) -> np.ndarray:
+    q = np.zeros(4)
+    mujoco.mju_mat2Quat(q, t[:3, :3].ravel())
+    return q

@@ -1,0 +1,74 @@
+"""The ATI Mini45 signal chain: tool-weight compensation and a 50 Hz low-pass, as a real F/T
+pipeline does (the raw contact force chatters +-2-3 N while sliding, DESIGN.md §4).
+
+Published convention: the wrench the environment applies to the tool, at the sensor origin, in
+the sensor frame (z along the flange axis, toward the peg), with the tool's own weight removed.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+
+class ButterworthLowPass:
+    """Second-order Butterworth low-pass (bilinear transform), one per channel."""
+
+    def __init__(self, cutoff_hz: float, sample_hz: float, channels: int = 6):
+        if not 0 < cutoff_hz < sample_hz / 2:
+            raise ValueError(f"cutoff {cutoff_hz} Hz must lie in (0, {sample_hz / 2}) Hz")
+        k = math.tan(math.pi * cutoff_hz / sample_hz)
+        norm = 1.0 / (1.0 + math.sqrt(2.0) * k + k * k)
+        self.b = np.array([k * k, 2 * k * k, k * k]) * norm
+        self.a = np.array([2 * (k * k - 1), 1 - math.sqrt(2.0) * k + k * k]) * norm
+        self._z = np.zeros((2, channels))
+
+    def reset(self, value: np.ndarray) -> None:
+        """Start at steady state on ``value`` (no start-up transient)."""
+        v = np.asarray(value, dtype=float)
+        # steady state of the transposed direct form II for constant input v
+        self._z[0] = v * (1.0 - self.b[0])
+        self._z[1] = v * (self.b[2] - self.a[1])
+
+    def __call__(self, x: np.ndarray) -> np.ndarray:
+        z, b, a = self._z, self.b, self.a
+        y = b[0] * x + z[0]
+        z[0] = b[1] * x - a[0] * y + z[1]
+        z[1] = b[2] * x - a[1] * y
+        return y
+
+
+class ForceTorqueSensor:
+    """Turns MuJoCo's force/torque sensor reading into the published wrench.
+
+    MuJoCo's ``force``/``torque`` sensors report the interaction between the tool subtree and
+    its parent at the sensor site, in the site frame. In static equilibrium
+    ``reading = -(contact + weight)``, so ``contact = -reading - weight`` where ``weight`` is
+    the tool's gravity wrench about the site, computed once from the model's tool mass and
+    centre of mass and rotated into the current sensor frame every step.
+    """
+
+    def __init__(self, tool_mass: float, tool_com_in_sensor: np.ndarray, gravity: np.ndarray,
+                 cutoff_hz: float, sample_hz: float):
+        self.tool_mass = float(tool_mass)
+        self.com = np.asarray(tool_com_in_sensor, dtype=float)
+        self.gravity = np.asarray(gravity, dtype=float)
+        self.filter = ButterworthLowPass(cutoff_hz, sample_hz)
+        self.wrench = np.zeros(6)
+
+    def weight_in_sensor(self, r_world_sensor: np.ndarray) -> np.ndarray:
+        f = r_world_sensor.T @ (self.tool_mass * self.gravity)
+        return np.concatenate([f, np.cross(self.com, f)])
+
+    def contact(self, reading: np.ndarray, r_world_sensor: np.ndarray) -> np.ndarray:
+        """Unfiltered contact wrench from one reading."""
+        return -np.asarray(reading) - self.weight_in_sensor(r_world_sensor)
+
+    def reset(self, reading: np.ndarray, r_world_sensor: np.ndarray) -> np.ndarray:
+        self.wrench = self.contact(reading, r_world_sensor)
+        self.filter.reset(self.wrench)
+        return self.wrench
+
+    def update(self, reading: np.ndarray, r_world_sensor: np.ndarray) -> np.ndarray:
+        self.wrench = self.filter(self.contact(reading, r_world_sensor))
+        return self.wrench

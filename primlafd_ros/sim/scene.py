@@ -1,0 +1,149 @@
+"""MJCF of the insertion world: the arm from its DH table, the F/T sensor, gripper, peg, and the
+hole plate generated from the task's hole outline.
+
+MuJoCo collides convex hulls only, so the plate's top face (a square minus the hole) is split
+into convex pieces and each is extruded to a prism; a floor box closes the blind hole at the
+task's depth. Non-convex pegs (RJ45 latch, coding key) are split the same way. Only peg and
+plate collide. The plate is a mocap body, so each trial's perturbed hole pose is set without
+recompiling.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from functools import lru_cache
+from pathlib import Path
+
+import numpy as np
+import yaml
+from shapely.geometry import Polygon
+
+from ..core import geometry
+from ..core.tasks import Task
+from ..resources import asset_path
+
+PLATE_MARGIN = 0.025   # plate extends this far beyond the hole on every side (m)
+FLOOR_THICKNESS = 0.005
+
+# Contact settings that hold a 1 mm clearance without jamming or sinking (DESIGN.md §4).
+OPTION = ('<option timestep="{dt}" integrator="implicitfast" cone="elliptic" impratio="10">'
+          '<flag speculative="enable" multiccd="disable"/></option>')
+CONTACT = 'condim="4" friction="0.3 0.005 0.0001" solref="0.01 1" solimp="0.9 0.95 0.001"'
+
+
+@lru_cache(maxsize=None)
+def robot_description(path: str | None = None) -> dict:
+    return yaml.safe_load(Path(path or asset_path("lrmate200id.yaml")).read_text())
+
+
+def _fmt(v) -> str:
+    return " ".join(f"{float(x):.9g}" for x in np.ravel(v))
+
+
+def _quat_rx(a: float) -> np.ndarray:
+    return np.array([math.cos(a / 2), math.sin(a / 2), 0.0, 0.0])
+
+
+def _quat_rz(a: float) -> np.ndarray:
+    return np.array([math.cos(a / 2), 0.0, 0.0, math.sin(a / 2)])
+
+
+def _quat_mul(p: np.ndarray, q: np.ndarray) -> np.ndarray:
+    w1, x1, y1, z1 = p
+    w2, x2, y2, z2 = q
+    return np.array([w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2, w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
+                     w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2, w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2])
+
+
+def _prism_vertices(outline: np.ndarray, z0: float, z1: float) -> np.ndarray:
+    n = len(outline)
+    return np.vstack([np.c_[outline, np.full(n, z0)], np.c_[outline, np.full(n, z1)]])
+
+
+@dataclass(frozen=True)
+class SceneInfo:
+    xml: str
+    plate_pieces: tuple            # convex outlines of the plate's top face (hole frame, m)
+    peg_pieces: tuple              # convex outlines of the peg (tip frame, m)
+
+
+def build_scene(task: Task, description: dict | None = None) -> SceneInfo:
+    d = description or robot_description()
+    r, s, g = d["robot"], d["ft_sensor"], d["gripper"]
+    # ------------------------------------------------------------------ arm (DH chain)
+    bodies_open, bodies_close = [], []
+    actuators = []
+    for i, (j, name) in enumerate(zip(r["joints"], r["joint_names"])):
+        off = math.radians(j["theta_offset"])
+        child = np.array([j["a"] * math.cos(off), j["a"] * math.sin(off), j["d"]])
+        child_q = _quat_mul(_quat_rz(off), _quat_rx(math.radians(j["alpha"])))
+        lo, hi = j["range"]
+        link_len = float(np.linalg.norm(child))
+        geom = (f'<geom name="link{i + 1}" type="capsule" fromto="0 0 0 {_fmt(child)}" size="{j["radius"]}" mass="{j["mass"]}"/>'
+                if link_len > 1e-6 else
+                f'<geom name="link{i + 1}" type="sphere" size="{j["radius"]}" mass="{j["mass"]}"/>')
+        bodies_open.append(
+            f'<body name="link{i + 1}" pos="{_fmt(np.zeros(3) if i == 0 else prev_pos)}" quat="{_fmt(np.array([1, 0, 0, 0]) if i == 0 else prev_q)}">'
+            f'<joint name="{name}" axis="0 0 1" range="{lo} {hi}" armature="{j["armature"]}" damping="{j["damping"]}"/>'
+            f'{geom}')
+        bodies_close.append("</body>")
+        actuators.append(f'<motor name="{name}_motor" joint="{name}" ctrlrange="{-j["torque_limit"]} {j["torque_limit"]}" ctrllimited="true"/>')
+        prev_pos, prev_q = child, child_q
+    # ------------------------------------------------------------------ flange, sensor, tool, peg
+    peg_pieces = [task.peg] if geometry.is_convex(task.peg) else geometry.convex_decomposition(Polygon(task.peg))
+    peg_top = task.peg_length + g["finger_length"]
+    peg_area = Polygon(task.peg).area
+    peg_mass = max(1e-3, g["peg_density"] * peg_area * peg_top)
+    assets = []
+    peg_geoms = []
+    for k, piece in enumerate(peg_pieces):
+        assets.append(f'<mesh name="peg{k}" vertex="{_fmt(_prism_vertices(piece, 0.0, peg_top))}"/>')
+        piece_mass = peg_mass * Polygon(piece).area / peg_area
+        peg_geoms.append(f'<geom name="peg{k}" type="mesh" mesh="peg{k}" mass="{piece_mass:.6g}" contype="1" conaffinity="0" {CONTACT} rgba="0.9 0.5 0.1 1"/>')
+    gz = g["size"][2]
+    flange = (
+        f'<body name="flange" pos="{_fmt(prev_pos)}" quat="{_fmt(prev_q)}">'
+        f'<site name="flange"/>'
+        f'<geom name="ft_sensor_body" type="cylinder" size="{s["radius"]} {s["height"] / 2}" pos="0 0 {s["height"] / 2}" mass="{s["mass"] / 2}" rgba="0.6 0.6 0.6 1"/>'
+        f'<body name="tool" pos="0 0 {s["height"]}">'
+        f'<site name="ft_sensor"/>'
+        f'<geom name="ft_sensor_tool_side" type="cylinder" size="{s["radius"]} 0.001" pos="0 0 0.001" mass="{s["mass"] / 2}" rgba="0.6 0.6 0.6 1"/>'
+        f'<geom name="gripper" type="box" size="{_fmt(np.array(g["size"]) / 2)}" pos="0 0 {gz / 2}" mass="{g["mass"]}" rgba="0.2 0.2 0.25 1"/>'
+        f'<body name="peg" pos="0 0 {gz + task.peg_length}" quat="0 1 0 0">'
+        f'<site name="peg_tip"/>'
+        + "".join(peg_geoms) +
+        '</body></body></body>')
+    # ------------------------------------------------------------------ plate
+    region = geometry.plate_region(task.hole, PLATE_MARGIN)
+    plate_pieces = geometry.convex_decomposition(region)
+    plate_geoms = []
+    for k, piece in enumerate(plate_pieces):
+        assets.append(f'<mesh name="plate{k}" vertex="{_fmt(_prism_vertices(piece, -task.depth, 0.0))}"/>')
+        plate_geoms.append(f'<geom name="plate{k}" type="mesh" mesh="plate{k}" contype="0" conaffinity="1" {CONTACT} rgba="0.3 0.5 0.8 1"/>')
+    minx, miny, maxx, maxy = region.bounds
+    plate_geoms.append(
+        f'<geom name="floor" type="box" size="{(maxx - minx) / 2} {(maxy - miny) / 2} {FLOOR_THICKNESS / 2}" '
+        f'pos="{(minx + maxx) / 2} {(miny + maxy) / 2} {-task.depth - FLOOR_THICKNESS / 2}" contype="0" conaffinity="1" {CONTACT} rgba="0.3 0.5 0.8 1"/>')
+    hole = task.nominal_hole_pose
+    xml = f"""<mujoco model="primlafd_{task.name}">
+  <compiler angle="degree" autolimits="true"/>
+  {OPTION.format(dt=d["control"]["timestep"])}
+  <visual><global offwidth="1280" offheight="960"/></visual>
+  <default><geom contype="0" conaffinity="0" rgba="0.95 0.8 0.1 1"/></default>
+  <asset>{"".join(assets)}</asset>
+  <worldbody>
+    <light pos="0.4 0 1.5" dir="0 0 -1"/>
+    <geom name="base" type="cylinder" size="0.09 0.02" pos="0 0 0.02" rgba="0.3 0.3 0.3 1"/>
+    {"".join(bodies_open)}{flange}{"".join(bodies_close)}
+    <body name="hole" mocap="true" pos="{_fmt(hole.xyz)}">
+      <site name="hole"/>
+      {"".join(plate_geoms)}
+    </body>
+  </worldbody>
+  <actuator>{"".join(actuators)}</actuator>
+  <sensor>
+    <force name="ft_force" site="ft_sensor"/>
+    <torque name="ft_torque" site="ft_sensor"/>
+  </sensor>
+</mujoco>"""
+    return SceneInfo(xml=xml, plate_pieces=tuple(plate_pieces), peg_pieces=tuple(peg_pieces))

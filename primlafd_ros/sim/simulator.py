@@ -1,0 +1,248 @@
+"""The simulated robot cell, in-process (no ROS): reset a trial, step torques at 1 kHz.
+
+``reset(task, seed)`` returns only what the robot may know (:class:`TaskInfo`: the nominal hole
+pose, geometry, success tolerance); the true, perturbed hole pose is available for evaluation
+through :meth:`Simulator.true_hole_pose` and :meth:`Simulator.success`.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import mujoco
+import numpy as np
+
+from ..core.impedance import orientation_error
+from ..core.tasks import Pose, Task, TaskLibrary
+from .ft_sensor import ForceTorqueSensor
+from .perturbation import Perturbation
+from .scene import SceneInfo, build_scene, robot_description
+
+#: where a trial starts, relative to the nominal hole frame: above and beside it, yawed
+DEFAULT_START_OFFSET = Pose(xyz=(-0.04, 0.03, 0.08), rpy=(0.0, 0.0, math.radians(15.0)))
+
+
+@dataclass(frozen=True)
+class TaskInfo:
+    """What the robot side knows about a trial (never the true hole pose)."""
+
+    task: Task
+    seed: int
+    joint_names: tuple[str, ...]
+    start_q: np.ndarray = field(repr=False)
+
+    @property
+    def nominal_hole_pose(self) -> Pose:
+        return self.task.nominal_hole_pose
+
+
+@dataclass
+class RobotState:
+    """One sample of the robot's sensors: what a driver publishes every 1 ms."""
+
+    time: float
+    q: np.ndarray
+    qd: np.ndarray
+    effort: np.ndarray        # torque applied this step (after limits)
+    wrench: np.ndarray        # filtered contact wrench on the tool, sensor frame (ft_sensor.py)
+
+
+class SimulationError(RuntimeError):
+    """The physics went bad (NaN state) or a command was unusable."""
+
+
+class _World:
+    """One compiled task: model, data and the ids used every step."""
+
+    def __init__(self, task: Task, description: dict):
+        self.task = task
+        self.scene: SceneInfo = build_scene(task, description)
+        self.model = mujoco.MjModel.from_xml_string(self.scene.xml)
+        self.data = mujoco.MjData(self.model)
+        m = self.model
+        name = lambda kind, n: mujoco.mj_name2id(m, kind, n)  # noqa: E731
+        self.tip_site = name(mujoco.mjtObj.mjOBJ_SITE, "peg_tip")
+        self.sensor_site = name(mujoco.mjtObj.mjOBJ_SITE, "ft_sensor")
+        self.hole_mocap = m.body_mocapid[name(mujoco.mjtObj.mjOBJ_BODY, "hole")]
+        tool = name(mujoco.mjtObj.mjOBJ_BODY, "tool")
+        self.tool_mass = float(m.body_subtreemass[tool])
+        self.torque_limit = m.actuator_ctrlrange[:, 1].copy()
+        self.nq = m.nq
+        self.plate_geoms = [g for g in range(m.ngeom) if m.geom_bodyid[g] == name(mujoco.mjtObj.mjOBJ_BODY, "hole")]
+        fs = name(mujoco.mjtObj.mjOBJ_SENSOR, "ft_force")
+        ts = name(mujoco.mjtObj.mjOBJ_SENSOR, "ft_torque")
+        self.force_adr = slice(m.sensor_adr[fs], m.sensor_adr[fs] + 3)
+        self.torque_adr = slice(m.sensor_adr[ts], m.sensor_adr[ts] + 3)
+        # tool centre of mass in the sensor frame (tool body frame == sensor site frame)
+        mujoco.mj_forward(m, self.data)
+        r = self.data.site_xmat[self.sensor_site].reshape(3, 3)
+        self.tool_com = r.T @ (self.data.subtree_com[tool] - self.data.site_xpos[self.sensor_site])
+
+
+class Simulator:
+    """The insertion cell: a FANUC LR Mate 200iD with an ATI Mini45, a peg, a hole plate."""
+
+    def __init__(self, library: TaskLibrary | None = None, perturbation: Perturbation | None = None,
+                 start_offset: Pose = DEFAULT_START_OFFSET, description: dict | None = None):
+        self.library = library or TaskLibrary.load()
+        self.perturbation = perturbation or Perturbation()
+        self.start_offset = start_offset
+        self.description = description or robot_description()
+        self.joint_names = tuple(self.description["robot"]["joint_names"])
+        d = self.description
+        self.dt = float(d["control"]["timestep"])
+        self._cutoff = float(d["ft_sensor"]["cutoff_hz"])
+        self._worlds: dict[str, _World] = {}
+        self._start_q: dict[str, np.ndarray] = {}
+        self.world: _World | None = None
+        self.info: TaskInfo | None = None
+        self._true_hole = np.eye(4)
+        self._delta = np.zeros(6)
+
+    # ------------------------------------------------------------------ trial
+    def world_for(self, task_name: str) -> _World:
+        task = self.library[task_name]       # TaskError for an unknown task, before anything changes
+        if task_name not in self._worlds:
+            self._worlds[task_name] = _World(task, self.description)
+        return self._worlds[task_name]
+
+    def reset(self, task: str, seed: int) -> TaskInfo:
+        """Start a new trial: arm at its start pose (brakes on), hole at a perturbed pose."""
+        w = self.world_for(task)
+        m, d = w.model, w.data
+        mujoco.mj_resetData(m, d)
+        self._delta = self.perturbation.sample(seed)
+        self._true_hole = Perturbation.apply(w.task.nominal_hole_pose, self._delta)
+        d.mocap_pos[w.hole_mocap] = self._true_hole[:3, 3]
+        mujoco.mju_mat2Quat(d.mocap_quat[w.hole_mocap], self._true_hole[:3, :3].ravel())
+        d.qpos[:] = self.start_q(task)
+        self.world = w
+        self._sensor = ForceTorqueSensor(w.tool_mass, w.tool_com, m.opt.gravity, self._cutoff, 1.0 / self.dt)
+        self._hold_q = d.qpos.copy()
+        self._brake(advance=False)
+        self._sensor.reset(self._reading(), self._sensor_rotation())
+        self.info = TaskInfo(task=w.task, seed=int(seed), joint_names=self.joint_names, start_q=d.qpos.copy())
+        return self.info
+
+    def start_q(self, task: str) -> np.ndarray:
+        """Joint angles of the start pose (nominal hole frame * start offset), by inverse kinematics."""
+        if task not in self._start_q:
+            w = self.world_for(task)
+            target = w.task.nominal_hole_pose.matrix() @ self.start_offset.matrix()
+            self._start_q[task] = solve_ik(w.model, w.tip_site, target)
+        return self._start_q[task].copy()
+
+    # ------------------------------------------------------------------ stepping
+    def step(self, torques: np.ndarray | None) -> RobotState:
+        """Advance 1 ms with joint ``torques`` (clipped to the motors' limits).
+
+        ``None`` keeps the brakes on: the arm holds its pose and time advances.
+        """
+        w = self._require()
+        m, d = w.model, w.data
+        if torques is None:
+            self._brake()
+        else:
+            tau = np.asarray(torques, dtype=float)
+            if tau.shape != (w.nq,):
+                raise SimulationError(f"expected {w.nq} joint torques, got shape {tau.shape}")
+            if not np.all(np.isfinite(tau)):
+                raise SimulationError(f"joint torques must be finite, got {tau.tolist()}")
+            np.clip(tau, -w.torque_limit, w.torque_limit, out=d.ctrl)
+            mujoco.mj_step(m, d)
+            if not np.all(np.isfinite(d.qpos)):
+                raise SimulationError("simulation state became NaN; reset the trial")
+            self._hold_q = d.qpos.copy()
+        self._sensor.update(self._reading(), self._sensor_rotation())
+        return self.state()
+
+    def state(self) -> RobotState:
+        w = self._require()
+        d = w.data
+        return RobotState(time=float(d.time), q=d.qpos.copy(), qd=d.qvel.copy(),
+                          effort=d.ctrl.copy(), wrench=self._sensor.wrench.copy())
+
+    def _brake(self, advance: bool = True) -> None:
+        """Brakes: the arm's pose held, with exactly the torque that keeps it still."""
+        w = self.world
+        m, d = w.model, w.data
+        d.qpos[:] = self._hold_q
+        d.qvel[:] = 0.0
+        d.ctrl[:] = 0.0
+        d.qfrc_applied[:] = 0.0
+        mujoco.mj_forward(m, d)
+        d.qfrc_applied[:] = d.qfrc_bias
+        mujoco.mj_forward(m, d)
+        d.qfrc_applied[:] = 0.0
+        if advance:
+            d.time += self.dt
+
+    def _reading(self) -> np.ndarray:
+        w = self.world
+        return np.concatenate([w.data.sensordata[w.force_adr], w.data.sensordata[w.torque_adr]])
+
+    def _sensor_rotation(self) -> np.ndarray:
+        w = self.world
+        return w.data.site_xmat[w.sensor_site].reshape(3, 3)
+
+    def _require(self) -> _World:
+        if self.world is None:
+            raise SimulationError("no trial: call reset(task, seed) first")
+        return self.world
+
+    # ------------------------------------------------------------------ evaluation (ground truth)
+    @property
+    def time(self) -> float:
+        return float(self._require().data.time)
+
+    def true_hole_pose(self) -> np.ndarray:
+        """The trial's true hole pose (4x4, base frame). For evaluation only."""
+        return self._true_hole.copy()
+
+    def hole_perturbation(self) -> np.ndarray:
+        return self._delta.copy()
+
+    def tip_pose(self) -> np.ndarray:
+        """Peg-tip pose in the base frame (4x4), ground truth."""
+        w = self._require()
+        t = np.eye(4)
+        t[:3, :3] = w.data.site_xmat[w.tip_site].reshape(3, 3)
+        t[:3, 3] = w.data.site_xpos[w.tip_site]
+        return t
+
+    def tip_in_true_hole(self) -> np.ndarray:
+        """Peg-tip position in the true hole frame."""
+        h = self._true_hole
+        return h[:3, :3].T @ (self.tip_pose()[:3, 3] - h[:3, 3])
+
+    def success(self) -> bool:
+        """The task's success condition, evaluated against the true hole pose."""
+        return self._require().task.is_seated(self.tip_in_true_hole())
+
+
+def solve_ik(model: mujoco.MjModel, site: int, target: np.ndarray, q0: np.ndarray | None = None,
+             iterations: int = 300, tol: float = 1e-9) -> np.ndarray:
+    """Damped least-squares inverse kinematics of ``site`` to the 4x4 ``target`` pose."""
+    d = mujoco.MjData(model)
+    lo, hi = model.jnt_range[:, 0], model.jnt_range[:, 1]
+    d.qpos[:] = q0 if q0 is not None else np.radians([0, 20, 20, 0, 60, 0])
+    jp, jr = np.zeros((3, model.nv)), np.zeros((3, model.nv))
+    err = np.zeros(6)
+    for _ in range(iterations):
+        mujoco.mj_kinematics(model, d)
+        mujoco.mj_comPos(model, d)
+        r = d.site_xmat[site].reshape(3, 3)
+        err[:3] = target[:3, 3] - d.site_xpos[site]
+        err[3:] = -orientation_error(r, target[:3, :3])
+        if err @ err < tol:
+            break
+        mujoco.mj_jacSite(model, d, jp, jr, site)
+        j = np.vstack([jp, jr])
+        dq = j.T @ np.linalg.solve(j @ j.T + 1e-6 * np.eye(6), err)
+        d.qpos[:] = np.clip(d.qpos + dq, lo, hi)
+    else:
+        raise SimulationError(f"start pose out of reach (residual {np.linalg.norm(err):.3g})")
+    return d.qpos.copy()
+
+
+__all__ = ["Simulator", "TaskInfo", "RobotState", "SimulationError", "solve_ik"]

@@ -1,0 +1,77 @@
+"""mujoco_bridge as its own process, driven from this one over DDS."""
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+pytest.importorskip("rclpy")
+
+from rosgraph_msgs.msg import Clock  # noqa: E402
+from sensor_msgs.msg import JointState  # noqa: E402
+from std_msgs.msg import Float64MultiArray  # noqa: E402
+from std_srvs.srv import Trigger  # noqa: E402
+
+from primlafd_ros.ros.messages import stamp_to_seconds  # noqa: E402
+
+N_STEPS = 300
+
+
+def test_bridge_lockstep_reset_and_unknown_task(start_node, ros_client):
+    bridge = start_node("mujoco_bridge", task="round", seed=3, lockstep=True, step_timeout=0.5)
+    node = ros_client.node
+    states: list[JointState] = []
+    clocks: list[float] = []
+    sent: list[np.ndarray] = []
+    pub = node.create_publisher(Float64MultiArray, "effort_controller/commands", 10)
+
+    def on_state(msg: JointState):
+        states.append(msg)
+        # one torque per state received, each distinct so we can see which one was applied;
+        # start only once the bridge hears us, so no command is lost to discovery
+        if len(sent) < N_STEPS and pub.get_subscription_count() > 0:
+            tau = np.zeros(6)
+            tau[5] = 0.001 * (len(sent) + 1)
+            sent.append(tau)
+            pub.publish(Float64MultiArray(data=tau.tolist()))
+
+    node.create_subscription(JointState, "joint_states", on_state, 10)
+    node.create_subscription(Clock, "/clock", lambda m: clocks.append(stamp_to_seconds(m.clock)), 10)
+    ros_client.spin_until(lambda: len(sent) >= N_STEPS and stamp_to_seconds(states[-1].header.stamp) >= N_STEPS * 1e-3 - 1e-9,
+                          60, "lock-step states")
+    assert bridge.alive(), bridge.log()
+
+    # every command advanced the simulation by exactly one 1 ms step, in order: the state
+    # stamped k ms carries the k-th torque; before the first torque the brakes hold (t = 0)
+    ks = {}
+    for s in states:
+        ks[round(stamp_to_seconds(s.header.stamp) / 1e-3)] = s
+    assert sorted(ks) == list(range(0, N_STEPS + 1)), "stamps must advance 1 ms per torque, none skipped"
+    for k in range(1, N_STEPS + 1):
+        assert ks[k].effort[5] == pytest.approx(sent[k - 1][5], abs=1e-12), f"state {k} must carry torque {k}"
+    stamps = np.array(sorted(ks)) * 1e-3
+    assert states[0].name == [f"joint_{i}" for i in range(1, 7)]
+    q = np.array([ks[k].position for k in sorted(ks)])
+    assert np.ptp(q[:, 1]) > 1e-4, "the arm must move under the torques (gravity, no compensation)"
+    assert clocks and max(clocks) == pytest.approx(stamps.max(), abs=1e-9)
+    stats = json.loads(ros_client.call(Trigger, "/mujoco_bridge/stats").message)
+    assert stats["misses"] == 0 and stats["steps"] >= N_STEPS - 1, stats
+
+    # an unknown task is refused with a clear message, and the node keeps going
+    results = ros_client.set_parameters("mujoco_bridge", task="no_such_task")
+    assert results[0].successful
+    ans = ros_client.call(Trigger, "/mujoco_bridge/reset")
+    assert not ans.success
+    assert "no_such_task" in ans.message and "unknown task" in ans.message
+    assert bridge.alive(), bridge.log()
+
+    # a known task resets: brakes on, time back to zero, and it still answers
+    ros_client.set_parameters("mujoco_bridge", task="triangle", seed=7)
+    ans = ros_client.call(Trigger, "/mujoco_bridge/reset")
+    assert ans.success and "triangle" in ans.message, ans.message
+    stats = json.loads(ros_client.call(Trigger, "/mujoco_bridge/stats").message)
+    assert stats["task"] == "triangle" and stats["seed"] == 7 and stats["brakes"] is True
+    assert stats["time"] == pytest.approx(0.0)
+    assert bridge.alive()
+    assert bridge.stop() == 0, bridge.log()
