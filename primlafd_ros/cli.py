@@ -6,9 +6,51 @@ import json
 import sys
 
 from .core.geometry import GeometryError
+from .core.params import ParameterError, PrimitiveParams
 from .core.tasks import TaskError, TaskLibrary
+from .resources import config_path
 
-USER_ERRORS = (TaskError, GeometryError, ValueError, FileNotFoundError, PermissionError)
+USER_ERRORS = (TaskError, GeometryError, ParameterError, ValueError, FileNotFoundError, PermissionError,
+               RuntimeError, TimeoutError)
+
+
+def load_params(spec: str, task: str) -> PrimitiveParams:
+    """``expert`` (config/expert_params.yaml, the task's entry), ``mid`` (Table-1 mid-range) or a file."""
+    if spec == "expert":
+        return PrimitiveParams.load(config_path("expert_params.yaml"), key=task)
+    if spec == "mid":
+        return PrimitiveParams.mid_range()
+    return PrimitiveParams.load(spec)
+
+
+def cmd_episode(args) -> int:
+    lib = TaskLibrary.load(args.tasks_file)
+    lib[args.task]
+    params = load_params(args.params, args.task)
+    if args.ros:
+        from .ros.episode_client import run_episode_ros
+        r = run_episode_ros(args.task, params, args.seed, tasks_file=args.tasks_file or "")
+        out = {k: r[k] for k in ("task", "seed", "success", "duration_s", "termination", "rtf", "wall_s",
+                                 "policy_success", "misses", "primitives", "final_tip_in_hole")}
+        out["mode"] = "ros"
+    else:
+        from .episode import EpisodeRunner
+        from .sim.simulator import Simulator
+        res = EpisodeRunner(Simulator(lib)).run(args.task, params, args.seed)
+        out = res.summary()
+        out["mode"] = "in-process"
+    if args.json:
+        print(json.dumps(out))
+    else:
+        verdict = "SUCCESS" if out["success"] else "failure"
+        print(f"{args.task} seed {args.seed} ({out['mode']}): {verdict} after {out['duration_s']:.2f} s sim "
+              f"(termination: {out['termination']}), {out['rtf']:.1f}x real time")
+        for p in out["primitives"]:
+            t_exit = "-" if p["t_exit"] is None else f"{p['t_exit']:.2f}"
+            print(f"  {p['name']:10s} {p['t_enter']:6.2f} -> {t_exit:>6s} s  {p['reason'] or ''}")
+        tip = [round(v * 1e3, 2) for v in out["final_tip_in_hole"]]
+        print(f"  final peg tip in the true hole frame: {tip} mm")
+    return 0
 
 
 def cmd_tasks(args) -> int:
@@ -50,6 +92,14 @@ def build_parser() -> argparse.ArgumentParser:
     s = sub.add_parser("tasks", help="list the task library")
     s.add_argument("--json", action="store_true")
     s.set_defaults(func=cmd_tasks)
+
+    s = sub.add_parser("episode", help="run one insertion episode in simulation")
+    s.add_argument("--task", default="round")
+    s.add_argument("--params", default="expert", help="expert | mid | a parameter YAML file")
+    s.add_argument("--seed", type=int, default=0, help="hole-pose perturbation seed")
+    s.add_argument("--ros", action="store_true", help="over the node graph (bridge, controller, policy processes)")
+    s.add_argument("--json", action="store_true")
+    s.set_defaults(func=cmd_episode)
 
     s = sub.add_parser("sim-bench", help="steps/s of the bare physics with the peg sliding on the plate")
     s.add_argument("--task", default="round", help="task name, or 'all'")

@@ -2,15 +2,18 @@
 
     F = -K (x - x_d) - D xdot,    tau = J(q)^T F + g(q)
 
-with K = diag(K_x, K_y, K_z, K_roll, K_pitch, K_yaw), the orientation error on SO(3) (log map),
+with K = diag(K_x, K_y, K_z, K_roll, K_pitch, K_yaw) acting along the axes of the target frame
+(so a primitive's stiffness follows the task frame), the orientation error on SO(3) (log map),
 and D critically damped for the current K and the arm's task-space inertia
-Lambda = (J M^-1 J^T)^-1: D_i = 2 sqrt(K_i Lambda_ii). Pure numpy; the arm's kinematics and
-dynamics arrive in :class:`ArmState` from whichever model the robot side uses.
+Lambda = (J M^-1 J^T)^-1 seen in the target frame: D_i = 2 zeta sqrt(K_i Lambda_ii), zeta = 1.
+Pure numpy; the arm's kinematics and dynamics arrive in :class:`ArmState` from whichever model
+the robot side uses. :class:`SupervisedController` adds the watchdog and the NaN guard.
 """
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -25,13 +28,20 @@ class ArmState:
     rotation: np.ndarray       # tool-centre-point orientation (3, 3)
     jacobian: np.ndarray       # geometric Jacobian of the TCP, [linear; angular] (6, n)
     gravity: np.ndarray        # joint torques that hold the arm against gravity, g(q) (n,)
-    mass_matrix: np.ndarray    # joint-space inertia M(q) (n, n)
+    mass_matrix_inv: np.ndarray  # inverse joint-space inertia M(q)^-1 (n, n)
 
 
 @dataclass(frozen=True)
 class Target:
     position: np.ndarray       # (3,)
     rotation: np.ndarray       # (3, 3)
+
+    @cached_property
+    def rotation6_t(self) -> np.ndarray:
+        """blockdiag(R, R)^T: maps base-frame twists and wrenches into the target frame."""
+        r6 = np.zeros((6, 6))
+        r6[:3, :3] = r6[3:, 3:] = self.rotation.T
+        return r6
 
 
 def orientation_error(rotation: np.ndarray, target: np.ndarray) -> np.ndarray:
@@ -56,18 +66,79 @@ class ImpedanceController:
         self.torque_limit = np.asarray(torque_limit, dtype=float)
         self.damping_ratio = float(damping_ratio)
 
-    def wrench(self, state: ArmState, target: Target, stiffness: np.ndarray) -> np.ndarray:
-        k = np.clip(np.asarray(stiffness, dtype=float), 0.0, self.stiffness_max)
-        j = state.jacobian
+    def _local(self, state: ArmState, target: Target, stiffness) -> tuple[np.ndarray, np.ndarray]:
+        """Control wrench in the target frame, and the Jacobian seen in that frame."""
+        k = np.minimum(np.maximum(stiffness, 0.0), self.stiffness_max)
+        rt6 = target.rotation6_t
+        jl = rt6 @ state.jacobian
         err = np.empty(6)
         err[:3] = state.position - target.position
         err[3:] = orientation_error(state.rotation, target.rotation)
-        xdot = j @ state.qd
-        # task-space inertia Lambda = (J M^-1 J^T)^-1; its diagonal sets the critical damping
-        lam = np.linalg.inv(j @ np.linalg.solve(state.mass_matrix, j.T))
-        d = 2.0 * self.damping_ratio * np.sqrt(k * np.clip(np.diag(lam), 0.0, None))
-        return -k * err - d * xdot
+        err = rt6 @ err
+        # task-space inertia Lambda = (J M^-1 J^T)^-1 in the target frame; its diagonal sets D
+        lam_diag = 1.0 / ((jl @ state.mass_matrix_inv) * jl).sum(axis=1)
+        d = (2.0 * self.damping_ratio) * np.sqrt(k * np.maximum(lam_diag, 0.0))
+        return -k * err - d * (jl @ state.qd), jl
 
-    def update(self, state: ArmState, target: Target, stiffness: np.ndarray) -> np.ndarray:
-        tau = state.jacobian.T @ self.wrench(state, target, stiffness) + state.gravity
-        return np.clip(tau, -self.torque_limit, self.torque_limit)
+    def wrench(self, state: ArmState, target: Target, stiffness) -> np.ndarray:
+        """The control wrench F of eq. 2 in the base frame (g acts in joint space)."""
+        f, _ = self._local(state, target, stiffness)
+        r = target.rotation
+        return np.concatenate([r @ f[:3], r @ f[3:]])
+
+    def update(self, state: ArmState, target: Target, stiffness) -> np.ndarray:
+        """tau = J^T F + g(q), clipped to the joint torque limits."""
+        f, jl = self._local(state, target, stiffness)
+        tau = jl.T @ f                       # J^T R F_local == J^T F
+        tau += state.gravity
+        return np.minimum(np.maximum(tau, -self.torque_limit), self.torque_limit)
+
+
+class SupervisedController:
+    """The impedance law plus what keeps a real arm safe around it.
+
+    * watchdog: with no target for ``watchdog_timeout`` s (or none yet), hold the pose the arm
+      had when the watchdog fired, at ``hold_stiffness``;
+    * NaN guard: a non-finite joint state, target or torque latches a fault; from then on
+      :meth:`command` returns ``None`` (stop commanding) until :meth:`reset`.
+    """
+
+    def __init__(self, law: ImpedanceController, hold_stiffness, watchdog_timeout: float = 0.5):
+        self.law = law
+        self.hold_stiffness = np.asarray(hold_stiffness, dtype=float)
+        self.watchdog_timeout = float(watchdog_timeout)
+        self.reset()
+
+    def reset(self) -> None:
+        self.target: Target | None = None
+        self.stiffness = self.hold_stiffness
+        self.target_time = -np.inf
+        self.hold: Target | None = None
+        self.fault: str | None = None
+
+    @property
+    def holding(self) -> bool:
+        return self.hold is not None
+
+    def set_target(self, target: Target, stiffness, now: float) -> None:
+        k = np.asarray(stiffness, dtype=float)
+        if not (np.all(np.isfinite(target.position)) and np.all(np.isfinite(target.rotation)) and np.all(np.isfinite(k))):
+            self.fault = "non-finite target or stiffness"
+            return
+        self.target, self.stiffness, self.target_time, self.hold = target, k, float(now), None
+
+    def command(self, state: ArmState, now: float) -> np.ndarray | None:
+        if self.fault is None and not math.isfinite(float(state.q.sum() + state.qd.sum())):
+            self.fault = "non-finite joint state"
+        if self.fault is not None:
+            return None
+        if self.target is None or now - self.target_time > self.watchdog_timeout:
+            if self.hold is None:
+                self.hold = Target(state.position.copy(), state.rotation.copy())
+            tau = self.law.update(state, self.hold, self.hold_stiffness)
+        else:
+            tau = self.law.update(state, self.target, self.stiffness)
+        if not math.isfinite(float(tau.sum())):
+            self.fault = "non-finite torque"
+            return None
+        return tau

@@ -16,6 +16,7 @@ import yaml
 
 from . import geometry
 from .geometry import GeometryError
+from .transforms import rpy_to_matrix
 
 _TASK_KEYS = {"description", "peg", "hole", "clearance", "depth", "success_tolerance",
               "peg_length", "curve_tolerance", "nominal_hole_pose"}
@@ -44,14 +45,6 @@ class Pose:
 
     def as_dict(self) -> dict:
         return {"xyz": list(self.xyz), "rpy_deg": [math.degrees(a) for a in self.rpy]}
-
-
-def rpy_to_matrix(rpy) -> np.ndarray:
-    r, p, y = rpy
-    cr, sr, cp, sp, cy, sy = math.cos(r), math.sin(r), math.cos(p), math.sin(p), math.cos(y), math.sin(y)
-    return np.array([[cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
-                     [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
-                     [-sp, cp * sr, cp * cr]])
 
 
 @dataclass(frozen=True)

@@ -3,10 +3,12 @@ from __future__ import annotations
 
 import numpy as np
 from builtin_interfaces.msg import Time
-from geometry_msgs.msg import WrenchStamped
+from geometry_msgs.msg import PoseStamped, WrenchStamped
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
+
+from ..core.transforms import matrix_from_quaternion, quaternion_from_matrix
 
 
 def stamp(seconds: float) -> Time:
@@ -43,13 +45,42 @@ def clock(seconds: float) -> Clock:
 
 def torques(msg: Float64MultiArray, n: int) -> np.ndarray:
     """Joint torques from a command; ValueError naming what is wrong with it."""
-    tau = np.asarray(msg.data, dtype=float)
-    if tau.shape != (n,):
-        raise ValueError(f"effort command has {tau.size} values, expected {n}")
-    if not np.all(np.isfinite(tau)):
-        raise ValueError(f"effort command is not finite: {tau.tolist()}")
-    return tau
+    return vector(msg, n, "effort command")
 
 
 def torque_command(tau) -> Float64MultiArray:
     return Float64MultiArray(data=[float(v) for v in tau])
+
+
+def pose_stamped(position, rotation, seconds: float, frame_id: str = "base_link") -> PoseStamped:
+    msg = PoseStamped()
+    msg.header.stamp = stamp(seconds)
+    msg.header.frame_id = frame_id
+    p, o = msg.pose.position, msg.pose.orientation
+    p.x, p.y, p.z = (float(v) for v in position)
+    o.w, o.x, o.y, o.z = (float(v) for v in quaternion_from_matrix(np.asarray(rotation)))
+    return msg
+
+
+def pose_from_msg(msg: PoseStamped) -> tuple[np.ndarray, np.ndarray]:
+    """(position, rotation); ValueError for a non-finite or zero quaternion."""
+    p, o = msg.pose.position, msg.pose.orientation
+    pos = np.array([p.x, p.y, p.z])
+    quat = np.array([o.w, o.x, o.y, o.z])
+    if not (np.all(np.isfinite(pos)) and np.all(np.isfinite(quat))) or np.linalg.norm(quat) < 1e-9:
+        raise ValueError(f"pose is not finite or has a zero quaternion: {pos.tolist()} {quat.tolist()}")
+    return pos, matrix_from_quaternion(quat)
+
+
+def wrench_from_msg(msg: WrenchStamped) -> np.ndarray:
+    f, t = msg.wrench.force, msg.wrench.torque
+    return np.array([f.x, f.y, f.z, t.x, t.y, t.z])
+
+
+def vector(msg: Float64MultiArray, n: int, what: str) -> np.ndarray:
+    v = np.asarray(msg.data, dtype=float)
+    if v.shape != (n,):
+        raise ValueError(f"{what} has {v.size} values, expected {n}")
+    if not np.all(np.isfinite(v)):
+        raise ValueError(f"{what} is not finite: {v.tolist()}")
+    return v

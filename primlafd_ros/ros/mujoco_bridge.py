@@ -11,7 +11,9 @@ Publishes ``joint_states`` (sensor_msgs/JointState), ``ft_sensor/wrench``
 
 ``~/reset`` (std_srvs/Trigger) starts a trial with the ``task`` and ``seed`` parameters; an
 unknown task is refused with a message and the current trial goes on. ``~/stats`` (Trigger)
-answers JSON counters: steps, misses, rejected commands, sim time.
+answers JSON counters: steps, misses, rejected commands, sim time. ``~/evaluate`` (Trigger) is
+the simulation's ground truth for evaluation only (a real cell has none): success = the peg
+seated in the true hole, and the tip position in the true hole frame.
 """
 from __future__ import annotations
 
@@ -19,7 +21,7 @@ import json
 import time
 
 import rclpy
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import QoSProfile
 from rosgraph_msgs.msg import Clock
@@ -30,10 +32,12 @@ from std_srvs.srv import Trigger
 
 from ..core.tasks import TaskError, TaskLibrary
 from ..sim.simulator import SimulationError, Simulator
-from . import messages
+from . import messages, node_main
 
 
 class MujocoBridge(Node):
+    EVENTS_EXECUTOR = True   # no timers; one message in, one out, 1000 times a second
+
     def __init__(self, **kwargs):
         super().__init__("mujoco_bridge", **kwargs)
         self.declare_parameter("task", "round")
@@ -52,6 +56,7 @@ class MujocoBridge(Node):
         self.create_subscription(Float64MultiArray, "effort_controller/commands", self.on_command, qos)
         self.create_service(Trigger, "~/reset", self.on_reset)
         self.create_service(Trigger, "~/stats", self.on_stats)
+        self.create_service(Trigger, "~/evaluate", self.on_evaluate)
         self.steps = self.misses = self.rejected = 0
         self.command = None            # last accepted torque; None = brakes on
         self._cache_parameters()
@@ -127,6 +132,12 @@ class MujocoBridge(Node):
                                        "seed": self.sim.info.seed, "brakes": self.command is None})
         return response
 
+    def on_evaluate(self, request, response):
+        response.success = self.sim.success()
+        response.message = json.dumps({"success": response.success, "time": self.sim.time,
+                                       "tip_in_hole": self.sim.tip_in_true_hole().tolist()})
+        return response
+
     # ------------------------------------------------------------------ loop
     def spin(self, executor: SingleThreadedExecutor) -> None:
         """Lock-step: wait for torques, time out after ``step_timeout``. Real-time: pace steps."""
@@ -149,23 +160,7 @@ class MujocoBridge(Node):
 
 
 def main(args=None) -> None:
-    rclpy.init(args=args)
-    executor = SingleThreadedExecutor()
-    node = None
-    try:
-        node = MujocoBridge()
-        executor.add_node(node)
-        node.spin(executor)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except TaskError as exc:   # a bad startup task/tasks file: one clear line, no traceback
-        print(f"mujoco_bridge: {exc}")
-        raise SystemExit(2)
-    finally:
-        if node is not None:
-            node.destroy_node()
-        if rclpy.ok():
-            rclpy.shutdown()
+    node_main.run(MujocoBridge, "mujoco_bridge", args)
 
 
 if __name__ == "__main__":

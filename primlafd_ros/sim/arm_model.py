@@ -13,13 +13,20 @@ from ..core.impedance import ArmState
 
 
 class MujocoArmModel:
+    @classmethod
+    def for_task(cls, task) -> "MujocoArmModel":
+        """The arm holding this task's peg (the TCP is the peg tip)."""
+        from .scene import build_scene
+        return cls(mujoco.MjModel.from_xml_string(build_scene(task).xml))
+
     def __init__(self, model: mujoco.MjModel, tcp_site: str = "peg_tip"):
         self.model = model
         self.data = mujoco.MjData(model)
         self.site = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, tcp_site)
         self._jp = np.zeros((3, model.nv))
         self._jr = np.zeros((3, model.nv))
-        self._m = np.zeros((model.nv, model.nv))
+        self._minv = np.zeros((model.nv, model.nv))
+        self._eye = np.eye(model.nv)
         # gravity torques come from mj_rne at zero velocity; keep a zero-velocity buffer
         self._g = np.zeros(model.nv)
 
@@ -31,10 +38,11 @@ class MujocoArmModel:
         mujoco.mj_comPos(m, d)
         mujoco.mj_crb(m, d)
         mujoco.mj_jacSite(m, d, self._jp, self._jr, self.site)
-        mujoco.mj_fullM(m, d, self._m)
+        mujoco.mj_factorM(m, d)
+        mujoco.mj_solveM(m, d, self._minv, self._eye)   # M^-1 from the sparse LDL factor
         mujoco.mj_rne(m, d, 0, self._g)      # bias at zero velocity = gravity torques
         return ArmState(q=np.array(q, dtype=float), qd=np.array(qd, dtype=float),
                         position=d.site_xpos[self.site].copy(),
                         rotation=d.site_xmat[self.site].reshape(3, 3).copy(),
                         jacobian=np.vstack([self._jp, self._jr]),
-                        gravity=self._g.copy(), mass_matrix=self._m.copy())
+                        gravity=self._g.copy(), mass_matrix_inv=self._minv.copy())

@@ -53,12 +53,15 @@ class ForceTorqueSensor:
         self.tool_mass = float(tool_mass)
         self.com = np.asarray(tool_com_in_sensor, dtype=float)
         self.gravity = np.asarray(gravity, dtype=float)
+        self._weight = self.tool_mass * self.gravity
+        cx, cy, cz = self.com
+        # [force; torque about the sensor origin] = W f, with f the weight in the sensor frame
+        self._w = np.array([[1, 0, 0], [0, 1, 0], [0, 0, 1], [0, -cz, cy], [cz, 0, -cx], [-cy, cx, 0]], float)
         self.filter = ButterworthLowPass(cutoff_hz, sample_hz)
         self.wrench = np.zeros(6)
 
     def weight_in_sensor(self, r_world_sensor: np.ndarray) -> np.ndarray:
-        f = r_world_sensor.T @ (self.tool_mass * self.gravity)
-        return np.concatenate([f, np.cross(self.com, f)])
+        return self._w @ (r_world_sensor.T @ self._weight)
 
     def contact(self, reading: np.ndarray, r_world_sensor: np.ndarray) -> np.ndarray:
         """Unfiltered contact wrench from one reading."""

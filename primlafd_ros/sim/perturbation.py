@@ -8,7 +8,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..core.tasks import Pose, rpy_to_matrix
+from ..core.tasks import Pose
+from ..core.transforms import rpy_to_matrix
 
 
 @dataclass(frozen=True)

@@ -71,8 +71,9 @@ class _World:
         self.plate_geoms = [g for g in range(m.ngeom) if m.geom_bodyid[g] == name(mujoco.mjtObj.mjOBJ_BODY, "hole")]
         fs = name(mujoco.mjtObj.mjOBJ_SENSOR, "ft_force")
         ts = name(mujoco.mjtObj.mjOBJ_SENSOR, "ft_torque")
-        self.force_adr = slice(m.sensor_adr[fs], m.sensor_adr[fs] + 3)
-        self.torque_adr = slice(m.sensor_adr[ts], m.sensor_adr[ts] + 3)
+        if m.sensor_adr[ts] != m.sensor_adr[fs] + 3:
+            raise SimulationError("the F/T sensor's force and torque must be adjacent in sensordata")
+        self.ft_adr = slice(m.sensor_adr[fs], m.sensor_adr[fs] + 6)
         # tool centre of mass in the sensor frame (tool body frame == sensor site frame)
         mujoco.mj_forward(m, self.data)
         r = self.data.site_xmat[self.sensor_site].reshape(3, 3)
@@ -146,13 +147,13 @@ class Simulator:
             tau = np.asarray(torques, dtype=float)
             if tau.shape != (w.nq,):
                 raise SimulationError(f"expected {w.nq} joint torques, got shape {tau.shape}")
-            if not np.all(np.isfinite(tau)):
+            if not math.isfinite(float(tau.sum())):
                 raise SimulationError(f"joint torques must be finite, got {tau.tolist()}")
             np.clip(tau, -w.torque_limit, w.torque_limit, out=d.ctrl)
             mujoco.mj_step(m, d)
-            if not np.all(np.isfinite(d.qpos)):
+            if not math.isfinite(float(d.qpos.sum())):
                 raise SimulationError("simulation state became NaN; reset the trial")
-            self._hold_q = d.qpos.copy()
+            self._hold_q[:] = d.qpos
         self._sensor.update(self._reading(), self._sensor_rotation())
         return self.state()
 
@@ -179,7 +180,7 @@ class Simulator:
 
     def _reading(self) -> np.ndarray:
         w = self.world
-        return np.concatenate([w.data.sensordata[w.force_adr], w.data.sensordata[w.torque_adr]])
+        return w.data.sensordata[w.ft_adr]
 
     def _sensor_rotation(self) -> np.ndarray:
         w = self.world

@@ -1,0 +1,31 @@
+# Hand-found primitive parameters per task (what a practitioner tunes by hand, paper §1).
+# They show every task is solvable within Table 1; learning starts from the Table-1 box, not here.
+round: &printed
+  contact_displacement: 0.03
+  contact_force_threshold: 3.0
+  search_amplitude_x: 0.007
+  search_amplitude_y: 0.007
+  search_frequency: 0.06
+  yaw_frequency: 0.6
+  search_depth: 0.012
+  search_exit_depth: 0.005
+  search_stiffness_x: 600.0
+  search_stiffness_y: 600.0
+  search_stiffness_z: 400.0
+  search_stiffness_roll: 10.0
+  search_stiffness_pitch: 10.0
+  search_stiffness_yaw: 3.0
+  insertion_depth: 0.04
+  insertion_stiffness_x: 600.0
+  insertion_stiffness_y: 600.0
+  insertion_stiffness_z: 600.0
+  insertion_stiffness_roll: 0.5
+  insertion_stiffness_pitch: 0.5
+  insertion_stiffness_yaw: 0.5
+triangle: *printed
+parallelogram: *printed
+rectangle: *printed
+hexadecagon: *printed
+ellipse: *printed
+rj45: *printed
+waterproof: *printed

@@ -1,0 +1,181 @@
+"""The 21 learnable primitive parameters of the paper's Table 1, by name, with units and ranges.
+
+| symbol       | name                          | unit   | range            | primitive        |
+|--------------|-------------------------------|--------|------------------|------------------|
+| delta        | contact_displacement          | m      | [0, 0.1]         | move until contact (eq. 5) |
+| eta          | contact_force_threshold       | N      | [1, 10]          | move until contact |
+| A            | search_amplitude_x            | m      | [0, 0.02]        | search (eq. 6)   |
+| B            | search_amplitude_y            | m      | [0, 0.02]        | search           |
+| n1/T         | search_frequency              | 1/s    | [0, 0.2]         | search           |
+| n2/T         | yaw_frequency                 | 1/s    | [0, 2.0]         | search           |
+| gamma        | search_depth                  | m      | [0, 0.02]        | search           |
+| zeta         | search_exit_depth             | m      | [0, 0.02]        | search           |
+| k_search     | search_stiffness_{x..yaw}     | N/m, N m/rad | [0, 600] x3, [0, 40] x3 | search |
+| lambda       | insertion_depth               | m      | [0, 0.05]        | insertion (eq. 7) |
+| k_insertion  | insertion_stiffness_{x..yaw}  | N/m, N m/rad | [0, 600] x3, [0, 40] x3 | insertion |
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Iterable, Mapping
+
+import numpy as np
+import yaml
+
+AXES = ("x", "y", "z", "roll", "pitch", "yaw")
+
+
+class ParameterError(ValueError):
+    """A parameter set that is incomplete, unknown, non-finite or outside its range."""
+
+
+@dataclass(frozen=True)
+class ParameterSpec:
+    name: str
+    symbol: str
+    unit: str
+    low: float
+    high: float
+    description: str
+
+
+def _stiffness(prefix: str, symbol: str, what: str) -> list[ParameterSpec]:
+    return [ParameterSpec(f"{prefix}_{a}", f"{symbol}_{a}", "N/m" if i < 3 else "N m/rad",
+                          0.0, 600.0 if i < 3 else 40.0, f"{what} stiffness along {a}")
+            for i, a in enumerate(AXES)]
+
+
+#: Table 1, in the order of the paper's columns (this is also the vector order)
+TABLE_1: tuple[ParameterSpec, ...] = tuple([
+    ParameterSpec("contact_displacement", "delta", "m", 0.0, 0.1, "how far to move down looking for the plate"),
+    ParameterSpec("contact_force_threshold", "eta", "N", 1.0, 10.0, "contact force that ends the approach"),
+    ParameterSpec("search_amplitude_x", "A", "m", 0.0, 0.02, "Lissajous amplitude along x"),
+    ParameterSpec("search_amplitude_y", "B", "m", 0.0, 0.02, "Lissajous amplitude along y"),
+    ParameterSpec("search_frequency", "n1/T", "1/s", 0.0, 0.2, "Lissajous base frequency"),
+    ParameterSpec("yaw_frequency", "n2/T", "1/s", 0.0, 2.0, "yaw oscillation frequency"),
+    ParameterSpec("search_depth", "gamma", "m", 0.0, 0.02, "how far below the contact the search target lies"),
+    ParameterSpec("search_exit_depth", "zeta", "m", 0.0, 0.02, "z drop that ends the search"),
+    *_stiffness("search_stiffness", "k_search", "search"),
+    ParameterSpec("insertion_depth", "lambda", "m", 0.0, 0.05, "how far the insertion target goes down"),
+    *_stiffness("insertion_stiffness", "k_insertion", "insertion"),
+])
+SPECS: dict[str, ParameterSpec] = {s.name: s for s in TABLE_1}
+NAMES: tuple[str, ...] = tuple(SPECS)
+LOW = np.array([s.low for s in TABLE_1])
+HIGH = np.array([s.high for s in TABLE_1])
+assert len(TABLE_1) == 21
+
+
+def validate(name: str, value) -> float:
+    """One parameter, checked against its Table-1 range; the error names it and its range."""
+    if name not in SPECS:
+        raise ParameterError(f"unknown parameter {name!r}; known: {', '.join(NAMES)}")
+    s = SPECS[name]
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise ParameterError(f"{name} must be a number, got {value!r}") from None
+    if not math.isfinite(v):
+        raise ParameterError(f"{name} must be finite, got {value!r}")
+    if not s.low <= v <= s.high:
+        raise ParameterError(f"{name} = {v:g} {s.unit} is outside its Table-1 range [{s.low:g}, {s.high:g}] {s.unit}")
+    return v
+
+
+class PrimitiveParams(Mapping[str, float]):
+    """An immutable, validated set of all 21 parameters; a mapping name -> value."""
+
+    __slots__ = ("_v",)
+
+    def __init__(self, values: Mapping[str, float]):
+        missing = [n for n in NAMES if n not in values]
+        if missing:
+            raise ParameterError(f"missing parameter(s): {', '.join(missing)}")
+        extra = [n for n in values if n not in SPECS]
+        if extra:
+            raise ParameterError(f"unknown parameter(s): {', '.join(map(str, extra))}; known: {', '.join(NAMES)}")
+        self._v = np.array([validate(n, values[n]) for n in NAMES])
+
+    # mapping protocol
+    def __getitem__(self, name: str) -> float:
+        try:
+            return float(self._v[NAMES.index(name)])
+        except ValueError:
+            raise KeyError(name) from None
+
+    def __iter__(self):
+        return iter(NAMES)
+
+    def __len__(self) -> int:
+        return len(NAMES)
+
+    def __getattr__(self, name: str) -> float:
+        if name in SPECS:
+            return float(self._v[NAMES.index(name)])
+        raise AttributeError(name)
+
+    def __repr__(self) -> str:
+        return "PrimitiveParams(" + ", ".join(f"{n}={v:g}" for n, v in zip(NAMES, self._v)) + ")"
+
+    def __eq__(self, other) -> bool:
+        return isinstance(other, PrimitiveParams) and np.array_equal(self._v, other._v)
+
+    __hash__ = None
+
+    # vector <-> named
+    def vector(self) -> np.ndarray:
+        return self._v.copy()
+
+    @classmethod
+    def from_vector(cls, v: Iterable[float]) -> "PrimitiveParams":
+        v = np.asarray(list(v), dtype=float)
+        if v.shape != (len(NAMES),):
+            raise ParameterError(f"expected a vector of {len(NAMES)} parameters, got shape {v.shape}")
+        return cls(dict(zip(NAMES, v)))
+
+    @classmethod
+    def mid_range(cls) -> "PrimitiveParams":
+        return cls.from_vector((LOW + HIGH) / 2)
+
+    def stiffness(self, prefix: str) -> np.ndarray:
+        return np.array([self[f"{prefix}_{a}"] for a in AXES])
+
+    @property
+    def search_stiffness(self) -> np.ndarray:
+        return self.stiffness("search_stiffness")
+
+    @property
+    def insertion_stiffness(self) -> np.ndarray:
+        return self.stiffness("insertion_stiffness")
+
+    def replace(self, **changes) -> "PrimitiveParams":
+        return PrimitiveParams({**dict(self.items()), **changes})
+
+    # YAML
+    def as_dict(self) -> dict[str, float]:
+        return {n: float(v) for n, v in zip(NAMES, self._v)}
+
+    def save(self, path: str | Path) -> None:
+        Path(path).write_text(yaml.safe_dump(self.as_dict(), sort_keys=False))
+
+    @classmethod
+    def load(cls, path: str | Path, key: str | None = None) -> "PrimitiveParams":
+        """Load a flat name: value mapping, or the entry ``key`` of a mapping of such sets."""
+        try:
+            doc = yaml.safe_load(Path(path).read_text())
+        except OSError as exc:
+            raise ParameterError(f"cannot read parameter file {path}: {exc.strerror}") from None
+        except yaml.YAMLError as exc:
+            raise ParameterError(f"parameter file {path} is not valid YAML: {exc}") from None
+        if key is not None:
+            if not isinstance(doc, dict) or key not in doc:
+                raise ParameterError(f"parameter file {path} has no entry {key!r}")
+            doc = doc[key]
+        if not isinstance(doc, dict):
+            raise ParameterError(f"parameter file {path}: expected a mapping of parameter names to values")
+        try:
+            return cls(doc)
+        except ParameterError as exc:
+            raise ParameterError(f"{path}: {exc}") from None

@@ -1,0 +1,301 @@
+"""The insertion policy of paper §3.2: a state machine of four motion primitives.
+
+Each primitive is a desired-trajectory generator f, an exit condition h and a stiffness k
+(expressed in the task frame = the *nominal* hole frame, z up, origin on the plate's top face):
+
+1. free-space alignment (eq. 4): linear interpolation u(x_enter, x_target) to ``approach_height``
+   above the nominal hole, k = k_max; exits when ||x - x_target|| < sigma.
+2. move until contact (eq. 5): u(x_enter, x_enter - [0, 0, delta]), k = k_max; exits when the
+   contact force along the task z exceeds eta.
+3. Lissajous search (eq. 6): x_enter + [A sin(2 pi a n1/T t), B sin(2 pi b n1/T t), -gamma,
+   0, 0, phi sin(2 pi n2/T t)], a = 7, b = 6, phi = 6 deg, k = k_search; exits when the peg has
+   dropped more than zeta below its entry height.
+4. compliant insertion (eq. 7): u(x_enter, x_enter - [0, 0, lambda]), k = k_insertion; exits on
+   the task's success condition: the tip has gone the task's depth below the contact surface
+   found in (2) and has stopped descending (it rests on the seat).
+
+The machine runs at 10 Hz: ``step(observation, t) -> Command`` and records why each primitive
+ended (:class:`PrimitiveRecord`). The episode also ends on a time limit, or when a primitive
+cannot finish (no contact within delta, alignment not reached).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .params import PrimitiveParams
+from .tasks import Task
+from .transforms import rpy_to_matrix
+
+# Table-1 maxima: "the highest stiffness values along each axis" (k_max of eq. 4-5)
+K_MAX = np.array([600.0, 600.0, 600.0, 40.0, 40.0, 40.0])
+LISSAJOUS_A, LISSAJOUS_B = 7, 6
+YAW_AMPLITUDE = math.radians(6.0)   # phi: the largest yaw error of the estimated hole pose
+
+
+@dataclass(frozen=True)
+class PolicyConfig:
+    """Fixed (not learned) settings of the primitives."""
+
+    approach_height: float = 0.010     # alignment target above the nominal hole's top face, m
+    alignment_speed: float = 0.10      # m/s along u(.,.) of eq. 4
+    alignment_tolerance: float = 0.001  # sigma of eq. 4, m
+    alignment_timeout: float = 5.0     # s
+    contact_speed: float = 0.02        # m/s along u(.,.) of eq. 5
+    contact_settle: float = 1.0        # s after the end of eq. 5's trajectory before "no contact"
+    insertion_speed: float = 0.02      # m/s along u(.,.) of eq. 7
+    seated_still_time: float = 0.3     # s without descent that counts as resting on the seat
+    seated_still_speed: float = 0.002  # m/s
+    time_limit: float = 20.0           # s, the whole episode
+    rate: float = 10.0                 # Hz
+    k_max: tuple = tuple(K_MAX)
+
+
+@dataclass(frozen=True)
+class Observation:
+    """What the policy sees, in the robot base frame: TCP pose and the F/T wrench."""
+
+    position: np.ndarray
+    rotation: np.ndarray
+    wrench: np.ndarray                 # sensor frame, contact wrench on the tool
+
+
+@dataclass(frozen=True)
+class Command:
+    """A target for the impedance controller, in the robot base frame."""
+
+    position: np.ndarray
+    rotation: np.ndarray
+    stiffness: np.ndarray              # diagonal, in the target's frame
+
+
+@dataclass
+class PrimitiveRecord:
+    name: str
+    t_enter: float
+    t_exit: float | None = None
+    reason: str | None = None
+
+
+def yaw_of(r: np.ndarray) -> float:
+    return math.atan2(r[1, 0], r[0, 0])
+
+
+def rot_z(a: float) -> np.ndarray:
+    return rpy_to_matrix((0.0, 0.0, a))
+
+
+@dataclass
+class TaskObservation:
+    """An observation expressed in the task (nominal hole) frame."""
+
+    t: float
+    position: np.ndarray
+    rotation: np.ndarray
+    force: np.ndarray                  # contact force on the tool, task frame
+
+
+class Primitive:
+    """A desired-trajectory generator, an exit condition and a stiffness."""
+
+    name = "primitive"
+
+    def enter(self, obs: TaskObservation) -> None:
+        self.t0 = obs.t
+        self.p0 = obs.position.copy()
+
+    def target(self, obs: TaskObservation) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        raise NotImplementedError
+
+    def exit(self, obs: TaskObservation) -> str | None:
+        """A termination reason, or None to go on."""
+        raise NotImplementedError
+
+
+def _interpolate(p0: np.ndarray, p1: np.ndarray, elapsed: float, speed: float) -> tuple[np.ndarray, bool]:
+    """u(x_enter, x_target): linear interpolation at ``speed``; also whether it has arrived."""
+    dist = float(np.linalg.norm(p1 - p0))
+    if dist < 1e-12 or elapsed * speed >= dist:
+        return p1.copy(), True
+    return p0 + (p1 - p0) * (elapsed * speed / dist), False
+
+
+class FreeSpaceAlignment(Primitive):
+    name = "alignment"
+
+    def __init__(self, config: PolicyConfig):
+        self.c = config
+        self.goal = np.array([0.0, 0.0, config.approach_height])
+
+    def enter(self, obs):
+        super().enter(obs)
+        self.yaw0 = yaw_of(obs.rotation)
+
+    def target(self, obs):
+        p, arrived = _interpolate(self.p0, self.goal, obs.t - self.t0, self.c.alignment_speed)
+        frac = 1.0 if arrived else float(np.linalg.norm(p - self.p0) / max(1e-12, np.linalg.norm(self.goal - self.p0)))
+        return p, rot_z((1.0 - frac) * self.yaw0), np.asarray(self.c.k_max)
+
+    def exit(self, obs):
+        if np.linalg.norm(obs.position - self.goal) < self.c.alignment_tolerance and abs(yaw_of(obs.rotation)) < math.radians(1.0):
+            return "aligned"
+        if obs.t - self.t0 > self.c.alignment_timeout:
+            return "alignment_timeout"
+        return None
+
+
+class MoveUntilContact(Primitive):
+    name = "contact"
+
+    def __init__(self, params: PrimitiveParams, config: PolicyConfig):
+        self.delta, self.eta, self.c = params.contact_displacement, params.contact_force_threshold, config
+
+    def target(self, obs):
+        goal = self.p0 - np.array([0.0, 0.0, self.delta])
+        p, self._arrived = _interpolate(self.p0, goal, obs.t - self.t0, self.c.contact_speed)
+        return p, np.eye(3), np.asarray(self.c.k_max)
+
+    def exit(self, obs):
+        if obs.force[2] > self.eta:
+            return "contact"
+        travel = self.delta / self.c.contact_speed if self.c.contact_speed > 0 else 0.0
+        if obs.t - self.t0 > travel + self.c.contact_settle:
+            return "no_contact"
+        return None
+
+
+class LissajousSearch(Primitive):
+    name = "search"
+
+    def __init__(self, params: PrimitiveParams):
+        p = params
+        self.a_x, self.a_y = p.search_amplitude_x, p.search_amplitude_y
+        self.f1, self.f2 = p.search_frequency, p.yaw_frequency
+        self.gamma, self.zeta = p.search_depth, p.search_exit_depth
+        self.k = p.search_stiffness
+        self.yaw = 0.0
+
+    def target(self, obs):
+        tau = obs.t - self.t0
+        w = 2 * math.pi * self.f1 * tau
+        offset = np.array([self.a_x * math.sin(LISSAJOUS_A * w), self.a_y * math.sin(LISSAJOUS_B * w), -self.gamma])
+        self.yaw = YAW_AMPLITUDE * math.sin(2 * math.pi * self.f2 * tau)
+        return self.p0 + offset, rot_z(self.yaw), self.k
+
+    def exit(self, obs):
+        return "hole_found" if self.p0[2] - obs.position[2] > self.zeta else None
+
+
+class CompliantInsertion(Primitive):
+    name = "insertion"
+
+    def __init__(self, params: PrimitiveParams, task: Task, config: PolicyConfig):
+        self.lam, self.k, self.task, self.c = params.insertion_depth, params.insertion_stiffness, task, config
+        self.surface_z = 0.0
+        self.yaw = 0.0
+
+    def enter(self, obs):
+        super().enter(obs)
+        self._still_since = None
+        self._last = (obs.t, obs.position[2])
+
+    def target(self, obs):
+        goal = self.p0 - np.array([0.0, 0.0, self.lam])
+        p, _ = _interpolate(self.p0, goal, obs.t - self.t0, self.c.insertion_speed)
+        return p, rot_z(self.yaw), self.k
+
+    def exit(self, obs):
+        t_prev, z_prev = self._last
+        self._last = (obs.t, obs.position[2])
+        speed = (z_prev - obs.position[2]) / max(1e-9, obs.t - t_prev)
+        depth = self.surface_z - obs.position[2]
+        if depth >= self.task.depth - self.task.success_tolerance and speed < self.c.seated_still_speed:
+            self._still_since = obs.t if self._still_since is None else self._still_since
+            if obs.t - self._still_since >= self.c.seated_still_time - 1e-9:
+                return "seated"
+        else:
+            self._still_since = None
+        return None
+
+
+class InsertionPolicy:
+    """The primitive state machine; ``step(observation, t) -> Command`` at 10 Hz."""
+
+    SEQUENCE = ("alignment", "contact", "search", "insertion")
+
+    def __init__(self, params: PrimitiveParams, task: Task, config: PolicyConfig | None = None,
+                 sensor_in_tcp: np.ndarray | None = None):
+        self.params, self.task, self.config = params, task, config or PolicyConfig()
+        self.hole = task.nominal_hole_pose.matrix()      # the robot only knows the nominal pose
+        # the F/T sensor frame relative to the TCP (flange z points toward the peg, TCP z away)
+        self.sensor_in_tcp = np.diag([1.0, -1.0, -1.0]) if sensor_in_tcp is None else sensor_in_tcp
+        self.reset()
+
+    def reset(self) -> None:
+        c = self.config
+        self.primitives = {"alignment": FreeSpaceAlignment(c), "contact": MoveUntilContact(self.params, c),
+                           "search": LissajousSearch(self.params),
+                           "insertion": CompliantInsertion(self.params, self.task, c)}
+        self.index = -1
+        self.records: list[PrimitiveRecord] = []
+        self.done = False
+        self.termination: str | None = None
+        self.t_start: float | None = None
+        self.last_command: Command | None = None
+
+    @property
+    def active(self) -> str:
+        return "done" if self.done else (self.SEQUENCE[self.index] if self.index >= 0 else "idle")
+
+    @property
+    def succeeded(self) -> bool:
+        return self.termination == "seated"
+
+    def to_task(self, obs: Observation, t: float) -> TaskObservation:
+        r_h, p_h = self.hole[:3, :3], self.hole[:3, 3]
+        f_base = obs.rotation @ self.sensor_in_tcp @ np.asarray(obs.wrench[:3])
+        return TaskObservation(t=t, position=r_h.T @ (np.asarray(obs.position) - p_h),
+                               rotation=r_h.T @ obs.rotation, force=r_h.T @ f_base)
+
+    def _enter(self, index: int, tobs: TaskObservation) -> None:
+        self.index = index
+        prim = self.primitives[self.SEQUENCE[index]]
+        prim.enter(tobs)
+        if prim.name == "insertion":      # the search began where the peg touched the plate
+            search = self.primitives["search"]
+            prim.surface_z, prim.yaw = search.p0[2], search.yaw
+        self.records.append(PrimitiveRecord(prim.name, tobs.t))
+
+    def _finish(self, reason: str, t: float) -> None:
+        if self.records and self.records[-1].t_exit is None:
+            self.records[-1].t_exit, self.records[-1].reason = t, reason
+        self.done, self.termination = True, reason
+
+    def step(self, obs: Observation, t: float) -> Command:
+        tobs = self.to_task(obs, t)
+        if self.t_start is None:
+            self.t_start = t
+            self._enter(0, tobs)
+        if not self.done:
+            prim = self.primitives[self.SEQUENCE[self.index]]
+            reason = prim.exit(tobs)
+            if reason is not None:
+                self.records[-1].t_exit, self.records[-1].reason = t, reason
+                if reason in ("aligned", "contact", "hole_found"):
+                    self._enter(self.index + 1, tobs)
+                else:
+                    self._finish(reason, t)
+            if not self.done and t - self.t_start >= self.config.time_limit - 1e-9:
+                self._finish("time_limit", t)
+        if self.done and self.last_command is not None:
+            return self.last_command                   # hold the last target
+        prim = self.primitives[self.SEQUENCE[self.index]]
+        p, r, k = prim.target(tobs)
+        r_h, p_h = self.hole[:3, :3], self.hole[:3, 3]
+        self.last_command = Command(position=r_h @ p + p_h, rotation=r_h @ r, stiffness=np.asarray(k, dtype=float))
+        return self.last_command
+
+    def elapsed(self, t: float) -> float:
+        return 0.0 if self.t_start is None else t - self.t_start

@@ -1,0 +1,130 @@
+"""One insertion episode, in-process: Simulator + impedance controller + primitive policy.
+
+The very objects the ROS nodes wrap (``core.impedance.SupervisedController``,
+``core.primitives.InsertionPolicy``, ``sim.arm_model.MujocoArmModel``), called in one loop with no
+DDS: the controller at 1 kHz on every joint state, the policy at 10 Hz on sim time.
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import asdict, dataclass, field
+
+import numpy as np
+
+from .core.impedance import ImpedanceController, SupervisedController, Target
+from .core.params import PrimitiveParams
+from .core.transforms import quaternion_from_matrix
+from .core.primitives import K_MAX, Observation, InsertionPolicy, PolicyConfig
+from .sim.arm_model import MujocoArmModel
+from .sim.simulator import RobotState, Simulator
+
+
+def make_controller(torque_limit, watchdog_timeout: float = 0.5) -> SupervisedController:
+    """The product's controller: eq. 2 with stiffness clamped to k_max (Table-1 maxima)."""
+    return SupervisedController(ImpedanceController(K_MAX, torque_limit), K_MAX, watchdog_timeout)
+
+
+@dataclass
+class Trajectory:
+    """The episode at the policy's 10 Hz: time, TCP pose in the true hole frame, wrench, primitive."""
+
+    time: list = field(default_factory=list)
+    position: list = field(default_factory=list)     # TCP position in the hole frame, m
+    quaternion: list = field(default_factory=list)   # TCP orientation in the hole frame, wxyz
+    wrench: list = field(default_factory=list)       # sensor frame, N / N m
+    primitive: list = field(default_factory=list)
+
+    def append(self, t: float, hole: np.ndarray, state_pose: tuple, wrench: np.ndarray, primitive: str):
+        p, r = state_pose
+        rh, ph = hole[:3, :3], hole[:3, 3]
+        q = quaternion_from_matrix(rh.T @ r)
+        self.time.append(float(t))
+        self.position.append((rh.T @ (p - ph)).tolist())
+        self.quaternion.append(q.tolist())
+        self.wrench.append(np.asarray(wrench, dtype=float).tolist())
+        self.primitive.append(primitive)
+
+    def __len__(self) -> int:
+        return len(self.time)
+
+
+@dataclass
+class EpisodeResult:
+    task: str
+    seed: int
+    success: bool            # ground truth: the peg seated in the true hole at the end
+    duration_s: float        # sim time from the start to the end of the episode
+    termination: str         # why the policy ended: seated | no_contact | time_limit | ...
+    primitives: list         # [{name, t_enter, t_exit, reason}]
+    wall_s: float
+    sim_s: float
+    trajectory: Trajectory = field(repr=False, default_factory=Trajectory)
+    final_tip_in_hole: list = field(default_factory=list)
+
+    @property
+    def rtf(self) -> float:
+        return self.sim_s / self.wall_s if self.wall_s > 0 else float("inf")
+
+    def summary(self) -> dict:
+        d = {k: v for k, v in asdict(self).items() if k != "trajectory"}
+        d["rtf"] = round(self.rtf, 2)
+        d["duration_s"] = round(self.duration_s, 3)
+        d["wall_s"] = round(self.wall_s, 3)
+        return d
+
+
+class EpisodeRunner:
+    """Runs episodes on one Simulator, keeping compiled worlds and arm models between them."""
+
+    def __init__(self, sim: Simulator | None = None, config: PolicyConfig | None = None):
+        self.sim = sim or Simulator()
+        self.config = config or PolicyConfig()
+        self._arms: dict[str, MujocoArmModel] = {}
+
+    def arm(self, task: str) -> MujocoArmModel:
+        if task not in self._arms:
+            self._arms[task] = MujocoArmModel(self.sim.world_for(task).model)
+        return self._arms[task]
+
+    def run(self, task: str, params: PrimitiveParams, seed: int, record: bool = True) -> EpisodeResult:
+        sim, cfg = self.sim, self.config
+        info = sim.reset(task, seed)
+        arm = self.arm(task)
+        controller = make_controller(sim.world.torque_limit)
+        policy = InsertionPolicy(params, info.task, cfg)
+        hole = sim.true_hole_pose()
+        traj = Trajectory()
+        every = int(round(1.0 / (cfg.rate * sim.dt)))
+        max_steps = int(round((cfg.time_limit + 1.0) / sim.dt))
+        state: RobotState = sim.state()
+        t_wall = time.perf_counter()
+        t0 = state.time
+        termination = None
+        for k in range(max_steps):
+            arm_state = arm.state(state.q, state.qd)
+            if k % every == 0:
+                cmd = policy.step(Observation(arm_state.position, arm_state.rotation, state.wrench), state.time)
+                if record:
+                    traj.append(state.time, hole, (arm_state.position, arm_state.rotation), state.wrench, policy.active)
+                if policy.done:
+                    termination = policy.termination
+                    break
+                controller.set_target(Target(cmd.position, cmd.rotation), cmd.stiffness, state.time)
+            tau = controller.command(arm_state, state.time)
+            if tau is None:
+                termination = f"fault: {controller.fault}"
+                break
+            state = sim.step(tau)
+        else:
+            termination = "time_limit"
+        wall = time.perf_counter() - t_wall
+        return EpisodeResult(task=task, seed=int(seed), success=sim.success(), duration_s=state.time - t0,
+                             termination=termination or "time_limit",
+                             primitives=[asdict(r) for r in policy.records], wall_s=wall, sim_s=state.time - t0,
+                             trajectory=traj, final_tip_in_hole=sim.tip_in_true_hole().tolist())
+
+
+def run_episode(task: str, params: PrimitiveParams, seed: int, sim: Simulator | None = None,
+                config: PolicyConfig | None = None) -> EpisodeResult:
+    """``run_episode(task, params, seed) -> EpisodeResult`` (a one-off runner)."""
+    return EpisodeRunner(sim, config).run(task, params, seed)

@@ -1,0 +1,72 @@
+"""A small rclpy client for driving the graph from a script, the CLI or a test: its own context,
+node and SingleThreadedExecutor; service calls and parameter sets with timeouts that raise a
+clear error naming the node that stopped answering."""
+from __future__ import annotations
+
+import os
+import time
+
+import rclpy
+from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
+from rcl_interfaces.srv import SetParameters
+from rclpy.executors import SingleThreadedExecutor
+
+
+class NodeNotAnswering(TimeoutError):
+    pass
+
+
+def parameter_value(v) -> ParameterValue:
+    val = ParameterValue()
+    if isinstance(v, bool):
+        val.type, val.bool_value = ParameterType.PARAMETER_BOOL, v
+    elif isinstance(v, int):
+        val.type, val.integer_value = ParameterType.PARAMETER_INTEGER, v
+    elif isinstance(v, float):
+        val.type, val.double_value = ParameterType.PARAMETER_DOUBLE, v
+    else:
+        val.type, val.string_value = ParameterType.PARAMETER_STRING, str(v)
+    return val
+
+
+class RosClient:
+    def __init__(self, name: str | None = None):
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context)
+        self.node = rclpy.create_node(name or f"primlafd_client_{os.getpid()}", context=self.context)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+
+    def close(self) -> None:
+        self.executor.remove_node(self.node)
+        self.node.destroy_node()
+        self.executor.shutdown()
+        rclpy.shutdown(context=self.context)
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+    def spin_until(self, condition, timeout: float, what: str = "condition") -> None:
+        end = time.monotonic() + timeout
+        while not condition():
+            if time.monotonic() > end:
+                raise NodeNotAnswering(f"timed out after {timeout:g} s waiting for {what}")
+            self.executor.spin_once(timeout_sec=0.01)
+
+    def call(self, srv_type, name: str, request=None, timeout: float = 10.0):
+        cli = self.node.create_client(srv_type, name)
+        try:
+            self.spin_until(cli.service_is_ready, timeout, f"service {name} (is its node running?)")
+            fut = cli.call_async(request or srv_type.Request())
+            self.spin_until(fut.done, timeout, f"an answer from {name}")
+            return fut.result()
+        finally:
+            self.node.destroy_client(cli)
+
+    def set_parameters(self, node_name: str, timeout: float = 10.0, **params):
+        req = SetParameters.Request()
+        req.parameters = [Parameter(name=k, value=parameter_value(v)) for k, v in params.items()]
+        return self.call(SetParameters, f"/{node_name}/set_parameters", req, timeout).results

@@ -1,0 +1,71 @@
+"""One episode over the node graph: mujoco_bridge + impedance_controller + primitive_policy as
+three processes in lock-step sim time, driven through their services (what the optimizer does)."""
+from __future__ import annotations
+
+import json
+import tempfile
+import time
+
+from std_srvs.srv import Trigger
+
+from ..core.params import PrimitiveParams
+from ..graph import Graph
+from .client import NodeNotAnswering, RosClient
+
+
+def start_episode_graph(graph: Graph, task: str, seed: int, tasks_file: str = "", lockstep: bool = True):
+    common = {"task": task, "tasks_file": tasks_file}
+    graph.start("mujoco_bridge", seed=seed, lockstep=lockstep, **common)
+    graph.start("impedance_controller", **common)
+    graph.start("primitive_policy", use_sim_time=True, **common)
+
+
+def run_episode_graph(client: RosClient, params: PrimitiveParams, seed: int | None = None,
+                      timeout: float = 300.0) -> dict:
+    """Set the policy's parameters, reset the bridge, execute, and read the ground truth."""
+    if seed is not None:
+        _ok(client.set_parameters("mujoco_bridge", seed=int(seed)), "mujoco_bridge")
+    _ok(client.set_parameters("primitive_policy", **{k: float(v) for k, v in params.items()}), "primitive_policy")
+    reset = client.call(Trigger, "/mujoco_bridge/reset")
+    if not reset.success:
+        raise RuntimeError(reset.message)
+    stats0 = json.loads(client.call(Trigger, "/mujoco_bridge/stats").message)
+    wall = time.perf_counter()
+    # the policy needs a fresh ee_pose from the controller before it starts
+    ans = None
+    for _ in range(50):
+        ans = client.call(Trigger, "/primitive_policy/execute", timeout=timeout)
+        if json.loads(ans.message).get("termination") != "not_started":
+            break
+        time.sleep(0.1)
+    wall = time.perf_counter() - wall
+    result = json.loads(ans.message)
+    truth = json.loads(client.call(Trigger, "/mujoco_bridge/evaluate").message)
+    stats = json.loads(client.call(Trigger, "/mujoco_bridge/stats").message)
+    sim_s = stats["time"] - stats0["time"]
+    return {"success": bool(truth["success"]), "policy_success": bool(result.get("success")),
+            "duration_s": result.get("duration_s"), "termination": result.get("termination"),
+            "error": result.get("error"), "primitives": result.get("primitives", []),
+            "final_tip_in_hole": truth["tip_in_hole"], "wall_s": wall, "sim_s": sim_s,
+            "rtf": sim_s / wall if wall > 0 else None, "misses": stats["misses"] - stats0["misses"]}
+
+
+def _ok(results, node: str) -> None:
+    bad = [r.reason for r in results if not r.successful]
+    if bad:
+        raise ValueError(f"{node} refused parameters: {'; '.join(bad)}")
+
+
+def run_episode_ros(task: str, params: PrimitiveParams, seed: int, tasks_file: str = "",
+                    log_dir: str | None = None) -> dict:
+    """Start the three nodes, run one episode, stop them (also on error)."""
+    log_dir = log_dir or tempfile.mkdtemp(prefix="primlafd_graph_")
+    with Graph(log_dir=log_dir) as graph, RosClient() as client:
+        start_episode_graph(graph, task, seed, tasks_file)
+        try:
+            out = run_episode_graph(client, params, seed)
+        except NodeNotAnswering as exc:
+            dead = graph.dead()
+            raise RuntimeError(f"{exc}; " + ("; ".join(dead) if dead else f"logs in {log_dir}")) from None
+    out.update(task=task, seed=seed, logs=log_dir)
+    return out

@@ -1,0 +1,113 @@
+"""``impedance_controller``: Cartesian impedance control (paper eq. 2), one torque per joint state.
+
+Subscribes ``joint_states``, ``~/target_pose`` (geometry_msgs/PoseStamped, base frame) and
+``~/target_stiffness`` (std_msgs/Float64MultiArray: K_x, K_y, K_z, K_roll, K_pitch, K_yaw in the
+target's frame); publishes ``effort_controller/commands`` for every joint state it receives and
+``ee_pose`` (the TCP = peg tip, every ``ee_pose_decimation`` states). With no target for
+``watchdog_timeout`` seconds of the joint states' time it holds the current pose; a non-finite
+state or torque stops it commanding (``~/fault`` says why) until ``~/reset``.
+"""
+from __future__ import annotations
+
+import rclpy
+from geometry_msgs.msg import PoseStamped
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, QoSProfile
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray, String
+from std_srvs.srv import Trigger
+
+import numpy as np
+
+from ..core.impedance import Target
+from ..core.tasks import TaskLibrary
+from ..episode import make_controller
+from ..sim.arm_model import MujocoArmModel
+from ..sim.scene import robot_description
+from . import messages, node_main
+
+
+class ImpedanceControllerNode(Node):
+    EVENTS_EXECUTOR = True   # no timers; one message in, one out, 1000 times a second
+
+    def __init__(self, **kwargs):
+        super().__init__("impedance_controller", **kwargs)
+        self.declare_parameter("task", "round")
+        self.declare_parameter("tasks_file", "")
+        self.declare_parameter("watchdog_timeout", 0.5)
+        self.declare_parameter("ee_pose_decimation", 10)
+        self.declare_parameter("base_frame", "base_link")
+        task = TaskLibrary.load(self.get_parameter("tasks_file").value or None)[self.get_parameter("task").value]
+        self.arm = MujocoArmModel.for_task(task)
+        limits = [j["torque_limit"] for j in robot_description()["robot"]["joints"]]
+        self.controller = make_controller(limits, self.get_parameter("watchdog_timeout").value)
+        self.decimation = max(1, int(self.get_parameter("ee_pose_decimation").value))
+        self.frame = self.get_parameter("base_frame").value
+        qos = QoSProfile(depth=10)
+        self.pub_tau = self.create_publisher(Float64MultiArray, "effort_controller/commands", qos)
+        self.pub_pose = self.create_publisher(PoseStamped, "ee_pose", qos)
+        self.pub_fault = self.create_publisher(String, "~/fault", QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL))
+        self.create_subscription(JointState, "joint_states", self.on_joint_state, qos)
+        self.create_subscription(PoseStamped, "~/target_pose", self.on_target_pose, qos)
+        self.create_subscription(Float64MultiArray, "~/target_stiffness", self.on_target_stiffness, qos)
+        self.create_service(Trigger, "~/reset", self.on_reset)
+        self.stiffness = self.controller.hold_stiffness.copy()
+        self.now = 0.0
+        self.count = 0
+        self._reported = None
+
+    def on_joint_state(self, msg: JointState) -> None:
+        t = messages.stamp_to_seconds(msg.header.stamp)
+        if t < self.now:                       # the robot was reset: forget the old trial's target
+            self.controller.reset()
+        self.now = t
+        q, qd = np.asarray(msg.position, dtype=float), np.asarray(msg.velocity, dtype=float)
+        if q.shape != (self.arm.model.nq,) or qd.shape != q.shape:
+            self._report(f"joint_states has {q.size} positions / {qd.size} velocities, expected {self.arm.model.nq}")
+            return
+        state = self.arm.state(q, qd)
+        tau = self.controller.command(state, t)
+        if tau is None:
+            self._report(f"stopped commanding: {self.controller.fault}")
+            return
+        self.pub_tau.publish(messages.torque_command(tau))
+        self.count += 1
+        if self.count % self.decimation == 0:
+            self.pub_pose.publish(messages.pose_stamped(state.position, state.rotation, t, self.frame))
+
+    def on_target_pose(self, msg: PoseStamped) -> None:
+        try:
+            p, r = messages.pose_from_msg(msg)
+        except ValueError as exc:
+            self.get_logger().error(f"target pose rejected: {exc}", throttle_duration_sec=1.0)
+            return
+        self.controller.set_target(Target(p, r), self.stiffness, self.now)
+
+    def on_target_stiffness(self, msg: Float64MultiArray) -> None:
+        try:
+            self.stiffness = messages.vector(msg, 6, "target stiffness")
+        except ValueError as exc:
+            self.get_logger().error(f"{exc}; keeping {self.stiffness.tolist()}", throttle_duration_sec=1.0)
+            return
+        if self.controller.target is not None:
+            self.controller.set_target(self.controller.target, self.stiffness, self.controller.target_time)
+
+    def on_reset(self, request, response):
+        self.controller.reset()
+        self._reported = None
+        response.success, response.message = True, "controller reset: holding the current pose"
+        return response
+
+    def _report(self, text: str) -> None:
+        if text != self._reported:
+            self.get_logger().error(text)
+            self.pub_fault.publish(String(data=text))
+            self._reported = text
+
+
+def main(args=None) -> None:
+    node_main.run(ImpedanceControllerNode, "impedance_controller", args)
+
+
+if __name__ == "__main__":
+    main()

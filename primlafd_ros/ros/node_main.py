@@ -1,0 +1,57 @@
+"""The one ``main`` every node shares: init, spin a SingleThreadedExecutor, shut down cleanly on
+SIGINT/SIGTERM, and turn a bad startup parameter into one clear line instead of a traceback."""
+from __future__ import annotations
+
+import signal
+import sys
+from typing import Callable
+
+import rclpy
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.experimental import EventsExecutor
+from rclpy.node import Node
+
+from ..core.geometry import GeometryError
+from ..core.params import ParameterError
+from ..core.tasks import TaskError
+
+STARTUP_ERRORS = (TaskError, GeometryError, ParameterError, FileNotFoundError)
+
+
+def _interrupt(*_):
+    raise KeyboardInterrupt
+
+
+def run(make_node: Callable[[], Node], name: str, args=None) -> None:
+    rclpy.init(args=args)
+    # SIGTERM ends the node like Ctrl-C does (files flushed, DDS participant destroyed)
+    signal.signal(signal.SIGTERM, _interrupt)
+    # nodes on the 1 kHz loop (no timers) use the C++ EventsExecutor: a fraction of the Python
+    # executor's cost per message; nodes with timers keep the SingleThreadedExecutor, since
+    # EventsExecutor.spin() does not fire timers in this release (DESIGN.md §4)
+    executor = EventsExecutor() if getattr(make_node, "EVENTS_EXECUTOR", False) else SingleThreadedExecutor()
+    node = None
+    code = 0
+    try:
+        node = make_node()
+        executor.add_node(node)
+        spin = getattr(node, "spin", None)
+        if callable(spin):
+            spin(executor)
+        else:
+            while rclpy.ok():       # spin_once loops work with both executors (DESIGN.md §4)
+                executor.spin_once(timeout_sec=0.1)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except STARTUP_ERRORS as exc:
+        print(f"{name}: {exc}", file=sys.stderr)
+        code = 2
+    finally:
+        if node is not None:
+            executor.remove_node(node)
+            node.destroy_node()
+        executor.shutdown()
+        if rclpy.ok():
+            rclpy.shutdown()
+    if code:
+        raise SystemExit(code)
