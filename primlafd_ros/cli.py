@@ -67,6 +67,42 @@ def cmd_tasks(args) -> int:
     return 0
 
 
+def parse_seeds(text: str) -> list[int]:
+    """``0-19`` or ``0,3,7`` or ``5``."""
+    out = []
+    for part in text.split(","):
+        a, _, b = part.partition("-")
+        try:
+            out += list(range(int(a), int(b) + 1)) if b else [int(a)]
+        except ValueError:
+            raise ValueError(f"bad seed list {text!r}: use e.g. 0-19 or 0,3,7") from None
+    return out
+
+
+def cmd_evaluate(args) -> int:
+    import os
+    from .episode import evaluate
+    lib = TaskLibrary.load(args.tasks_file)
+    names = lib.names() if args.task == "all" else args.task.split(",")
+    for n in names:
+        lib[n]
+    seeds = parse_seeds(args.seeds)
+    workers = args.workers or os.cpu_count() or 1
+    for n in names:
+        params = load_params(args.params, n)
+        rows = evaluate(n, params, seeds, workers, args.tasks_file)
+        ok = [r for r in rows if r["success"]]
+        out = {"task": n, "params": args.params, "seeds": args.seeds, "successes": len(ok), "trials": len(rows),
+               "success_rate": len(ok) / len(rows),
+               "mean_duration_s": round(sum(r["duration_s"] for r in ok) / len(ok), 2) if ok else None,
+               "failures": {str(r["seed"]): r["termination"] for r in rows if not r["success"]},
+               "rtf_median": round(sorted(r["sim_s"] / r["wall_s"] for r in rows)[len(rows) // 2], 1)}
+        print(json.dumps(out) if args.json else
+              f"{n:14s} {out['successes']:3d}/{out['trials']}  mean time {out['mean_duration_s']} s  "
+              f"failures {out['failures'] or '-'}")
+    return 0
+
+
 def cmd_sim_bench(args) -> int:
     from .sim.bench import bare_physics_rate
     from .sim.perturbation import Perturbation
@@ -100,6 +136,14 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--ros", action="store_true", help="over the node graph (bridge, controller, policy processes)")
     s.add_argument("--json", action="store_true")
     s.set_defaults(func=cmd_episode)
+
+    s = sub.add_parser("evaluate", help="success rate of a parameter set over seeds (in-process)")
+    s.add_argument("--task", default="round", help="task, comma list, or 'all'")
+    s.add_argument("--params", default="expert", help="expert | mid | a parameter YAML file")
+    s.add_argument("--seeds", default="0-19")
+    s.add_argument("--workers", type=int, default=0, help="processes (default: one per core)")
+    s.add_argument("--json", action="store_true")
+    s.set_defaults(func=cmd_evaluate)
 
     s = sub.add_parser("sim-bench", help="steps/s of the bare physics with the peg sliding on the plate")
     s.add_argument("--task", default="round", help="task name, or 'all'")

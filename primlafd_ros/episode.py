@@ -128,3 +128,31 @@ def run_episode(task: str, params: PrimitiveParams, seed: int, sim: Simulator | 
                 config: PolicyConfig | None = None) -> EpisodeResult:
     """``run_episode(task, params, seed) -> EpisodeResult`` (a one-off runner)."""
     return EpisodeRunner(sim, config).run(task, params, seed)
+
+
+def _evaluate_one(job) -> dict:
+    task, params_vector, seed, tasks_file = job
+    runner = _worker_runner(tasks_file)
+    r = runner.run(task, PrimitiveParams.from_vector(params_vector), seed, record=False)
+    return {"seed": seed, "success": r.success, "duration_s": r.duration_s, "termination": r.termination,
+            "wall_s": r.wall_s, "sim_s": r.sim_s}
+
+
+_RUNNERS: dict = {}
+
+
+def _worker_runner(tasks_file):
+    if tasks_file not in _RUNNERS:
+        from .core.tasks import TaskLibrary
+        _RUNNERS[tasks_file] = EpisodeRunner(Simulator(TaskLibrary.load(tasks_file)))
+    return _RUNNERS[tasks_file]
+
+
+def evaluate(task: str, params: PrimitiveParams, seeds, workers: int = 1, tasks_file=None) -> list[dict]:
+    """Run one episode per seed (in ``workers`` processes); the results in seed order."""
+    jobs = [(task, params.vector(), int(s), tasks_file) for s in seeds]
+    if workers <= 1:
+        return [_evaluate_one(j) for j in jobs]
+    import multiprocessing as mp
+    with mp.get_context("spawn").Pool(workers) as pool:
+        return pool.map(_evaluate_one, jobs)
