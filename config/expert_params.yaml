@@ -5,8 +5,8 @@
 round: &printed
   contact_displacement: 0.03      # alignment ends 10 mm above the nominal plate; +-5 mm error
   contact_force_threshold: 3.0
-  search_amplitude_x: 0.006       # pose error + friction lag; larger sweeps pass the hole too fast
-  search_amplitude_y: 0.006
+  search_amplitude_x: 0.007       # pose error + friction lag; larger sweeps pass the hole too fast
+  search_amplitude_y: 0.007
   search_frequency: 0.06          # one Lissajous figure in ~17 s
   yaw_frequency: 0.6
   search_depth: 0.016             # ~6 N pressing at k_z = 400: the peg drops as soon as it can
@@ -32,4 +32,7 @@ ellipse: *printed
 rj45: &connector
   <<: *printed
   search_exit_depth: 0.002        # tight connectors jam a few mm in while still searching
-waterproof: *connector
+waterproof:
+  <<: *connector
+  search_amplitude_x: 0.006
+  search_amplitude_y: 0.006

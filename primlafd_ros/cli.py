@@ -15,12 +15,22 @@ USER_ERRORS = (TaskError, GeometryError, ParameterError, ValueError, FileNotFoun
 
 
 def load_params(spec: str, task: str) -> PrimitiveParams:
-    """``expert`` (config/expert_params.yaml, the task's entry), ``mid`` (Table-1 mid-range) or a file."""
+    """``expert`` (config/expert_params.yaml, the task's entry), ``mid`` (Table-1 mid-range) or a
+    file: one flat parameter set, or a mapping of task name -> parameter set."""
     if spec == "expert":
         return PrimitiveParams.load(config_path("expert_params.yaml"), key=task)
     if spec == "mid":
         return PrimitiveParams.mid_range()
-    return PrimitiveParams.load(spec)
+    return PrimitiveParams.load(spec, key=task if _is_per_task(spec, task) else None)
+
+
+def _is_per_task(path: str, task: str) -> bool:
+    import yaml
+    try:
+        doc = yaml.safe_load(open(path))
+    except (OSError, yaml.YAMLError):
+        return False          # PrimitiveParams.load gives the clear error
+    return isinstance(doc, dict) and isinstance(doc.get(task), dict)
 
 
 def cmd_episode(args) -> int:

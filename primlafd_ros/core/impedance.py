@@ -76,7 +76,7 @@ class ImpedanceController:
         err[3:] = orientation_error(state.rotation, target.rotation)
         err = rt6 @ err
         # task-space inertia Lambda = (J M^-1 J^T)^-1 in the target frame; its diagonal sets D
-        lam_diag = 1.0 / ((jl @ state.mass_matrix_inv) * jl).sum(axis=1)
+        lam_diag = np.linalg.inv(jl @ state.mass_matrix_inv @ jl.T).diagonal()
         d = (2.0 * self.damping_ratio) * np.sqrt(k * np.maximum(lam_diag, 0.0))
         return -k * err - d * (jl @ state.qd), jl
 

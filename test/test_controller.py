@@ -1,0 +1,118 @@
+"""The impedance controller (eq. 2) on the simulated arm, and its watchdog and NaN guard."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from primlafd_ros.core.impedance import ArmState, ImpedanceController, SupervisedController, Target
+from primlafd_ros.core.primitives import K_MAX
+from primlafd_ros.episode import make_controller
+from primlafd_ros.sim.arm_model import MujocoArmModel
+from primlafd_ros.sim.perturbation import Perturbation
+from primlafd_ros.sim.simulator import Simulator
+
+import mujoco
+
+
+@pytest.fixture(scope="module")
+def sim():
+    return Simulator(perturbation=Perturbation(0.0, 0.0))
+
+
+def _run(sim, target_offset, seconds, stiffness=K_MAX, external_force=None):
+    """Hold the start pose, then track ``start + target_offset``; the TCP path (base frame)."""
+    sim.reset("round", 0)
+    w = sim.world
+    arm = MujocoArmModel(w.model)
+    ctl = make_controller(w.torque_limit)
+    state = sim.step(None)
+    a = arm.state(state.q, state.qd)
+    start = a.position.copy()
+    target = Target(start + np.asarray(target_offset), a.rotation.copy())
+    peg = mujoco.mj_name2id(w.model, mujoco.mjtObj.mjOBJ_BODY, "peg")
+    path = []
+    for k in range(int(seconds / sim.dt)):
+        a = arm.state(state.q, state.qd)
+        ctl.set_target(target, stiffness, state.time)
+        if external_force is not None:
+            # a force at the TCP: at the body's centre of mass plus the moment of the offset
+            f = np.asarray(external_force, dtype=float)
+            com = w.data.xipos[peg]
+            w.data.xfrc_applied[peg] = np.concatenate([f, np.cross(a.position - com, f)])
+        state = sim.step(ctl.command(a, state.time))
+        path.append(a.position.copy())
+    w.data.xfrc_applied[:] = 0.0
+    return start, np.array(path)
+
+
+@pytest.mark.parametrize("axis", [0, 1, 2])
+def test_free_space_step_has_under_5_percent_overshoot(sim, axis):
+    step = np.zeros(3)
+    step[axis] = 0.02
+    start, path = _run(sim, step, 2.5)
+    x = (path[:, axis] - start[axis]) / step[axis]
+    assert x[-1] == pytest.approx(1.0, abs=0.03), "it must reach the target"
+    assert x.max() - 1.0 < 0.05, f"overshoot {100 * (x.max() - 1):.1f} % on axis {axis}"
+    others = [i for i in range(3) if i != axis]
+    assert np.abs(path[:, others] - start[others]).max() < 0.003, "cross-coupling stays small"
+
+
+@pytest.mark.parametrize("axis,force", [(0, 6.0), (1, -6.0), (2, 6.0)])
+def test_static_deflection_is_force_over_stiffness(sim, axis, force):
+    f = np.zeros(3)
+    f[axis] = force
+    start, path = _run(sim, np.zeros(3), 2.5, external_force=f)
+    deflection = path[-200:, axis].mean() - start[axis]
+    expected = force / K_MAX[axis]
+    assert deflection == pytest.approx(expected, rel=0.10), f"{deflection * 1e3:.2f} mm vs F/K {expected * 1e3:.2f} mm"
+
+
+def _state(q=None) -> ArmState:
+    q = np.zeros(6) if q is None else q
+    return ArmState(q=q, qd=np.zeros(6), position=np.array([0.4, 0.0, 0.2]), rotation=np.eye(3),
+                    jacobian=np.vstack([np.eye(6)]), gravity=np.ones(6), mass_matrix_inv=np.eye(6))
+
+
+def test_watchdog_holds_the_current_pose_when_targets_stop():
+    ctl = SupervisedController(ImpedanceController(K_MAX, [100] * 6), K_MAX, watchdog_timeout=0.5)
+    s = _state()
+    far = Target(np.array([0.5, 0.0, 0.2]), np.eye(3))
+    ctl.set_target(far, K_MAX, now=0.0)
+    tau = ctl.command(s, now=0.4)
+    assert not ctl.holding and tau[0] > 50, "within the timeout it pulls toward the target"
+    tau = ctl.command(s, now=0.6)
+    assert ctl.holding, "after the timeout it holds"
+    np.testing.assert_allclose(tau, s.gravity, atol=1e-9)   # at the held pose: only gravity compensation
+    np.testing.assert_allclose(ctl.hold.position, s.position)
+    ctl.set_target(far, K_MAX, now=0.7)
+    assert not ctl.holding and ctl.command(s, now=0.7)[0] > 50
+    fresh = SupervisedController(ImpedanceController(K_MAX, [100] * 6), K_MAX)
+    np.testing.assert_allclose(fresh.command(s, now=0.0), s.gravity, atol=1e-9), "no target yet: hold"
+
+
+def test_nan_guard_stops_commanding_until_reset():
+    ctl = SupervisedController(ImpedanceController(K_MAX, [100] * 6), K_MAX)
+    ctl.set_target(Target(np.array([0.4, 0.0, 0.2]), np.eye(3)), K_MAX, now=0.0)
+    assert ctl.command(_state(), 0.0) is not None
+    bad = _state(np.array([0.0, np.nan, 0, 0, 0, 0]))
+    assert ctl.command(bad, 0.001) is None
+    assert "non-finite joint state" in ctl.fault
+    assert ctl.command(_state(), 0.002) is None, "the fault is latched"
+    ctl.reset()
+    assert ctl.command(_state(), 0.003) is not None
+    ctl.set_target(Target(np.array([np.inf, 0, 0]), np.eye(3)), K_MAX, now=0.004)
+    assert ctl.command(_state(), 0.004) is None and "target" in ctl.fault
+
+
+def test_stiffness_is_clamped_to_k_max():
+    law = ImpedanceController(K_MAX, [1e6] * 6)
+    s = _state()
+    t = Target(np.array([0.41, 0.0, 0.2]), np.eye(3))
+    np.testing.assert_allclose(law.update(s, t, K_MAX * 10), law.update(s, t, K_MAX))
+    np.testing.assert_allclose(law.update(s, t, -K_MAX), s.gravity)   # negative stiffness -> 0
+
+
+def test_torque_limits_are_respected():
+    law = ImpedanceController(K_MAX, [5.0] * 6)
+    tau = law.update(_state(), Target(np.array([10.0, 0, 0]), np.eye(3)), K_MAX)
+    assert np.abs(tau).max() <= 5.0

@@ -1,0 +1,115 @@
+"""Whole episodes: in-process, over the three-process node graph, and with bad input."""
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from primlafd_ros.core.params import PrimitiveParams
+from primlafd_ros.episode import EpisodeRunner
+from primlafd_ros.resources import config_path
+
+EXPERT_FILE = config_path("expert_params.yaml")
+
+
+@pytest.fixture(scope="module")
+def runner():
+    return EpisodeRunner()
+
+
+def test_expert_parameters_insert_and_the_trajectory_is_recorded(runner):
+    params = PrimitiveParams.load(EXPERT_FILE, key="round")
+    results = [runner.run("round", params, seed) for seed in (0, 1, 2)]
+    assert all(r.success for r in results), [r.summary() for r in results]
+    r = results[0]
+    assert r.termination == "seated"
+    assert [p["name"] for p in r.primitives] == ["alignment", "contact", "search", "insertion"]
+    assert [p["reason"] for p in r.primitives] == ["aligned", "contact", "hole_found", "seated"]
+    traj = r.trajectory
+    assert np.allclose(np.diff(traj.time), 0.1, atol=1e-9), "10 Hz"
+    assert traj.primitive[0] == "alignment" and traj.primitive[-1] == "done"
+    assert np.linalg.norm(np.array(traj.position[-1]) - [0, 0, -0.02]) < 0.002, "ends seated (hole frame)"
+    assert len(traj.wrench[0]) == 6 and len(traj.quaternion[0]) == 4
+    assert r.duration_s == pytest.approx(traj.time[-1])
+
+
+def test_mid_range_parameters_fail_where_experts_succeed(runner):
+    """Learning must matter: the middle of Table 1 does not insert the rectangle."""
+    mid = PrimitiveParams.mid_range()
+    assert not any(runner.run("rectangle", mid, seed, record=False).success for seed in (0, 1, 2))
+    expert = PrimitiveParams.load(EXPERT_FILE, key="rectangle")
+    assert sum(runner.run("rectangle", expert, seed, record=False).success for seed in (0, 1, 2)) >= 2
+
+
+def test_same_seed_same_episode(runner):
+    params = PrimitiveParams.load(EXPERT_FILE, key="triangle")
+    a, b = runner.run("triangle", params, 4), runner.run("triangle", params, 4)
+    assert a.duration_s == b.duration_s and a.final_tip_in_hole == b.final_tip_in_hole
+
+
+def test_ros_graph_episode_matches_in_process(runner, tmp_path):
+    pytest.importorskip("rclpy")
+    from primlafd_ros.graph import Graph, ros_environment
+    from primlafd_ros.ros.client import RosClient
+    from primlafd_ros.ros.episode_client import run_episode_graph, start_episode_graph
+    params = PrimitiveParams.load(EXPERT_FILE, key="round")
+    local = runner.run("round", params, 0)
+    ros_environment()
+    with Graph(log_dir=tmp_path) as graph, RosClient() as client:
+        start_episode_graph(graph, "round", 0)
+        ros = run_episode_graph(client, params, seed=0, timeout=120)
+        assert all(n.alive() for n in graph.nodes), graph.dead()
+    assert local.success and ros["success"] and ros["policy_success"], ros
+    assert ros["termination"] == local.termination == "seated"
+    assert ros["duration_s"] == pytest.approx(local.duration_s, rel=0.10)
+
+
+def _cli(*args):
+    return subprocess.run([sys.executable, "-m", "primlafd_ros.cli", *args], capture_output=True, text=True, timeout=120)
+
+
+def test_cli_episode_json():
+    r = _cli("episode", "--task", "round", "--params", "expert", "--seed", "1", "--json")
+    assert r.returncode == 0, r.stderr
+    out = json.loads(r.stdout)
+    assert out["success"] is True and out["termination"] == "seated"
+    assert out["duration_s"] > 0 and out["rtf"] > 1
+
+
+@pytest.mark.parametrize("edit,needle", [
+    ({"search_amplitude_x": 0.5}, "search_amplitude_x = 0.5 m is outside its Table-1 range"),
+    ({"insertion_depth": None}, "missing parameter(s): insertion_depth"),
+])
+def test_cli_rejects_bad_parameter_files_clearly(tmp_path, edit, needle):
+    d = PrimitiveParams.load(EXPERT_FILE, key="round").as_dict()
+    for k, v in edit.items():
+        if v is None:
+            del d[k]
+        else:
+            d[k] = v
+    f = tmp_path / "p.yaml"
+    f.write_text("\n".join(f"{k}: {v}" for k, v in d.items()))
+    r = _cli("episode", "--task", "round", "--params", str(f))
+    assert r.returncode == 2 and needle in r.stderr and "Traceback" not in r.stderr, r.stderr
+
+
+def test_cli_rejects_unknown_task():
+    r = _cli("episode", "--task", "octagon")
+    assert r.returncode == 2 and "unknown task 'octagon'" in r.stderr and "Traceback" not in r.stderr
+
+
+def test_policy_node_refuses_out_of_range_parameters_and_keeps_running(start_node, ros_client):
+    pytest.importorskip("rclpy")
+    from std_srvs.srv import Trigger
+    policy = start_node("primitive_policy", task="round", use_sim_time=True)
+    res = ros_client.set_parameters("primitive_policy", search_amplitude_x=0.5)
+    assert not res[0].successful and "0.02" in res[0].reason       # ROS checks the descriptor range
+    res = ros_client.set_parameters("primitive_policy", search_amplitude_x=0.01)
+    assert res[0].successful
+    # nothing else runs: execute refuses with a clear message instead of hanging
+    ans = ros_client.call(Trigger, "/primitive_policy/execute")
+    assert not ans.success and "impedance_controller" in json.loads(ans.message)["error"]
+    assert policy.alive()

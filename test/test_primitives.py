@@ -1,0 +1,164 @@
+"""Table-1 parameters and the primitive state machine's exit conditions, on synthetic observations."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from primlafd_ros.core import params as P
+from primlafd_ros.core.params import ParameterError, PrimitiveParams
+from primlafd_ros.core.primitives import (CompliantInsertion, FreeSpaceAlignment, InsertionPolicy,
+                                          LissajousSearch, MoveUntilContact, Observation, PolicyConfig,
+                                          TaskObservation, rot_z)
+from primlafd_ros.core.tasks import TaskLibrary
+from primlafd_ros.resources import config_path
+
+LIB = TaskLibrary.load()
+EXPERT = PrimitiveParams.load(config_path("expert_params.yaml"), key="round")
+
+
+def test_table_1_has_21_parameters_with_the_papers_ranges():
+    assert len(P.NAMES) == 21
+    assert P.SPECS["contact_displacement"].high == 0.1 and P.SPECS["contact_force_threshold"].low == 1
+    assert P.SPECS["search_frequency"].high == pytest.approx(2 / 10)
+    assert P.SPECS["yaw_frequency"].high == pytest.approx(20 / 10)
+    assert P.SPECS["insertion_depth"].high == 0.05
+    assert [P.SPECS[f"search_stiffness_{a}"].high for a in P.AXES] == [600] * 3 + [40] * 3
+    assert [P.SPECS[f"insertion_stiffness_{a}"].high for a in P.AXES] == [600] * 3 + [40] * 3
+
+
+def test_vector_and_yaml_round_trip(tmp_path):
+    rng = np.random.default_rng(0)
+    v = P.LOW + rng.random(21) * (P.HIGH - P.LOW)
+    p = PrimitiveParams.from_vector(v)
+    np.testing.assert_array_equal(p.vector(), v)
+    p.save(tmp_path / "p.yaml")
+    assert PrimitiveParams.load(tmp_path / "p.yaml") == p
+    assert p.search_amplitude_x == v[2] and p["insertion_depth"] == v[14]
+
+
+@pytest.mark.parametrize("name,value,needle", [
+    ("search_amplitude_x", 0.05, "search_amplitude_x = 0.05 m is outside its Table-1 range [0, 0.02] m"),
+    ("contact_force_threshold", 0.5, "contact_force_threshold = 0.5 N is outside"),
+    ("insertion_stiffness_roll", float("nan"), "insertion_stiffness_roll must be finite"),
+    ("search_depth", "deep", "search_depth must be a number"),
+])
+def test_bad_values_name_the_parameter(name, value, needle):
+    with pytest.raises(ParameterError, match=needle.replace("[", r"\[").replace("]", r"\]")):
+        EXPERT.replace(**{name: value})
+
+
+def test_missing_and_unknown_keys(tmp_path):
+    d = EXPERT.as_dict()
+    del d["yaw_frequency"]
+    (tmp_path / "m.yaml").write_text("\n".join(f"{k}: {v}" for k, v in d.items()))
+    with pytest.raises(ParameterError, match="missing parameter.*yaw_frequency"):
+        PrimitiveParams.load(tmp_path / "m.yaml")
+    with pytest.raises(ParameterError, match="unknown parameter.*search_amplitude_z"):
+        PrimitiveParams({**EXPERT.as_dict(), "search_amplitude_z": 0.0})
+    with pytest.raises(ParameterError, match="cannot read"):
+        PrimitiveParams.load(tmp_path / "absent.yaml")
+
+
+def tobs(t, z=0.0, fz=0.0, xy=(0.0, 0.0), yaw=0.0):
+    return TaskObservation(t=t, position=np.array([xy[0], xy[1], z]), rotation=rot_z(yaw),
+                           force=np.array([0.0, 0.0, fz]))
+
+
+def test_alignment_exits_at_the_target():
+    prim = FreeSpaceAlignment(PolicyConfig())
+    prim.enter(tobs(0.0, z=0.08, xy=(-0.04, 0.03), yaw=0.2))
+    assert prim.exit(tobs(0.1, z=0.05, xy=(-0.02, 0.01), yaw=0.1)) is None
+    p, r, k = prim.target(tobs(100.0))
+    np.testing.assert_allclose(p, [0, 0, PolicyConfig().approach_height])
+    assert prim.exit(tobs(1.0, z=0.0101)) == "aligned"
+    assert prim.exit(tobs(6.0, z=0.03)) == "alignment_timeout"
+
+
+def test_move_until_contact_exits_on_force_above_eta():
+    prim = MoveUntilContact(EXPERT, PolicyConfig())
+    prim.enter(tobs(0.0, z=0.01))
+    assert prim.exit(tobs(0.1, z=0.009, fz=EXPERT.contact_force_threshold - 0.1)) is None
+    assert prim.exit(tobs(0.2, z=0.008, fz=EXPERT.contact_force_threshold + 0.1)) == "contact"
+    p, _, k = prim.target(tobs(0.5))
+    assert p[2] == pytest.approx(0.01 - 0.5 * PolicyConfig().contact_speed)
+    np.testing.assert_array_equal(k, PolicyConfig().k_max)
+    travel = EXPERT.contact_displacement / PolicyConfig().contact_speed
+    assert prim.exit(tobs(travel + PolicyConfig().contact_settle + 0.1, z=-0.02)) == "no_contact"
+
+
+def test_search_follows_the_lissajous_curve_and_exits_on_z_drop():
+    prim = LissajousSearch(EXPERT)
+    prim.enter(tobs(1.0, z=0.002))
+    t = 1.0 + 1.3
+    p, r, k = prim.target(tobs(t, z=0.002))
+    w = 2 * math.pi * EXPERT.search_frequency * 1.3
+    np.testing.assert_allclose(p, [EXPERT.search_amplitude_x * math.sin(7 * w),
+                                   EXPERT.search_amplitude_y * math.sin(6 * w), 0.002 - EXPERT.search_depth])
+    assert math.atan2(r[1, 0], r[0, 0]) == pytest.approx(math.radians(6) * math.sin(2 * math.pi * EXPERT.yaw_frequency * 1.3))
+    np.testing.assert_array_equal(k, EXPERT.search_stiffness)
+    assert prim.exit(tobs(t, z=0.002 - EXPERT.search_exit_depth + 1e-4)) is None
+    assert prim.exit(tobs(t, z=0.002 - EXPERT.search_exit_depth - 1e-4)) == "hole_found"
+
+
+def test_search_cannot_exit_when_zeta_exceeds_gamma():
+    """The structure the optimiser must discover: with zeta >= gamma the target never goes deep enough."""
+    p = EXPERT.replace(search_depth=0.004, search_exit_depth=0.006)
+    prim = LissajousSearch(p)
+    prim.enter(tobs(0.0, z=0.0))
+    deepest = min(prim.target(tobs(t))[0][2] for t in np.arange(0, 20, 0.1))
+    assert -deepest < p.search_exit_depth
+
+
+def test_insertion_exits_when_seated_and_still():
+    task = LIB["round"]
+    prim = CompliantInsertion(EXPERT, task, PolicyConfig())
+    prim.surface_z = 0.001
+    prim.enter(tobs(5.0, z=-0.004))
+    seat = 0.001 - task.depth
+    assert prim.exit(tobs(5.1, z=-0.010)) is None                     # still going down
+    assert prim.exit(tobs(5.2, z=seat)) is None                       # arrived, but moving
+    assert prim.exit(tobs(5.3, z=seat)) is None                       # still since 5.3
+    assert prim.exit(tobs(5.4, z=seat)) is None
+    assert prim.exit(tobs(5.5, z=seat)) is None
+    assert prim.exit(tobs(5.6, z=seat)) == "seated"                   # still for 0.3 s
+    jammed = CompliantInsertion(EXPERT, task, PolicyConfig())
+    jammed.surface_z = 0.001
+    jammed.enter(tobs(5.0, z=-0.004))
+    assert all(jammed.exit(tobs(5.0 + 0.1 * i, z=-0.008)) is None for i in range(1, 30)), "stuck above the seat"
+
+
+def test_policy_runs_the_sequence_and_records_why_each_primitive_ended():
+    task = LIB["round"]
+    pol = InsertionPolicy(EXPERT, task, PolicyConfig(time_limit=20.0))
+    hole = task.nominal_hole_pose.matrix()
+
+    def obs(p_task, f_task_z=0.0):
+        # a contact force f along the hole z, as the wrist sensor (flange z toward the peg) reads it
+        return Observation(position=hole[:3, :3] @ p_task + hole[:3, 3], rotation=hole[:3, :3],
+                           wrench=np.array([0.0, 0.0, -f_task_z, 0, 0, 0]))
+
+    pol.step(obs(np.array([0, 0, 0.01])), 0.0)
+    assert pol.active == "contact"       # already at the alignment pose
+    pol.step(obs(np.array([0, 0, 0.0]), 5.0), 0.5)
+    assert pol.active == "search"
+    pol.step(obs(np.array([0, 0, -0.006])), 1.0)
+    assert pol.active == "insertion"
+    t = 1.0
+    for _ in range(10):
+        t += 0.1
+        pol.step(obs(np.array([0, 0, -task.depth])), t)
+    assert pol.done and pol.termination == "seated" and pol.succeeded
+    assert [(r.name, r.reason) for r in pol.records] == [
+        ("alignment", "aligned"), ("contact", "contact"), ("search", "hole_found"), ("insertion", "seated")]
+
+
+def test_policy_ends_on_the_time_limit_and_holds_its_last_target():
+    task = LIB["round"]
+    pol = InsertionPolicy(EXPERT, task, PolicyConfig(time_limit=2.0))
+    hole = task.nominal_hole_pose.matrix()
+    o = Observation(position=hole[:3, 3] + [0.05, 0, 0.1], rotation=np.eye(3), wrench=np.zeros(6))
+    cmds = [pol.step(o, 0.1 * i) for i in range(25)]
+    assert pol.done and pol.termination == "time_limit" and not pol.succeeded
+    assert cmds[-1] is cmds[-2]
