@@ -14,6 +14,7 @@ PY=${PYTHON:-python3}
 export ROS_AUTOMATIC_DISCOVERY_RANGE=${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST}
 export ROS_DOMAIN_ID=${ROS_DOMAIN_ID:-$(( (RANDOM % 100) + 1 ))}
 if [ "${1:-}" != "--no-run" ]; then
-  .venv/bin/primlafd tasks
-  .venv/bin/primlafd sim-bench --task round
+  # the main job on the built-in simulated default: one insertion episode, round peg, expert
+  # parameters, hole pose perturbed by seed 0 (learning replaces this once training lands)
+  .venv/bin/primlafd episode --task round --params expert --seed 0
 fi

@@ -25,11 +25,8 @@ def load_params(spec: str, task: str) -> PrimitiveParams:
 
 
 def _is_per_task(path: str, task: str) -> bool:
-    import yaml
-    try:
-        doc = yaml.safe_load(open(path))
-    except (OSError, yaml.YAMLError):
-        return False          # PrimitiveParams.load gives the clear error
+    from .core.yamlio import read_yaml
+    doc = read_yaml(path, "parameter file", ParameterError)
     return isinstance(doc, dict) and isinstance(doc.get(task), dict)
 
 

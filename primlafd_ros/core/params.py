@@ -24,6 +24,8 @@ from typing import Iterable, Mapping
 import numpy as np
 import yaml
 
+from .yamlio import read_yaml
+
 AXES = ("x", "y", "z", "roll", "pitch", "yaw")
 
 
@@ -163,12 +165,7 @@ class PrimitiveParams(Mapping[str, float]):
     @classmethod
     def load(cls, path: str | Path, key: str | None = None) -> "PrimitiveParams":
         """Load a flat name: value mapping, or the entry ``key`` of a mapping of such sets."""
-        try:
-            doc = yaml.safe_load(Path(path).read_text())
-        except OSError as exc:
-            raise ParameterError(f"cannot read parameter file {path}: {exc.strerror}") from None
-        except yaml.YAMLError as exc:
-            raise ParameterError(f"parameter file {path} is not valid YAML: {exc}") from None
+        doc = read_yaml(path, "parameter file", ParameterError)
         if key is not None:
             if not isinstance(doc, dict) or key not in doc:
                 raise ParameterError(f"parameter file {path} has no entry {key!r}")

@@ -12,11 +12,11 @@ from pathlib import Path
 from typing import Iterator
 
 import numpy as np
-import yaml
 
 from . import geometry
 from .geometry import GeometryError
 from .transforms import rpy_to_matrix
+from .yamlio import read_yaml
 
 _TASK_KEYS = {"description", "peg", "hole", "clearance", "depth", "success_tolerance",
               "peg_length", "curve_tolerance", "nominal_hole_pose"}
@@ -155,12 +155,7 @@ class TaskLibrary:
     def load(cls, path: str | Path | None = None) -> "TaskLibrary":
         from ..resources import config_path
         path = Path(path) if path else config_path("tasks.yaml")
-        try:
-            doc = yaml.safe_load(Path(path).read_text())
-        except OSError as exc:
-            raise TaskError(f"cannot read tasks file {path}: {exc.strerror}") from None
-        except yaml.YAMLError as exc:
-            raise TaskError(f"tasks file {path} is not valid YAML: {exc}") from None
+        doc = read_yaml(path, "tasks file", TaskError)
         if not isinstance(doc, dict) or not isinstance(doc.get("tasks"), dict) or not doc["tasks"]:
             raise TaskError(f"tasks file {path}: expected a 'tasks:' mapping of name -> task")
         defaults = doc.get("defaults") or {}

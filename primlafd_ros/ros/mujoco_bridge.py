@@ -11,7 +11,9 @@ Publishes ``joint_states`` (sensor_msgs/JointState), ``ft_sensor/wrench``
 
 ``~/reset`` (std_srvs/Trigger) starts a trial with the ``task`` and ``seed`` parameters; an
 unknown task is refused with a message and the current trial goes on. ``~/stats`` (Trigger)
-answers JSON counters: steps, misses, rejected commands, sim time. ``~/evaluate`` (Trigger) is
+answers JSON counters: steps, misses, rejected commands, sim time; in real-time mode also
+``stale`` (steps taken with no new torque since the last: missed deadlines) and the torques'
+arrival period p50/p99. ``~/evaluate`` (Trigger) is
 the simulation's ground truth for evaluation only (a real cell has none): success = the peg
 seated in the true hole, and the tip position in the true hole frame.
 """
@@ -19,6 +21,9 @@ from __future__ import annotations
 
 import json
 import time
+from collections import deque
+
+import numpy as np
 
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
@@ -57,7 +62,9 @@ class MujocoBridge(Node):
         self.create_service(Trigger, "~/reset", self.on_reset)
         self.create_service(Trigger, "~/stats", self.on_stats)
         self.create_service(Trigger, "~/evaluate", self.on_evaluate)
-        self.steps = self.misses = self.rejected = 0
+        self.steps = self.misses = self.rejected = self.stale = 0
+        self.command_times = deque(maxlen=120_000)   # wall-clock arrival of torques (real-time stats)
+        self._fresh = False
         self.command = None            # last accepted torque; None = brakes on
         self._cache_parameters()
         self.add_post_set_parameters_callback(lambda _params: self._cache_parameters())
@@ -85,6 +92,9 @@ class MujocoBridge(Node):
         self._published_at = time.monotonic()
 
     def advance(self) -> None:
+        if not self.lockstep and self.command is not None:
+            self.stale += 0 if self._fresh else 1     # real-time: stepped with no new torque
+        self._fresh = False
         try:
             self.sim.step(self.command)
         except SimulationError as exc:
@@ -98,6 +108,8 @@ class MujocoBridge(Node):
     def on_command(self, msg: Float64MultiArray) -> None:
         try:
             self.command = messages.torques(msg, len(self.sim.joint_names))
+            self._fresh = True
+            self.command_times.append(time.monotonic())
         except ValueError as exc:
             self.rejected += 1
             self.get_logger().error(f"{exc}; holding the last torque", throttle_duration_sec=1.0)
@@ -127,9 +139,14 @@ class MujocoBridge(Node):
 
     def on_stats(self, request, response):
         response.success = True
-        response.message = json.dumps({"steps": self.steps, "misses": self.misses, "rejected": self.rejected,
-                                       "time": self.sim.time, "task": self.sim.info.task.name,
-                                       "seed": self.sim.info.seed, "brakes": self.command is None})
+        stats = {"steps": self.steps, "misses": self.misses, "rejected": self.rejected, "stale": self.stale,
+                 "time": self.sim.time, "task": self.sim.info.task.name, "seed": self.sim.info.seed,
+                 "brakes": self.command is None}
+        if len(self.command_times) > 2:
+            period = np.diff(np.asarray(self.command_times))
+            stats.update(command_period_p50=float(np.percentile(period, 50)),
+                         command_period_p99=float(np.percentile(period, 99)), commands=len(period) + 1)
+        response.message = json.dumps(stats)
         return response
 
     def on_evaluate(self, request, response):

@@ -23,8 +23,7 @@ class MujocoArmModel:
         self.model = model
         self.data = mujoco.MjData(model)
         self.site = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, tcp_site)
-        self._jp = np.zeros((3, model.nv))
-        self._jr = np.zeros((3, model.nv))
+        self._jac = np.zeros((6, model.nv))     # [linear; angular], filled in place
         self._minv = np.zeros((model.nv, model.nv))
         self._eye = np.eye(model.nv)
         # gravity torques come from mj_rne at zero velocity; keep a zero-velocity buffer
@@ -37,12 +36,12 @@ class MujocoArmModel:
         mujoco.mj_kinematics(m, d)
         mujoco.mj_comPos(m, d)
         mujoco.mj_crb(m, d)
-        mujoco.mj_jacSite(m, d, self._jp, self._jr, self.site)
+        mujoco.mj_jacSite(m, d, self._jac[:3], self._jac[3:], self.site)
         mujoco.mj_factorM(m, d)
         mujoco.mj_solveM(m, d, self._minv, self._eye)   # M^-1 from the sparse LDL factor
         mujoco.mj_rne(m, d, 0, self._g)      # bias at zero velocity = gravity torques
         return ArmState(q=np.array(q, dtype=float), qd=np.array(qd, dtype=float),
                         position=d.site_xpos[self.site].copy(),
                         rotation=d.site_xmat[self.site].reshape(3, 3).copy(),
-                        jacobian=np.vstack([self._jp, self._jr]),
+                        jacobian=self._jac.copy(),
                         gravity=self._g.copy(), mass_matrix_inv=self._minv.copy())

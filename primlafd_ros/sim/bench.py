@@ -78,3 +78,36 @@ def _quat(t: np.ndarray) -> np.ndarray:
     q = np.zeros(4)
     mujoco.mju_mat2Quat(q, t[:3, :3].ravel())
     return q
+
+
+def controller_cost(task: str, seconds: float = 2.0, sim: Simulator | None = None) -> dict:
+    """Per-step cost of the controller (arm model + impedance law) next to bare ``mj_step``, on
+    the same states: the sliding trajectory's torques are replayed; at each state the controller
+    is evaluated (and timed) but the replayed torque is applied, so both see identical physics."""
+    from ..episode import make_controller
+    sim = sim or Simulator(perturbation=Perturbation(0.0, 0.0))
+    x0, taus = sliding_torques(sim, task, seconds)
+    w = sim.world
+    m, d = w.model, w.data
+    arm = MujocoArmModel(m)
+    ctl = make_controller(w.torque_limit)
+    hole = sim.true_hole_pose()
+    target = Target(hole[:3, 3].copy(), hole[:3, :3].copy())
+    mujoco.mj_resetData(m, d)
+    d.mocap_pos[:], d.mocap_quat[:] = hole[:3, 3], _quat(hole)
+    d.qpos[:], d.qvel[:] = x0[:m.nq], x0[m.nq:]
+    t_ctl = t_step = 0.0
+    for i, tau in enumerate(taus):
+        if i % 100 == 0:                       # the policy's 10 Hz
+            ctl.set_target(target, SLIDE_STIFFNESS, i * sim.dt)
+        t0 = time.perf_counter()
+        ctl.command(arm.state(d.qpos, d.qvel), i * sim.dt)
+        t1 = time.perf_counter()
+        d.ctrl[:] = tau
+        mujoco.mj_step(m, d)
+        t2 = time.perf_counter()
+        t_ctl += t1 - t0
+        t_step += t2 - t1
+    n = len(taus)
+    return {"task": task, "controller_us": round(1e6 * t_ctl / n, 1), "mj_step_us": round(1e6 * t_step / n, 1),
+            "ratio": round(t_ctl / t_step, 2)}

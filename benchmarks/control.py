@@ -1,0 +1,104 @@
+"""Benchmarks of one insertion episode (issue 3). Not a test: numbers for BENCHMARKS.md.
+
+    .venv/bin/python benchmarks/control.py [--seconds-realtime 60] [--out results/bench_control.json]
+
+1. in-process real-time factor of an episode per task (expert parameters, seeds 0-4, median),
+   one process, nothing else running;
+2. the controller's cost per 1 ms step (arm model + impedance law) as a ratio to bare mj_step on
+   the same states (peg sliding on the plate);
+3. the ROS graph in lock-step: three processes, real-time factor of full episodes on `round`;
+4. real-time mode over 60 s: bridge + controller paced to the wall clock, torque arrival period
+   p50/p99 and missed deadlines (steps taken with no new torque).
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+import sys
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+
+from primlafd_ros.core.params import PrimitiveParams  # noqa: E402
+from primlafd_ros.core.tasks import TaskLibrary  # noqa: E402
+from primlafd_ros.episode import EpisodeRunner  # noqa: E402
+from primlafd_ros.resources import config_path  # noqa: E402
+from primlafd_ros.sim.bench import controller_cost  # noqa: E402
+
+
+def in_process(tasks, seeds):
+    runner = EpisodeRunner()
+    rows = []
+    for t in tasks:
+        p = PrimitiveParams.load(config_path("expert_params.yaml"), key=t)
+        res = [runner.run(t, p, s, record=False) for s in seeds]
+        rows.append({"task": t, "rtf_median": round(statistics.median(r.rtf for r in res), 1),
+                     "episode_sim_s_median": round(statistics.median(r.sim_s for r in res), 1),
+                     "successes": sum(r.success for r in res), "trials": len(res)})
+        print(json.dumps(rows[-1]), flush=True)
+    return rows
+
+
+def ros_lockstep(episodes=3):
+    from primlafd_ros.graph import Graph, ros_environment
+    from primlafd_ros.ros.client import RosClient
+    from primlafd_ros.ros.episode_client import run_episode_graph, start_episode_graph
+    ros_environment()
+    p = PrimitiveParams.load(config_path("expert_params.yaml"), key="round")
+    out = []
+    with Graph() as g, RosClient() as c:
+        start_episode_graph(g, "round", 0)
+        for seed in range(episodes):
+            r = run_episode_graph(c, p, seed=seed)
+            out.append({k: r[k] for k in ("success", "duration_s", "rtf", "misses", "sim_s", "wall_s")})
+            print(json.dumps(out[-1]), flush=True)
+    return {"episodes": out, "rtf_median": round(statistics.median(r["rtf"] for r in out), 2)}
+
+
+def ros_realtime(seconds):
+    from std_srvs.srv import Trigger
+    from primlafd_ros.graph import Graph, ros_environment
+    from primlafd_ros.ros.client import RosClient
+    ros_environment()
+    with Graph() as g, RosClient() as c:
+        g.start("mujoco_bridge", task="round", lockstep=False, rate=1.0)
+        g.start("impedance_controller", task="round")
+        c.call(Trigger, "/mujoco_bridge/stats", timeout=30)
+        time.sleep(3.0)        # the controller connects and takes the brakes off
+        s0 = json.loads(c.call(Trigger, "/mujoco_bridge/stats").message)
+        t0 = time.monotonic()
+        time.sleep(seconds)
+        s1 = json.loads(c.call(Trigger, "/mujoco_bridge/stats").message)
+        wall = time.monotonic() - t0
+    steps = s1["steps"] - s0["steps"]
+    return {"seconds": round(wall, 1), "steps": steps, "steps_per_s": round(steps / wall, 1),
+            "missed_deadlines": s1["stale"] - s0["stale"],
+            "missed_fraction": round((s1["stale"] - s0["stale"]) / max(1, steps), 4),
+            "command_period_ms_p50": round(1e3 * s1["command_period_p50"], 3),
+            "command_period_ms_p99": round(1e3 * s1["command_period_p99"], 3)}
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--seconds-realtime", type=float, default=60.0)
+    ap.add_argument("--out", default=None)
+    ap.add_argument("--skip-ros", action="store_true")
+    a = ap.parse_args()
+    tasks = TaskLibrary.load().names()
+    report = {"in_process": in_process(tasks, range(5)),
+              "controller_cost": [controller_cost(t) for t in tasks]}
+    for row in report["controller_cost"]:
+        print(json.dumps(row), flush=True)
+    if not a.skip_ros:
+        report["ros_lockstep"] = ros_lockstep()
+        report["ros_realtime"] = ros_realtime(a.seconds_realtime)
+        print(json.dumps(report["ros_realtime"]), flush=True)
+    if a.out:
+        Path(a.out).parent.mkdir(parents=True, exist_ok=True)
+        Path(a.out).write_text(json.dumps(report, indent=1))
+
+
+if __name__ == "__main__":
+    main()
