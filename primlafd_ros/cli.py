@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 
 from .core.geometry import GeometryError
@@ -30,22 +31,45 @@ def _is_per_task(path: str, task: str) -> bool:
     return isinstance(doc, dict) and isinstance(doc.get(task), dict)
 
 
+def _writable(path: str) -> None:
+    from pathlib import Path
+    p = Path(path).expanduser()
+    if p.suffix != ".mcap":
+        raise ValueError(f"--bag must name an .mcap file, got {path}")
+    if not p.parent.exists() or not os.access(p.parent, os.W_OK):
+        raise PermissionError(f"cannot write the bag {p}: {p.parent} is not a writable directory")
+
+
 def cmd_episode(args) -> int:
     lib = TaskLibrary.load(args.tasks_file)
     lib[args.task]
     params = load_params(args.params, args.task)
+    if args.bag:
+        _writable(args.bag)
     if args.ros:
         from .ros.episode_client import run_episode_ros
-        r = run_episode_ros(args.task, params, args.seed, tasks_file=args.tasks_file or "")
+        r = run_episode_ros(args.task, params, args.seed, tasks_file=args.tasks_file or "", bag=args.bag)
         out = {k: r[k] for k in ("task", "seed", "success", "duration_s", "termination", "rtf", "wall_s",
                                  "policy_success", "misses", "primitives", "final_tip_in_hole")}
         out["mode"] = "ros"
+        if args.bag:
+            out["bag"] = r["bag"]
     else:
         from .episode import EpisodeRunner
         from .sim.simulator import Simulator
-        res = EpisodeRunner(Simulator(lib)).run(args.task, params, args.seed)
+        sim = Simulator(lib)
+        recorder = None
+        if args.bag:
+            from .ros.episode_bag import EpisodeBag
+            recorder = EpisodeBag(args.bag, sim.joint_names)
+        try:
+            res = EpisodeRunner(sim).run(args.task, params, args.seed, on_step=recorder)
+        finally:
+            bag = recorder.close() if recorder else None
         out = res.summary()
         out["mode"] = "in-process"
+        if bag:
+            out["bag"] = bag
     if args.json:
         print(json.dumps(out))
     else:
@@ -57,6 +81,8 @@ def cmd_episode(args) -> int:
             print(f"  {p['name']:10s} {p['t_enter']:6.2f} -> {t_exit:>6s} s  {p['reason'] or ''}")
         tip = [round(v * 1e3, 2) for v in out["final_tip_in_hole"]]
         print(f"  final peg tip in the true hole frame: {tip} mm")
+        if out.get("bag"):
+            print(f"  bag: {out['bag']['path']} ({out['bag']['messages']} messages)")
     return 0
 
 
@@ -141,6 +167,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--params", default="expert", help="expert | mid | a parameter YAML file")
     s.add_argument("--seed", type=int, default=0, help="hole-pose perturbation seed")
     s.add_argument("--ros", action="store_true", help="over the node graph (bridge, controller, policy processes)")
+    s.add_argument("--bag", default=None, metavar="OUT.mcap", help="record the episode's topics to an MCAP bag")
     s.add_argument("--json", action="store_true")
     s.set_defaults(func=cmd_episode)
 

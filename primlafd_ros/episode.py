@@ -86,7 +86,10 @@ class EpisodeRunner:
             self._arms[task] = MujocoArmModel(self.sim.world_for(task).model)
         return self._arms[task]
 
-    def run(self, task: str, params: PrimitiveParams, seed: int, record: bool = True) -> EpisodeResult:
+    def run(self, task: str, params: PrimitiveParams, seed: int, record: bool = True,
+            on_step=None) -> EpisodeResult:
+        """One episode. ``on_step(state, arm_state, command, active)`` is called every 1 ms step
+        (``command`` only on the policy's 10 Hz ticks, else None): a hook for recording."""
         sim, cfg = self.sim, self.config
         info = sim.reset(task, seed)
         arm = self.arm(task)
@@ -102,6 +105,7 @@ class EpisodeRunner:
         termination = None
         for k in range(max_steps):
             arm_state = arm.state(state.q, state.qd)
+            cmd = None
             if k % every == 0:
                 cmd = policy.step(Observation(arm_state.position, arm_state.rotation, state.wrench), state.time)
                 if record:
@@ -110,6 +114,8 @@ class EpisodeRunner:
                     termination = policy.termination
                     break
                 controller.set_target(Target(cmd.position, cmd.rotation), cmd.stiffness, state.time)
+            if on_step is not None:
+                on_step(state, arm_state, cmd, policy.active)
             tau = controller.command(arm_state, state.time)
             if tau is None:
                 termination = f"fault: {controller.fault}"

@@ -64,6 +64,8 @@ def ros_args(params: dict) -> list[str]:
             text = str(v).lower()
         elif isinstance(v, (int, float)):
             text = repr(v)               # floats keep their '.', so a double stays a double
+        elif isinstance(v, (list, tuple)):
+            text = "[" + ",".join("'" + str(x).replace("'", "") + "'" for x in v) + "]"   # string array
         else:
             text = "'" + str(v).replace("'", "") + "'"   # always a string, also '' or '123'
         out += ["-p", f"{k}:={text}"]

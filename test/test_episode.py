@@ -113,3 +113,22 @@ def test_policy_node_refuses_out_of_range_parameters_and_keeps_running(start_nod
     ans = ros_client.call(Trigger, "/primitive_policy/execute")
     assert not ans.success and "impedance_controller" in json.loads(ans.message)["error"]
     assert policy.alive()
+
+
+def test_cli_episode_bag_is_readable_by_rosbags(tmp_path):
+    pytest.importorskip("rclpy")
+    from rosbags.highlevel import AnyReader
+    bag = tmp_path / "ep.mcap"
+    r = _cli("episode", "--task", "rectangle", "--seed", "2", "--bag", str(bag), "--json")
+    assert r.returncode == 0, r.stderr
+    out = json.loads(r.stdout)
+    with AnyReader([bag]) as reader:
+        counts = {}
+        for c, t, raw in reader.messages():
+            reader.deserialize(raw, c.msgtype)
+            counts[c.topic] = counts.get(c.topic, 0) + 1
+    steps = round(out["duration_s"] / 0.001)
+    assert abs(counts["/joint_states"] - steps) <= 1 and counts["/primitive_policy/state"] == pytest.approx(steps / 100, abs=1)
+    assert sum(counts.values()) == out["bag"]["messages"]
+    bad = _cli("episode", "--task", "round", "--bag", str(tmp_path / "no_dir" / "x.mcap"))
+    assert bad.returncode == 2 and "not a writable directory" in bad.stderr

@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import tempfile
 import time
+from pathlib import Path
 
 from std_srvs.srv import Trigger
 
@@ -50,6 +51,12 @@ def run_episode_graph(client: RosClient, params: PrimitiveParams, seed: int | No
             "rtf": sim_s / wall if wall > 0 else None, "misses": stats["misses"] - stats0["misses"]}
 
 
+def _started(answer, node: str) -> str:
+    if not answer.success:
+        raise RuntimeError(f"{node}: {answer.message}")
+    return answer.message
+
+
 def _ok(results, node: str) -> None:
     bad = [r.reason for r in results if not r.successful]
     if bad:
@@ -57,13 +64,21 @@ def _ok(results, node: str) -> None:
 
 
 def run_episode_ros(task: str, params: PrimitiveParams, seed: int, tasks_file: str = "",
-                    log_dir: str | None = None) -> dict:
-    """Start the three nodes, run one episode, stop them (also on error)."""
+                    log_dir: str | None = None, bag: str | None = None) -> dict:
+    """Start the three nodes (and ``bag_recorder`` for ``bag``), run one episode, stop them."""
     log_dir = log_dir or tempfile.mkdtemp(prefix="primlafd_graph_")
     with Graph(log_dir=log_dir) as graph, RosClient() as client:
         start_episode_graph(graph, task, seed, tasks_file)
+        if bag:
+            bag_path = Path(bag).expanduser().resolve()
+            graph.start("bag_recorder", output_dir=str(bag_path.parent), file_name=bag_path.name,
+                        use_sim_time=True)
         try:
+            if bag:
+                _started(client.call(Trigger, "/bag_recorder/start", timeout=30), "bag_recorder")
             out = run_episode_graph(client, params, seed)
+            if bag:
+                out["bag"] = json.loads(_started(client.call(Trigger, "/bag_recorder/stop"), "bag_recorder"))
         except NodeNotAnswering as exc:
             dead = graph.dead()
             raise RuntimeError(f"{exc}; " + ("; ".join(dead) if dead else f"logs in {log_dir}")) from None

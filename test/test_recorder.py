@@ -1,0 +1,64 @@
+"""bag_recorder as its own process: start/stop, complete files, refusals, kill -9."""
+from __future__ import annotations
+
+import json
+import os
+import signal
+import time
+
+import pytest
+
+pytest.importorskip("rclpy")
+
+from std_srvs.srv import Trigger  # noqa: E402
+
+from primlafd_ros.bags import BagError, BagReader  # noqa: E402
+
+
+def _wait_for_messages(ros_client, seconds):
+    end = time.monotonic() + seconds
+    while time.monotonic() < end:
+        ros_client.executor.spin_once(timeout_sec=0.05)
+
+
+def test_recorder_start_stop_and_refusals(start_node, ros_client, tmp_path):
+    from rosbags.highlevel import AnyReader
+    out = tmp_path / "bags"
+    start_node("mujoco_bridge", task="round", lockstep=False)      # real time: publishes on its own
+    rec = start_node("bag_recorder", output_dir=str(out), file_name="run1.mcap",
+                     topics=["/joint_states", "/clock"])
+    ans = ros_client.call(Trigger, "/bag_recorder/start", timeout=30)
+    assert ans.success and ans.message.endswith("run1.mcap"), ans.message
+    again = ros_client.call(Trigger, "/bag_recorder/start")
+    assert not again.success and "already recording" in again.message
+    _wait_for_messages(ros_client, 1.5)
+    info = json.loads(ros_client.call(Trigger, "/bag_recorder/stop").message)
+    assert info["messages"] > 200
+    with AnyReader([out / "run1.mcap"]) as reader:
+        topics = {c.topic for c in reader.connections}
+        n = sum(1 for c, t, raw in reader.messages() if reader.deserialize(raw, c.msgtype) is not None)
+    assert topics == {"/joint_states", "/clock"} and n == info["messages"]
+    # a file name that escapes the output directory is refused; the node keeps running
+    ros_client.set_parameters("bag_recorder", file_name="../escape.mcap")
+    ans = ros_client.call(Trigger, "/bag_recorder/start")
+    assert not ans.success and "outside output_dir" in ans.message
+    assert not (tmp_path / "escape.mcap").exists() and rec.alive()
+    assert not ros_client.call(Trigger, "/bag_recorder/stop").success
+
+
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGKILL])
+def test_recorder_file_survives_signals(start_node, ros_client, tmp_path, sig):
+    start_node("mujoco_bridge", task="round", lockstep=False)
+    rec = start_node("bag_recorder", output_dir=str(tmp_path), file_name="live.mcap",
+                     topics=["/joint_states"], flush_period=0.2)
+    assert ros_client.call(Trigger, "/bag_recorder/start", timeout=30).success
+    _wait_for_messages(ros_client, 1.5)
+    os.kill(rec.pid, sig)
+    rec.proc.wait(10)
+    path = tmp_path / "live.mcap"
+    if sig == signal.SIGTERM:
+        assert BagReader(path).count() > 200, "complete file after SIGTERM"
+    else:
+        with pytest.raises(BagError, match="truncated"):
+            BagReader(path)
+        assert BagReader(path, allow_truncated=True).count() > 100, "flushed messages survive kill -9"
