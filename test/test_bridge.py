@@ -47,16 +47,18 @@ def test_bridge_lockstep_reset_and_unknown_task(start_node, ros_client):
     ks = {}
     for s in states:
         ks[round(stamp_to_seconds(s.header.stamp) / 1e-3)] = s
-    assert sorted(ks) == list(range(0, N_STEPS + 1)), "stamps must advance 1 ms per torque, none skipped"
+    # (once we stop sending, the bridge times out after step_timeout and steps on held torque)
+    assert set(range(0, N_STEPS + 1)) <= set(ks), "stamps must advance 1 ms per torque, none skipped"
     for k in range(1, N_STEPS + 1):
         assert ks[k].effort[5] == pytest.approx(sent[k - 1][5], abs=1e-12), f"state {k} must carry torque {k}"
-    stamps = np.array(sorted(ks)) * 1e-3
     assert states[0].name == [f"joint_{i}" for i in range(1, 7)]
     q = np.array([ks[k].position for k in sorted(ks)])
     assert np.ptp(q[:, 1]) > 1e-4, "the arm must move under the torques (gravity, no compensation)"
-    assert clocks and max(clocks) == pytest.approx(stamps.max(), abs=1e-9)
+    assert clocks and max(clocks) >= N_STEPS * 1e-3 - 1e-9
+    assert set(np.round(np.array(clocks) / 1e-3).astype(int)) >= set(range(1, N_STEPS + 1)), "/clock in lock-step too"
     stats = json.loads(ros_client.call(Trigger, "/mujoco_bridge/stats").message)
-    assert stats["misses"] == 0 and stats["steps"] >= N_STEPS - 1, stats
+    # every torque made exactly one step; steps beyond them are time-outs after we stopped
+    assert stats["steps"] - stats["misses"] == N_STEPS, stats
 
     # an unknown task is refused with a clear message, and the node keeps going
     results = ros_client.set_parameters("mujoco_bridge", task="no_such_task")
