@@ -21,6 +21,7 @@ cannot finish (no contact within delta, alignment not reached).
 from __future__ import annotations
 
 import math
+from abc import ABC, abstractmethod
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -97,7 +98,7 @@ class TaskObservation:
     force: np.ndarray                  # contact force on the tool, task frame
 
 
-class Primitive:
+class Primitive(ABC):
     """A desired-trajectory generator, an exit condition and a stiffness."""
 
     name = "primitive"
@@ -106,12 +107,13 @@ class Primitive:
         self.t0 = obs.t
         self.p0 = obs.position.copy()
 
+    @abstractmethod
     def target(self, obs: TaskObservation) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        raise NotImplementedError
+        """Desired position and orientation (task frame) and the 6 stiffnesses, at ``obs.t``."""
 
+    @abstractmethod
     def exit(self, obs: TaskObservation) -> str | None:
         """A termination reason, or None to go on."""
-        raise NotImplementedError
 
 
 def _interpolate(p0: np.ndarray, p1: np.ndarray, elapsed: float, speed: float) -> tuple[np.ndarray, bool]:
