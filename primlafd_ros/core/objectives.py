@@ -1,0 +1,156 @@
+"""Objectives J of a trial (paper §3.3), to be maximised.
+
+* :class:`TimeObjective`: minus the completion time; a failure scores minus (the episode limit
+  plus a penalty), so every failure looks the same (sparse, as Johannsmeier et al. 2019).
+* :class:`LfdObjective`: J(xi) = log p(xi) + B * success, with the trajectory modelled as
+  Markovian (eq. 8): log p(xi) = log p(x_0) + sum_i log p(x_i | x_{i-1}). A K-component GMM with
+  full, regularised covariances is fitted to the demonstrations' pairs [x_i; x_{i-1}]; the
+  conditional (eq. 9) is again a GMM with means mu1 + S12 S22^-1 (x_{i-1} - mu2) and covariances
+  S11 - S12 S22^-1 S21, weighted by each component's responsibility for x_{i-1} (the posterior
+  weights; eq. 9's phi_j read as such, which is what makes it a conditional density). p(x_0) is the
+  joint's marginal over the x_{i-1} block. Everything is evaluated in log space.
+
+States are rows of an (n, d) array in the units the caller chose (the ingestion uses mm and deg,
+where a reg_covar of ~0.3 suits demonstration noise). Models persist as JSON (no pickle).
+"""
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Sequence
+
+import numpy as np
+
+
+def logsumexp(a: np.ndarray, axis: int, keepdims: bool = False) -> np.ndarray:
+    m = np.max(a, axis=axis, keepdims=True)
+    m = np.where(np.isfinite(m), m, 0.0)
+    out = np.log(np.sum(np.exp(a - m), axis=axis, keepdims=True)) + m
+    return out if keepdims else np.squeeze(out, axis=axis)
+
+
+@dataclass(frozen=True)
+class TimeObjective:
+    episode_limit: float = 20.0     # s
+    failure_penalty: float = 10.0   # s on top of the limit
+
+    def score(self, success: bool, duration_s: float) -> float:
+        return -float(duration_s) if success else -(self.episode_limit + self.failure_penalty)
+
+
+def _gauss_logpdf(x: np.ndarray, mean: np.ndarray, chol: np.ndarray) -> np.ndarray:
+    """log N(x; mean, L L^T) for rows of x, with L the lower Cholesky factor."""
+    d = mean.shape[0]
+    z = np.linalg.solve(chol, (x - mean).T)            # (d, n)
+    return -0.5 * (z * z).sum(axis=0) - np.log(np.diag(chol)).sum() - 0.5 * d * math.log(2 * math.pi)
+
+
+class LfdObjective:
+    """``fit(demonstrations)`` then ``score(states, success)``; scikit-learn style."""
+
+    def __init__(self, n_components: int = 25, reg_covar: float = 0.3, success_bonus: float = 100.0,
+                 random_state: int = 0):
+        self.n_components, self.reg_covar = int(n_components), float(reg_covar)
+        self.success_bonus, self.random_state = float(success_bonus), int(random_state)
+        self.weights = self.means = self.covariances = None
+
+    # ------------------------------------------------------------------ fitting
+    @staticmethod
+    def pairs(states: np.ndarray) -> np.ndarray:
+        """Rows [x_i; x_{i-1}] for i = 1..n-1."""
+        s = np.asarray(states, dtype=float)
+        return np.hstack([s[1:], s[:-1]])
+
+    def fit(self, demonstrations: Sequence[np.ndarray]) -> "LfdObjective":
+        from sklearn.mixture import GaussianMixture
+        data = np.vstack([self.pairs(d) for d in demonstrations if len(d) >= 2])
+        if len(data) < self.n_components:
+            raise ValueError(f"{len(data)} transitions cannot fit {self.n_components} components")
+        if not np.all(np.isfinite(data)):
+            raise ValueError("demonstrations contain non-finite states")
+        gmm = GaussianMixture(self.n_components, covariance_type="full", reg_covar=self.reg_covar,
+                              random_state=self.random_state, n_init=1, max_iter=500).fit(data)
+        self._set(gmm.weights_, gmm.means_, gmm.covariances_)
+        return self
+
+    def _set(self, weights, means, covariances) -> None:
+        self.weights = np.asarray(weights, dtype=float)
+        self.means = np.asarray(means, dtype=float)
+        self.covariances = np.asarray(covariances, dtype=float)
+        k, d2 = self.means.shape
+        d = d2 // 2
+        self.dim = d
+        s11, s12 = self.covariances[:, :d, :d], self.covariances[:, :d, d:]
+        s22 = self.covariances[:, d:, d:]
+        gain = np.einsum("kij,kjl->kil", s12, np.linalg.inv(s22))          # S12 S22^-1
+        self._gain = gain
+        self._chol_joint = np.linalg.cholesky(self.covariances)
+        self._chol_prev = np.linalg.cholesky(s22)
+        self._chol_cond = np.linalg.cholesky(s11 - np.einsum("kij,klj->kil", gain, s12))
+        self._log_w = np.log(self.weights)
+
+    # ------------------------------------------------------------------ densities
+    def _component_logpdf(self, x: np.ndarray, means: np.ndarray, chols: np.ndarray) -> np.ndarray:
+        return np.stack([_gauss_logpdf(x, means[k], chols[k]) for k in range(len(means))], axis=1)
+
+    def joint_logpdf(self, pairs: np.ndarray) -> np.ndarray:
+        """log p([x_i; x_{i-1}]) of the joint GMM."""
+        return logsumexp(self._log_w + self._component_logpdf(pairs, self.means, self._chol_joint), axis=1)
+
+    def marginal_logpdf(self, states: np.ndarray) -> np.ndarray:
+        """log p(x) of the x_{i-1} block's marginal (used for p(x_0))."""
+        d = self.dim
+        return logsumexp(self._log_w + self._component_logpdf(states, self.means[:, d:], self._chol_prev), axis=1)
+
+    def conditional_logpdf(self, current: np.ndarray, previous: np.ndarray) -> np.ndarray:
+        """log p(x_i | x_{i-1}) by eq. 9, row by row."""
+        d = self.dim
+        cur, prev = np.atleast_2d(current), np.atleast_2d(previous)
+        # responsibilities of each component for x_{i-1}
+        lp = self._log_w + self._component_logpdf(prev, self.means[:, d:], self._chol_prev)
+        log_resp = lp - logsumexp(lp, axis=1, keepdims=True)
+        out = np.empty((len(cur), self.n_components))
+        for k in range(self.n_components):
+            mean = self.means[k, :d] + (prev - self.means[k, d:]) @ self._gain[k].T
+            z = np.linalg.solve(self._chol_cond[k], (cur - mean).T)
+            out[:, k] = (-0.5 * (z * z).sum(axis=0) - np.log(np.diag(self._chol_cond[k])).sum()
+                         - 0.5 * d * math.log(2 * math.pi))
+        return logsumexp(log_resp + out, axis=1)
+
+    def log_likelihood(self, states: np.ndarray) -> float:
+        """log p(xi) = log p(x_0) + sum_i log p(x_i | x_{i-1}) (eq. 8), summed, not averaged."""
+        s = np.asarray(states, dtype=float)
+        if len(s) == 0 or not np.all(np.isfinite(s)):
+            raise ValueError("a trajectory needs at least one finite state")
+        total = float(self.marginal_logpdf(s[:1])[0])
+        if len(s) > 1:
+            total += float(self.conditional_logpdf(s[1:], s[:-1]).sum())
+        return total
+
+    def score(self, states: np.ndarray, success: bool) -> float:
+        """J = log p(xi) + B * success."""
+        return self.log_likelihood(states) + (self.success_bonus if success else 0.0)
+
+    # ------------------------------------------------------------------ persistence
+    def to_dict(self) -> dict:
+        return {"kind": "LfdObjective", "n_components": self.n_components, "reg_covar": self.reg_covar,
+                "success_bonus": self.success_bonus, "random_state": self.random_state,
+                "weights": self.weights.tolist(), "means": self.means.tolist(),
+                "covariances": self.covariances.tolist()}
+
+    def save(self, path: str | Path) -> None:
+        Path(path).write_text(json.dumps(self.to_dict()))
+
+    @classmethod
+    def load(cls, path: str | Path) -> "LfdObjective":
+        try:
+            d = json.loads(Path(path).read_text())
+        except (OSError, json.JSONDecodeError) as exc:
+            raise ValueError(f"cannot read objective model {path}: {exc}") from None
+        if d.get("kind") != "LfdObjective":
+            raise ValueError(f"{path} is not an LfdObjective model")
+        obj = cls(d["n_components"], d["reg_covar"], d["success_bonus"], d["random_state"])
+        obj._set(d["weights"], d["means"], d["covariances"])
+        return obj
