@@ -62,3 +62,32 @@ def test_recorder_file_survives_signals(start_node, ros_client, tmp_path, sig):
         with pytest.raises(BagError, match="truncated"):
             BagReader(path)
         assert BagReader(path, allow_truncated=True).count() > 100, "flushed messages survive kill -9"
+
+
+def test_player_replays_in_order_with_original_timing(start_node, ros_client, tmp_path):
+    from sensor_msgs.msg import JointState
+    from primlafd_ros.bags import BagWriter
+    path = tmp_path / "demo.mcap"
+    with BagWriter(path) as w:
+        for i in range(150):                      # 1.5 s of 100 Hz joint states
+            m = JointState(name=["joint_1"], position=[float(i)])
+            w.write("/replayed_joints", m, 10_000_000 * i)
+    start_node("bag_player", bag=str(path), rate=1.0)
+    got = []
+    ros_client.node.create_subscription(JointState, "/replayed_joints",
+                                        lambda m: got.append((time.monotonic(), m.position[0])), 200)
+    ans = ros_client.call(Trigger, "/bag_player/play", timeout=30)
+    assert ans.success, ans.message
+    info = json.loads(ans.message)
+    assert info["messages"] == 150 and info["duration_s"] == pytest.approx(1.49)
+    ros_client.spin_until(lambda: len(got) >= 150 or (got and time.monotonic() - got[-1][0] > 2), 15, "replay")
+    values = [v for _, v in got]
+    assert values == [float(i) for i in range(150)], "every message, in order"
+    span = got[-1][0] - got[0][0]
+    expected = (values[-1] - values[0]) * 0.01
+    assert span == pytest.approx(expected, rel=0.10), f"replayed over {span:.3f} s, recorded {expected:.3f} s"
+    bad = tmp_path / "bad.mcap"
+    bad.write_bytes(b"junk")
+    ros_client.set_parameters("bag_player", bag=str(bad))
+    ans = ros_client.call(Trigger, "/bag_player/play")
+    assert not ans.success and "not an MCAP file" in ans.message
