@@ -11,7 +11,7 @@ from glob import glob
 from setuptools import find_packages, setup
 
 PACKAGE = "primlafd_ros"
-NODES = ["mujoco_bridge", "impedance_controller", "primitive_policy", "bag_recorder", "bag_player"]
+NODES = ["mujoco_bridge", "impedance_controller", "primitive_policy", "bag_recorder", "bag_player", "demonstrator"]
 
 LAUNCHER = """#!/bin/sh
 # ros2 run entry point: <prefix>/lib/{pkg}/{node}. Runs with the interpreter of the prefix it

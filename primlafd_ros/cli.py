@@ -11,8 +11,16 @@ from .core.params import ParameterError, PrimitiveParams
 from .core.tasks import TaskError, TaskLibrary
 from .resources import config_path
 
+
+def _bag_error():
+    try:
+        from .bags import BagError
+        return (BagError,)
+    except ImportError:          # mcap missing: there are no bags to get wrong
+        return ()
+
 USER_ERRORS = (TaskError, GeometryError, ParameterError, ValueError, FileNotFoundError, PermissionError,
-               RuntimeError, TimeoutError)
+               RuntimeError, TimeoutError, *_bag_error())
 
 
 def load_params(spec: str, task: str) -> PrimitiveParams:
@@ -136,6 +144,59 @@ def cmd_evaluate(args) -> int:
     return 0
 
 
+def cmd_demos_record(args) -> int:
+    import time
+    from .ros.demo_recording import record_demonstrations
+    lib = TaskLibrary.load(args.tasks_file)
+    lib[args.task]
+    if args.n <= 0:
+        raise ValueError(f"-n must be positive, got {args.n}")
+    t = time.perf_counter()
+    rows = record_demonstrations(args.task, args.n, args.out, args.first_seed, args.tasks_file or "",
+                                 progress=(lambda s: None) if args.json else print)
+    from .ingestion import load_trajectory
+    lengths = [len(load_trajectory(r["bag"])) for r in rows]
+    summary = {"task": args.task, "demonstrations": len(rows), "out": str(args.out),
+               "mean_steps": sum(lengths) / len(lengths), "steps": lengths, "wall_s": round(time.perf_counter() - t, 1)}
+    print(json.dumps(summary) if args.json else
+          f"{len(rows)} demonstrations of {args.task} in {args.out}: {summary['mean_steps']:.1f} steps at 10 Hz "
+          f"on average (the paper's: 43.5), {summary['wall_s']} s")
+    return 0
+
+
+def cmd_demos_fit(args) -> int:
+    import time
+    from .core.objectives import LfdObjective
+    from .ingestion import IngestionConfig, load_demonstrations
+    demos = load_demonstrations(args.demos, IngestionConfig.load(args.config))
+    t = time.perf_counter()
+    model = LfdObjective(n_components=args.components, reg_covar=args.reg_covar).fit(demos)
+    model.save(args.out)
+    out = {"model": str(args.out), "demonstrations": len(demos), "transitions": sum(len(d) - 1 for d in demos),
+           "fit_s": round(time.perf_counter() - t, 3)}
+    print(json.dumps(out) if args.json else f"fitted K={args.components} on {out['transitions']} transitions "
+          f"of {len(demos)} demonstrations in {out['fit_s']} s -> {args.out}")
+    return 0
+
+
+def cmd_score(args) -> int:
+    import time
+    from .core.objectives import LfdObjective
+    from .ingestion import IngestionConfig, load_trajectory
+    lib = TaskLibrary.load(args.tasks_file)
+    task = lib[args.task]
+    model = LfdObjective.load(args.model)
+    traj = load_trajectory(args.bag, IngestionConfig.load(args.config))
+    t = time.perf_counter()
+    success = task.is_seated(traj.position[-1])
+    j = model.score(traj.states(), success)
+    out = {"bag": str(args.bag), "steps": len(traj), "success": success, "log_likelihood": j - (model.success_bonus if success else 0.0),
+           "objective": j, "score_ms": round(1e3 * (time.perf_counter() - t), 3)}
+    print(json.dumps(out) if args.json else f"J = {j:.1f} (log p = {out['log_likelihood']:.1f}, success {success}) "
+          f"over {len(traj)} steps")
+    return 0
+
+
 def cmd_sim_bench(args) -> int:
     from .sim.bench import bare_physics_rate
     from .sim.perturbation import Perturbation
@@ -178,6 +239,32 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--workers", type=int, default=0, help="processes (default: one per core)")
     s.add_argument("--json", action="store_true")
     s.set_defaults(func=cmd_evaluate)
+
+    s = sub.add_parser("demos", help="demonstrations: record them, fit the objective to them")
+    dsub = s.add_subparsers(dest="demos_command", required=True)
+    d = dsub.add_parser("record", help="a simulated person demonstrates over the node graph, one bag each")
+    d.add_argument("--task", default="round")
+    d.add_argument("-n", type=int, default=10)
+    d.add_argument("--out", required=True, help="directory for the bags")
+    d.add_argument("--first-seed", type=int, default=10_000, help="hole-pose seeds of the demonstrations")
+    d.add_argument("--json", action="store_true")
+    d.set_defaults(func=cmd_demos_record)
+    d = dsub.add_parser("fit", help="fit the LfD objective's GMM to a directory of demonstration bags")
+    d.add_argument("--demos", required=True)
+    d.add_argument("--out", required=True, help="model file (JSON)")
+    d.add_argument("--components", type=int, default=25)
+    d.add_argument("--reg-covar", type=float, default=0.3)
+    d.add_argument("--config", default=None, help="ingestion config (default config/demonstrations.yaml)")
+    d.add_argument("--json", action="store_true")
+    d.set_defaults(func=cmd_demos_fit)
+
+    s = sub.add_parser("score", help="the LfD objective J of a trial bag")
+    s.add_argument("--model", required=True)
+    s.add_argument("--bag", required=True)
+    s.add_argument("--task", default="round", help="for its success condition")
+    s.add_argument("--config", default=None)
+    s.add_argument("--json", action="store_true")
+    s.set_defaults(func=cmd_score)
 
     s = sub.add_parser("sim-bench", help="steps/s of the bare physics with the peg sliding on the plate")
     s.add_argument("--task", default="round", help="task name, or 'all'")

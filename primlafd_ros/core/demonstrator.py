@@ -64,6 +64,7 @@ class Demonstrator:
         self.felt_yaw = math.atan2(rel[1, 0], rel[0, 0])
         self.feel_time = rng.uniform(*self.h.feel_duration)
         self.push_more = np.zeros(2)
+        self.z_last, self.still_since = None, None
         self.reach_time = rng.uniform(*self.h.reach_duration)
         self.approach_speed = rng.uniform(*self.h.approach_speed)
         self.feel_phase0 = rng.uniform(0, 2 * math.pi)
@@ -125,7 +126,12 @@ class Demonstrator:
         else:   # push
             target = self.p_phase - np.array([0.0, 0.0, self.h.push_speed * tau])
             yaw = self.yaw_held
-            if self.surface - pos[2] >= self.task.depth - self.task.success_tolerance / 2:
+            # in when it has gone about the depth and bottoms out (stops going down for 0.3 s)
+            deep = self.surface - pos[2] >= self.task.depth - self.task.success_tolerance
+            moving = self.z_last is not None and self.z_last - pos[2] > 0.0002
+            self.z_last = pos[2]
+            self.still_since = None if (moving or not deep) else (self.still_since or t)
+            if self.still_since is not None and t - self.still_since >= 0.3 - 1e-9:
                 self.done, self.termination = True, "inserted"
                 self.phase = "done"
         self.last = self._command(target, yaw)

@@ -14,14 +14,15 @@ import time
 from pathlib import Path
 
 from rclpy.node import Node
-from rclpy.qos import QoSProfile
+from rclpy.qos import DurabilityPolicy, QoSProfile
 from std_srvs.srv import Trigger
 
 from ..bags import BagWriter
 from . import node_main
 
 DEFAULT_TOPICS = ["/joint_states", "/ft_sensor/wrench", "/ee_pose", "/impedance_controller/target_pose",
-                  "/impedance_controller/target_stiffness", "/primitive_policy/state", "/clock"]
+                  "/impedance_controller/target_stiffness", "/primitive_policy/state", "/demonstrator/state",
+                  "/mujoco_bridge/hole_pose", "/clock"]
 
 
 class BagRecorder(Node):
@@ -69,11 +70,17 @@ class BagRecorder(Node):
         wanted = set(self.get_parameter("topics").value)
         for topic, types in self.get_topic_names_and_types():
             if topic in wanted and topic not in self.subs and types:
+                publishers = self.get_publishers_info_by_topic(topic)
+                if not publishers:          # known only from subscribers so far: wait for a publisher
+                    continue
                 type_name = types[0]
                 self.writer.add_topic(topic, type_name)
+                # latched publishers (a hole pose, a fault) are heard only with a latched subscription
+                latched = any(i.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL for i in publishers)
+                qos = QoSProfile(depth=100, durability=DurabilityPolicy.TRANSIENT_LOCAL if latched
+                                 else DurabilityPolicy.VOLATILE)
                 self.subs[topic] = self.create_subscription(
-                    _msg_class(type_name), topic, lambda data, t=topic: self.on_message(t, data),
-                    QoSProfile(depth=100), raw=True)
+                    _msg_class(type_name), topic, lambda data, t=topic: self.on_message(t, data), qos, raw=True)
 
     def on_message(self, topic: str, data: bytes) -> None:
         if self.writer is not None:

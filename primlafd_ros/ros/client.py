@@ -24,6 +24,10 @@ def parameter_value(v) -> ParameterValue:
         val.type, val.integer_value = ParameterType.PARAMETER_INTEGER, v
     elif isinstance(v, float):
         val.type, val.double_value = ParameterType.PARAMETER_DOUBLE, v
+    elif isinstance(v, (list, tuple)) and v and all(isinstance(x, float) for x in v):
+        val.type, val.double_array_value = ParameterType.PARAMETER_DOUBLE_ARRAY, list(v)
+    elif isinstance(v, (list, tuple)):
+        val.type, val.string_array_value = ParameterType.PARAMETER_STRING_ARRAY, [str(x) for x in v]
     else:
         val.type, val.string_value = ParameterType.PARAMETER_STRING, str(v)
     return val

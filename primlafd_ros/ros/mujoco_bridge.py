@@ -15,7 +15,8 @@ answers JSON counters: steps, misses, rejected commands, sim time; in real-time 
 ``stale`` (steps taken with no new torque since the last: missed deadlines) and the torques'
 arrival period p50/p99. ``~/evaluate`` (Trigger) is
 the simulation's ground truth for evaluation only (a real cell has none): success = the peg
-seated in the true hole, and the tip position in the true hole frame.
+seated in the true hole, the tip position in the true hole frame and the true hole pose, which
+``~/hole_pose`` (PoseStamped, latched) also publishes at every reset.
 """
 from __future__ import annotations
 
@@ -28,14 +29,15 @@ import numpy as np
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
-from rclpy.qos import QoSProfile
+from rclpy.qos import DurabilityPolicy, QoSProfile
 from rosgraph_msgs.msg import Clock
-from geometry_msgs.msg import WrenchStamped
+from geometry_msgs.msg import PoseStamped, WrenchStamped
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import Trigger
 
 from ..core.tasks import TaskError, TaskLibrary
+from ..core.transforms import quaternion_from_matrix
 from ..sim.simulator import SimulationError, Simulator
 from . import messages, node_main
 
@@ -58,6 +60,8 @@ class MujocoBridge(Node):
         self.pub_joints = self.create_publisher(JointState, "joint_states", qos)
         self.pub_wrench = self.create_publisher(WrenchStamped, "ft_sensor/wrench", qos)
         self.pub_clock = self.create_publisher(Clock, "/clock", qos)
+        self.pub_hole = self.create_publisher(PoseStamped, "~/hole_pose",
+                                              QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL))
         self.create_subscription(Float64MultiArray, "effort_controller/commands", self.on_command, qos)
         self.create_service(Trigger, "~/reset", self.on_reset)
         self.create_service(Trigger, "~/stats", self.on_stats)
@@ -81,6 +85,8 @@ class MujocoBridge(Node):
     def _reset_trial(self, task: str, seed: int) -> str:
         info = self.sim.reset(task, int(seed))
         self.command = None
+        hole = self.sim.true_hole_pose()      # ground truth, latched: recorded with trials for evaluation
+        self.pub_hole.publish(messages.pose_stamped(hole[:3, 3], hole[:3, :3], self.sim.time, "base_link"))
         self.publish_state()
         return f"trial started: task '{info.task.name}', seed {info.seed}"
 
@@ -151,8 +157,11 @@ class MujocoBridge(Node):
 
     def on_evaluate(self, request, response):
         response.success = self.sim.success()
+        hole = self.sim.true_hole_pose()
         response.message = json.dumps({"success": response.success, "time": self.sim.time,
-                                       "tip_in_hole": self.sim.tip_in_true_hole().tolist()})
+                                       "tip_in_hole": self.sim.tip_in_true_hole().tolist(),
+                                       "hole_xyz": hole[:3, 3].tolist(),
+                                       "hole_quaternion": quaternion_from_matrix(hole[:3, :3]).tolist()})
         return response
 
     # ------------------------------------------------------------------ loop

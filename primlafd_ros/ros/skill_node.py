@@ -1,0 +1,115 @@
+"""What the policy and the demonstrator nodes share: a skill object with
+``step(observation, t) -> Command``, ``done``, ``termination``, ``succeeded`` and ``active``,
+run at 10 Hz on the node's clock (sim time with ``use_sim_time``) from ``ee_pose`` and
+``ft_sensor/wrench``, streaming targets to ``impedance_controller``. One service runs one
+episode and answers when it ends; if ``ee_pose`` stops for ``observation_timeout`` wall-clock
+seconds the episode ends with termination ``no_observations``."""
+from __future__ import annotations
+
+import json
+import time
+
+from geometry_msgs.msg import PoseStamped, WrenchStamped
+from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
+from rclpy.clock import Clock, ClockType
+from rclpy.node import Node
+from rclpy.qos import QoSProfile
+from rclpy.task import Future
+from std_msgs.msg import Float64MultiArray, String
+from std_srvs.srv import Trigger
+
+from ..core.primitives import Observation
+from . import messages
+
+RATE_HZ = 10.0
+
+
+class SkillNode(Node):
+    SERVICE = "~/execute"
+
+    def __init__(self, name: str, **kwargs):
+        super().__init__(name, **kwargs)
+        self.declare_parameter("observation_timeout", 2.0)
+        qos = QoSProfile(depth=10)
+        self.pub_pose = self.create_publisher(PoseStamped, "impedance_controller/target_pose", qos)
+        self.pub_k = self.create_publisher(Float64MultiArray, "impedance_controller/target_stiffness", qos)
+        self.pub_state = self.create_publisher(String, "~/state", qos)
+        self.create_subscription(PoseStamped, "ee_pose", self.on_pose, qos)
+        self.create_subscription(WrenchStamped, "ft_sensor/wrench", self.on_wrench, qos)
+        # its own callback group: the awaiting service must not block the timers and subscriptions
+        self.create_service(Trigger, self.SERVICE, self.on_run, callback_group=MutuallyExclusiveCallbackGroup())
+        self.create_timer(1.0 / RATE_HZ, self.on_tick)                                 # node clock
+        self.create_timer(0.25, self.on_watch, clock=Clock(clock_type=ClockType.STEADY_TIME))
+        self.pose = self.wrench = None
+        self.pose_wall = 0.0
+        self.skill = None
+        self.done: Future | None = None
+        self.t_start = None
+
+    def make_skill(self):
+        """The skill for one episode, from the current parameters (ValueError if they are bad);
+        subclasses override it."""
+        raise ValueError(f"{self.get_name()} has no skill to run")
+
+    def on_pose(self, msg: PoseStamped) -> None:
+        try:
+            self.pose = messages.pose_from_msg(msg)
+            self.pose_wall = time.monotonic()
+        except ValueError as exc:
+            self.get_logger().error(f"ee_pose ignored: {exc}", throttle_duration_sec=1.0)
+
+    def on_wrench(self, msg: WrenchStamped) -> None:
+        self.wrench = messages.wrench_from_msg(msg)
+
+    def _refuse(self, response, problem: str):
+        response.success = False
+        response.message = json.dumps({"success": False, "termination": "not_started", "error": problem})
+        return response
+
+    async def on_run(self, request, response):
+        if self.skill is not None:
+            return self._refuse(response, "an episode is already running")
+        if self.pose is None or self.wrench is None or \
+                time.monotonic() - self.pose_wall > self.get_parameter("observation_timeout").value:
+            return self._refuse(response, "no ee_pose / ft_sensor/wrench: are impedance_controller "
+                                          "and the robot (mujoco_bridge) running?")
+        try:
+            self.skill = self.make_skill()
+        except ValueError as exc:
+            return self._refuse(response, str(exc))
+        self.t_start = None
+        self.done = Future(executor=self.executor)
+        result = await self.done
+        self.skill, self.done = None, None
+        response.success, response.message = bool(result["success"]), json.dumps(result)
+        return response
+
+    def now(self) -> float:
+        return self.get_clock().now().nanoseconds * 1e-9
+
+    def on_tick(self) -> None:
+        if self.skill is None or self.done is None or self.done.done():
+            return
+        t = self.now()
+        self.t_start = t if self.t_start is None else self.t_start
+        p, r = self.pose
+        cmd = self.skill.step(Observation(p, r, self.wrench), t)
+        self.pub_state.publish(String(data=self.skill.active))
+        if self.skill.done:
+            self._finish(self.skill.termination, t)
+            return
+        self.pub_k.publish(Float64MultiArray(data=cmd.stiffness.tolist()))
+        self.pub_pose.publish(messages.pose_stamped(cmd.position, cmd.rotation, t))
+
+    def on_watch(self) -> None:
+        if self.skill is not None and self.done is not None and not self.done.done():
+            if time.monotonic() - self.pose_wall > self.get_parameter("observation_timeout").value:
+                self.get_logger().error("no ee_pose from the controller: ending the episode")
+                self._finish("no_observations", self.now())
+
+    def _finish(self, termination: str, t: float) -> None:
+        s = self.skill
+        self.done.set_result({"success": bool(s.succeeded) and termination == s.termination,
+                              "duration_s": t - (self.t_start if self.t_start is not None else t),
+                              "termination": termination,
+                              "primitives": [r.__dict__ for r in getattr(s, "records", [])]})

@@ -1,0 +1,60 @@
+"""Demonstrations: the simulated person, recorded over the node graph, ingested, fitted, scored."""
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from primlafd_ros.core.demonstrator import Demonstrator, minimum_jerk
+from primlafd_ros.core.tasks import TaskLibrary
+
+LIB = TaskLibrary.load()
+
+
+def test_minimum_jerk_profile():
+    assert minimum_jerk(0) == 0 and minimum_jerk(1) == 1 and minimum_jerk(0.5) == pytest.approx(0.5)
+    s = np.linspace(0, 1, 101)
+    v = np.gradient([minimum_jerk(x) for x in s], s)
+    assert v[0] < 0.01 and v[-1] < 0.01 and v.max() == pytest.approx(1.875, abs=0.01)
+
+
+def test_each_demonstration_differs_and_misjudges_the_hole_by_a_few_mm():
+    hole = LIB["round"].nominal_hole_pose.matrix()
+    demos = [Demonstrator(LIB["round"], hole, seed=s) for s in range(50)]
+    errors = np.array([np.linalg.norm(d.felt_center[:2]) for d in demos])
+    assert 0.0005 < np.median(errors) < 0.005
+    assert len({round(d.reach_time, 6) for d in demos}) == 50
+
+
+def test_demonstrations_record_ingest_and_fit(tmp_path):
+    pytest.importorskip("rclpy")
+    from rosbags.highlevel import AnyReader
+    out = tmp_path / "demos"
+    r = subprocess.run([sys.executable, "-m", "primlafd_ros.cli", "demos", "record", "--task", "rectangle",
+                        "-n", "2", "--out", str(out), "--json"], capture_output=True, text=True, timeout=240)
+    assert r.returncode == 0, r.stderr
+    summary = json.loads(r.stdout.strip().splitlines()[-1])
+    assert summary["demonstrations"] == 2 and 30 <= summary["mean_steps"] <= 80
+    bags = sorted(out.glob("*.mcap"))
+    assert len(bags) == 2
+    with AnyReader([bags[0]]) as reader:
+        topics = {c.topic for c in reader.connections}
+    assert {"/joint_states", "/ee_pose", "/mujoco_bridge/hole_pose", "/demonstrator/state"} <= topics
+    from primlafd_ros.ingestion import load_trajectory
+    traj = load_trajectory(bags[0])
+    s = traj.states()
+    assert s.shape[1] == 4 and np.allclose(np.diff(traj.time), 0.1)
+    assert s[0, 2] > 30, "starts well above the plate (mm, hole frame)"
+    assert abs(s[-1, 2] + 20) < 2.5 and np.hypot(*s[-1, :2]) < 1.0, "ends seated in the true hole"
+    model = tmp_path / "m.json"
+    r = subprocess.run([sys.executable, "-m", "primlafd_ros.cli", "demos", "fit", "--demos", str(out), "--out",
+                        str(model), "--components", "4", "--json"], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
+    r = subprocess.run([sys.executable, "-m", "primlafd_ros.cli", "score", "--model", str(model), "--bag",
+                        str(bags[1]), "--task", "rectangle", "--json"], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
+    scored = json.loads(r.stdout)
+    assert scored["success"] is True and np.isfinite(scored["objective"])
