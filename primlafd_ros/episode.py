@@ -47,6 +47,10 @@ class Trajectory:
     def __len__(self) -> int:
         return len(self.time)
 
+    def rotations(self) -> np.ndarray:
+        from .core.transforms import matrix_from_quaternion
+        return np.array([matrix_from_quaternion(q) for q in self.quaternion])
+
 
 @dataclass
 class EpisodeResult:
@@ -86,15 +90,17 @@ class EpisodeRunner:
             self._arms[task] = MujocoArmModel(self.sim.world_for(task).model)
         return self._arms[task]
 
-    def run(self, task: str, params: PrimitiveParams, seed: int, record: bool = True,
-            on_step=None) -> EpisodeResult:
+    def run(self, task: str, params: PrimitiveParams | None, seed: int, record: bool = True,
+            on_step=None, skill=None) -> EpisodeResult:
         """One episode. ``on_step(state, arm_state, command, active)`` is called every 1 ms step
-        (``command`` only on the policy's 10 Hz ticks, else None): a hook for recording."""
+        (``command`` only on the policy's 10 Hz ticks, else None): a hook for recording.
+        ``skill(task_info, true_hole_pose)`` may supply another skill than the primitive policy
+        with the same ``step`` interface (the simulated demonstrator)."""
         sim, cfg = self.sim, self.config
         info = sim.reset(task, seed)
         arm = self.arm(task)
         controller = make_controller(sim.world.torque_limit)
-        policy = InsertionPolicy(params, info.task, cfg)
+        policy = skill(info, sim.true_hole_pose()) if skill else InsertionPolicy(params, info.task, cfg)
         hole = sim.true_hole_pose()
         traj = Trajectory()
         every = int(round(1.0 / (cfg.rate * sim.dt)))
@@ -126,7 +132,8 @@ class EpisodeRunner:
         wall = time.perf_counter() - t_wall
         return EpisodeResult(task=task, seed=int(seed), success=sim.success(), duration_s=state.time - t0,
                              termination=termination or "time_limit",
-                             primitives=[asdict(r) for r in policy.records], wall_s=wall, sim_s=state.time - t0,
+                             primitives=[asdict(r) for r in getattr(policy, "records", [])], wall_s=wall,
+                             sim_s=state.time - t0,
                              trajectory=traj, final_tip_in_hole=sim.tip_in_true_hole().tolist())
 
 
