@@ -1,7 +1,6 @@
 """MCAP bags written rosbag2-style and read back by an independent reader (rosbags)."""
 from __future__ import annotations
 
-from pathlib import Path
 
 import pytest
 

@@ -9,7 +9,6 @@ state or torque stops it commanding (``~/fault`` says why) until ``~/reset``.
 """
 from __future__ import annotations
 
-import rclpy
 from geometry_msgs.msg import PoseStamped
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile

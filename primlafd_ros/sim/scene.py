@@ -73,6 +73,7 @@ def build_scene(task: Task, description: dict | None = None) -> SceneInfo:
     # ------------------------------------------------------------------ arm (DH chain)
     bodies_open, bodies_close = [], []
     actuators = []
+    prev_pos, prev_q = np.zeros(3), np.array([1.0, 0.0, 0.0, 0.0])   # link 1 sits at the base frame
     for i, (j, name) in enumerate(zip(r["joints"], r["joint_names"])):
         off = math.radians(j["theta_offset"])
         child = np.array([j["a"] * math.cos(off), j["a"] * math.sin(off), j["d"]])
@@ -83,7 +84,7 @@ def build_scene(task: Task, description: dict | None = None) -> SceneInfo:
                 if link_len > 1e-6 else
                 f'<geom name="link{i + 1}" type="sphere" size="{j["radius"]}" mass="{j["mass"]}"/>')
         bodies_open.append(
-            f'<body name="link{i + 1}" pos="{_fmt(np.zeros(3) if i == 0 else prev_pos)}" quat="{_fmt(np.array([1, 0, 0, 0]) if i == 0 else prev_q)}">'
+            f'<body name="link{i + 1}" pos="{_fmt(prev_pos)}" quat="{_fmt(prev_q)}">'
             f'<joint name="{name}" axis="0 0 1" range="{lo} {hi}" armature="{j["armature"]}" damping="{j["damping"]}"/>'
             f'{geom}')
         bodies_close.append("</body>")
