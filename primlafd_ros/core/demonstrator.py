@@ -105,27 +105,18 @@ class Demonstrator:
         elif self.phase == "approach":
             target = self.p_phase - np.array([0.0, 0.0, self.approach_speed * tau])
             if force[2] > self.h.contact_force:
-                self.surface = pos[2]
+                self.surface, self.touch = pos[2], pos.copy()
                 self._next("feel", t, pos)
         elif self.phase == "feel":
-            s = minimum_jerk(tau / self.feel_time)
-            a = self.feel_phase0 + 2 * math.pi * self.h.feel_turn_hz * tau
-            xy = (1 - s) * self.p_phase[:2] + s * self.felt_center[:2]
-            if s >= 1.0:     # still not in: they push a little harder toward where they feel it
-                self.push_more += 0.5 * (self.felt_center[:2] - pos[:2])
-                self.push_more = np.clip(self.push_more, -0.002, 0.002)
-                xy = xy + self.push_more
-            # a wiggle no larger than the play they feel (tight connectors: a fraction of a mm)
-            wiggle = min(self.h.feel_wiggle, 0.5 * self.task.clearance)
-            xy = xy + wiggle * np.array([math.cos(a), math.sin(a)])
+            xy = self._toward_opening(pos, tau)
             target = np.array([xy[0], xy[1], self.p_phase[2] - 0.003])
-            yaw = s * self.felt_yaw
-            self.yaw_held = yaw
+            yaw = minimum_jerk(tau / self.feel_time) * self.felt_yaw
             if self.surface - pos[2] > 0.002:                 # it dropped: the peg is in
                 self._next("push", t, pos)
-        else:   # push
-            target = self.p_phase - np.array([0.0, 0.0, self.h.push_speed * tau])
-            yaw = self.yaw_held
+        else:   # push, still guiding it sideways toward where they feel the opening
+            xy = self._toward_opening(pos, self.feel_time + tau)
+            target = np.array([xy[0], xy[1], self.p_phase[2] - self.h.push_speed * tau])
+            yaw = self.felt_yaw
             # in when it has gone about the depth and bottoms out (stops going down for 0.3 s)
             deep = self.surface - pos[2] >= self.task.depth - self.task.success_tolerance
             moving = self.z_last is not None and self.z_last - pos[2] > 0.0002
@@ -136,6 +127,18 @@ class Demonstrator:
                 self.phase = "done"
         self.last = self._command(target, yaw)
         return self.last
+
+    def _toward_opening(self, pos: np.ndarray, tau: float) -> np.ndarray:
+        """Slide (minimum jerk) from where they touched to where they feel the opening, wiggling
+        a little, and push harder sideways while it is still off."""
+        s = minimum_jerk(tau / self.feel_time)
+        xy = (1 - s) * self.touch[:2] + s * self.felt_center[:2]
+        if s >= 1.0:
+            self.push_more = np.clip(self.push_more + 0.5 * (self.felt_center[:2] - pos[:2]), -0.002, 0.002)
+            xy = xy + self.push_more
+        a = self.feel_phase0 + 2 * math.pi * self.h.feel_turn_hz * tau
+        wiggle = min(self.h.feel_wiggle, 0.5 * self.task.clearance)   # no larger than the play they feel
+        return xy + wiggle * np.array([math.cos(a), math.sin(a)])
 
     def _command(self, target_in_hole: np.ndarray, yaw: float) -> Command:
         r, p = self.hole[:3, :3], self.hole[:3, 3]
