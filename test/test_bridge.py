@@ -38,8 +38,9 @@ def test_bridge_lockstep_reset_and_unknown_task(start_node, ros_client):
 
     node.create_subscription(JointState, "joint_states", on_state, 10)
     node.create_subscription(Clock, "/clock", lambda m: clocks.append(stamp_to_seconds(m.clock)), 10)
-    ros_client.spin_until(lambda: len(sent) >= N_STEPS and stamp_to_seconds(states[-1].header.stamp) >= N_STEPS * 1e-3 - 1e-9,
-                          60, "lock-step states")
+    ros_client.spin_until(lambda: len(sent) >= N_STEPS and stamp_to_seconds(states[-1].header.stamp) >= N_STEPS * 1e-3 - 1e-9
+                          and clocks and max(clocks) >= N_STEPS * 1e-3 - 1e-9,   # /clock is its own subscription
+                          60, "lock-step states and clock")
     assert bridge.alive(), bridge.log()
 
     # every command advanced the simulation by exactly one 1 ms step, in order: the state

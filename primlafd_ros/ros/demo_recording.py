@@ -12,7 +12,7 @@ from std_srvs.srv import Trigger
 
 from ..graph import Graph
 from .client import NodeNotAnswering, RosClient
-from .episode_client import _ok, _started
+from .episode_client import _ok, _started, run_skill
 
 DEMO_SEED_BASE = 10_000
 
@@ -41,12 +41,7 @@ def record_demonstrations(task: str, n: int, out_dir: str | Path, first_seed: in
                 _ok(c.set_parameters("bag_recorder", file_name=name), "bag_recorder")
                 _started(c.call(Trigger, "/bag_recorder/start", timeout=30), "bag_recorder")
                 t = time.perf_counter()
-                for _ in range(50):     # the controller's first ee_pose after the reset
-                    ans = c.call(Trigger, "/demonstrator/demonstrate", timeout=120)
-                    result = json.loads(ans.message)
-                    if result.get("termination") != "not_started":
-                        break
-                    time.sleep(0.1)
+                result = run_skill(c, "/demonstrator/demonstrate", timeout=120)
                 info = json.loads(_started(c.call(Trigger, "/bag_recorder/stop"), "bag_recorder"))
                 ok = json.loads(c.call(Trigger, "/mujoco_bridge/evaluate").message)["success"]
                 attempt += 1

@@ -32,15 +32,8 @@ def run_episode_graph(client: RosClient, params: PrimitiveParams, seed: int | No
         raise RuntimeError(reset.message)
     stats0 = json.loads(client.call(Trigger, "/mujoco_bridge/stats").message)
     wall = time.perf_counter()
-    # the policy needs a fresh ee_pose from the controller before it starts
-    ans = None
-    for _ in range(50):
-        ans = client.call(Trigger, "/primitive_policy/execute", timeout=timeout)
-        if json.loads(ans.message).get("termination") != "not_started":
-            break
-        time.sleep(0.1)
+    result = run_skill(client, "/primitive_policy/execute", timeout)
     wall = time.perf_counter() - wall
-    result = json.loads(ans.message)
     truth = json.loads(client.call(Trigger, "/mujoco_bridge/evaluate").message)
     stats = json.loads(client.call(Trigger, "/mujoco_bridge/stats").message)
     sim_s = stats["time"] - stats0["time"]
@@ -49,6 +42,17 @@ def run_episode_graph(client: RosClient, params: PrimitiveParams, seed: int | No
             "error": result.get("error"), "primitives": result.get("primitives", []),
             "final_tip_in_hole": truth["tip_in_hole"], "wall_s": wall, "sim_s": sim_s,
             "rtf": sim_s / wall if wall > 0 else None, "misses": stats["misses"] - stats0["misses"]}
+
+
+def run_skill(client: RosClient, service: str, timeout: float, wait: float = 5.0) -> dict:
+    """Call a skill node's episode service; after a reset it refuses ("not_started") until the
+    controller's first ee_pose arrives, so ask again for up to ``wait`` seconds."""
+    end = time.monotonic() + wait
+    while True:
+        result = json.loads(client.call(Trigger, service, timeout=timeout).message)
+        if result.get("termination") != "not_started" or time.monotonic() > end:
+            return result
+        time.sleep(0.1)
 
 
 def _started(answer, node: str) -> str:
