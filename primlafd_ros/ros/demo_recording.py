@@ -44,9 +44,11 @@ def record_demonstrations(task: str, n: int, out_dir: str | Path, first_seed: in
                 result = run_skill(c, "/demonstrator/demonstrate", timeout=120)
                 info = json.loads(_started(c.call(Trigger, "/bag_recorder/stop"), "bag_recorder"))
                 ok = json.loads(c.call(Trigger, "/mujoco_bridge/evaluate").message)["success"]
+                misses = json.loads(c.call(Trigger, "/mujoco_bridge/stats").message)["misses"]
                 attempt += 1
                 row = {"bag": info["path"], "seed": seed, "success": ok, "duration_s": result.get("duration_s"),
-                       "messages": info["messages"], "wall_s": round(time.perf_counter() - t, 2)}
+                       "messages": info["messages"], "wall_s": round(time.perf_counter() - t, 2),
+                       "bridge_misses_so_far": misses}
                 if ok:
                     done.append(row)
                 else:                   # a demonstration must show a success: drop it, try another

@@ -51,7 +51,7 @@ class MujocoBridge(Node):
         self.declare_parameter("seed", 0)
         self.declare_parameter("lockstep", True)
         self.declare_parameter("rate", 1.0)
-        self.declare_parameter("step_timeout", 0.1)
+        self.declare_parameter("step_timeout", 1.0)
         self.declare_parameter("tasks_file", "")
         self.declare_parameter("ft_frame_id", "ft_sensor")
         tasks_file = self.get_parameter("tasks_file").value or None
