@@ -85,7 +85,7 @@ def _dependencies(pkg: str, text: str) -> list[tuple[str, str]]:
 
 def ros2msg_schema(type_name: str) -> str:
     """The ros2msg schema text rosbag2 writes for ``type_name`` (its nested types appended)."""
-    pkg, _, name = type_name.split("/")[0], None, type_name.split("/")[-1]
+    pkg, name = type_name.split("/")[0], type_name.split("/")[-1]
     text = _msg_text(pkg, name)
     seen, order, stack = set(), [], _dependencies(pkg, text)[::-1]
     while stack:
@@ -258,8 +258,8 @@ class BagReader:
             try:
                 for schema, channel, message in NonSeekingReader(f).iter_messages(log_time_order=False):
                     yield BagMessage(channel.topic, schema.name if schema else "", message.log_time, message.data)
-            except (McapError, ValueError, EOFError, AssertionError, KeyError, Exception):  # noqa: BLE001
-                return            # the truncation point: everything before it was yielded
+            except Exception:  # noqa: BLE001 - any damaged record is the truncation point
+                return            # everything before it was yielded
 
     def messages(self, topics=None) -> Iterator[BagMessage]:
         wanted = set(topics) if topics else None

@@ -87,7 +87,8 @@ def test_watchdog_holds_the_current_pose_when_targets_stop():
     ctl.set_target(far, K_MAX, now=0.7)
     assert not ctl.holding and ctl.command(s, now=0.7)[0] > 50
     fresh = SupervisedController(ImpedanceController(K_MAX, [100] * 6), K_MAX)
-    np.testing.assert_allclose(fresh.command(s, now=0.0), s.gravity, atol=1e-9), "no target yet: hold"
+    # no target yet: hold (at the held pose only gravity compensation)
+    np.testing.assert_allclose(fresh.command(s, now=0.0), s.gravity, atol=1e-9)
 
 
 def test_nan_guard_stops_commanding_until_reset():

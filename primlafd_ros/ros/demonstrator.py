@@ -11,7 +11,6 @@ from __future__ import annotations
 import numpy as np
 
 from ..core.demonstrator import Demonstrator
-from ..core.tasks import TaskLibrary
 from ..core.transforms import matrix_from_quaternion
 from . import node_main
 from .skill_node import SkillNode
@@ -22,12 +21,9 @@ class DemonstratorNode(SkillNode):
 
     def __init__(self, **kwargs):
         super().__init__("demonstrator", **kwargs)
-        self.declare_parameter("task", "round")
-        self.declare_parameter("tasks_file", "")
         self.declare_parameter("seed", 0)
         self.declare_parameter("hole_xyz", [0.0, 0.0, 0.0])
         self.declare_parameter("hole_quaternion", [1.0, 0.0, 0.0, 0.0])
-        self.library = TaskLibrary.load(self.get_parameter("tasks_file").value or None)
 
     def make_skill(self) -> Demonstrator:
         xyz = np.asarray(self.get_parameter("hole_xyz").value, dtype=float)
@@ -37,8 +33,7 @@ class DemonstratorNode(SkillNode):
             raise ValueError("hole_xyz needs 3 and hole_quaternion 4 finite values")
         hole = np.eye(4)
         hole[:3, :3], hole[:3, 3] = matrix_from_quaternion(quat), xyz
-        return Demonstrator(self.library[self.get_parameter("task").value], hole,
-                            int(self.get_parameter("seed").value))
+        return Demonstrator(self.task(), hole, int(self.get_parameter("seed").value))
 
 
 def main(args=None) -> None:

@@ -15,7 +15,6 @@ from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
 
 from ..core.params import NAMES, SPECS, ParameterError, PrimitiveParams
 from ..core.primitives import InsertionPolicy, PolicyConfig
-from ..core.tasks import TaskLibrary
 from ..resources import config_path
 from . import node_main
 from .skill_node import SkillNode
@@ -34,10 +33,7 @@ class PrimitivePolicyNode(SkillNode):
 
     def __init__(self, **kwargs):
         super().__init__("primitive_policy", **kwargs)
-        self.declare_parameter("task", "round")
-        self.declare_parameter("tasks_file", "")
         self.declare_parameter("time_limit", PolicyConfig.time_limit)
-        self.library = TaskLibrary.load(self.get_parameter("tasks_file").value or None)
         defaults = default_params(self.get_parameter("task").value)
         for name in NAMES:
             s = SPECS[name]
@@ -47,9 +43,8 @@ class PrimitivePolicyNode(SkillNode):
         self.config = PolicyConfig(time_limit=float(self.get_parameter("time_limit").value))
 
     def make_skill(self) -> InsertionPolicy:
-        task = self.library[self.get_parameter("task").value]
         params = PrimitiveParams({n: self.get_parameter(n).value for n in NAMES})
-        return InsertionPolicy(params, task, self.config)
+        return InsertionPolicy(params, self.task(), self.config)
 
 
 def main(args=None) -> None:

@@ -19,6 +19,7 @@ from std_msgs.msg import Float64MultiArray, String
 from std_srvs.srv import Trigger
 
 from ..core.primitives import Observation
+from ..core.tasks import TaskLibrary
 from . import messages
 
 RATE_HZ = 10.0
@@ -29,7 +30,10 @@ class SkillNode(Node):
 
     def __init__(self, name: str, **kwargs):
         super().__init__(name, **kwargs)
+        self.declare_parameter("task", "round")
+        self.declare_parameter("tasks_file", "")
         self.declare_parameter("observation_timeout", 2.0)
+        self.library = TaskLibrary.load(self.get_parameter("tasks_file").value or None)
         qos = QoSProfile(depth=10)
         self.pub_pose = self.create_publisher(PoseStamped, "impedance_controller/target_pose", qos)
         self.pub_k = self.create_publisher(Float64MultiArray, "impedance_controller/target_stiffness", qos)
@@ -45,6 +49,9 @@ class SkillNode(Node):
         self.skill = None
         self.done: Future | None = None
         self.t_start = None
+
+    def task(self):
+        return self.library[self.get_parameter("task").value]
 
     def make_skill(self):
         """The skill for one episode, from the current parameters (ValueError if they are bad);
