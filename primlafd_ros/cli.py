@@ -19,7 +19,12 @@ def _bag_error():
     except ImportError:          # mcap missing: there are no bags to get wrong
         return ()
 
-USER_ERRORS = (TaskError, GeometryError, ParameterError, ValueError, FileNotFoundError, PermissionError,
+def _training_error():
+    from .core.bo import TrainingError
+    return TrainingError
+
+
+USER_ERRORS = (_training_error(), TaskError, GeometryError, ParameterError, ValueError, FileNotFoundError, PermissionError,
                RuntimeError, TimeoutError, *_bag_error())
 
 
@@ -197,6 +202,71 @@ def cmd_score(args) -> int:
     return 0
 
 
+class ProgressBar:
+    """One line per training event on a pipe; one line rewritten in place on a terminal."""
+
+    def __init__(self, stream=None):
+        self.stream = stream or sys.stderr
+        self.tty = self.stream.isatty()
+
+    def __call__(self, e: dict) -> None:
+        n, total = e["iteration"], e["iterations"]
+        width = 20
+        filled = int(width * n / total) if total else width
+        best = "-" if e["best_objective"] is None else f"{e['best_objective']:.1f}"
+        first = e["first_success_iteration"] or "-"
+        eta = "" if e.get("eta_s") is None else f"  ETA {int(e['eta_s']) // 60}:{int(e['eta_s']) % 60:02d}"
+        line = (f"{e['task']} [{'#' * filled}{'.' * (width - filled)}] {n}/{total}  best J {best}  "
+                f"successes {e['successes']}/{e['trials']}  first success {first}{eta}  ({e['state']})")
+        if e["state"] == "finished" and e.get("eval_success_rate") is not None:
+            line += f"  evaluation {e['eval_success_rate']:.0%}"
+        if self.tty:
+            self.stream.write("\r" + line.ljust(110) + ("\n" if e["state"] in ("finished", "cancelled") else ""))
+        else:
+            self.stream.write(line + "\n")
+        self.stream.flush()
+
+
+def training_config(args):
+    from .core.bo import TrainingConfig
+    return TrainingConfig(task=args.task, objective=args.objective, iterations=args.iterations,
+                          trials_per_iteration=args.trials, seed=args.seed, evaluation_trials=args.eval_trials,
+                          episode_time_limit=args.time_limit)
+
+
+def cmd_train(args) -> int:
+    from .core.search_space import SearchSpace
+    lib = TaskLibrary.load(args.tasks_file)
+    lib[args.task]
+    cfg = training_config(args)
+    space = SearchSpace.load(args.space)
+    progress = ProgressBar() if not args.quiet else None
+    if args.ros:
+        from .ros.training_client import train_over_graph
+        summary = train_over_graph(cfg, args.out, args.space or "", model=args.model, demos=args.demos,
+                                   tasks_file=args.tasks_file or "", progress=progress)
+    else:
+        from .training import train_in_process
+        summary = train_in_process(cfg, args.out, space, model=args.model, demos=args.demos,
+                                   workers=args.workers or os.cpu_count() or 1, tasks_file=args.tasks_file,
+                                   progress=progress)
+    out = {"task": cfg.task, "objective": cfg.objective, "first_success_iteration": summary["first_success_iteration"],
+           "eval_success_rate": summary["eval_success_rate"], "best_objective": summary["best_objective"],
+           "best_iteration": summary["best_iteration"], "iterations": summary["iteration"],
+           "successes": summary["successes"], "trials": summary["trials"], "state": summary["state"],
+           "wall_s": summary["wall_s"], "out": summary["out"], "mode": "ros" if args.ros else "in-process"}
+    if args.json:
+        print(json.dumps(out))
+    else:
+        rate = "-" if out["eval_success_rate"] is None else f"{out['eval_success_rate']:.0%}"
+        print(f"{cfg.task} ({cfg.objective}): learned skill = iteration {out['best_iteration']}, "
+              f"success on {cfg.evaluation_trials} fresh poses: {rate}; first success at iteration "
+              f"{out['first_success_iteration'] or 'none'}; {out['wall_s']:.0f} s\n"
+              f"  {out['out']}/best_params.yaml, history.json, evaluation.json, bags/ "
+              f"(plots: primlafd plot {out['out']})")
+    return 0 if out["state"] == "finished" else 1
+
+
 def cmd_sim_bench(args) -> int:
     from .sim.bench import bare_physics_rate
     from .sim.perturbation import Perturbation
@@ -265,6 +335,24 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--config", default=None)
     s.add_argument("--json", action="store_true")
     s.set_defaults(func=cmd_score)
+
+    s = sub.add_parser("train", help="learn a task's primitive parameters by Bayesian optimisation")
+    s.add_argument("--task", default="round")
+    s.add_argument("--objective", default="lfd", choices=["lfd", "time"])
+    s.add_argument("--iterations", type=int, default=40)
+    s.add_argument("--trials", type=int, default=2, help="trials per iteration, each on a fresh hole pose")
+    s.add_argument("--seed", type=int, default=0, help="run seed (0-99): optimiser and hole poses")
+    s.add_argument("--eval-trials", type=int, default=20, help="fresh trials to evaluate the learned skill")
+    s.add_argument("--time-limit", type=float, default=20.0, help="episode time limit, s of sim time")
+    s.add_argument("--space", default=None, help="search-space YAML (name: [low, high]); default Table 1")
+    s.add_argument("--model", default=None, help="LfD objective model (JSON from 'demos fit')")
+    s.add_argument("--demos", default=None, help="directory of demonstration bags (default: record 10 into OUT/demos)")
+    s.add_argument("--out", required=True, help="run directory; an existing run there is resumed")
+    s.add_argument("--ros", action="store_true", help="over the node graph (optimizer node and the rest)")
+    s.add_argument("--workers", type=int, default=0, help="in-process trial processes (default: one per core)")
+    s.add_argument("--quiet", action="store_true", help="no progress bar")
+    s.add_argument("--json", action="store_true")
+    s.set_defaults(func=cmd_train)
 
     s = sub.add_parser("sim-bench", help="steps/s of the bare physics with the peg sliding on the plate")
     s.add_argument("--task", default="round", help="task name, or 'all'")

@@ -93,7 +93,8 @@ class EpisodeRunner:
     def run(self, task: str, params: PrimitiveParams | None, seed: int, record: bool = True,
             on_step=None, skill=None) -> EpisodeResult:
         """One episode. ``on_step(state, arm_state, command, active)`` is called every 1 ms step
-        (``command`` only on the policy's 10 Hz ticks, else None): a hook for recording.
+        (``command`` only on the policy's 10 Hz ticks, else None): a hook for recording; if it has
+        ``begin(true_hole_pose)``, that is called once after the reset.
         ``skill(task_info, true_hole_pose)`` may supply another skill than the primitive policy
         with the same ``step`` interface (the simulated demonstrator)."""
         sim, cfg = self.sim, self.config
@@ -102,6 +103,8 @@ class EpisodeRunner:
         controller = make_controller(sim.world.torque_limit)
         policy = skill(info, sim.true_hole_pose()) if skill else InsertionPolicy(params, info.task, cfg)
         hole = sim.true_hole_pose()
+        if hasattr(on_step, "begin"):
+            on_step.begin(hole)
         traj = Trajectory()
         every = int(round(1.0 / (cfg.rate * sim.dt)))
         max_steps = int(round((cfg.time_limit + 1.0) / sim.dt))
@@ -145,7 +148,7 @@ def run_episode(task: str, params: PrimitiveParams, seed: int, sim: Simulator | 
 
 def _evaluate_one(job) -> dict:
     task, params_vector, seed, tasks_file = job
-    runner = _worker_runner(tasks_file)
+    runner = worker_runner(tasks_file)
     r = runner.run(task, PrimitiveParams.from_vector(params_vector), seed, record=False)
     return {"seed": seed, "success": r.success, "duration_s": r.duration_s, "termination": r.termination,
             "wall_s": r.wall_s, "sim_s": r.sim_s}
@@ -154,11 +157,14 @@ def _evaluate_one(job) -> dict:
 _RUNNERS: dict = {}
 
 
-def _worker_runner(tasks_file):
-    if tasks_file not in _RUNNERS:
+def worker_runner(tasks_file=None, time_limit: float | None = None) -> EpisodeRunner:
+    """One runner per (task library, episode time limit) in this process, kept between jobs."""
+    key = (tasks_file, time_limit)
+    if key not in _RUNNERS:
         from .core.tasks import TaskLibrary
-        _RUNNERS[tasks_file] = EpisodeRunner(Simulator(TaskLibrary.load(tasks_file)))
-    return _RUNNERS[tasks_file]
+        config = PolicyConfig() if time_limit is None else PolicyConfig(time_limit=float(time_limit))
+        _RUNNERS[key] = EpisodeRunner(Simulator(TaskLibrary.load(tasks_file)), config)
+    return _RUNNERS[key]
 
 
 def evaluate(task: str, params: PrimitiveParams, seeds, workers: int = 1, tasks_file=None) -> list[dict]:

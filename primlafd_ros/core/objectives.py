@@ -39,6 +39,10 @@ class TimeObjective:
     def score(self, success: bool, duration_s: float) -> float:
         return -float(duration_s) if success else -(self.episode_limit + self.failure_penalty)
 
+    def score_trial(self, success: bool, duration_s: float, states=None) -> float:
+        """The training loop's common call (:mod:`.bo`): the trajectory plays no part."""
+        return self.score(success, duration_s)
+
 
 def _gauss_logpdf(x: np.ndarray, mean: np.ndarray, chol: np.ndarray) -> np.ndarray:
     """log N(x; mean, L L^T) for rows of x, with L the lower Cholesky factor."""
@@ -132,6 +136,12 @@ class LfdObjective:
     def score(self, states: np.ndarray, success: bool) -> float:
         """J = log p(xi) + B * success."""
         return self.log_likelihood(states) + (self.success_bonus if success else 0.0)
+
+    def score_trial(self, success: bool, duration_s: float, states) -> float:
+        """The training loop's common call (:mod:`.bo`): J of the trial's 10 Hz states."""
+        if states is None:
+            raise ValueError("the LfD objective needs the trial's trajectory")
+        return self.score(states, success)
 
     # ------------------------------------------------------------------ persistence
     def to_dict(self) -> dict:

@@ -1,0 +1,263 @@
+"""Bayesian optimisation of the primitive parameters (paper §3.3, experiment §4.2).
+
+* :class:`BayesianOptimizer` — ask/tell over scikit-optimize's ``Optimizer`` (GP with a Matern
+  5/2 ARD kernel, Expected Improvement), on the unit cube of a :class:`SearchSpace` (every
+  parameter mapped linearly to [0, 1] of its box, so the GP's length scales, bounded to
+  [0.01, 100], are fractions of each box whatever the unit). It *maximises* J: skopt minimises,
+  so it is told -J.
+* :class:`Training` — N iterations x T trials: an iteration's objective is the mean J over its T
+  trials, each on a freshly sampled hole pose (:mod:`.seeds`); the learned skill is the iterate
+  with the best J, then evaluated on fresh poses. The trials themselves are run by a callable
+  (in-process or over the node graph), so this loop is the same for both. The history is JSON,
+  written atomically after every iteration; a run resumes from it with no trial lost or repeated
+  (an interrupted iteration is run again from its start, its trials were never recorded).
+"""
+from __future__ import annotations
+
+import json
+import math
+import os
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Callable, Sequence
+
+import numpy as np
+
+from .params import NAMES, PrimitiveParams
+from .search_space import SearchSpace
+from .seeds import check_run_seed, evaluation_seeds, training_seed
+
+OBJECTIVES = ("lfd", "time")
+
+
+class TrainingError(RuntimeError):
+    """Training cannot go on (a node stopped answering and did not come back, bad output dir...)."""
+
+
+class BayesianOptimizer:
+    """``ask() -> PrimitiveParams``, ``tell(params, objective)``; maximises the objective."""
+
+    def __init__(self, space: SearchSpace, seed: int = 0, initial_points: int = 10, acq_func: str = "EI"):
+        from skopt import Optimizer
+        from skopt.space import Real
+        self.space = space
+        self._opt = Optimizer([Real(0.0, 1.0, name=n) for n in NAMES], base_estimator="GP", acq_func=acq_func,
+                              n_initial_points=int(initial_points), random_state=int(seed))
+        self.told = 0
+
+    def ask(self) -> PrimitiveParams:
+        return self.space.from_unit(self._opt.ask())
+
+    def tell(self, params: PrimitiveParams, objective: float) -> None:
+        if not math.isfinite(objective):
+            raise ValueError(f"objective must be finite, got {objective}")
+        self._opt.tell(self.space.to_unit(params), -float(objective))
+        self.told += 1
+
+
+@dataclass(frozen=True)
+class TrainingConfig:
+    task: str
+    objective: str = "lfd"
+    iterations: int = 40
+    trials_per_iteration: int = 2
+    seed: int = 0
+    evaluation_trials: int = 20
+    initial_points: int = 10
+    episode_time_limit: float = 20.0      # s of sim time per trial
+
+    def __post_init__(self):
+        if self.objective not in OBJECTIVES:
+            raise ValueError(f"unknown objective {self.objective!r}; use one of {', '.join(OBJECTIVES)}")
+        for name in ("iterations", "trials_per_iteration"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int) or v <= 0:
+                raise ValueError(f"{name} must be a positive integer, got {v!r}")
+        if not isinstance(self.evaluation_trials, int) or self.evaluation_trials < 0:
+            raise ValueError(f"evaluation_trials must be an integer >= 0, got {self.evaluation_trials!r}")
+        if not isinstance(self.initial_points, int) or self.initial_points < 1:
+            raise ValueError(f"initial_points must be a positive integer, got {self.initial_points!r}")
+        if not (math.isfinite(self.episode_time_limit) and self.episode_time_limit > 0):
+            raise ValueError(f"episode_time_limit must be positive, got {self.episode_time_limit!r}")
+        check_run_seed(self.seed)
+        training_seed(self.seed, self.iterations, self.trials_per_iteration - 1, self.trials_per_iteration)
+
+    def identity(self) -> dict:
+        """What a resumed run must share with the run it continues (iterations may grow)."""
+        d = asdict(self)
+        d.pop("iterations")
+        d.pop("evaluation_trials")
+        return d
+
+
+@dataclass
+class TrialJob:
+    params: PrimitiveParams
+    seed: int
+    bag: str                 # relative to the run directory
+
+
+@dataclass
+class TrialOutcome:
+    success: bool
+    duration_s: float
+    termination: str
+    states: np.ndarray | None = field(default=None, repr=False)   # 10 Hz states for the objective
+    failed_attempts: list = field(default_factory=list)             # [{reason}] of attempts retried
+    wall_s: float = 0.0
+
+
+#: run_trials(jobs) -> outcomes, one per job, in order
+TrialRunner = Callable[[Sequence[TrialJob]], Sequence[TrialOutcome]]
+
+
+def _write_json(path: Path, doc: dict) -> None:
+    tmp = path.with_suffix(path.suffix + ".tmp")
+    tmp.write_text(json.dumps(doc, indent=1))
+    os.replace(tmp, path)
+
+
+class Training:
+    """The loop of §4.2; ``run()`` returns the summary and leaves in ``out_dir``:
+    ``history.json``, ``best_params.yaml``, ``evaluation.json`` and the runner's bags."""
+
+    def __init__(self, config: TrainingConfig, objective, run_trials: TrialRunner, out_dir: str | Path,
+                 space: SearchSpace | None = None, progress: Callable[[dict], None] | None = None,
+                 should_stop: Callable[[], bool] | None = None, provenance: dict | None = None):
+        self.config, self.objective, self.run_trials = config, objective, run_trials
+        self.space = space or SearchSpace.table1()
+        self.out = Path(out_dir)
+        self.progress = progress or (lambda event: None)
+        self.should_stop = should_stop or (lambda: False)
+        self.provenance = provenance or {}
+        self.history_path = self.out / "history.json"
+
+    # ------------------------------------------------------------------ history
+    def _new_history(self) -> dict:
+        return {"config": asdict(self.config), "search_space": self.space.as_dict(),
+                "search_space_source": self.space.source, "provenance": self.provenance,
+                "iterations": [], "first_success_iteration": None, "best_iteration": None,
+                "best_objective": None, "status": "running", "wall_s": 0.0}
+
+    def _load_history(self) -> dict:
+        try:
+            self.out.mkdir(parents=True, exist_ok=True)
+            probe = self.out / ".write_test"
+            probe.write_text("")
+            probe.unlink()
+        except OSError as exc:
+            raise TrainingError(f"output directory {self.out} is not writable: {exc.strerror or exc}") from None
+        if not self.history_path.exists():
+            return self._new_history()
+        try:
+            h = json.loads(self.history_path.read_text())
+        except (OSError, json.JSONDecodeError) as exc:
+            raise TrainingError(f"cannot resume from {self.history_path}: {exc}") from None
+        old = TrainingConfig(**h["config"]).identity()
+        if old != self.config.identity() or h["search_space"] != self.space.as_dict():
+            diff = {k: (old.get(k), v) for k, v in self.config.identity().items() if old.get(k) != v}
+            raise TrainingError(f"{self.out} holds a training of another configuration "
+                                f"({diff or 'search space differs'}): use another output directory")
+        h["config"] = asdict(self.config)
+        return h
+
+    def _save(self, h: dict) -> None:
+        _write_json(self.history_path, h)
+
+    # ------------------------------------------------------------------ the loop
+    def run(self) -> dict:
+        cfg = self.config
+        t_start = time.perf_counter()
+        h = self._load_history()
+        wall_before = float(h.get("wall_s", 0.0))
+        opt = BayesianOptimizer(self.space, cfg.seed, cfg.initial_points)
+        for it in h["iterations"]:                       # replay: same optimiser state as before
+            opt.ask()
+            opt.tell(PrimitiveParams(it["params"]), it["objective"])
+        h["status"] = "running"
+        while len(h["iterations"]) < cfg.iterations:
+            if self.should_stop():
+                h["status"] = "cancelled"
+                break
+            i = len(h["iterations"]) + 1
+            params = opt.ask()
+            t_it = time.perf_counter()
+            jobs = [TrialJob(params, training_seed(cfg.seed, i, t, cfg.trials_per_iteration),
+                             f"bags/iter_{i:03d}_trial_{t + 1}.mcap") for t in range(cfg.trials_per_iteration)]
+            outcomes = self.run_trials(jobs)
+            trials = [self._trial_record(j, o) for j, o in zip(jobs, outcomes)]
+            j_mean = float(np.mean([t["objective"] for t in trials]))
+            opt.tell(params, j_mean)
+            if h["best_objective"] is None or j_mean > h["best_objective"]:
+                h["best_objective"], h["best_iteration"] = j_mean, i
+            if h["first_success_iteration"] is None and any(t["success"] for t in trials):
+                h["first_success_iteration"] = i
+            h["iterations"].append({"iteration": i, "params": params.as_dict(), "trials": trials,
+                                    "objective": j_mean, "successes": sum(t["success"] for t in trials),
+                                    "best_objective": h["best_objective"], "best_iteration": h["best_iteration"],
+                                    "wall_s": round(time.perf_counter() - t_it, 3)})
+            h["wall_s"] = round(wall_before + time.perf_counter() - t_start, 3)
+            self._save(h)
+            self.progress(self._event(h, "training"))
+        if h["status"] == "running" and h["iterations"]:
+            best = PrimitiveParams(h["iterations"][h["best_iteration"] - 1]["params"])
+            best.save(self.out / "best_params.yaml")
+            if not self.should_stop():
+                h["evaluation"] = self._evaluate(best, h)
+                h["status"] = "finished"
+            else:
+                h["status"] = "cancelled"
+        h["wall_s"] = round(wall_before + time.perf_counter() - t_start, 3)
+        self._save(h)
+        event = self._event(h, h["status"])
+        self.progress(event)
+        return event
+
+    def _trial_record(self, job: TrialJob, o: TrialOutcome) -> dict:
+        j = float(self.objective.score_trial(o.success, o.duration_s, o.states))
+        if not math.isfinite(j):
+            raise TrainingError(f"objective of trial seed {job.seed} is not finite ({j})")
+        return {"seed": job.seed, "success": bool(o.success), "duration_s": round(float(o.duration_s), 4),
+                "termination": o.termination, "objective": j, "bag": job.bag,
+                "steps": None if o.states is None else int(len(o.states)),
+                "failed_attempts": list(o.failed_attempts), "wall_s": round(o.wall_s, 3)}
+
+    def _evaluate(self, best: PrimitiveParams, h: dict) -> dict:
+        cfg = self.config
+        path = self.out / "evaluation.json"
+        seeds = evaluation_seeds(cfg.seed, cfg.evaluation_trials)
+        if path.exists():
+            done = json.loads(path.read_text())
+            if done.get("seeds") == seeds and done.get("params") == best.as_dict():
+                return _evaluation_summary(done)
+        self.progress({**self._event(h, "evaluating"), "evaluation_trials": len(seeds)})
+        jobs = [TrialJob(best, s, f"bags/eval_{k + 1:02d}.mcap") for k, s in enumerate(seeds)]
+        outcomes = self.run_trials(jobs) if jobs else []
+        trials = [{"seed": j.seed, "success": bool(o.success), "duration_s": round(float(o.duration_s), 4),
+                   "termination": o.termination, "bag": j.bag, "failed_attempts": list(o.failed_attempts)}
+                  for j, o in zip(jobs, outcomes)]
+        ok = [t for t in trials if t["success"]]
+        doc = {"task": cfg.task, "best_iteration": h["best_iteration"], "params": best.as_dict(), "seeds": seeds,
+               "trials": trials, "successes": len(ok), "success_rate": len(ok) / len(trials) if trials else None,
+               "mean_duration_s": float(np.mean([t["duration_s"] for t in ok])) if ok else None}
+        _write_json(path, doc)
+        return _evaluation_summary(doc)
+
+    def _event(self, h: dict, state: str) -> dict:
+        cfg, its = self.config, h["iterations"]
+        done = len(its)
+        per_trial = (sum(it["wall_s"] for it in its) / (done * cfg.trials_per_iteration)) if done else None
+        remaining = (cfg.iterations - done) * cfg.trials_per_iteration + \
+            (cfg.evaluation_trials if "evaluation" not in h else 0)
+        ev = h.get("evaluation") or {}
+        return {"state": state, "task": cfg.task, "objective": cfg.objective, "iteration": done,
+                "iterations": cfg.iterations, "best_objective": h["best_objective"],
+                "best_iteration": h["best_iteration"], "first_success_iteration": h["first_success_iteration"],
+                "successes": sum(it["successes"] for it in its), "trials": done * cfg.trials_per_iteration,
+                "eta_s": None if per_trial is None or state in ("finished", "cancelled") else round(per_trial * remaining, 1),
+                "eval_success_rate": ev.get("success_rate"), "wall_s": h["wall_s"], "out": str(self.out)}
+
+
+def _evaluation_summary(doc: dict) -> dict:
+    return {"success_rate": doc["success_rate"], "successes": doc["successes"], "trials": len(doc["trials"])}
