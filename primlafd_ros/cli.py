@@ -267,6 +267,52 @@ def cmd_train(args) -> int:
     return 0 if out["state"] == "finished" else 1
 
 
+def _interrupted(*_):
+    raise KeyboardInterrupt
+
+
+def cmd_graph(args) -> int:
+    import signal
+    import tempfile
+    import time
+    from pathlib import Path
+    from .graph import Graph, ros_environment
+    from .ros.training_client import start_training_graph
+    lib = TaskLibrary.load(args.tasks_file)
+    lib[args.task]
+    cfg = training_config(args)
+    env = ros_environment()
+    out = Path(args.out).expanduser().resolve()
+    logs = tempfile.mkdtemp(prefix="primlafd_graph_")
+    signal.signal(signal.SIGTERM, _interrupted)
+    with Graph(log_dir=logs, env=env) as graph:
+        start_training_graph(graph, cfg, out, args.space or "", args.model, args.demos, args.tasks_file or "")
+        print(f"graph for task {cfg.task}: {', '.join(f'{n.name} (pid {n.pid})' for n in graph.nodes)}\n"
+              f"  logs in {logs}; runs in {out}\n"
+              f"  in another shell:\n"
+              f"    export ROS_DOMAIN_ID={env['ROS_DOMAIN_ID']} "
+              f"ROS_AUTOMATIC_DISCOVERY_RANGE={env['ROS_AUTOMATIC_DISCOVERY_RANGE']}\n"
+              f"    ros2 service call /optimizer/start_training std_srvs/srv/Trigger\n"
+              f"    ros2 topic echo /optimizer/progress\n"
+              f"    ros2 service call /optimizer/cancel std_srvs/srv/Trigger\n"
+              f"  Ctrl-C stops all of them.", flush=True)
+        try:
+            while not graph.dead():
+                time.sleep(0.5)
+            print("primlafd graph: " + "; ".join(graph.dead()), file=sys.stderr)
+            return 1
+        except KeyboardInterrupt:
+            print("stopping the graph", file=sys.stderr)
+    return 0
+
+
+def cmd_plot(args) -> int:
+    from .plots import plot_run
+    paths = plot_run(args.run_dir, tasks_file=args.tasks_file)
+    print(json.dumps({"plots": paths}) if args.json else "\n".join(paths))
+    return 0
+
+
 def cmd_sim_bench(args) -> int:
     from .sim.bench import bare_physics_rate
     from .sim.perturbation import Perturbation
@@ -353,6 +399,25 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--quiet", action="store_true", help="no progress bar")
     s.add_argument("--json", action="store_true")
     s.set_defaults(func=cmd_train)
+
+    s = sub.add_parser("graph", help="start bridge, controller, policy, recorder and optimizer; Ctrl-C stops them")
+    s.add_argument("--task", default="round")
+    s.add_argument("--objective", default="lfd", choices=["lfd", "time"])
+    s.add_argument("--iterations", type=int, default=40)
+    s.add_argument("--trials", type=int, default=2)
+    s.add_argument("--seed", type=int, default=0)
+    s.add_argument("--eval-trials", type=int, default=20)
+    s.add_argument("--time-limit", type=float, default=20.0)
+    s.add_argument("--space", default=None)
+    s.add_argument("--model", default=None)
+    s.add_argument("--demos", default=None)
+    s.add_argument("--out", default="primlafd_runs/latest", help="where the optimizer writes its runs")
+    s.set_defaults(func=cmd_graph)
+
+    s = sub.add_parser("plot", help="PNG plots of a training run directory")
+    s.add_argument("run_dir")
+    s.add_argument("--json", action="store_true")
+    s.set_defaults(func=cmd_plot)
 
     s = sub.add_parser("sim-bench", help="steps/s of the bare physics with the peg sliding on the plate")
     s.add_argument("--task", default="round", help="task name, or 'all'")

@@ -57,6 +57,7 @@ class BagTrajectory:
     position: np.ndarray                  # TCP in the hole frame, m
     rotation: np.ndarray                  # TCP in the hole frame
     config: IngestionConfig = field(repr=False)
+    phase: list = field(default_factory=list)   # the active primitive (or demonstration phase) per tick
 
     def states(self) -> np.ndarray:
         return states(self.position, self.rotation, self.config.state)
@@ -73,7 +74,7 @@ def load_trajectory(path: str | Path, config: IngestionConfig | None = None) -> 
         if need not in topics:
             raise BagError(f"bag {path} has no {need} (it has {', '.join(sorted(topics))})")
     phase = next((t for t in cfg.phase_topics if t in topics), None)
-    poses, hole, span = [], None, []
+    poses, hole, span, phases = [], None, [], []
     for m in reader.messages([cfg.pose_topic, cfg.hole_pose_topic] + ([phase] if phase else [])):
         if m.topic == cfg.hole_pose_topic:
             hole = m.decode()
@@ -82,6 +83,7 @@ def load_trajectory(path: str | Path, config: IngestionConfig | None = None) -> 
             poses.append((m.log_time_ns, msg.pose.position, msg.pose.orientation))
         else:
             span.append(m.log_time_ns)
+            phases.append(m.decode().data)
     if not poses:
         raise BagError(f"bag {path} has no {cfg.pose_topic} messages")
     if hole is None:
@@ -97,8 +99,12 @@ def load_trajectory(path: str | Path, config: IngestionConfig | None = None) -> 
     p_h = np.array([hp.x, hp.y, hp.z])
     pos = np.array([[poses[i][1].x, poses[i][1].y, poses[i][1].z] for i in idx])
     rot = np.array([matrix_from_quaternion([poses[i][2].w, poses[i][2].x, poses[i][2].y, poses[i][2].z]) for i in idx])
+    phase = []
+    if phases:
+        k = np.clip(np.searchsorted(np.array(span, dtype=np.int64), ticks, side="right") - 1, 0, len(phases) - 1)
+        phase = [phases[i] for i in k]
     return BagTrajectory(time=(ticks - ticks[0]) * 1e-9, position=(pos - p_h) @ r_h,
-                         rotation=np.einsum("ji,njk->nik", r_h, rot), config=cfg)
+                         rotation=np.einsum("ji,njk->nik", r_h, rot), config=cfg, phase=phase)
 
 
 def load_demonstrations(directory: str | Path, config: IngestionConfig | None = None) -> list[np.ndarray]:

@@ -1,10 +1,15 @@
 """Bayesian optimisation of the primitive parameters (paper §3.3, experiment §4.2).
 
-* :class:`BayesianOptimizer` — ask/tell over scikit-optimize's ``Optimizer`` (GP with a Matern
-  5/2 ARD kernel, Expected Improvement), on the unit cube of a :class:`SearchSpace` (every
-  parameter mapped linearly to [0, 1] of its box, so the GP's length scales, bounded to
-  [0.01, 100], are fractions of each box whatever the unit). It *maximises* J: skopt minimises,
-  so it is told -J.
+* :class:`BayesianOptimizer` — ask/tell over scikit-optimize's ``Optimizer`` (a GP, Expected
+  Improvement), on the unit cube of a :class:`SearchSpace`: every parameter is mapped linearly to
+  [0, 1] of its box, so a GP length scale (bounded to [0.01, 100]) is a fraction of each box
+  whatever the parameter's unit. The kernel is a Matern 5/2 with *one* length scale shared by the
+  21 dimensions (``kernel="isotropic"``, the default) plus a fitted noise term: with <= 40 points
+  the 21 length scales of skopt's default ARD kernel (``kernel="ard"``) cannot be identified, the
+  fit drives most of them to their bounds and EI then proposes corners of the box. On a 21-D
+  sphere with 30 evaluations (test_bo.py) ARD did no better than random search (best 1.23-1.60
+  vs random 1.04-1.30, 4 seeds) while the isotropic kernel reached 0.38-0.60. It *maximises* J:
+  skopt minimises, so it is told -J.
 * :class:`Training` — N iterations x T trials: an iteration's objective is the mean J over its T
   trials, each on a freshly sampled hole pose (:mod:`.seeds`); the learned skill is the iterate
   with the best J, then evaluated on fresh poses. The trials themselves are run by a callable
@@ -38,12 +43,17 @@ class TrainingError(RuntimeError):
 class BayesianOptimizer:
     """``ask() -> PrimitiveParams``, ``tell(params, objective)``; maximises the objective."""
 
-    def __init__(self, space: SearchSpace, seed: int = 0, initial_points: int = 10, acq_func: str = "EI"):
+    KERNELS = ("isotropic", "ard")
+
+    def __init__(self, space: SearchSpace, seed: int = 0, initial_points: int = 10, acq_func: str = "EI",
+                 kernel: str = "isotropic"):
         from skopt import Optimizer
         from skopt.space import Real
+        if kernel not in self.KERNELS:
+            raise ValueError(f"unknown kernel {kernel!r}; use one of {', '.join(self.KERNELS)}")
         self.space = space
-        self._opt = Optimizer([Real(0.0, 1.0, name=n) for n in NAMES], base_estimator="GP", acq_func=acq_func,
-                              n_initial_points=int(initial_points), random_state=int(seed))
+        self._opt = Optimizer([Real(0.0, 1.0, name=n) for n in NAMES], base_estimator=_gp(kernel, seed),
+                              acq_func=acq_func, n_initial_points=int(initial_points), random_state=int(seed))
         self.told = 0
 
     def ask(self) -> PrimitiveParams:
@@ -56,6 +66,16 @@ class BayesianOptimizer:
         self.told += 1
 
 
+def _gp(kernel: str, seed: int):
+    if kernel == "ard":
+        return "GP"                      # skopt's own: Matern 5/2 with one length scale per dimension
+    from skopt.learning import GaussianProcessRegressor
+    from skopt.learning.gaussian_process.kernels import ConstantKernel, Matern
+    k = ConstantKernel(1.0, (0.01, 1000.0)) * Matern(length_scale=1.0, length_scale_bounds=(0.01, 100.0), nu=2.5)
+    return GaussianProcessRegressor(kernel=k, normalize_y=True, noise="gaussian", n_restarts_optimizer=2,
+                                    random_state=int(seed))
+
+
 @dataclass(frozen=True)
 class TrainingConfig:
     task: str
@@ -66,6 +86,7 @@ class TrainingConfig:
     evaluation_trials: int = 20
     initial_points: int = 10
     episode_time_limit: float = 20.0      # s of sim time per trial
+    kernel: str = "isotropic"             # the GP's kernel (BayesianOptimizer.KERNELS)
 
     def __post_init__(self):
         if self.objective not in OBJECTIVES:
@@ -80,6 +101,8 @@ class TrainingConfig:
             raise ValueError(f"initial_points must be a positive integer, got {self.initial_points!r}")
         if not (math.isfinite(self.episode_time_limit) and self.episode_time_limit > 0):
             raise ValueError(f"episode_time_limit must be positive, got {self.episode_time_limit!r}")
+        if self.kernel not in BayesianOptimizer.KERNELS:
+            raise ValueError(f"unknown kernel {self.kernel!r}; use one of {', '.join(BayesianOptimizer.KERNELS)}")
         check_run_seed(self.seed)
         training_seed(self.seed, self.iterations, self.trials_per_iteration - 1, self.trials_per_iteration)
 
@@ -171,7 +194,7 @@ class Training:
         t_start = time.perf_counter()
         h = self._load_history()
         wall_before = float(h.get("wall_s", 0.0))
-        opt = BayesianOptimizer(self.space, cfg.seed, cfg.initial_points)
+        opt = BayesianOptimizer(self.space, cfg.seed, cfg.initial_points, kernel=cfg.kernel)
         for it in h["iterations"]:                       # replay: same optimiser state as before
             opt.ask()
             opt.tell(PrimitiveParams(it["params"]), it["objective"])

@@ -8,7 +8,7 @@ import time
 
 import rclpy
 from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
-from rcl_interfaces.srv import SetParameters
+from rcl_interfaces.srv import GetParameters, SetParameters
 from rclpy.executors import SingleThreadedExecutor
 
 
@@ -60,15 +60,47 @@ class RosClient:
                 raise NodeNotAnswering(f"timed out after {timeout:g} s waiting for {what}")
             self.executor.spin_once(timeout_sec=0.01)
 
-    def call(self, srv_type, name: str, request=None, timeout: float = 10.0):
+    def call(self, srv_type, name: str, request=None, timeout: float = 10.0, gone_after: float = 3.0):
+        """Call a service and wait for the answer, up to ``timeout`` s; a server that leaves the
+        graph while we wait (its node died) is given up on after ``gone_after`` s."""
         cli = self.node.create_client(srv_type, name)
         try:
             self.spin_until(cli.service_is_ready, timeout, f"service {name} (is its node running?)")
             fut = cli.call_async(request or srv_type.Request())
-            self.spin_until(fut.done, timeout, f"an answer from {name}")
+            gone_since = [None]
+
+            def answered_or_gone() -> bool:
+                if fut.done():
+                    return True
+                now = time.monotonic()
+                if cli.service_is_ready():
+                    gone_since[0] = None
+                elif gone_since[0] is None:
+                    gone_since[0] = now
+                elif now - gone_since[0] > gone_after:
+                    raise NodeNotAnswering(f"{name} went away while answering (its node stopped)")
+                return False
+
+            self.spin_until(answered_or_gone, timeout, f"an answer from {name}")
             return fut.result()
         finally:
             self.node.destroy_client(cli)
+
+    def wait_for_services(self, names, timeout: float) -> bool:
+        """True once every service in ``names`` is available, False after ``timeout`` s."""
+        def present() -> bool:
+            return set(names) <= {n for n, _ in self.node.get_service_names_and_types()}
+        try:
+            self.spin_until(present, timeout, "services")
+            return True
+        except NodeNotAnswering:
+            return False
+
+    def get_parameters(self, node_name: str, names, timeout: float = 10.0) -> dict:
+        from rclpy.parameter import parameter_value_to_python
+        req = GetParameters.Request(names=list(names))
+        values = self.call(GetParameters, f"/{node_name}/get_parameters", req, timeout).values
+        return {n: parameter_value_to_python(v) for n, v in zip(names, values)}
 
     def set_parameters(self, node_name: str, timeout: float = 10.0, **params):
         req = SetParameters.Request()

@@ -12,7 +12,7 @@ from std_srvs.srv import Trigger
 
 from ..graph import Graph
 from .client import NodeNotAnswering, RosClient
-from .episode_client import _ok, _started, run_skill
+from .episode_client import accepted, run_skill, started
 
 DEMO_SEED_BASE = 10_000
 
@@ -33,16 +33,16 @@ def record_demonstrations(task: str, n: int, out_dir: str | Path, first_seed: in
             while len(done) < n and attempt < (max_attempts or 2 * n):
                 seed = first_seed + attempt
                 name = f"{task}_demo_{len(done):02d}.mcap"
-                _ok(c.set_parameters("mujoco_bridge", seed=seed), "mujoco_bridge")
-                _started(c.call(Trigger, "/mujoco_bridge/reset", timeout=30), "mujoco_bridge")
+                accepted(c.set_parameters("mujoco_bridge", seed=seed), "mujoco_bridge")
+                started(c.call(Trigger, "/mujoco_bridge/reset", timeout=30), "mujoco_bridge")
                 truth = json.loads(c.call(Trigger, "/mujoco_bridge/evaluate").message)
-                _ok(c.set_parameters("demonstrator", seed=attempt, hole_xyz=[float(v) for v in truth["hole_xyz"]],
+                accepted(c.set_parameters("demonstrator", seed=attempt, hole_xyz=[float(v) for v in truth["hole_xyz"]],
                                      hole_quaternion=[float(v) for v in truth["hole_quaternion"]]), "demonstrator")
-                _ok(c.set_parameters("bag_recorder", file_name=name), "bag_recorder")
-                _started(c.call(Trigger, "/bag_recorder/start", timeout=30), "bag_recorder")
+                accepted(c.set_parameters("bag_recorder", file_name=name), "bag_recorder")
+                started(c.call(Trigger, "/bag_recorder/start", timeout=30), "bag_recorder")
                 t = time.perf_counter()
                 result = run_skill(c, "/demonstrator/demonstrate", timeout=120)
-                info = json.loads(_started(c.call(Trigger, "/bag_recorder/stop"), "bag_recorder"))
+                info = json.loads(started(c.call(Trigger, "/bag_recorder/stop"), "bag_recorder"))
                 ok = json.loads(c.call(Trigger, "/mujoco_bridge/evaluate").message)["success"]
                 misses = json.loads(c.call(Trigger, "/mujoco_bridge/stats").message)["misses"]
                 attempt += 1

@@ -22,18 +22,23 @@ def start_episode_graph(graph: Graph, task: str, seed: int, tasks_file: str = ""
 
 
 def run_episode_graph(client: RosClient, params: PrimitiveParams, seed: int | None = None,
-                      timeout: float = 300.0) -> dict:
-    """Set the policy's parameters, reset the bridge, execute, and read the ground truth."""
+                      timeout: float = 300.0, bag_file: str | None = None) -> dict:
+    """Set the policy's parameters, reset the bridge, (start ``bag_recorder`` on ``bag_file``,
+    relative to its output_dir,) execute, (stop the recorder,) and read the ground truth."""
     if seed is not None:
-        _ok(client.set_parameters("mujoco_bridge", seed=int(seed)), "mujoco_bridge")
-    _ok(client.set_parameters("primitive_policy", **{k: float(v) for k, v in params.items()}), "primitive_policy")
+        accepted(client.set_parameters("mujoco_bridge", seed=int(seed)), "mujoco_bridge")
+    accepted(client.set_parameters("primitive_policy", **{k: float(v) for k, v in params.items()}), "primitive_policy")
     reset = client.call(Trigger, "/mujoco_bridge/reset")
     if not reset.success:
         raise RuntimeError(reset.message)
     stats0 = json.loads(client.call(Trigger, "/mujoco_bridge/stats").message)
+    if bag_file is not None:
+        accepted(client.set_parameters("bag_recorder", file_name=bag_file), "bag_recorder")
+        started(client.call(Trigger, "/bag_recorder/start", timeout=30), "bag_recorder")
     wall = time.perf_counter()
     result = run_skill(client, "/primitive_policy/execute", timeout)
     wall = time.perf_counter() - wall
+    bag = json.loads(started(client.call(Trigger, "/bag_recorder/stop"), "bag_recorder")) if bag_file else None
     truth = json.loads(client.call(Trigger, "/mujoco_bridge/evaluate").message)
     stats = json.loads(client.call(Trigger, "/mujoco_bridge/stats").message)
     sim_s = stats["time"] - stats0["time"]
@@ -41,7 +46,7 @@ def run_episode_graph(client: RosClient, params: PrimitiveParams, seed: int | No
             "duration_s": result.get("duration_s"), "termination": result.get("termination"),
             "error": result.get("error"), "primitives": result.get("primitives", []),
             "final_tip_in_hole": truth["tip_in_hole"], "wall_s": wall, "sim_s": sim_s,
-            "rtf": sim_s / wall if wall > 0 else None, "misses": stats["misses"] - stats0["misses"]}
+            "rtf": sim_s / wall if wall > 0 else None, "misses": stats["misses"] - stats0["misses"], "bag": bag}
 
 
 def run_skill(client: RosClient, service: str, timeout: float, wait: float = 5.0) -> dict:
@@ -55,13 +60,13 @@ def run_skill(client: RosClient, service: str, timeout: float, wait: float = 5.0
         time.sleep(0.1)
 
 
-def _started(answer, node: str) -> str:
+def started(answer, node: str) -> str:
     if not answer.success:
         raise RuntimeError(f"{node}: {answer.message}")
     return answer.message
 
 
-def _ok(results, node: str) -> None:
+def accepted(results, node: str) -> None:
     bad = [r.reason for r in results if not r.successful]
     if bad:
         raise ValueError(f"{node} refused parameters: {'; '.join(bad)}")
@@ -75,14 +80,9 @@ def run_episode_ros(task: str, params: PrimitiveParams, seed: int, tasks_file: s
         start_episode_graph(graph, task, seed, tasks_file)
         if bag:
             bag_path = Path(bag).expanduser().resolve()
-            graph.start("bag_recorder", output_dir=str(bag_path.parent), file_name=bag_path.name,
-                        use_sim_time=True)
+            graph.start("bag_recorder", output_dir=str(bag_path.parent), use_sim_time=True)
         try:
-            if bag:
-                _started(client.call(Trigger, "/bag_recorder/start", timeout=30), "bag_recorder")
-            out = run_episode_graph(client, params, seed)
-            if bag:
-                out["bag"] = json.loads(_started(client.call(Trigger, "/bag_recorder/stop"), "bag_recorder"))
+            out = run_episode_graph(client, params, seed, bag_file=bag_path.name if bag else None)
         except NodeNotAnswering as exc:
             dead = graph.dead()
             raise RuntimeError(f"{exc}; " + ("; ".join(dead) if dead else f"logs in {log_dir}")) from None

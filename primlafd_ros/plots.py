@@ -1,0 +1,131 @@
+"""``primlafd plot RUN_DIR``: PNGs of a training run (matplotlib, no screen needed).
+
+* ``objective.png`` — each trial's J and the iteration mean per iteration, and the best so far;
+* ``success.png`` — successful trials per iteration and the cumulative count, first success marked;
+* ``search_trace.png`` — the learned skill's peg-tip path in the true hole frame (x, y in mm),
+  coloured by primitive, over the hole's outline: from the first evaluation bag (else the best
+  iteration's first trial).
+"""
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+PHASE_COLOURS = {"alignment": "tab:gray", "contact": "tab:blue", "search": "tab:orange", "insertion": "tab:green"}
+
+
+def _pyplot():
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    return plt
+
+
+def load_history(run_dir: str | Path) -> dict:
+    path = Path(run_dir) / "history.json"
+    try:
+        return json.loads(path.read_text())
+    except (OSError, json.JSONDecodeError) as exc:
+        raise ValueError(f"{run_dir} is not a training run: cannot read {path}: {exc}") from None
+
+
+def plot_objective(history: dict, out: Path) -> str:
+    plt = _pyplot()
+    its = history["iterations"]
+    fig, ax = plt.subplots(figsize=(7, 4))
+    for it in its:
+        js = [t["objective"] for t in it["trials"]]
+        colours = ["tab:green" if t["success"] else "tab:red" for t in it["trials"]]
+        ax.scatter([it["iteration"]] * len(js), js, c=colours, s=14, alpha=0.7, zorder=2)
+    x = [it["iteration"] for it in its]
+    ax.plot(x, [it["objective"] for it in its], "-", color="tab:blue", lw=1, label="iteration mean J")
+    ax.plot(x, [it["best_objective"] for it in its], "-", color="black", lw=2, label="best so far")
+    cfg = history["config"]
+    ax.set(xlabel="iteration", ylabel="J", title=f"{cfg['task']}: objective ({cfg['objective']}); "
+           f"trials green = success, red = failure")
+    ax.legend(loc="lower right")
+    ax.grid(alpha=0.3)
+    path = out / "objective.png"
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return str(path)
+
+
+def plot_success(history: dict, out: Path) -> str:
+    plt = _pyplot()
+    its = history["iterations"]
+    x = np.array([it["iteration"] for it in its])
+    s = np.array([it["successes"] for it in its])
+    fig, ax = plt.subplots(figsize=(7, 3.5))
+    ax.bar(x, s, color="tab:green", label="successful trials")
+    ax2 = ax.twinx()
+    ax2.step(x, np.cumsum(s), where="mid", color="black", label="cumulative")
+    first = history.get("first_success_iteration")
+    if first:
+        ax.axvline(first, color="tab:red", ls="--", lw=1, label=f"first success ({first})")
+    ev = history.get("evaluation") or {}
+    cfg = history["config"]
+    title = f"{cfg['task']} ({cfg['objective']}): successes per iteration"
+    if ev.get("success_rate") is not None:
+        title += f"; learned skill {ev['successes']}/{ev['trials']} on fresh poses"
+    ax.set(xlabel="iteration", ylabel=f"successes of {cfg['trials_per_iteration']}", title=title,
+           ylim=(0, cfg["trials_per_iteration"] + 0.2))
+    ax2.set_ylabel("cumulative")
+    ax.legend(loc="upper left")
+    fig.tight_layout()
+    path = out / "success.png"
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return str(path)
+
+
+def plot_search_trace(history: dict, run_dir: Path, out: Path, tasks_file=None) -> str | None:
+    from .core.tasks import TaskLibrary
+    from .ingestion import load_trajectory
+    plt = _pyplot()
+    bags = sorted((run_dir / "bags").glob("eval_*.mcap"))
+    if not bags and history.get("best_iteration"):
+        bags = sorted((run_dir / "bags").glob(f"iter_{history['best_iteration']:03d}_trial_*.mcap"))
+    if not bags:
+        return None
+    traj = load_trajectory(bags[0])
+    task = TaskLibrary.load(tasks_file)[history["config"]["task"]]
+    xy = traj.position[:, :2] * 1e3
+    fig, ax = plt.subplots(figsize=(5.5, 5.5))
+    hole = np.vstack([task.hole, task.hole[:1]]) * 1e3
+    ax.fill(hole[:, 0], hole[:, 1], color="0.9", zorder=0)
+    ax.plot(hole[:, 0], hole[:, 1], "k-", lw=1.5, label="hole outline")
+    phases = traj.phase or ["?"] * len(xy)
+    for name, colour in PHASE_COLOURS.items():
+        idx = [i for i, p in enumerate(phases) if p == name]
+        if idx:
+            ax.plot(xy[idx, 0], xy[idx, 1], ".", ms=3, color=colour, label=name)
+    ax.plot(xy[:, 0], xy[:, 1], "-", lw=0.4, color="0.4", zorder=1)
+    ax.plot(*xy[-1], "x", color="tab:red", ms=8, label="end")
+    span = max(np.abs(hole).max(), 1.0) * 1.6
+    near = np.all(np.abs(xy) < 3 * span, axis=1)
+    lim = max(span, float(np.abs(xy[near]).max()) * 1.1 if near.any() else span)
+    ax.set(xlim=(-lim, lim), ylim=(-lim, lim), aspect="equal", xlabel="x in the true hole frame, mm",
+           ylabel="y, mm", title=f"{task.name}: learned skill, {bags[0].name}")
+    ax.legend(loc="upper right", fontsize=8)
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    path = out / "search_trace.png"
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return str(path)
+
+
+def plot_run(run_dir: str | Path, tasks_file=None) -> list[str]:
+    run = Path(run_dir)
+    history = load_history(run)
+    if not history.get("iterations"):
+        raise ValueError(f"{run} has no finished iteration to plot yet")
+    out = run / "plots"
+    out.mkdir(exist_ok=True)
+    paths = [plot_objective(history, out), plot_success(history, out)]
+    trace = plot_search_trace(history, run, out, tasks_file)
+    return paths + ([trace] if trace else [])

@@ -1,0 +1,155 @@
+"""``optimizer``: Bayesian optimisation of the primitive parameters over the node graph.
+
+``~/start_training`` (std_srvs/Trigger) checks its parameters and starts a training in the
+background (answering at once; JSON {out, resumed}); an existing run in ``output_dir`` with the
+same configuration is resumed at its next iteration. Each trial resets ``mujoco_bridge``, sets
+``primitive_policy``'s parameters, records with ``bag_recorder`` and runs ``~/execute``
+(``ros/graph_trials.py``); the loop is ``core.bo.Training``, the one ``primlafd train`` runs
+in-process. ``~/cancel`` stops after the current iteration. ``~/progress``
+(diagnostic_msgs/DiagnosticStatus, latched) carries key-values: state, iteration, iterations,
+best_objective, first_success_iteration, successes, trials, eta_s, eval_success_rate, out
+(values JSON-encoded). Outputs in ``output_dir``: history.json, best_params.yaml,
+evaluation.json, bags/iter_XXX_trial_Y.mcap, bags/eval_XX.mcap.
+
+Parameters: task ('' = the graph's), objective (lfd | time), iterations, trials_per_iteration,
+seed, evaluation_trials, initial_points, search_space (YAML file, '' = Table 1), output_dir,
+objective_model (LfD model JSON) or demos_dir (demonstration bags; default output_dir/demos),
+recovery_timeout (s to wait for a node that stopped answering). The episode time limit is the
+policy's ``time_limit``.
+"""
+from __future__ import annotations
+
+import dataclasses
+import json
+import threading
+from pathlib import Path
+
+from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, QoSProfile
+from std_srvs.srv import Trigger
+
+from ..core.bo import Training, TrainingConfig, TrainingError
+from ..core.params import ParameterError
+from ..core.search_space import SearchSpace
+from ..core.tasks import TaskError, TaskLibrary
+from . import node_main
+
+LEVELS = {"failed": DiagnosticStatus.ERROR, "cancelled": DiagnosticStatus.WARN}
+
+
+def _no_recording(task, n, directory):
+    raise TrainingError(f"the LfD objective needs demonstrations: none in {directory}; set demos_dir or "
+                        f"objective_model (record them with: primlafd demos record --task {task} --out DIR)")
+
+
+class OptimizerNode(Node):
+    def __init__(self, **kwargs):
+        super().__init__("optimizer", **kwargs)
+        for name, default in (("task", ""), ("tasks_file", ""), ("objective", "lfd"), ("iterations", 40),
+                              ("trials_per_iteration", 2), ("seed", 0), ("evaluation_trials", 20),
+                              ("initial_points", 10), ("search_space", ""), ("output_dir", "primlafd_runs/latest"),
+                              ("objective_model", ""), ("demos_dir", ""), ("recovery_timeout", 60.0)):
+            self.declare_parameter(name, default)
+        self.pub = self.create_publisher(DiagnosticStatus, "~/progress",
+                                         QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL))
+        self.create_service(Trigger, "~/start_training", self.on_start)
+        self.create_service(Trigger, "~/cancel", self.on_cancel)
+        self._thread: threading.Thread | None = None
+        self._cancel = threading.Event()
+
+    def p(self, name):
+        return self.get_parameter(name).value
+
+    # ------------------------------------------------------------------ services
+    def _request(self):
+        """The training asked for, checked before anything starts (errors name what is wrong)."""
+        library = TaskLibrary.load(self.p("tasks_file") or None)
+        task = self.p("task")
+        if task:
+            library[task]
+        cfg = TrainingConfig(task=task or "?", objective=self.p("objective"), iterations=self.p("iterations"),
+                             trials_per_iteration=self.p("trials_per_iteration"), seed=self.p("seed"),
+                             evaluation_trials=self.p("evaluation_trials"), initial_points=self.p("initial_points"))
+        space = SearchSpace.load(self.p("search_space") or None)
+        out = Path(self.p("output_dir")).expanduser().resolve()
+        try:
+            out.mkdir(parents=True, exist_ok=True)
+            (out / ".write_test").write_text("")
+            (out / ".write_test").unlink()
+        except OSError as exc:
+            raise TrainingError(f"output_dir {out} is not writable: {exc.strerror or exc}") from None
+        return cfg, space, out
+
+    def on_start(self, request, response):
+        if self._thread is not None and self._thread.is_alive():
+            response.success, response.message = False, "a training is already running (call ~/cancel first)"
+            return response
+        try:
+            cfg, space, out = self._request()
+        except (TaskError, ParameterError, TrainingError, ValueError, TypeError) as exc:
+            response.success, response.message = False, f"training not started: {exc}"
+            self.get_logger().error(response.message)
+            return response
+        self._cancel.clear()
+        resumed = (out / "history.json").exists()
+        self.publish_progress({"state": "starting", "out": str(out), "resumed": resumed})
+        self._thread = threading.Thread(target=self._train, args=(cfg, space, out), daemon=True)
+        self._thread.start()
+        response.success, response.message = True, json.dumps({"out": str(out), "resumed": resumed})
+        return response
+
+    def on_cancel(self, request, response):
+        running = self._thread is not None and self._thread.is_alive()
+        self._cancel.set()
+        response.success = running
+        response.message = "cancelling after the current iteration" if running else "no training is running"
+        return response
+
+    # ------------------------------------------------------------------ the training thread
+    def _train(self, cfg: TrainingConfig, space: SearchSpace, out: Path) -> None:
+        from ..training import make_objective
+        from .client import RosClient
+        from .graph_trials import GraphTrials
+        try:
+            with RosClient(f"optimizer_trials_{id(self)}") as client:
+                graph = client.get_parameters("mujoco_bridge", ["task"])["task"]
+                policy = client.get_parameters("primitive_policy", ["task", "time_limit"])
+                control = client.get_parameters("impedance_controller", ["task"])["task"]
+                task = cfg.task if cfg.task != "?" else graph
+                if {graph, policy["task"], control} != {task}:
+                    raise TrainingError(f"the graph runs task {graph!r} (policy {policy['task']!r}, controller "
+                                        f"{control!r}), not {task!r}: start it for {task}")
+                cfg = dataclasses.replace(cfg, task=task, episode_time_limit=float(policy["time_limit"]))
+                objective, provenance = make_objective(cfg, out, self.p("objective_model") or None,
+                                                       self.p("demos_dir") or None, record=_no_recording)
+                provenance["mode"] = "ros"
+                trials = GraphTrials(client, out, cfg.episode_time_limit, float(self.p("recovery_timeout")),
+                                     log=self.get_logger().warning)
+                Training(cfg, objective, trials, out, space, progress=self.publish_progress,
+                         should_stop=self._cancel.is_set, provenance=provenance).run()
+        except Exception as exc:        # noqa: BLE001 -- any failure ends the training, never the node
+            message = f"{type(exc).__name__}: {exc}"
+            self.get_logger().error(f"training stopped: {message}")
+            self.publish_progress({"state": "failed", "error": message, "out": str(out)})
+
+    def publish_progress(self, event: dict) -> None:
+        state = event.get("state", "")
+        msg = DiagnosticStatus(level=LEVELS.get(state, DiagnosticStatus.OK), name="optimizer: training",
+                               message=event.get("error") or f"{state}: iteration {event.get('iteration')}"
+                                                            f"/{event.get('iterations')}",
+                               hardware_id=self.get_name())
+        msg.values = [KeyValue(key=k, value=json.dumps(v)) for k, v in event.items()]
+        self.pub.publish(msg)
+
+
+def progress_from_msg(msg: DiagnosticStatus) -> dict:
+    return {kv.key: json.loads(kv.value) for kv in msg.values}
+
+
+def main(args=None) -> None:
+    node_main.run(OptimizerNode, "optimizer", args)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,88 @@
+"""The training graph as processes (``primlafd graph``, ``primlafd train --ros``): mujoco_bridge,
+impedance_controller, primitive_policy, bag_recorder and optimizer, and a client that starts a
+training with ``/optimizer/start_training`` and follows ``/optimizer/progress`` to its end."""
+from __future__ import annotations
+
+import tempfile
+import time
+from pathlib import Path
+
+from diagnostic_msgs.msg import DiagnosticStatus
+from rclpy.qos import DurabilityPolicy, QoSProfile
+from std_srvs.srv import Trigger
+
+from ..core.bo import TrainingConfig, TrainingError
+from ..graph import Graph
+from .client import RosClient
+from .optimizer import progress_from_msg
+
+FINAL = ("finished", "cancelled", "failed")
+
+
+def start_training_graph(graph: Graph, config: TrainingConfig, out: str | Path, space: str = "",
+                         model: str | None = None, demos: str | None = None, tasks_file: str = "",
+                         recovery_timeout: float = 60.0) -> None:
+    common = {"task": config.task, "tasks_file": tasks_file}
+    out = str(Path(out).expanduser().resolve())
+    graph.start("mujoco_bridge", seed=0, **common)
+    graph.start("impedance_controller", **common)
+    graph.start("primitive_policy", use_sim_time=True, time_limit=float(config.episode_time_limit), **common)
+    graph.start("bag_recorder", output_dir=out, use_sim_time=True)
+    graph.start("optimizer", objective=config.objective, iterations=config.iterations,
+                trials_per_iteration=config.trials_per_iteration, seed=config.seed,
+                evaluation_trials=config.evaluation_trials, initial_points=config.initial_points,
+                search_space=space or "", output_dir=out, objective_model=model or "", demos_dir=demos or "",
+                recovery_timeout=float(recovery_timeout), **common)
+
+
+def follow_training(client: RosClient, graph: Graph | None = None, progress=None, timeout: float = 24 * 3600.0,
+                    start: bool = True) -> dict:
+    """Call ``~/start_training`` (unless ``start`` is False) and return the last progress event."""
+    last: dict = {}
+    seen = []
+
+    def on_progress(msg: DiagnosticStatus) -> None:
+        event = progress_from_msg(msg)
+        seen.append(event)
+        last.clear()
+        last.update(event)
+        if progress and "iteration" in event:
+            progress(event)
+
+    sub = client.node.create_subscription(DiagnosticStatus, "/optimizer/progress", on_progress,
+                                          QoSProfile(depth=10, durability=DurabilityPolicy.TRANSIENT_LOCAL))
+    try:
+        if start:
+            answer = client.call(Trigger, "/optimizer/start_training", timeout=30)
+            if not answer.success:
+                raise TrainingError(answer.message)
+            seen.clear()
+            last.clear()
+        end = time.monotonic() + timeout
+        while last.get("state") not in FINAL:
+            client.executor.spin_once(timeout_sec=0.2)
+            if graph is not None and graph.dead():
+                raise TrainingError("a node of the training graph exited: " + "; ".join(graph.dead()))
+            if time.monotonic() > end:
+                raise TimeoutError(f"training did not end within {timeout:g} s")
+        if last["state"] == "failed":
+            raise TrainingError(last.get("error", "training failed"))
+        return dict(last)
+    finally:
+        client.node.destroy_subscription(sub)
+
+
+def train_over_graph(config: TrainingConfig, out: str | Path, space: str = "", model: str | None = None,
+                     demos: str | None = None, tasks_file: str = "", progress=None) -> dict:
+    """``primlafd train --ros``: demonstrations over the graph if LfD needs them, then training."""
+    out = Path(out).expanduser().resolve()
+    if config.objective == "lfd" and not model and not demos and not sorted((out / "demos").glob("*.mcap")):
+        from ..training import N_DEMONSTRATIONS
+        from .demo_recording import record_demonstrations
+        record_demonstrations(config.task, N_DEMONSTRATIONS, out / "demos", tasks_file=tasks_file,
+                              progress=lambda row: None)
+    logs = tempfile.mkdtemp(prefix="primlafd_train_")
+    with Graph(log_dir=logs) as graph, RosClient() as client:
+        start_training_graph(graph, config, out, space, model, demos, tasks_file)
+        client.wait_for_services(["/optimizer/start_training"], 30)
+        return follow_training(client, graph, progress)
