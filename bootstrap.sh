@@ -14,7 +14,7 @@ PY=${PYTHON:-python3}
 export ROS_AUTOMATIC_DISCOVERY_RANGE=${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST}
 export ROS_DOMAIN_ID=${ROS_DOMAIN_ID:-$(( (RANDOM % 100) + 1 ))}
 if [ "${1:-}" != "--no-run" ]; then
-  # the main job on the built-in simulated default: one insertion episode, round peg, expert
-  # parameters, hole pose perturbed by seed 0 (learning replaces this once training lands)
-  .venv/bin/primlafd episode --task round --params expert --seed 0
+  # the main job on the built-in simulated default: 10 demonstrations of the round peg, then 40
+  # BO iterations x 2 trials of the LfD objective, the learned skill evaluated on 20 fresh poses
+  .venv/bin/primlafd train --task round --objective lfd --iterations 40 --seed 0 --out runs/round
 fi

@@ -250,11 +250,16 @@ def cmd_train(args) -> int:
         summary = train_in_process(cfg, args.out, space, model=args.model, demos=args.demos,
                                    workers=args.workers or os.cpu_count() or 1, tasks_file=args.tasks_file,
                                    progress=progress)
+    plots = []
+    if summary["iteration"]:
+        from .plots import plot_run
+        plots = plot_run(summary["out"], tasks_file=args.tasks_file)
     out = {"task": cfg.task, "objective": cfg.objective, "first_success_iteration": summary["first_success_iteration"],
            "eval_success_rate": summary["eval_success_rate"], "best_objective": summary["best_objective"],
            "best_iteration": summary["best_iteration"], "iterations": summary["iteration"],
            "successes": summary["successes"], "trials": summary["trials"], "state": summary["state"],
-           "wall_s": summary["wall_s"], "out": summary["out"], "mode": "ros" if args.ros else "in-process"}
+           "wall_s": summary["wall_s"], "out": summary["out"], "mode": "ros" if args.ros else "in-process",
+           "plots": plots}
     if args.json:
         print(json.dumps(out))
     else:
@@ -262,8 +267,9 @@ def cmd_train(args) -> int:
         print(f"{cfg.task} ({cfg.objective}): learned skill = iteration {out['best_iteration']}, "
               f"success on {cfg.evaluation_trials} fresh poses: {rate}; first success at iteration "
               f"{out['first_success_iteration'] or 'none'}; {out['wall_s']:.0f} s\n"
-              f"  {out['out']}/best_params.yaml, history.json, evaluation.json, bags/ "
-              f"(plots: primlafd plot {out['out']})")
+              f"  learned parameters: {out['out']}/best_params.yaml; history.json, evaluation.json; "
+              f"a bag per trial in {out['out']}/bags/\n"
+              f"  plots: {', '.join(plots) or '-'}")
     return 0 if out["state"] == "finished" else 1
 
 
@@ -292,9 +298,9 @@ def cmd_graph(args) -> int:
               f"  in another shell:\n"
               f"    export ROS_DOMAIN_ID={env['ROS_DOMAIN_ID']} "
               f"ROS_AUTOMATIC_DISCOVERY_RANGE={env['ROS_AUTOMATIC_DISCOVERY_RANGE']}\n"
-              f"    ros2 service call /optimizer/start_training std_srvs/srv/Trigger\n"
-              f"    ros2 topic echo /optimizer/progress\n"
-              f"    ros2 service call /optimizer/cancel std_srvs/srv/Trigger\n"
+              f"    primlafd training start      # or: ros2 service call /optimizer/start_training std_srvs/srv/Trigger\n"
+              f"    primlafd training follow     # or: ros2 topic echo /optimizer/progress\n"
+              f"    primlafd training cancel     # or: ros2 service call /optimizer/cancel std_srvs/srv/Trigger\n"
               f"  Ctrl-C stops all of them.", flush=True)
         try:
             while not graph.dead():
@@ -304,6 +310,35 @@ def cmd_graph(args) -> int:
         except KeyboardInterrupt:
             print("stopping the graph", file=sys.stderr)
     return 0
+
+
+def cmd_training(args) -> int:
+    """Talk to a running optimizer node (``primlafd graph``, the launch file)."""
+    from std_srvs.srv import Trigger
+    from .graph import ros_environment
+    from .ros.client import RosClient
+    from .ros.training_client import follow_training
+    ros_environment()
+    with RosClient() as client:
+        if args.action == "cancel":
+            answer = client.call(Trigger, "/optimizer/cancel", timeout=args.timeout)
+            print(answer.message)
+            return 0 if answer.success else 1
+        if args.action == "start" and not args.follow:
+            answer = client.call_retrying(Trigger, "/optimizer/start_training", timeout=args.timeout)
+            print(answer.message)
+            return 0 if answer.success else 2
+
+        bar = ProgressBar()
+
+        def show(event):
+            if args.json:
+                print(json.dumps(event), flush=True)
+            else:
+                bar(event)
+        last = follow_training(client, progress=show, start=args.action == "start")
+        print(json.dumps(last))
+        return 0 if last["state"] == "finished" else 1
 
 
 def cmd_plot(args) -> int:
@@ -413,6 +448,13 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--demos", default=None)
     s.add_argument("--out", default="primlafd_runs/latest", help="where the optimizer writes its runs")
     s.set_defaults(func=cmd_graph)
+
+    s = sub.add_parser("training", help="start, follow or cancel the training of a running optimizer node")
+    s.add_argument("action", choices=["start", "follow", "cancel"])
+    s.add_argument("--follow", action="store_true", help="with start: follow the progress until the end")
+    s.add_argument("--timeout", type=float, default=30.0, help="s to wait for the optimizer node")
+    s.add_argument("--json", action="store_true", help="progress events as JSON lines")
+    s.set_defaults(func=cmd_training)
 
     s = sub.add_parser("plot", help="PNG plots of a training run directory")
     s.add_argument("run_dir")

@@ -86,6 +86,18 @@ class RosClient:
         finally:
             self.node.destroy_client(cli)
 
+    def call_retrying(self, srv_type, name: str, request=None, timeout: float = 10.0, attempts: int = 3):
+        """``call``, asked again when no answer comes: after a node is killed and restarted, DDS
+        still lists the dead server until its lease runs out, and a request it took is lost.
+        Only for services where a repeated request is harmless (start_training refuses a second
+        start; Trigger queries)."""
+        for k in range(attempts):
+            try:
+                return self.call(srv_type, name, request, timeout)
+            except NodeNotAnswering:
+                if k == attempts - 1:
+                    raise
+
     def wait_for_services(self, names, timeout: float) -> bool:
         """True once every service in ``names`` is available, False after ``timeout`` s."""
         def present() -> bool:

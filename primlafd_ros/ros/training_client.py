@@ -53,7 +53,7 @@ def follow_training(client: RosClient, graph: Graph | None = None, progress=None
                                           QoSProfile(depth=10, durability=DurabilityPolicy.TRANSIENT_LOCAL))
     try:
         if start:
-            answer = client.call(Trigger, "/optimizer/start_training", timeout=30)
+            answer = client.call_retrying(Trigger, "/optimizer/start_training", timeout=10, attempts=3)
             if not answer.success:
                 raise TrainingError(answer.message)
             seen.clear()

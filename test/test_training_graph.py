@@ -1,0 +1,123 @@
+"""Training over the node graph: bridge, controller, policy, recorder and optimizer as processes;
+a separate client process starts the training; kills and restarts; bad input."""
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+
+pytest.importorskip("rclpy")
+
+from primlafd_ros.core.seeds import training_seed  # noqa: E402
+
+TASK = "rectangle"
+TIME_LIMIT = 4.0
+
+
+def _start_graph(start_node, out, iterations=3, **optimizer):
+    common = {"task": TASK}
+    start_node("mujoco_bridge", seed=0, **common)
+    start_node("impedance_controller", **common)
+    start_node("primitive_policy", use_sim_time=True, time_limit=TIME_LIMIT, **common)
+    start_node("bag_recorder", output_dir=str(out), use_sim_time=True)
+    params = {"objective": "time", "iterations": iterations, "trials_per_iteration": 2, "evaluation_trials": 0,
+              "initial_points": 2, "output_dir": str(out), "recovery_timeout": 30.0, **common, **optimizer}
+    return start_node("optimizer", **params), params
+
+
+def _wait(condition, timeout, what):
+    end = time.monotonic() + timeout
+    while not condition():
+        assert time.monotonic() < end, f"timed out waiting for {what}"
+        time.sleep(0.2)
+
+
+def _history(out):
+    try:
+        return json.loads((out / "history.json").read_text())
+    except (OSError, json.JSONDecodeError):
+        return {"iterations": []}
+
+
+def test_training_started_by_a_separate_client_process_writes_bags_and_history(start_node, tmp_path):
+    from rosbags.highlevel import AnyReader
+    out = tmp_path / "run"
+    _start_graph(start_node, out)
+    r = subprocess.run([sys.executable, "-m", "primlafd_ros.cli", "training", "start", "--follow", "--json"],
+                       capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stdout + r.stderr
+    events = [json.loads(line) for line in r.stdout.strip().splitlines()]
+    training = [e for e in events if e.get("state") == "training"]
+    assert [e["iteration"] for e in training] == [1, 2, 3], "a progress message per iteration"
+    assert all({"best_objective", "first_success_iteration", "eta_s"} <= set(e) for e in training)
+    assert events[-1]["state"] == "finished"
+    h = _history(out)
+    assert len(h["iterations"]) == 3 and h["provenance"]["mode"] == "ros"
+    bags = sorted((out / "bags").glob("iter_*.mcap"))
+    assert [b.name for b in bags] == [f"iter_{i:03d}_trial_{t}.mcap" for i in (1, 2, 3) for t in (1, 2)]
+    for bag in bags:
+        with AnyReader([bag]) as reader:
+            topics = {c.topic for c in reader.connections}
+            n = sum(1 for _ in reader.messages())
+        assert {"/joint_states", "/ee_pose", "/mujoco_bridge/hole_pose", "/primitive_policy/state"} <= topics
+        assert n > 1000                     # >= ~1 s of 1 kHz joint states
+    seeds = [t["seed"] for it in h["iterations"] for t in it["trials"]]
+    assert seeds == [training_seed(0, i, t, 2) for i in (1, 2, 3) for t in (0, 1)]
+    assert all(t["termination"] and t["duration_s"] <= TIME_LIMIT + 0.2 for it in h["iterations"] for t in it["trials"])
+
+
+def test_killed_optimizer_resumes_and_a_policy_that_stops_is_waited_for(start_node, ros_client, tmp_path):
+    from std_srvs.srv import Trigger
+    out = tmp_path / "run"
+    optimizer, params = _start_graph(start_node, out)
+    assert ros_client.call(Trigger, "/optimizer/start_training", timeout=30).success
+    _wait(lambda: len(_history(out)["iterations"]) >= 1, 120, "the first iteration")
+    os.kill(optimizer.pid, signal.SIGKILL)            # the optimizer dies mid-run
+    optimizer.proc.wait(10)
+    done_before = len(_history(out)["iterations"])
+    start_node("optimizer", **params)
+    # the killed node's service lingers in DDS discovery until its lease ends; a request that
+    # went to it is never answered, so ask again (what `primlafd training start` does)
+    answer = ros_client.call_retrying(Trigger, "/optimizer/start_training", timeout=10, attempts=4)
+    assert answer.success and json.loads(answer.message)["resumed"] is True
+    # the policy stops in the middle of the next trial, and comes back a little later
+    nxt = out / "bags" / f"iter_{done_before + 1:03d}_trial_2.mcap"
+    _wait(nxt.exists, 120, f"{nxt.name} to start")
+    policy = next(n for n in start_node.__self__.nodes if n.name == "primitive_policy" and n.alive())
+    policy.proc.send_signal(signal.SIGTERM)
+    policy.proc.wait(10)
+    time.sleep(5)
+    start_node("primitive_policy", use_sim_time=True, time_limit=TIME_LIMIT, task=TASK)
+    _wait(lambda: _history(out).get("status") == "finished", 240, "the training to finish")
+    h = _history(out)
+    seeds = [t["seed"] for it in h["iterations"] for t in it["trials"]]
+    assert [it["iteration"] for it in h["iterations"]] == [1, 2, 3]
+    assert seeds == [training_seed(0, i, t, 2) for i in (1, 2, 3) for t in (0, 1)], "each trial exactly once"
+    retried = [t for it in h["iterations"] for t in it["trials"] if t["failed_attempts"]]
+    assert len(retried) == 1 and "primitive_policy" in retried[0]["failed_attempts"][0]["reason"]
+
+
+def test_bad_training_requests_are_refused_and_the_optimizer_lives_on(start_node, ros_client, tmp_path):
+    from std_srvs.srv import Trigger
+    out = tmp_path / "run"
+    (tmp_path / "box.yaml").write_text("search_depth: [0.02, 0.01]\n")
+    (tmp_path / "unknown.yaml").write_text("search_wobble: [0, 1]\n")
+    (tmp_path / "a_file").write_text("")
+    optimizer = start_node("optimizer", task=TASK, objective="time", output_dir=str(out))
+    for change, words in [({"iterations": 0}, "iterations must be a positive integer"),
+                          ({"task": "hexagon"}, "unknown task"),
+                          ({"objective": "speed"}, "unknown objective"),
+                          ({"search_space": str(tmp_path / "box.yaml")}, "min 0.02 > max 0.01"),
+                          ({"search_space": str(tmp_path / "unknown.yaml")}, "unknown parameter(s) search_wobble"),
+                          ({"output_dir": str(tmp_path / "a_file" / "run")}, "not writable")]:
+        good = {"iterations": 3, "task": TASK, "objective": "time", "search_space": "", "output_dir": str(out)}
+        assert all(r.successful for r in ros_client.set_parameters("optimizer", **{**good, **change}))
+        answer = ros_client.call(Trigger, "/optimizer/start_training", timeout=30)
+        assert not answer.success and words in answer.message, answer.message
+        assert optimizer.alive()
+    assert not (out / "history.json").exists()
