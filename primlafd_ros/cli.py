@@ -151,17 +151,23 @@ def cmd_evaluate(args) -> int:
 
 def cmd_demos_record(args) -> int:
     import time
-    from .ros.demo_recording import record_demonstrations
     lib = TaskLibrary.load(args.tasks_file)
     lib[args.task]
     if args.n <= 0:
         raise ValueError(f"-n must be positive, got {args.n}")
     t = time.perf_counter()
-    rows = record_demonstrations(args.task, args.n, args.out, args.first_seed, args.tasks_file or "",
-                                 progress=(lambda s: None) if args.json else print)
+    if args.in_process:
+        from .demonstrations import record_demonstrations_in_process
+        rows = record_demonstrations_in_process(args.task, args.n, args.out, args.first_seed, args.tasks_file,
+                                                progress=None if args.json else (lambda r: print(json.dumps(r))))
+    else:
+        from .ros.demo_recording import record_demonstrations
+        rows = record_demonstrations(args.task, args.n, args.out, args.first_seed, args.tasks_file or "",
+                                     progress=(lambda s: None) if args.json else print)
     from .ingestion import load_trajectory
     lengths = [len(load_trajectory(r["bag"])) for r in rows]
     summary = {"task": args.task, "demonstrations": len(rows), "out": str(args.out),
+               "mode": "in-process" if args.in_process else "ros",
                "mean_steps": sum(lengths) / len(lengths), "steps": lengths, "wall_s": round(time.perf_counter() - t, 1)}
     print(json.dumps(summary) if args.json else
           f"{len(rows)} demonstrations of {args.task} in {args.out}: {summary['mean_steps']:.1f} steps at 10 Hz "
@@ -398,6 +404,8 @@ def build_parser() -> argparse.ArgumentParser:
     d.add_argument("-n", type=int, default=10)
     d.add_argument("--out", required=True, help="directory for the bags")
     d.add_argument("--first-seed", type=int, default=10_000, help="hole-pose seeds of the demonstrations")
+    d.add_argument("--in-process", action="store_true",
+                   help="drive the simulated person in-process (same person, controller and bag topics; ~10x faster)")
     d.add_argument("--json", action="store_true")
     d.set_defaults(func=cmd_demos_record)
     d = dsub.add_parser("fit", help="fit the LfD objective's GMM to a directory of demonstration bags")

@@ -107,10 +107,10 @@ class InProcessTrials:
 
 def train_in_process(config: TrainingConfig, out_dir: str | Path, space=None, model=None, demos=None,
                      workers: int = 1, tasks_file=None, progress=None) -> dict:
-    from .core.bo import Training
+    from .core.bo import Training, ensure_writable
     from .core.tasks import TaskLibrary
     TaskLibrary.load(tasks_file)[config.task]           # unknown task: a clear error before any work
-    out = Path(out_dir).expanduser()
+    out = ensure_writable(Path(out_dir).expanduser())
     t = time.perf_counter()
     objective, provenance = make_objective(config, out, model, demos, tasks_file=tasks_file)
     provenance["mode"] = "in-process"

@@ -135,6 +135,19 @@ class TrialOutcome:
 TrialRunner = Callable[[Sequence[TrialJob]], Sequence[TrialOutcome]]
 
 
+def ensure_writable(directory: str | Path) -> Path:
+    """Create the run directory if needed; TrainingError if it cannot be written."""
+    out = Path(directory)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        probe = out / ".write_test"
+        probe.write_text("")
+        probe.unlink()
+    except OSError as exc:
+        raise TrainingError(f"output directory {out} is not writable: {exc.strerror or exc}") from None
+    return out
+
+
 def _write_json(path: Path, doc: dict) -> None:
     tmp = path.with_suffix(path.suffix + ".tmp")
     tmp.write_text(json.dumps(doc, indent=1))
@@ -164,13 +177,7 @@ class Training:
                 "best_objective": None, "status": "running", "wall_s": 0.0}
 
     def _load_history(self) -> dict:
-        try:
-            self.out.mkdir(parents=True, exist_ok=True)
-            probe = self.out / ".write_test"
-            probe.write_text("")
-            probe.unlink()
-        except OSError as exc:
-            raise TrainingError(f"output directory {self.out} is not writable: {exc.strerror or exc}") from None
+        ensure_writable(self.out)
         if not self.history_path.exists():
             return self._new_history()
         try:

@@ -29,7 +29,7 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile
 from std_srvs.srv import Trigger
 
-from ..core.bo import Training, TrainingConfig, TrainingError
+from ..core.bo import Training, TrainingConfig, TrainingError, ensure_writable
 from ..core.params import ParameterError
 from ..core.search_space import SearchSpace
 from ..core.tasks import TaskError, TaskLibrary
@@ -72,13 +72,7 @@ class OptimizerNode(Node):
                              trials_per_iteration=self.p("trials_per_iteration"), seed=self.p("seed"),
                              evaluation_trials=self.p("evaluation_trials"), initial_points=self.p("initial_points"))
         space = SearchSpace.load(self.p("search_space") or None)
-        out = Path(self.p("output_dir")).expanduser().resolve()
-        try:
-            out.mkdir(parents=True, exist_ok=True)
-            (out / ".write_test").write_text("")
-            (out / ".write_test").unlink()
-        except OSError as exc:
-            raise TrainingError(f"output_dir {out} is not writable: {exc.strerror or exc}") from None
+        out = ensure_writable(Path(self.p("output_dir")).expanduser().resolve())
         return cfg, space, out
 
     def on_start(self, request, response):
