@@ -78,3 +78,51 @@ def test_bridge_lockstep_reset_and_unknown_task(start_node, ros_client):
     assert stats["time"] == pytest.approx(0.0)
     assert bridge.alive()
     assert bridge.stop() == 0, bridge.log()
+
+
+def test_lockstep_steps_on_the_answer_to_its_latest_state_across_resets(start_node, ros_client):
+    """Each step applies the torque computed from the state just before it, also after resets
+    with a torque in flight (that once left every later torque a step behind, growing per reset)."""
+    import time
+    from primlafd_ros.ros.messages import answered_stamp_ns, stamp_ns
+    start_node("mujoco_bridge", task="rectangle", seed=1)
+    start_node("impedance_controller", task="rectangle")
+    node = ros_client.node
+    efforts, commands, order = {}, {}, []
+
+    def on_joints(msg):
+        s = stamp_ns(msg.header.stamp)
+        efforts[s] = np.array(msg.effort)
+        order.append(s)
+
+    def on_command(msg):
+        s = answered_stamp_ns(msg)
+        if s is not None:
+            commands[s] = np.array(msg.data)
+    from geometry_msgs.msg import PoseStamped
+    pose = []
+    node.create_subscription(JointState, "joint_states", on_joints, 1000)
+    node.create_subscription(Float64MultiArray, "effort_controller/commands", on_command, 1000)
+    node.create_subscription(PoseStamped, "ee_pose", lambda m: pose.append(m), 10)
+    target = node.create_publisher(PoseStamped, "impedance_controller/target_pose", 10)
+    ros_client.spin_until(lambda: len(order) > 200 and pose, 30, "lock-step stepping")
+    goal = pose[0]
+    goal.pose.position.x += 0.03
+
+    def move():       # keep the arm moving, so that every step's torque differs from the last
+        goal.pose.position.y = 0.02 * np.sin(time.monotonic() * 6.0) + pose[0].pose.position.y
+        target.publish(goal)
+    node.create_timer(0.02, move)
+    for _ in range(4):
+        assert ros_client.call(Trigger, "/mujoco_bridge/reset").success
+        end = time.monotonic() + 0.3
+        ros_client.spin_until(lambda: time.monotonic() > end, 5)
+    efforts.clear(), commands.clear(), order.clear()
+    ros_client.spin_until(lambda: len(order) > 400, 30, "joint states after the resets")
+    pairs = [(a, b) for a, b in zip(order, order[1:]) if a in commands and b > a]
+    assert len(pairs) > 200
+    assert np.ptp([commands[a][0] for a, _ in pairs]) > 0.05, "the arm should be moving"
+    lagging = [b for a, b in pairs if not np.allclose(efforts[b], commands[a], atol=1e-9)]
+    assert not lagging, f"{len(lagging)} of {len(pairs)} steps applied another state's torque"
+    stats = json.loads(ros_client.call(Trigger, "/mujoco_bridge/stats").message)
+    assert stats["misses"] == 0 and "late" in stats

@@ -91,7 +91,7 @@ def test_killed_optimizer_resumes_and_a_policy_that_stops_is_waited_for(start_no
     policy = next(n for n in start_node.__self__.nodes if n.name == "primitive_policy" and n.alive())
     policy.proc.send_signal(signal.SIGTERM)
     policy.proc.wait(10)
-    time.sleep(5)
+    time.sleep(12)      # down for longer than a call waits for a service (10 s), whenever it hit
     start_node("primitive_policy", use_sim_time=True, time_limit=TIME_LIMIT, task=TASK)
     _wait(lambda: _history(out).get("status") == "finished", 240, "the training to finish")
     h = _history(out)

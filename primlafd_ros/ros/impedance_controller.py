@@ -69,7 +69,7 @@ class ImpedanceControllerNode(Node):
         if tau is None:
             self._report(f"stopped commanding: {self.controller.fault}")
             return
-        self.pub_tau.publish(messages.torque_command(tau))
+        self.pub_tau.publish(messages.torque_command(tau, answers=msg.header.stamp))
         self.count += 1
         if self.count % self.decimation == 0:
             self.pub_pose.publish(messages.pose_stamped(state.position, state.rotation, t, self.frame))

@@ -6,7 +6,7 @@ from builtin_interfaces.msg import Time
 from geometry_msgs.msg import PoseStamped, WrenchStamped
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64MultiArray
+from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
 from ..core.transforms import matrix_from_quaternion, quaternion_from_matrix
 
@@ -48,8 +48,32 @@ def torques(msg: Float64MultiArray, n: int) -> np.ndarray:
     return vector(msg, n, "effort command")
 
 
-def torque_command(tau) -> Float64MultiArray:
-    return Float64MultiArray(data=[float(v) for v in tau])
+ANSWERS = "answers_stamp_ns="
+
+
+def torque_command(tau, answers=None) -> Float64MultiArray:
+    """A torque command; ``answers`` (a joint_states header stamp) labels the state it was
+    computed from, so a lock-step simulator can tell an answer to its latest state from a late
+    one (std_msgs/MultiArrayDimension label ``answers_stamp_ns=<ns>``; size and stride = n)."""
+    msg = Float64MultiArray(data=[float(v) for v in tau])
+    if answers is not None:
+        n = len(msg.data)
+        msg.layout.dim = [MultiArrayDimension(label=f"{ANSWERS}{stamp_ns(answers)}", size=n, stride=n)]
+    return msg
+
+
+def stamp_ns(t: Time) -> int:
+    return int(t.sec) * 1_000_000_000 + int(t.nanosec)
+
+
+def answered_stamp_ns(msg: Float64MultiArray) -> int | None:
+    """The joint-state stamp a command says it answers, or None for an unlabelled command."""
+    if msg.layout.dim and msg.layout.dim[0].label.startswith(ANSWERS):
+        try:
+            return int(msg.layout.dim[0].label[len(ANSWERS):])
+        except ValueError:
+            return None
+    return None
 
 
 def pose_stamped(position, rotation, seconds: float, frame_id: str = "base_link") -> PoseStamped:

@@ -6,7 +6,11 @@ Publishes ``joint_states`` (sensor_msgs/JointState), ``ft_sensor/wrench``
 
 * lock-step (``lockstep:=true``): after publishing the state of step k it waits for a torque,
   then steps; if none arrives within ``step_timeout`` it steps with the last torque and counts a
-  miss. Until the first torque after a reset the brakes hold the arm and time stands still.
+  miss. A command labelled with the joint-state stamp it answers (``impedance_controller``'s
+  are; ``messages.torque_command``) that answers an earlier state is dropped and counted as
+  ``late``: stepping on it would put every later torque one step behind its state (a torque in
+  flight across a reset did that, and the lag grew by a step per reset until the wrist
+  oscillated). Unlabelled commands from other controllers are taken as they come. Until the first torque after a reset the brakes hold the arm and time stands still.
 * real-time (``lockstep:=false``): steps at ``rate`` x wall-clock speed with the latest torque.
 
 ``~/reset`` (std_srvs/Trigger) starts a trial with the ``task`` and ``seed`` parameters; an
@@ -66,7 +70,8 @@ class MujocoBridge(Node):
         self.create_service(Trigger, "~/reset", self.on_reset)
         self.create_service(Trigger, "~/stats", self.on_stats)
         self.create_service(Trigger, "~/evaluate", self.on_evaluate)
-        self.steps = self.misses = self.rejected = self.stale = 0
+        self.steps = self.misses = self.rejected = self.stale = self.late = 0
+        self._published_stamp = None
         self.command_times = deque(maxlen=120_000)   # wall-clock arrival of torques (real-time stats)
         self._fresh = False
         self.command = None            # last accepted torque; None = brakes on
@@ -92,9 +97,11 @@ class MujocoBridge(Node):
 
     def publish_state(self) -> None:
         st = self.sim.state()
+        joints = messages.joint_state(st, self.sim.joint_names)
         self.pub_clock.publish(messages.clock(st.time))
         self.pub_wrench.publish(messages.wrench(st, self.ft_frame_id))
-        self.pub_joints.publish(messages.joint_state(st, self.sim.joint_names))
+        self.pub_joints.publish(joints)
+        self._published_stamp = messages.stamp_ns(joints.header.stamp)
         self._published_at = time.monotonic()
 
     def advance(self) -> None:
@@ -112,6 +119,12 @@ class MujocoBridge(Node):
         self.publish_state()
 
     def on_command(self, msg: Float64MultiArray) -> None:
+        answers = messages.answered_stamp_ns(msg)
+        if self.lockstep and answers is not None and answers != self._published_stamp:
+            # a late answer to an earlier state (in flight across a reset, or after a miss):
+            # stepping on it would leave every later torque one step behind the state
+            self.late += 1
+            return
         try:
             self.command = messages.torques(msg, len(self.sim.joint_names))
             self._fresh = True
@@ -146,6 +159,7 @@ class MujocoBridge(Node):
     def on_stats(self, request, response):
         response.success = True
         stats = {"steps": self.steps, "misses": self.misses, "rejected": self.rejected, "stale": self.stale,
+                 "late": self.late,
                  "time": self.sim.time, "task": self.sim.info.task.name, "seed": self.sim.info.seed,
                  "brakes": self.command is None}
         if len(self.command_times) > 2:
