@@ -34,6 +34,7 @@ class GraphTrials:
         if not self.run_dir.is_relative_to(self.recorder_dir):
             raise TrainingError(f"bag_recorder writes only under {self.recorder_dir}, not into {self.run_dir}: "
                                 f"start it with output_dir {self.run_dir} (or a folder above it)")
+        self._close_open_recording()     # one left open by an optimizer that died mid-trial
 
     def __call__(self, jobs: Sequence[TrialJob]) -> list[TrialOutcome]:
         return [self._trial(j) for j in jobs]
@@ -63,7 +64,10 @@ class GraphTrials:
             missing = [s for s in SERVICES if s not in {n for n, _ in self.client.node.get_service_names_and_types()}]
             raise TrainingError(f"the graph did not come back within {self.recovery_timeout:g} s "
                                 f"(missing {', '.join(missing)}): training stopped, history.json keeps what was done")
-        try:                                   # a recording left open by the failed attempt
+        self._close_open_recording()     # one left open by the failed attempt
+
+    def _close_open_recording(self) -> None:
+        try:                             # answers "not recording" when there is none
             self.client.call(Trigger, "/bag_recorder/stop", timeout=5)
         except NodeNotAnswering:
             pass
