@@ -371,6 +371,20 @@ def cmd_sim_bench(args) -> int:
     return 0
 
 
+def _training_arguments(s) -> None:
+    """What ``train`` and ``graph`` share: the training's configuration."""
+    s.add_argument("--task", default="round")
+    s.add_argument("--objective", default="lfd", choices=["lfd", "time"])
+    s.add_argument("--iterations", type=int, default=40)
+    s.add_argument("--trials", type=int, default=2, help="trials per iteration, each on a fresh hole pose")
+    s.add_argument("--seed", type=int, default=0, help="run seed (0-99): optimiser and hole poses")
+    s.add_argument("--eval-trials", type=int, default=20, help="fresh trials to evaluate the learned skill")
+    s.add_argument("--time-limit", type=float, default=20.0, help="episode time limit, s of sim time")
+    s.add_argument("--space", default=None, help="search-space YAML (name: [low, high]); default Table 1")
+    s.add_argument("--model", default=None, help="LfD objective model (JSON from 'demos fit')")
+    s.add_argument("--demos", default=None, help="directory of demonstration bags (default: record 10 into OUT/demos)")
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="primlafd", description=__doc__.strip() + " Prim-LAfD insertion skills.")
     p.add_argument("--tasks-file", default=None, help="task library YAML (default: config/tasks.yaml)")
@@ -426,16 +440,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.set_defaults(func=cmd_score)
 
     s = sub.add_parser("train", help="learn a task's primitive parameters by Bayesian optimisation")
-    s.add_argument("--task", default="round")
-    s.add_argument("--objective", default="lfd", choices=["lfd", "time"])
-    s.add_argument("--iterations", type=int, default=40)
-    s.add_argument("--trials", type=int, default=2, help="trials per iteration, each on a fresh hole pose")
-    s.add_argument("--seed", type=int, default=0, help="run seed (0-99): optimiser and hole poses")
-    s.add_argument("--eval-trials", type=int, default=20, help="fresh trials to evaluate the learned skill")
-    s.add_argument("--time-limit", type=float, default=20.0, help="episode time limit, s of sim time")
-    s.add_argument("--space", default=None, help="search-space YAML (name: [low, high]); default Table 1")
-    s.add_argument("--model", default=None, help="LfD objective model (JSON from 'demos fit')")
-    s.add_argument("--demos", default=None, help="directory of demonstration bags (default: record 10 into OUT/demos)")
+    _training_arguments(s)
     s.add_argument("--out", required=True, help="run directory; an existing run there is resumed")
     s.add_argument("--ros", action="store_true", help="over the node graph (optimizer node and the rest)")
     s.add_argument("--workers", type=int, default=0, help="in-process trial processes (default: one per core)")
@@ -444,16 +449,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.set_defaults(func=cmd_train)
 
     s = sub.add_parser("graph", help="start bridge, controller, policy, recorder and optimizer; Ctrl-C stops them")
-    s.add_argument("--task", default="round")
-    s.add_argument("--objective", default="lfd", choices=["lfd", "time"])
-    s.add_argument("--iterations", type=int, default=40)
-    s.add_argument("--trials", type=int, default=2)
-    s.add_argument("--seed", type=int, default=0)
-    s.add_argument("--eval-trials", type=int, default=20)
-    s.add_argument("--time-limit", type=float, default=20.0)
-    s.add_argument("--space", default=None)
-    s.add_argument("--model", default=None)
-    s.add_argument("--demos", default=None)
+    _training_arguments(s)
     s.add_argument("--out", default="primlafd_runs/latest", help="where the optimizer writes its runs")
     s.set_defaults(func=cmd_graph)
 
