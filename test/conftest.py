@@ -20,6 +20,16 @@ os.environ["AMENT_PREFIX_PATH"] = os.pathsep.join(
     p for p in [sys.prefix, os.environ.get("AMENT_PREFIX_PATH", "")] if p)
 
 REPO = Path(__file__).resolve().parent.parent
+_DOMAINS = iter(range(10_000))
+
+
+@pytest.fixture(autouse=True)
+def own_ros_domain(monkeypatch):
+    """Each test in a ROS domain of its own (from the run's random one on): a node a previous test
+    had to SIGKILL stays listed by DDS until its lease ends (~20 s), and a request that a test's
+    client sends to that ghost instead of the new node is lost."""
+    base = int(os.environ["ROS_DOMAIN_ID"])
+    monkeypatch.setenv("ROS_DOMAIN_ID", str(1 + (base - 1 + next(_DOMAINS)) % 100))
 
 
 @pytest.fixture

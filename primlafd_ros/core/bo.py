@@ -264,9 +264,7 @@ class Training:
         self.progress({**self._event(h, "evaluating"), "evaluation_trials": len(seeds)})
         jobs = [TrialJob(best, s, f"bags/eval_{k + 1:02d}.mcap") for k, s in enumerate(seeds)]
         outcomes = self.run_trials(jobs) if jobs else []
-        trials = [{"seed": j.seed, "success": bool(o.success), "duration_s": round(float(o.duration_s), 4),
-                   "termination": o.termination, "bag": j.bag, "failed_attempts": list(o.failed_attempts)}
-                  for j, o in zip(jobs, outcomes)]
+        trials = [self._trial_record(j, o) for j, o in zip(jobs, outcomes)]
         ok = [t for t in trials if t["success"]]
         doc = {"task": cfg.task, "best_iteration": h["best_iteration"], "params": best.as_dict(), "seeds": seeds,
                "trials": trials, "successes": len(ok), "success_rate": len(ok) / len(trials) if trials else None,

@@ -39,11 +39,9 @@ def follow_training(client: RosClient, graph: Graph | None = None, progress=None
                     start: bool = True) -> dict:
     """Call ``~/start_training`` (unless ``start`` is False) and return the last progress event."""
     last: dict = {}
-    seen = []
 
     def on_progress(msg: DiagnosticStatus) -> None:
         event = progress_from_msg(msg)
-        seen.append(event)
         last.clear()
         last.update(event)
         if progress and "iteration" in event:
@@ -56,7 +54,6 @@ def follow_training(client: RosClient, graph: Graph | None = None, progress=None
             answer = client.call_retrying(Trigger, "/optimizer/start_training", timeout=10, attempts=3)
             if not answer.success:
                 raise TrainingError(answer.message)
-            seen.clear()
             last.clear()
         end = time.monotonic() + timeout
         while last.get("state") not in FINAL:
