@@ -235,9 +235,12 @@ class ProgressBar:
 
 def training_config(args):
     from .core.bo import TrainingConfig
-    return TrainingConfig(task=args.task, objective=args.objective, iterations=args.iterations,
-                          trials_per_iteration=args.trials, seed=args.seed, evaluation_trials=args.eval_trials,
-                          episode_time_limit=args.time_limit)
+    overrides = {k: getattr(args, k) for k in ("optimizer", "parameterisation", "progress", "initial_design")
+                 if getattr(args, k, None) is not None}
+    return TrainingConfig.preset(args.preset, task=args.task, objective=args.objective, iterations=args.iterations,
+                                 trials_per_iteration=args.trials, seed=args.seed,
+                                 evaluation_trials=args.eval_trials, episode_time_limit=args.time_limit,
+                                 **overrides)
 
 
 def cmd_train(args) -> int:
@@ -262,7 +265,8 @@ def cmd_train(args) -> int:
         plots = plot_run(summary["out"], tasks_file=args.tasks_file)
     out = {"task": cfg.task, "objective": cfg.objective, "first_success_iteration": summary["first_success_iteration"],
            "eval_success_rate": summary["eval_success_rate"], "best_objective": summary["best_objective"],
-           "best_iteration": summary["best_iteration"], "iterations": summary["iteration"],
+           "best_iteration": summary["best_iteration"], "selected_iteration": summary.get("selected_iteration"),
+           "iterations": summary["iteration"], "preset": args.preset,
            "successes": summary["successes"], "trials": summary["trials"], "state": summary["state"],
            "wall_s": summary["wall_s"], "out": summary["out"], "mode": "ros" if args.ros else "in-process",
            "plots": plots}
@@ -270,7 +274,7 @@ def cmd_train(args) -> int:
         print(json.dumps(out))
     else:
         rate = "-" if out["eval_success_rate"] is None else f"{out['eval_success_rate']:.0%}"
-        print(f"{cfg.task} ({cfg.objective}): learned skill = iteration {out['best_iteration']}, "
+        print(f"{cfg.task} ({cfg.objective}): learned skill = iteration {out['selected_iteration'] or out['best_iteration']}, "
               f"success on {cfg.evaluation_trials} fresh poses: {rate}; first success at iteration "
               f"{out['first_success_iteration'] or 'none'}; {out['wall_s']:.0f} s\n"
               f"  learned parameters: {out['out']}/best_params.yaml; history.json, evaluation.json; "
@@ -383,6 +387,16 @@ def _training_arguments(s) -> None:
     s.add_argument("--space", default=None, help="search-space YAML (name: [low, high]); default Table 1")
     s.add_argument("--model", default=None, help="LfD objective model (JSON from 'demos fit')")
     s.add_argument("--demos", default=None, help="directory of demonstration bags (default: record 10 into OUT/demos)")
+    s.add_argument("--preset", default="default", choices=["default", "paper"],
+                   help="learning configuration: the product's (trust-region BO started from parameters read off "
+                        "the demonstrations, feasible coordinates, progress-aware LfD) or the paper's (global GP-EI, linear coordinates, eq. 8 as is)")
+    s.add_argument("--optimizer", default=None, choices=["trust_region", "gp"], help="override the preset's")
+    s.add_argument("--parameterisation", default=None, choices=["feasible", "linear"],
+                   help="override the preset's unit-cube coordinates")
+    s.add_argument("--progress", default=None, action=argparse.BooleanOptionalAction,
+                   help="override the preset's LfD progress terms")
+    s.add_argument("--initial-design", dest="initial_design", default=None, choices=["demonstrations", "random"],
+                   help="override the preset's initial design (parameters read off the demonstrations, or random)")
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -25,6 +25,9 @@ class IngestionConfig:
     pose_topic: str = "/ee_pose"
     hole_pose_topic: str = "/mujoco_bridge/hole_pose"
     phase_topics: tuple = ("/demonstrator/state", "/primitive_policy/state")
+    wrench_topic: str = "/ft_sensor/wrench"
+    target_pose_topic: str = "/impedance_controller/target_pose"
+    target_stiffness_topic: str = "/impedance_controller/target_stiffness"
     rate_hz: float = 10.0
     state: tuple = ("x", "y", "z", "yaw")
 
@@ -58,6 +61,10 @@ class BagTrajectory:
     rotation: np.ndarray                  # TCP in the hole frame
     config: IngestionConfig = field(repr=False)
     phase: list = field(default_factory=list)   # the active primitive (or demonstration phase) per tick
+    # with ``signals=True`` (else None): per tick, in the hole frame
+    force: np.ndarray | None = None             # contact force on the tool, N (z up: pressing on the plate > 0)
+    target_position: np.ndarray | None = None   # the impedance controller's target, m
+    stiffness: np.ndarray | None = None         # the commanded 6 stiffnesses
 
     def states(self) -> np.ndarray:
         return states(self.position, self.rotation, self.config.state)
@@ -66,7 +73,9 @@ class BagTrajectory:
         return len(self.time)
 
 
-def load_trajectory(path: str | Path, config: IngestionConfig | None = None) -> BagTrajectory:
+def load_trajectory(path: str | Path, config: IngestionConfig | None = None, signals: bool = False) -> BagTrajectory:
+    """The bag's pose at the policy's rate in the hole frame; with ``signals``, also the contact
+    force, the controller's target and its stiffness (what :mod:`.core.demo_prior` reads)."""
     cfg = config or IngestionConfig.load()
     reader = BagReader(path)
     topics = reader.topics()
@@ -103,8 +112,41 @@ def load_trajectory(path: str | Path, config: IngestionConfig | None = None) -> 
     if phases:
         k = np.clip(np.searchsorted(np.array(span, dtype=np.int64), ticks, side="right") - 1, 0, len(phases) - 1)
         phase = [phases[i] for i in k]
-    return BagTrajectory(time=(ticks - ticks[0]) * 1e-9, position=(pos - p_h) @ r_h,
+    traj = BagTrajectory(time=(ticks - ticks[0]) * 1e-9, position=(pos - p_h) @ r_h,
                          rotation=np.einsum("ji,njk->nik", r_h, rot), config=cfg, phase=phase)
+    if signals:
+        _add_signals(traj, reader, cfg, ticks, r_h, p_h, path)
+    return traj
+
+
+def _at_ticks(stamps: list, ticks: np.ndarray) -> np.ndarray:
+    return np.clip(np.searchsorted(np.array(stamps, dtype=np.int64), ticks, side="right") - 1, 0, len(stamps) - 1)
+
+
+def _add_signals(traj: BagTrajectory, reader: BagReader, cfg: IngestionConfig, ticks, r_h, p_h, path) -> None:
+    topics = reader.topics()
+    need = (cfg.wrench_topic, cfg.target_pose_topic, cfg.target_stiffness_topic)
+    missing = [t for t in need if t not in topics]
+    if missing:
+        raise BagError(f"bag {path} has no {', '.join(missing)}: its contact force, target or stiffness is unknown")
+    got = {t: ([], []) for t in need}
+    for m in reader.messages(list(need)):
+        got[m.topic][0].append(m.log_time_ns)
+        got[m.topic][1].append(m.decode())
+    # the force on the tool in the base frame needs the tool's orientation at that tick
+    sensor_in_tcp = np.diag([1.0, -1.0, -1.0])
+    base_rot = np.einsum("ij,njk->nik", r_h, traj.rotation)
+    w_t, w = got[cfg.wrench_topic]
+    iw = _at_ticks(w_t, ticks)
+    f_sensor = np.array([[w[i].wrench.force.x, w[i].wrench.force.y, w[i].wrench.force.z] for i in iw])
+    f_base = np.einsum("nij,jk,nk->ni", base_rot, sensor_in_tcp, f_sensor)
+    traj.force = f_base @ r_h
+    p_t, p = got[cfg.target_pose_topic]
+    ip = _at_ticks(p_t, ticks)
+    tp = np.array([[p[i].pose.position.x, p[i].pose.position.y, p[i].pose.position.z] for i in ip])
+    traj.target_position = (tp - p_h) @ r_h
+    k_t, k = got[cfg.target_stiffness_topic]
+    traj.stiffness = np.array([list(k[i].data) for i in _at_ticks(k_t, ticks)], dtype=float)
 
 
 def load_demonstrations(directory: str | Path, config: IngestionConfig | None = None) -> list[np.ndarray]:

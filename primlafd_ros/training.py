@@ -19,29 +19,64 @@ N_DEMONSTRATIONS = 10
 
 def make_objective(config: TrainingConfig, out_dir: str | Path, model: str | None = None,
                    demos: str | None = None, record=None, tasks_file=None):
-    """(objective, provenance). ``record(task, n, dir)`` records demonstrations when LfD has
-    neither a model nor a directory of demonstrations."""
-    if config.objective == "time":
-        return TimeObjective(episode_limit=config.episode_time_limit), {"objective": "time"}
+    """(objective, provenance, initial_params) of a run. The demonstrations (``demos``, or, when
+    neither they nor a ``model`` are given, 10 recorded by ``record(task, n, dir)`` into
+    OUT/demos) serve the LfD objective and the demonstration-informed initial design; the
+    estimate is written to OUT/demo_params.yaml."""
     out = Path(out_dir)
+    needs_demos = config.initial_design == "demonstrations" or (config.objective == "lfd" and not model)
+    provenance: dict = {"objective": config.objective}
+    trajectories = None
+    if needs_demos:
+        if not demos and model:
+            raise ValueError("initial_design 'demonstrations' needs the demonstration bags (--demos DIR) as well "
+                             "as the model, or --initial-design random")
+        if not demos:
+            demos = out / "demos"
+            if not sorted(Path(demos).glob("*.mcap")):
+                if record is None:
+                    from .demonstrations import record_demonstrations_in_process
+                    record_demonstrations_in_process(config.task, N_DEMONSTRATIONS, demos, tasks_file=tasks_file)
+                else:
+                    record(config.task, N_DEMONSTRATIONS, demos)
+        from .ingestion import load_demonstrations
+        trajectories = load_demonstrations(demos)
+        provenance.update({"demonstrations": str(demos), "n_demonstrations": len(trajectories)})
+    initial = None
+    if config.initial_design == "demonstrations":
+        initial = demonstration_params(config, demos, out)
+        provenance["initial_params"] = str(out / "demo_params.yaml")
+    if config.objective == "time":
+        return TimeObjective(episode_limit=config.episode_time_limit), provenance, initial
     if model:
-        obj = LfdObjective.load(model)
-        return obj, {"objective": "lfd", "model": str(model), "model_sha256": _sha(model)}
-    from .ingestion import load_demonstrations
-    if not demos:
-        demos = out / "demos"
-        if not sorted(demos.glob("*.mcap")):
-            if record is None:
-                from .demonstrations import record_demonstrations_in_process
-                record_demonstrations_in_process(config.task, N_DEMONSTRATIONS, demos, tasks_file=tasks_file)
-            else:
-                record(config.task, N_DEMONSTRATIONS, demos)
-    trajectories = load_demonstrations(demos)
-    obj = LfdObjective().fit(trajectories)
+        obj = LfdObjective.load(model).with_progress(config.progress)
+        if config.progress and obj.terminal_mean is None:
+            raise ValueError(f"objective model {model} has no terminal-state density (progress terms): refit it "
+                             "with 'primlafd demos fit', or train with --no-progress")
+        provenance.update({"model": str(model), "model_sha256": _sha(model)})
+        return obj, provenance, initial
+    obj = LfdObjective(progress=config.progress).fit(trajectories)
     path = out / "objective_model.json"
     obj.save(path)
-    return obj, {"objective": "lfd", "demonstrations": str(demos), "n_demonstrations": len(trajectories),
-                 "model": str(path), "model_sha256": _sha(path)}
+    provenance.update({"model": str(path), "model_sha256": _sha(path)})
+    return obj, provenance, initial
+
+
+def demonstration_params(config: TrainingConfig, demos: str | Path, out: Path) -> PrimitiveParams:
+    """The parameters read off the demonstration bags (core.demo_prior), saved to OUT."""
+    from .core.demo_prior import DemoSignals, estimate
+    from .core.parameterisation import Parameterisation
+    from .core.search_space import SearchSpace
+    from .ingestion import load_trajectory
+    files = sorted(Path(demos).glob("*.mcap"))
+    signals = []
+    for f in files:
+        t = load_trajectory(f, signals=True)
+        signals.append(DemoSignals(t.position, t.force, t.target_position, t.stiffness))
+    params, source = estimate(signals, Parameterisation(SearchSpace.table1(), config.parameterisation),
+                              [f.name for f in files])
+    params.save(out / "demo_params.yaml")
+    return params
 
 
 def _sha(path) -> str:
@@ -112,9 +147,10 @@ def train_in_process(config: TrainingConfig, out_dir: str | Path, space=None, mo
     TaskLibrary.load(tasks_file)[config.task]           # unknown task: a clear error before any work
     out = ensure_writable(Path(out_dir).expanduser())
     t = time.perf_counter()
-    objective, provenance = make_objective(config, out, model, demos, tasks_file=tasks_file)
+    objective, provenance, initial = make_objective(config, out, model, demos, tasks_file=tasks_file)
     provenance["mode"] = "in-process"
     with InProcessTrials(config.task, out, config.episode_time_limit, tasks_file, workers) as trials:
-        summary = Training(config, objective, trials, out, space, progress, provenance=provenance).run()
+        summary = Training(config, objective, trials, out, space, progress, provenance=provenance,
+                           initial_params=initial).run()
     summary["setup_s"] = round(time.perf_counter() - t - summary["wall_s"], 1)
     return summary

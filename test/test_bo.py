@@ -108,7 +108,8 @@ class SyntheticTrials:
 
 def _config(**kw):
     return TrainingConfig(**{"task": "round", "objective": "time", "iterations": 6, "trials_per_iteration": 2,
-                             "evaluation_trials": 3, "initial_points": 3, **kw})
+                             "evaluation_trials": 3, "initial_points": 3, "initial_design": "random",
+                             "selection": "best_objective", **kw})
 
 
 def test_training_records_each_iteration_and_picks_the_best_iterate(tmp_path):

@@ -30,10 +30,23 @@ from typing import Callable, Sequence
 import numpy as np
 
 from .params import NAMES, PrimitiveParams
+from .parameterisation import PARAMETERISATIONS, Parameterisation
 from .search_space import SearchSpace
+from .trust_region import TrustRegionOptimizer
 from .seeds import check_run_seed, evaluation_seeds, training_seed
 
 OBJECTIVES = ("lfd", "time")
+OPTIMIZERS = ("trust_region", "gp")
+
+#: named learning configurations: ``default`` is the product's, ``paper`` the paper-faithful one
+PRESETS = {
+    "default": {"optimizer": "trust_region", "parameterisation": "feasible", "progress": True,
+                "initial_design": "demonstrations", "selection": "model"},
+    "paper": {"optimizer": "gp", "parameterisation": "linear", "progress": False, "initial_design": "random",
+              "selection": "best_objective"},
+}
+SELECTIONS = ("model", "best_objective")
+INITIAL_DESIGNS = ("demonstrations", "random")
 
 
 class TrainingError(RuntimeError):
@@ -41,29 +54,44 @@ class TrainingError(RuntimeError):
 
 
 class BayesianOptimizer:
-    """``ask() -> PrimitiveParams``, ``tell(params, objective)``; maximises the objective."""
+    """``ask() -> PrimitiveParams``, ``tell(params, objective)``; maximises the objective.
+    ``parameterisation`` is how its unit cube maps onto the box (:mod:`.parameterisation`)."""
 
     KERNELS = ("isotropic", "ard")
 
     def __init__(self, space: SearchSpace, seed: int = 0, initial_points: int = 10, acq_func: str = "EI",
-                 kernel: str = "isotropic"):
+                 kernel: str = "isotropic", parameterisation: str = "linear"):
         from skopt import Optimizer
         from skopt.space import Real
         if kernel not in self.KERNELS:
             raise ValueError(f"unknown kernel {kernel!r}; use one of {', '.join(self.KERNELS)}")
         self.space = space
+        self.coords = Parameterisation(space, parameterisation)
         self._opt = Optimizer([Real(0.0, 1.0, name=n) for n in NAMES], base_estimator=_gp(kernel, seed),
                               acq_func=acq_func, n_initial_points=int(initial_points), random_state=int(seed))
         self.told = 0
 
     def ask(self) -> PrimitiveParams:
-        return self.space.from_unit(self._opt.ask())
+        return self.coords.from_unit(self._opt.ask())
 
     def tell(self, params: PrimitiveParams, objective: float) -> None:
         if not math.isfinite(objective):
             raise ValueError(f"objective must be finite, got {objective}")
-        self._opt.tell(self.space.to_unit(params), -float(objective))
+        self._opt.tell(self.coords.to_unit(params), -float(objective))
         self.told += 1
+
+
+def make_optimizer(config: "TrainingConfig", space: SearchSpace, initial_params: PrimitiveParams | None = None):
+    """The ask/tell optimiser a training configuration names (``initial_params``: the centre of
+    a demonstration-informed initial design)."""
+    if config.optimizer == "gp":
+        return BayesianOptimizer(space, config.seed, config.initial_points, kernel=config.kernel,
+                                 parameterisation=config.parameterisation)
+    if config.initial_design == "demonstrations" and initial_params is None:
+        raise TrainingError("initial_design 'demonstrations' needs the parameters read off the demonstrations")
+    return TrustRegionOptimizer(Parameterisation(space, config.parameterisation), config.seed,
+                                config.initial_points,
+                                initial_centre=initial_params if config.initial_design == "demonstrations" else None)
 
 
 def _gp(kernel: str, seed: int):
@@ -87,6 +115,18 @@ class TrainingConfig:
     initial_points: int = 10
     episode_time_limit: float = 20.0      # s of sim time per trial
     kernel: str = "isotropic"             # the GP's kernel (BayesianOptimizer.KERNELS)
+    optimizer: str = "trust_region"       # OPTIMIZERS: trust-region BO, or skopt's global GP-EI (paper)
+    parameterisation: str = "feasible"    # core.parameterisation: feasible (warped) or linear (paper)
+    progress: bool = True                 # LfD progress terms (core.objectives); off in the paper
+    initial_design: str = "demonstrations"  # start at parameters read off the demos (core.demo_prior), or random
+    selection: str = "model"              # the skill: the iterate of best GP mean, or of best J (paper)
+
+    @classmethod
+    def preset(cls, name: str, **overrides) -> "TrainingConfig":
+        """A configuration from a named preset (:data:`PRESETS`), any field overridden."""
+        if name not in PRESETS:
+            raise ValueError(f"unknown preset {name!r}; use one of {', '.join(PRESETS)}")
+        return cls(**{**PRESETS[name], **overrides})
 
     def __post_init__(self):
         if self.objective not in OBJECTIVES:
@@ -103,6 +143,22 @@ class TrainingConfig:
             raise ValueError(f"episode_time_limit must be positive, got {self.episode_time_limit!r}")
         if self.kernel not in BayesianOptimizer.KERNELS:
             raise ValueError(f"unknown kernel {self.kernel!r}; use one of {', '.join(BayesianOptimizer.KERNELS)}")
+        if self.optimizer not in OPTIMIZERS:
+            raise ValueError(f"unknown optimizer {self.optimizer!r}; use one of {', '.join(OPTIMIZERS)}")
+        if self.parameterisation not in PARAMETERISATIONS:
+            raise ValueError(f"unknown parameterisation {self.parameterisation!r}; "
+                             f"use one of {', '.join(PARAMETERISATIONS)}")
+        if self.initial_design not in INITIAL_DESIGNS:
+            raise ValueError(f"unknown initial_design {self.initial_design!r}; use one of {', '.join(INITIAL_DESIGNS)}")
+        if self.initial_design == "demonstrations" and self.optimizer != "trust_region":
+            raise ValueError("initial_design 'demonstrations' needs optimizer 'trust_region' "
+                             "(skopt's GP-EI draws its own random initial points)")
+        if self.selection not in SELECTIONS:
+            raise ValueError(f"unknown selection {self.selection!r}; use one of {', '.join(SELECTIONS)}")
+        if self.selection == "model" and self.optimizer != "trust_region":
+            raise ValueError("selection 'model' needs optimizer 'trust_region'")
+        if not isinstance(self.progress, bool):
+            raise ValueError(f"progress must be true or false, got {self.progress!r}")
         check_run_seed(self.seed)
         training_seed(self.seed, self.iterations, self.trials_per_iteration - 1, self.trials_per_iteration)
 
@@ -160,8 +216,10 @@ class Training:
 
     def __init__(self, config: TrainingConfig, objective, run_trials: TrialRunner, out_dir: str | Path,
                  space: SearchSpace | None = None, progress: Callable[[dict], None] | None = None,
-                 should_stop: Callable[[], bool] | None = None, provenance: dict | None = None):
+                 should_stop: Callable[[], bool] | None = None, provenance: dict | None = None,
+                 initial_params: PrimitiveParams | None = None):
         self.config, self.objective, self.run_trials = config, objective, run_trials
+        self.initial_params = initial_params
         self.space = space or SearchSpace.table1()
         self.out = Path(out_dir)
         self.progress = progress or (lambda event: None)
@@ -173,6 +231,7 @@ class Training:
     def _new_history(self) -> dict:
         return {"config": asdict(self.config), "search_space": self.space.as_dict(),
                 "search_space_source": self.space.source, "provenance": self.provenance,
+                "initial_params": None if self.initial_params is None else self.initial_params.as_dict(),
                 "iterations": [], "first_success_iteration": None, "best_iteration": None,
                 "best_objective": None, "status": "running", "wall_s": 0.0}
 
@@ -189,6 +248,10 @@ class Training:
             diff = {k: (old.get(k), v) for k, v in self.config.identity().items() if old.get(k) != v}
             raise TrainingError(f"{self.out} holds a training of another configuration "
                                 f"({diff or 'search space differs'}): use another output directory")
+        now = None if self.initial_params is None else self.initial_params.as_dict()
+        if h.get("initial_params") != now:
+            raise TrainingError(f"{self.out} was started from other initial parameters (other demonstrations?): "
+                                "use another output directory")
         h["config"] = asdict(self.config)
         return h
 
@@ -201,7 +264,7 @@ class Training:
         t_start = time.perf_counter()
         h = self._load_history()
         wall_before = float(h.get("wall_s", 0.0))
-        opt = BayesianOptimizer(self.space, cfg.seed, cfg.initial_points, kernel=cfg.kernel)
+        opt = make_optimizer(cfg, self.space, self.initial_params)
         for it in h["iterations"]:                       # replay: same optimiser state as before
             opt.ask()
             opt.tell(PrimitiveParams(it["params"]), it["objective"])
@@ -231,7 +294,11 @@ class Training:
             self._save(h)
             self.progress(self._event(h, "training"))
         if h["status"] == "running" and h["iterations"]:
-            best = PrimitiveParams(h["iterations"][h["best_iteration"] - 1]["params"])
+            if cfg.selection == "model":
+                h["selected_iteration"] = opt.recommend() + 1
+            else:
+                h["selected_iteration"] = h["best_iteration"]
+            best = PrimitiveParams(h["iterations"][h["selected_iteration"] - 1]["params"])
             best.save(self.out / "best_params.yaml")
             if not self.should_stop():
                 h["evaluation"] = self._evaluate(best, h)
@@ -266,7 +333,8 @@ class Training:
         outcomes = self.run_trials(jobs) if jobs else []
         trials = [self._trial_record(j, o) for j, o in zip(jobs, outcomes)]
         ok = [t for t in trials if t["success"]]
-        doc = {"task": cfg.task, "best_iteration": h["best_iteration"], "params": best.as_dict(), "seeds": seeds,
+        doc = {"task": cfg.task, "best_iteration": h["best_iteration"], "selected_iteration": h["selected_iteration"],
+               "selection": cfg.selection, "params": best.as_dict(), "seeds": seeds,
                "trials": trials, "successes": len(ok), "success_rate": len(ok) / len(trials) if trials else None,
                "mean_duration_s": float(np.mean([t["duration_s"] for t in ok])) if ok else None}
         _write_json(path, doc)
@@ -281,7 +349,8 @@ class Training:
         ev = h.get("evaluation") or {}
         return {"state": state, "task": cfg.task, "objective": cfg.objective, "iteration": done,
                 "iterations": cfg.iterations, "best_objective": h["best_objective"],
-                "best_iteration": h["best_iteration"], "first_success_iteration": h["first_success_iteration"],
+                "best_iteration": h["best_iteration"], "selected_iteration": h.get("selected_iteration"),
+                "first_success_iteration": h["first_success_iteration"],
                 "successes": sum(it["successes"] for it in its), "trials": done * cfg.trials_per_iteration,
                 "eta_s": None if per_trial is None or state in ("finished", "cancelled") else round(per_trial * remaining, 1),
                 "eval_success_rate": ev.get("success_rate"), "wall_s": h["wall_s"], "out": str(self.out)}

@@ -10,6 +10,19 @@
   weights; eq. 9's phi_j read as such, which is what makes it a conditional density). p(x_0) is the
   joint's marginal over the x_{i-1} block. Everything is evaluated in log space.
 
+``LfdObjective(progress=True)`` (the product default; ``--preset paper`` keeps it off) adds two
+terms that make getting further score higher, both still likelihoods under the demonstrations:
+
+* length normalisation: the mean log-likelihood per state, log p(xi) / n, so a short failure (no
+  contact, ~40 states) no longer outscores a longer success for having fewer terms to sum (it
+  also shrinks this term's trial-to-trial noise: summed, it varied by +-400 between trials of the
+  same parameters and swamped B = 100);
+* a terminal-state likelihood: max_i log N(x_i; mu_T, S_T + r I), the Gaussian of the
+  demonstrations' final states (the seated peg), at the trial's state closest to it — how far the
+  trial got toward where every demonstration ended (r = ``terminal_reg``, 1 mm^2 / 1 deg^2).
+
+So J = log p(xi) / n + max_i log p_T(x_i) + B * success.
+
 States are rows of an (n, d) array in the units the caller chose (the ingestion uses mm and deg,
 where a reg_covar of ~0.3 suits demonstration noise). Models persist as JSON (no pickle).
 """
@@ -55,10 +68,13 @@ class LfdObjective:
     """``fit(demonstrations)`` then ``score(states, success)``; scikit-learn style."""
 
     def __init__(self, n_components: int = 25, reg_covar: float = 0.3, success_bonus: float = 100.0,
-                 random_state: int = 0):
+                 random_state: int = 0, progress: bool = False, terminal_reg: float = 1.0):
         self.n_components, self.reg_covar = int(n_components), float(reg_covar)
         self.success_bonus, self.random_state = float(success_bonus), int(random_state)
+        self.progress, self.terminal_reg = bool(progress), float(terminal_reg)
         self.weights = self.means = self.covariances = None
+        self.terminal_mean = self.terminal_covariance = None
+        self.mean_length = None
 
     # ------------------------------------------------------------------ fitting
     @staticmethod
@@ -77,7 +93,18 @@ class LfdObjective:
         gmm = GaussianMixture(self.n_components, covariance_type="full", reg_covar=self.reg_covar,
                               random_state=self.random_state, n_init=1, max_iter=500).fit(data)
         self._set(gmm.weights_, gmm.means_, gmm.covariances_)
+        finals = np.array([np.asarray(d, dtype=float)[-1] for d in demonstrations if len(d) >= 2])
+        cov = np.cov(finals.T) if len(finals) > 1 else np.zeros((finals.shape[1],) * 2)
+        self._set_terminal(finals.mean(axis=0), np.atleast_2d(cov),
+                           float(np.mean([len(d) for d in demonstrations if len(d) >= 2])))
         return self
+
+    def _set_terminal(self, mean, covariance, mean_length) -> None:
+        self.terminal_mean = np.asarray(mean, dtype=float)
+        self.terminal_covariance = np.asarray(covariance, dtype=float)
+        self.mean_length = float(mean_length)
+        d = len(self.terminal_mean)
+        self._chol_terminal = np.linalg.cholesky(self.terminal_covariance + self.terminal_reg * np.eye(d))
 
     def _set(self, weights, means, covariances) -> None:
         self.weights = np.asarray(weights, dtype=float)
@@ -133,9 +160,20 @@ class LfdObjective:
             total += float(self.conditional_logpdf(s[1:], s[:-1]).sum())
         return total
 
+    def terminal_logpdf(self, states: np.ndarray) -> np.ndarray:
+        """log N(x; mu_T, S_T + r I) of each state under the demonstrations' final states."""
+        if self.terminal_mean is None:
+            raise ValueError("this model has no terminal-state density (fitted before it existed): refit it")
+        return _gauss_logpdf(np.atleast_2d(np.asarray(states, dtype=float)), self.terminal_mean, self._chol_terminal)
+
     def score(self, states: np.ndarray, success: bool) -> float:
-        """J = log p(xi) + B * success."""
-        return self.log_likelihood(states) + (self.success_bonus if success else 0.0)
+        """J = log p(xi) + B * success (the paper's); with ``progress``, J = log p(xi) / n
+        + max_i log p_T(x_i) + B * success."""
+        bonus = self.success_bonus if success else 0.0
+        if not self.progress:
+            return self.log_likelihood(states) + bonus
+        s = np.asarray(states, dtype=float)
+        return self.log_likelihood(s) / len(s) + float(self.terminal_logpdf(s).max()) + bonus
 
     def score_trial(self, success: bool, duration_s: float, states) -> float:
         """The training loop's common call (:mod:`.bo`): J of the trial's 10 Hz states."""
@@ -147,8 +185,12 @@ class LfdObjective:
     def to_dict(self) -> dict:
         return {"kind": "LfdObjective", "n_components": self.n_components, "reg_covar": self.reg_covar,
                 "success_bonus": self.success_bonus, "random_state": self.random_state,
+                "progress": self.progress, "terminal_reg": self.terminal_reg,
                 "weights": self.weights.tolist(), "means": self.means.tolist(),
-                "covariances": self.covariances.tolist()}
+                "covariances": self.covariances.tolist(),
+                "terminal_mean": None if self.terminal_mean is None else self.terminal_mean.tolist(),
+                "terminal_covariance": None if self.terminal_covariance is None else self.terminal_covariance.tolist(),
+                "mean_length": self.mean_length}
 
     def save(self, path: str | Path) -> None:
         Path(path).write_text(json.dumps(self.to_dict()))
@@ -161,6 +203,18 @@ class LfdObjective:
             raise ValueError(f"cannot read objective model {path}: {exc}") from None
         if d.get("kind") != "LfdObjective":
             raise ValueError(f"{path} is not an LfdObjective model")
-        obj = cls(d["n_components"], d["reg_covar"], d["success_bonus"], d["random_state"])
+        obj = cls(d["n_components"], d["reg_covar"], d["success_bonus"], d["random_state"],
+                  d.get("progress", False), d.get("terminal_reg", 1.0))
         obj._set(d["weights"], d["means"], d["covariances"])
+        if d.get("terminal_mean") is not None:
+            obj._set_terminal(d["terminal_mean"], d["terminal_covariance"], d["mean_length"])
+        elif obj.progress:
+            raise ValueError(f"{path}: progress is on but the model has no terminal-state density")
+        return obj
+
+    def with_progress(self, progress: bool) -> "LfdObjective":
+        """The same fitted model, scoring with or without the progress terms."""
+        obj = LfdObjective.__new__(LfdObjective)
+        obj.__dict__.update(self.__dict__)
+        obj.progress = bool(progress)
         return obj

@@ -49,7 +49,11 @@ class OptimizerNode(Node):
         for name, default in (("task", ""), ("tasks_file", ""), ("objective", "lfd"), ("iterations", 40),
                               ("trials_per_iteration", 2), ("seed", 0), ("evaluation_trials", 20),
                               ("initial_points", 10), ("search_space", ""), ("output_dir", "primlafd_runs/latest"),
-                              ("objective_model", ""), ("demos_dir", ""), ("recovery_timeout", 60.0)):
+                              ("objective_model", ""), ("demos_dir", ""), ("recovery_timeout", 60.0),
+                              # the learning configuration: a preset (core.bo.PRESETS), each part
+                              # overridable ("" keeps the preset's; progress: "true" / "false")
+                              ("preset", "default"), ("optimizer", ""), ("parameterisation", ""),
+                              ("progress", ""), ("initial_design", "")):
             self.declare_parameter(name, default)
         self.pub = self.create_publisher(DiagnosticStatus, "~/progress",
                                          QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL))
@@ -68,9 +72,16 @@ class OptimizerNode(Node):
         task = self.p("task")
         if task:
             library[task]
-        cfg = TrainingConfig(task=task or "?", objective=self.p("objective"), iterations=self.p("iterations"),
-                             trials_per_iteration=self.p("trials_per_iteration"), seed=self.p("seed"),
-                             evaluation_trials=self.p("evaluation_trials"), initial_points=self.p("initial_points"))
+        overrides = {k: self.p(k) for k in ("optimizer", "parameterisation", "initial_design") if self.p(k)}
+        if self.p("progress"):
+            if self.p("progress") not in ("true", "false"):
+                raise ValueError(f"progress must be 'true', 'false' or '' (the preset's), got {self.p('progress')!r}")
+            overrides["progress"] = self.p("progress") == "true"
+        cfg = TrainingConfig.preset(self.p("preset"), task=task or "?", objective=self.p("objective"),
+                                    iterations=self.p("iterations"),
+                                    trials_per_iteration=self.p("trials_per_iteration"), seed=self.p("seed"),
+                                    evaluation_trials=self.p("evaluation_trials"),
+                                    initial_points=self.p("initial_points"), **overrides)
         space = SearchSpace.load(self.p("search_space") or None)
         out = ensure_writable(Path(self.p("output_dir")).expanduser().resolve())
         return cfg, space, out
@@ -115,13 +126,13 @@ class OptimizerNode(Node):
                     raise TrainingError(f"the graph runs task {graph!r} (policy {policy['task']!r}, controller "
                                         f"{control!r}), not {task!r}: start it for {task}")
                 cfg = dataclasses.replace(cfg, task=task, episode_time_limit=float(policy["time_limit"]))
-                objective, provenance = make_objective(cfg, out, self.p("objective_model") or None,
-                                                       self.p("demos_dir") or None, record=_no_recording)
+                objective, provenance, initial = make_objective(cfg, out, self.p("objective_model") or None,
+                                                                self.p("demos_dir") or None, record=_no_recording)
                 provenance["mode"] = "ros"
                 trials = GraphTrials(client, out, cfg.episode_time_limit, float(self.p("recovery_timeout")),
                                      log=self.get_logger().warning)
                 Training(cfg, objective, trials, out, space, progress=self.publish_progress,
-                         should_stop=self._cancel.is_set, provenance=provenance).run()
+                         should_stop=self._cancel.is_set, provenance=provenance, initial_params=initial).run()
         except Exception as exc:        # noqa: BLE001 -- any failure ends the training, never the node
             message = f"{type(exc).__name__}: {exc}"
             self.get_logger().error(f"training stopped: {message}")

@@ -31,6 +31,8 @@ def start_training_graph(graph: Graph, config: TrainingConfig, out: str | Path, 
     graph.start("optimizer", objective=config.objective, iterations=config.iterations,
                 trials_per_iteration=config.trials_per_iteration, seed=config.seed,
                 evaluation_trials=config.evaluation_trials, initial_points=config.initial_points,
+                preset="default", optimizer=config.optimizer, parameterisation=config.parameterisation,
+                progress="true" if config.progress else "false", initial_design=config.initial_design,
                 search_space=space or "", output_dir=out, objective_model=model or "", demos_dir=demos or "",
                 recovery_timeout=float(recovery_timeout), **common)
 

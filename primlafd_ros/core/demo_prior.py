@@ -1,0 +1,109 @@
+"""Primitive parameters read off the demonstrations: where a demonstration-informed BO starts.
+
+A person's demonstrations are not primitive executions, but several Table-1 parameters have a
+direct counterpart in what the demonstration bags record (pose, contact force, the controller's
+target and stiffness, all in the hole frame at 10 Hz). Each demonstration is segmented without
+its phase labels (a real kinesthetic demonstration has none):
+
+* *touch* — the first tick whose contact force along the hole's z exceeds ``TOUCH_FORCE``;
+* *entry* — the first later tick at least ``ENTRY_DROP`` below the touch height (the peg in);
+* the end — the last tick.
+
+Then, as medians over the demonstrations (maxima for the search extent):
+
+| parameter                      | read as |
+|--------------------------------|---------|
+| contact_force_threshold (eta)  | the largest contact force in the ``TOUCH_WINDOW`` after touch |
+| search_amplitude_x, _y (A, B)  | the largest |x|, |y| of the touch points: how far from the hole the demonstrations came down |
+| search_depth (gamma)           | how far below the peg the target was while feeling for the hole (touch to entry) |
+| search_stiffness_*             | the commanded stiffness from touch to entry |
+| insertion_depth (lambda)       | how far below the touch height the target went after entry |
+| insertion_stiffness_*          | the commanded stiffness after entry |
+
+The rest — contact_displacement (delta), search_frequency, yaw_frequency, search_exit_depth
+(zeta) — have no counterpart (a Lissajous figure, or the moment a person decides the peg is in,
+is not in the data): they take the middle of the optimiser's coordinates (:mod:`.parameterisation`;
+zeta = gamma / 2 there). Every value is clipped into Table 1, and the result says where each
+came from.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Sequence
+
+import numpy as np
+
+from .params import AXES, HIGH, LOW, NAMES, SPECS, PrimitiveParams
+
+TOUCH_FORCE = 1.0      # N
+ENTRY_DROP = 0.001     # m
+TOUCH_WINDOW = 5       # ticks (0.5 s at 10 Hz)
+FROM_DEMONSTRATIONS = ("contact_force_threshold", "search_amplitude_x", "search_amplitude_y", "search_depth",
+                       *[f"search_stiffness_{a}" for a in AXES], "insertion_depth",
+                       *[f"insertion_stiffness_{a}" for a in AXES])
+
+
+class DemonstrationError(ValueError):
+    """Demonstrations from which the parameters cannot be read (no contact, never entered...)."""
+
+
+@dataclass(frozen=True)
+class DemoSignals:
+    """One demonstration at 10 Hz in the hole frame (SI units)."""
+
+    position: np.ndarray          # (n, 3) TCP
+    force: np.ndarray             # (n, 3) contact force on the tool
+    target_position: np.ndarray   # (n, 3) the controller's target
+    stiffness: np.ndarray         # (n, 6) commanded
+
+
+def segment(d: DemoSignals, name: str = "demonstration") -> tuple[int, int]:
+    """(touch, entry) tick indices; DemonstrationError if the demonstration has neither."""
+    touching = np.flatnonzero(d.force[:, 2] > TOUCH_FORCE)
+    if not len(touching):
+        raise DemonstrationError(f"{name}: the contact force never exceeds {TOUCH_FORCE} N (no touch)")
+    touch = int(touching[0])
+    below = np.flatnonzero(d.position[touch:, 2] < d.position[touch, 2] - ENTRY_DROP)
+    if not len(below):
+        raise DemonstrationError(f"{name}: the peg never goes {ENTRY_DROP * 1e3:g} mm below where it touched")
+    return touch, touch + int(below[0])
+
+
+def estimate(demos: Sequence[DemoSignals], coords, names: Sequence[str] | None = None) -> tuple[PrimitiveParams, dict]:
+    """(parameters, {name: "demonstrations" | "middle"}) from the demonstrations; ``coords`` is
+    the optimiser's :class:`~.parameterisation.Parameterisation` (its middle fills the rest)."""
+    if not demos:
+        raise DemonstrationError("no demonstrations to read parameters from")
+    names = names or [f"demonstration {i + 1}" for i in range(len(demos))]
+    rows = {"eta": [], "ax": [], "ay": [], "gamma": [], "k_search": [], "lam": [], "k_ins": []}
+    for d, name in zip(demos, names):
+        touch, entry = segment(d, name)
+        z_touch = d.position[touch, 2]
+        rows["eta"].append(d.force[touch:touch + TOUCH_WINDOW, 2].max())
+        rows["ax"].append(abs(d.position[touch, 0]))
+        rows["ay"].append(abs(d.position[touch, 1]))
+        rows["gamma"].append(np.median(d.position[touch:entry, 2] - d.target_position[touch:entry, 2]))
+        rows["k_search"].append(np.median(d.stiffness[touch:entry], axis=0))
+        rows["lam"].append(np.max(z_touch - d.target_position[entry:, 2]))
+        rows["k_ins"].append(np.median(d.stiffness[entry:], axis=0))
+    values = coords.from_unit(np.full(len(NAMES), 0.5)).as_dict()
+    read = {"contact_force_threshold": np.median(rows["eta"]), "search_amplitude_x": np.max(rows["ax"]),
+            "search_amplitude_y": np.max(rows["ay"]), "search_depth": np.median(rows["gamma"]),
+            "insertion_depth": np.median(rows["lam"])}
+    k_s, k_i = np.median(rows["k_search"], axis=0), np.median(rows["k_ins"], axis=0)
+    for i, a in enumerate(AXES):
+        read[f"search_stiffness_{a}"], read[f"insertion_stiffness_{a}"] = k_s[i], k_i[i]
+    values.update({n: float(v) for n, v in read.items()})
+    values["search_exit_depth"] = values["search_depth"] / 2
+    box_lo, box_hi = np.array(coords.lo), np.array(coords.hi)
+    clipped = {n: float(np.clip(values[n], max(LOW[i], box_lo[i]), min(HIGH[i], box_hi[i])))
+               for i, n in enumerate(NAMES)}
+    if clipped["search_exit_depth"] > clipped["search_depth"]:
+        clipped["search_exit_depth"] = clipped["search_depth"]
+    source = {n: ("demonstrations" if n in FROM_DEMONSTRATIONS else "middle") for n in NAMES}
+    return PrimitiveParams(clipped), source
+
+
+def describe(params: PrimitiveParams, source: dict) -> str:
+    """A table of the estimate, one line per parameter, for logs and the CLI."""
+    return "\n".join(f"  {n:28s} {params[n]:10.4g} {SPECS[n].unit:8s} ({source[n]})" for n in NAMES)

@@ -1,0 +1,137 @@
+"""Trust-region Bayesian optimisation (TuRBO-1, Eriksson et al. 2019) for the 21-D parameters.
+
+A global GP-EI in 21 dimensions with <= 80 evaluations mostly explores the box's corners and
+behaves like random search (issue 6; ``test_bo.py``). TuRBO keeps the GP but proposes only inside
+a hypercube *trust region* centred on the best point so far, sized in the unit cube:
+
+* ``initial_points`` space-filling points (a Latin hypercube) first — over the whole cube, or,
+  given an ``initial_centre`` (the demonstration-informed design, :mod:`.demo_prior`), that
+  centre followed by a Latin hypercube over the initial trust region around it;
+* then each ``ask`` fits a GP (Matern 5/2, one length scale, fitted noise; normalised objective)
+  to every point told so far, centres the region on the told point of best GP mean (not of best
+  observed J: two trials on random hole poses make J noisy, and the best observation is often
+  a lucky one), draws ``candidates`` points uniformly in the region (each coordinate of the
+  centre perturbed with probability min(1, 20/d), as in BoTorch's TuRBO) and returns the one of
+  highest Expected Improvement over that centre's mean;
+* after each ``tell``: an improvement on the best (by more than 1e-3 of its magnitude) counts a
+  success, else a failure; ``success_tolerance`` successes in a row double the side (up to
+  ``length_max``), ``failure_tolerance`` failures in a row halve it; below ``length_min`` the
+  region restarts at ``length_init`` around the best point.
+
+Deterministic for a seed: replaying the same ask/tell sequence proposes the same points (a
+resumed training relies on it).
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .params import PrimitiveParams
+
+
+class TrustRegionOptimizer:
+    """``ask() -> PrimitiveParams``, ``tell(params, objective)``; maximises the objective."""
+
+    def __init__(self, coords, seed: int = 0, initial_points: int = 10, candidates: int = 2000,
+                 length_init: float = 0.8, length_min: float = 0.5 ** 7, length_max: float = 1.6,
+                 success_tolerance: int = 3, failure_tolerance: int = 4,
+                 initial_centre: PrimitiveParams | None = None):
+        self.coords = coords                     # a core.parameterisation.Parameterisation
+        self.dim = len(coords.lo)
+        self.rng = np.random.default_rng(np.random.SeedSequence([int(seed), 0x7B0]))
+        self.initial_points, self.candidates = int(initial_points), int(candidates)
+        self.length_init, self.length_min, self.length_max = length_init, length_min, length_max
+        self.success_tolerance, self.failure_tolerance = int(success_tolerance), int(failure_tolerance)
+        self.length = length_init
+        self.successes = self.failures = 0
+        self.X: list[np.ndarray] = []
+        self.y: list[float] = []
+        self._design = self._latin_hypercube(self.initial_points)
+        if initial_centre is not None and self.initial_points:
+            c = np.asarray(coords.to_unit(initial_centre), dtype=float)
+            lo, hi = np.clip(c - length_init / 2, 0, 1), np.clip(c + length_init / 2, 0, 1)
+            self._design = np.vstack([c, lo + self._design[1:] * (hi - lo)])
+        self.seed = int(seed)
+
+    @property
+    def told(self) -> int:
+        return len(self.y)
+
+    def _latin_hypercube(self, n: int) -> np.ndarray:
+        if n <= 0:
+            return np.empty((0, self.dim))
+        cells = np.stack([self.rng.permutation(n) for _ in range(self.dim)], axis=1)
+        return (cells + self.rng.random((n, self.dim))) / n
+
+    # ------------------------------------------------------------------ ask / tell
+    def ask(self) -> PrimitiveParams:
+        return self.coords.from_unit(self.ask_unit())
+
+    def ask_unit(self) -> np.ndarray:
+        if len(self.y) < len(self._design):
+            return self._design[len(self.y)].copy()
+        X, y = np.array(self.X), np.array(self.y)
+        gp = self._fit(X, y)
+        centre = X[int(np.argmax(gp.predict(X)))]     # best by the GP's mean: trials are noisy
+        lo = np.clip(centre - self.length / 2, 0.0, 1.0)
+        hi = np.clip(centre + self.length / 2, 0.0, 1.0)
+        cand = np.tile(centre, (self.candidates, 1))
+        mask = self.rng.random((self.candidates, self.dim)) < min(1.0, 20.0 / self.dim)
+        mask[np.arange(self.candidates), self.rng.integers(0, self.dim, self.candidates)] = True
+        draw = lo + self.rng.random((self.candidates, self.dim)) * (hi - lo)
+        cand[mask] = draw[mask]
+        mean, std = gp.predict(cand, return_std=True)
+        best = float(gp.predict(centre[None])[0])
+        z = (mean - best) / np.maximum(std, 1e-12)
+        ei = (mean - best) * _norm_cdf(z) + std * _norm_pdf(z)
+        return cand[int(np.argmax(ei))]
+
+    def recommend(self) -> int:
+        """Index of the told point with the best GP mean: the learned skill, denoised (a point
+        whose two trials were lucky does not win over one the model trusts more)."""
+        X, y = np.array(self.X), np.array(self.y)
+        return int(np.argmax(self._fit(X, y).predict(X)))
+
+    def tell(self, params: PrimitiveParams, objective: float) -> None:
+        if not math.isfinite(objective):
+            raise ValueError(f"objective must be finite, got {objective}")
+        u = np.asarray(self.coords.to_unit(params), dtype=float)
+        if len(self.y) >= len(self._design):          # the region adapts once the design is done
+            best = max(self.y)
+            if objective > best + 1e-3 * abs(best):
+                self.successes, self.failures = self.successes + 1, 0
+            else:
+                self.successes, self.failures = 0, self.failures + 1
+            if self.successes >= self.success_tolerance:
+                self.length, self.successes = min(2.0 * self.length, self.length_max), 0
+            elif self.failures >= self.failure_tolerance:
+                self.length, self.failures = self.length / 2.0, 0
+                if self.length < self.length_min:
+                    self.length = self.length_init
+        self.X.append(u)
+        self.y.append(float(objective))
+
+    # ------------------------------------------------------------------ the GP
+    def _fit(self, X: np.ndarray, y: np.ndarray):
+        import warnings
+        from sklearn.exceptions import ConvergenceWarning
+        from sklearn.gaussian_process import GaussianProcessRegressor
+        from sklearn.gaussian_process.kernels import ConstantKernel, Matern, WhiteKernel
+        kernel = ConstantKernel(1.0, (0.01, 100.0)) * Matern(0.5, (0.01, 10.0), nu=2.5) + \
+            WhiteKernel(1e-2, (1e-6, 1.0))
+        gp = GaussianProcessRegressor(kernel, normalize_y=True, n_restarts_optimizer=2,
+                                      random_state=self.seed + len(y))
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", ConvergenceWarning)
+            gp.fit(X, y)
+        return gp
+
+
+def _norm_pdf(z: np.ndarray) -> np.ndarray:
+    return np.exp(-0.5 * z * z) / math.sqrt(2 * math.pi)
+
+
+def _norm_cdf(z: np.ndarray) -> np.ndarray:
+    from scipy.special import ndtr
+    return ndtr(z)

@@ -1,0 +1,186 @@
+"""The default learning configuration's parts (issue 6), each tested for its mechanics:
+feasible coordinates, the trust-region optimiser, the LfD progress terms and the presets."""
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from primlafd_ros.core.bo import PRESETS, Training, TrainingConfig
+from primlafd_ros.core.objectives import LfdObjective, TimeObjective
+from primlafd_ros.core.parameterisation import STIFFNESS_POWER, Parameterisation
+from primlafd_ros.core.params import HIGH, LOW, NAMES, PrimitiveParams
+from primlafd_ros.core.search_space import SearchSpace
+from primlafd_ros.core.trust_region import TrustRegionOptimizer
+
+from test_bo import SyntheticTrials, _sphere
+from test_objectives import _demos
+
+
+# ---------------------------------------------------------------------- feasible coordinates
+def test_feasible_coordinates_round_trip_exactly_and_stay_inside_table_1():
+    coords = Parameterisation(SearchSpace.table1(), "feasible")
+    u = np.random.default_rng(0).random((500, 21))
+    for x in u:
+        p = coords.from_unit(x)
+        v = p.vector()
+        assert np.all(v >= LOW) and np.all(v <= HIGH)
+        assert p.search_exit_depth <= p.search_depth                       # zeta never above gamma
+        np.testing.assert_allclose(coords.to_unit(p), x, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(coords.from_unit(coords.to_unit(p)).vector(), v, rtol=0, atol=1e-12)
+
+
+def test_feasible_coordinates_reach_both_ends_of_every_stiffness_and_give_soft_values_room():
+    coords = Parameterisation(SearchSpace.table1(), "feasible")
+    lo, hi = coords.from_unit(np.zeros(21)), coords.from_unit(np.ones(21))
+    for n in NAMES:
+        if "stiffness" in n:
+            assert (lo[n], hi[n]) == (0.0, pytest.approx(HIGH[NAMES.index(n)]))
+    half = coords.from_unit(np.full(21, 0.5))
+    assert half.insertion_stiffness_roll == pytest.approx(40.0 * 0.5 ** STIFFNESS_POWER)   # 5 N m/rad
+    assert half.search_exit_depth == pytest.approx(half.search_depth / 2)
+    # the linear (paper) coordinates are the search space's own map
+    linear = Parameterisation(SearchSpace.table1(), "linear")
+    assert linear.from_unit(np.full(21, 0.5)) == SearchSpace.table1().from_unit(np.full(21, 0.5))
+
+
+def test_unknown_parameterisation_is_refused():
+    with pytest.raises(ValueError, match="unknown parameterisation 'log'"):
+        Parameterisation(SearchSpace.table1(), "log")
+
+
+# ---------------------------------------------------------------------- trust region
+@pytest.mark.parametrize("seed", [0, 1])
+def test_trust_region_beats_random_search_on_a_21d_function_with_a_known_optimum(seed):
+    space = SearchSpace.table1()
+    coords = Parameterisation(space, "linear")
+    optimum = np.random.default_rng(100 + seed).uniform(0.2, 0.8, len(NAMES))
+    opt = TrustRegionOptimizer(coords, seed=seed, initial_points=10)
+    best = -np.inf
+    for _ in range(30):
+        p = opt.ask()
+        f = _sphere(space.to_unit(p), optimum)
+        opt.tell(p, f)
+        best = max(best, f)
+    rng = np.random.default_rng(seed)
+    best_random = max(_sphere(rng.uniform(size=len(NAMES)), optimum) for _ in range(30))
+    assert best > best_random + 0.2, (best, best_random)
+
+
+def test_trust_region_grows_on_successes_and_shrinks_on_failures():
+    coords = Parameterisation(SearchSpace.table1(), "linear")
+    opt = TrustRegionOptimizer(coords, seed=0, initial_points=2, success_tolerance=2, failure_tolerance=2)
+    for j in (0.0, 1.0):                       # the initial design does not move the region
+        opt.tell(opt.ask(), j)
+    assert opt.length == opt.length_init
+    opt.tell(opt.ask(), 2.0)
+    opt.tell(opt.ask(), 3.0)                  # two improvements in a row: doubled
+    assert opt.length == pytest.approx(min(2 * opt.length_init, opt.length_max))
+    before = opt.length
+    opt.tell(opt.ask(), -5.0)
+    opt.tell(opt.ask(), -5.0)                 # two failures in a row: halved
+    assert opt.length == pytest.approx(before / 2)
+    # proposals stay inside the region around the centre (a told point)
+    u = opt.ask_unit()
+    X = np.array(opt.X)
+    assert np.min(np.max(np.abs(X - u), axis=1)) <= opt.length / 2 + 1e-12
+
+
+def test_latin_hypercube_design_covers_each_axis_once_per_stratum():
+    opt = TrustRegionOptimizer(Parameterisation(SearchSpace.table1(), "linear"), seed=3, initial_points=8)
+    design = np.array([opt._design[i] for i in range(8)])
+    for axis in range(21):
+        assert sorted(np.floor(design[:, axis] * 8).astype(int)) == list(range(8))
+
+
+# ---------------------------------------------------------------------- progress terms
+@pytest.fixture(scope="module")
+def progress_model():
+    return LfdObjective(n_components=25, reg_covar=0.3, progress=True).fit(_demos())
+
+
+def _stuck_at(depth_mm, steps=44, seed=0):
+    """A trial that comes down like a demonstration but stops ``depth_mm`` into the hole."""
+    d = _demos(n=1, steps=steps, seed=seed)[0].copy()
+    d[:, 2] = np.maximum(d[:, 2], -depth_mm)
+    return d
+
+
+def test_progress_terms_rank_trials_by_how_far_they_got(progress_model):
+    scores = [progress_model.score(_stuck_at(depth), False) for depth in (0.0, 5.0, 10.0, 15.0)]
+    assert scores == sorted(scores), scores
+    # the paper's summed likelihood does not rank them so (it is not a progress measure)
+    paper = progress_model.with_progress(False)
+    assert paper.score(_stuck_at(15.0), False) == pytest.approx(paper.log_likelihood(_stuck_at(15.0)))
+
+
+def test_progress_terms_are_length_normalised(progress_model):
+    d = _demos(n=1, seed=4)[0]
+    slow = np.repeat(d, 3, axis=0)               # the same path, three times as many states
+    paper = progress_model.with_progress(False)
+    assert paper.score(slow, False) < 2 * paper.score(d, False)        # summed: length is penalised
+    ratio = progress_model.log_likelihood(slow) / len(slow) / (progress_model.log_likelihood(d) / len(d))
+    assert 0.2 < ratio < 5.0
+    assert progress_model.score(d, True) - progress_model.score(d, False) == progress_model.success_bonus
+
+
+def test_terminal_density_is_the_demonstrations_final_states(progress_model):
+    finals = np.array([d[-1] for d in _demos()])
+    np.testing.assert_allclose(progress_model.terminal_mean, finals.mean(axis=0))
+    np.testing.assert_allclose(progress_model.terminal_covariance, np.cov(finals.T))
+
+
+def test_progress_model_round_trips_and_an_old_model_is_refused_for_progress(progress_model, tmp_path):
+    progress_model.save(tmp_path / "m.json")
+    again = LfdObjective.load(tmp_path / "m.json")
+    d = _stuck_at(7.0)
+    assert again.progress and again.score(d, False) == pytest.approx(progress_model.score(d, False), abs=1e-9)
+    old = json.loads((tmp_path / "m.json").read_text())
+    for k in ("terminal_mean", "terminal_covariance", "mean_length"):
+        old.pop(k)
+    (tmp_path / "old.json").write_text(json.dumps(old))
+    with pytest.raises(ValueError, match="no terminal-state density"):
+        LfdObjective.load(tmp_path / "old.json")
+
+
+# ---------------------------------------------------------------------- presets
+def test_presets_name_the_default_and_the_paper_configurations():
+    default, paper = TrainingConfig.preset("default", task="round"), TrainingConfig.preset("paper", task="round")
+    assert default == TrainingConfig(task="round")                         # the default is the default
+    assert (paper.optimizer, paper.parameterisation, paper.progress) == ("gp", "linear", False)
+    assert TrainingConfig.preset("default", task="round", progress=False).progress is False
+    assert set(PRESETS) == {"default", "paper"}
+    with pytest.raises(ValueError, match="unknown preset 'fast'"):
+        TrainingConfig.preset("fast", task="round")
+    with pytest.raises(ValueError, match="unknown optimizer 'cmaes'"):
+        TrainingConfig(task="round", optimizer="cmaes")
+
+
+@pytest.mark.parametrize("preset", ["default", "paper"])
+def test_a_killed_training_resumes_to_the_same_proposals_with_either_preset(preset, tmp_path):
+    cfg = TrainingConfig.preset(preset, task="round", objective="time", iterations=6, evaluation_trials=0,
+                                initial_points=3)
+    start = PrimitiveParams.mid_range() if cfg.initial_design == "demonstrations" else None
+    Training(cfg, TimeObjective(), SyntheticTrials(), tmp_path / "ref", initial_params=start).run()
+    with pytest.raises(KeyboardInterrupt):
+        Training(cfg, TimeObjective(), SyntheticTrials(crash_at_call=5), tmp_path / "run", initial_params=start).run()
+    Training(cfg, TimeObjective(), SyntheticTrials(), tmp_path / "run", initial_params=start).run()
+    h, ref = (json.loads((tmp_path / d / "history.json").read_text()) for d in ("run", "ref"))
+    assert [it["params"] for it in h["iterations"]] == [it["params"] for it in ref["iterations"]]
+    if preset == "default":
+        assert h["iterations"][0]["params"] == pytest.approx(start.as_dict(), abs=1e-12)   # starts at the estimate
+        assert all(PrimitiveParams(it["params"]).search_exit_depth <= PrimitiveParams(it["params"]).search_depth
+                   for it in h["iterations"])
+
+
+def test_model_selection_names_the_skill_by_the_gp_mean_and_evaluates_that_one(tmp_path):
+    cfg = TrainingConfig(task="round", objective="time", iterations=8, evaluation_trials=2, initial_points=4,
+                         initial_design="random")
+    Training(cfg, TimeObjective(), SyntheticTrials(), tmp_path).run()
+    h = json.loads((tmp_path / "history.json").read_text())
+    ev = json.loads((tmp_path / "evaluation.json").read_text())
+    sel = h["selected_iteration"]
+    assert 1 <= sel <= 8 and ev["selected_iteration"] == sel and ev["selection"] == "model"
+    assert ev["params"] == h["iterations"][sel - 1]["params"]
+    assert PrimitiveParams.load(tmp_path / "best_params.yaml").as_dict() == pytest.approx(ev["params"])
