@@ -249,6 +249,10 @@ def cmd_train(args) -> int:
     lib[args.task]
     cfg = training_config(args)
     space = SearchSpace.load(args.space)
+    return _train(args, cfg, space)
+
+
+def _train(args, cfg, space, extra: dict | None = None) -> int:
     progress = ProgressBar() if not args.quiet else None
     if args.ros:
         from .ros.training_client import train_over_graph
@@ -269,7 +273,7 @@ def cmd_train(args) -> int:
            "iterations": summary["iteration"], "preset": args.preset,
            "successes": summary["successes"], "trials": summary["trials"], "state": summary["state"],
            "wall_s": summary["wall_s"], "out": summary["out"], "mode": "ros" if args.ros else "in-process",
-           "plots": plots}
+           "plots": plots, **(extra or {})}
     if args.json:
         print(json.dumps(out))
     else:
@@ -349,6 +353,70 @@ def cmd_training(args) -> int:
         last = follow_training(client, progress=show, start=args.action == "start")
         print(json.dumps(last))
         return 0 if last["state"] == "finished" else 1
+
+
+def cmd_library(args) -> int:
+    from .core.transfer import best_per_task, load_library
+    skills = load_library(args.directory)
+    chosen = {id(s) for s in best_per_task(skills).values()}
+    rows = [{"task": s.task, "objective": s.objective, "eval_success_rate": s.eval_success_rate,
+             "first_success_iteration": s.provenance.get("first_success_iteration"),
+             "used_for_transfer": id(s) in chosen, "skill": s.source} for s in skills]
+    if args.json:
+        print(json.dumps(rows))
+        return 0
+    print(f"{len(rows)} skill(s) in {args.directory} ({len(chosen)} task(s); * = the one transfer uses)")
+    for r in rows:
+        rate = "-" if r["eval_success_rate"] is None else f"{r['eval_success_rate']:.0%}"
+        print(f" {'*' if r['used_for_transfer'] else ' '} {r['task']:14s} {r['objective']:5s} success {rate:>5s}  "
+              f"first success {r['first_success_iteration'] or '-'}  {r['skill']}")
+    return 0
+
+
+def cmd_similarity(args) -> int:
+    from .core.similarity import distance_matrix
+    from .core.transfer import best_per_task, load_library
+    if args.library:
+        shapes = {t: s.hole for t, s in sorted(best_per_task(load_library(args.library)).items())}
+    else:
+        lib = TaskLibrary.load(args.tasks_file)
+        shapes = {n: lib[n].hole for n in lib.names()}
+    names = list(shapes)
+    d = distance_matrix([shapes[n] for n in names])
+    plot = None
+    if args.plot:
+        from .plots import plot_similarity
+        plot = plot_similarity(names, [shapes[n] for n in names], d, args.plot)
+    if args.json:
+        print(json.dumps({"tasks": names, "distance": d.round(6).tolist(), "plot": plot}))
+        return 0
+    width = max(7, max(len(n) for n in names))
+    print(" " * width + " " + " ".join(f"{n[:width]:>{width}}" for n in names))
+    for n, row in zip(names, d):
+        print(f"{n:>{width}} " + " ".join(f"{v:{width}.3f}" for v in row))
+    if plot:
+        print(f"heat map and turning functions: {plot}")
+    return 0
+
+
+def cmd_adapt(args) -> int:
+    from pathlib import Path
+    from .core.transfer import load_library, transferred_space
+    lib = TaskLibrary.load(args.tasks_file)
+    task = lib[args.task]
+    space, chosen = transferred_space(args.method, task.hole, load_library(args.library), args.L, exclude=args.task)
+    out = Path(args.out).expanduser()
+    out.mkdir(parents=True, exist_ok=True)
+    space_file = out / "search_space.yaml"
+    space.save(space_file)
+    args.space = str(space_file)
+    if not args.quiet and not args.json:
+        print(f"{args.method}: search space from " +
+              ", ".join(f"{s.task} (d = {dist:.3f})" for s, dist in chosen) + f" -> {space_file}", flush=True)
+    from .core.search_space import SearchSpace
+    return _train(args, training_config(args), SearchSpace.load(space_file),
+                  {"method": args.method, "source_tasks": [s.task for s, _ in chosen],
+                   "distances": [round(dist, 6) for _, dist in chosen], "search_space": str(space_file)})
 
 
 def cmd_plot(args) -> int:
@@ -473,6 +541,31 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--timeout", type=float, default=30.0, help="s to wait for the optimizer node")
     s.add_argument("--json", action="store_true", help="progress events as JSON lines")
     s.set_defaults(func=cmd_training)
+
+    s = sub.add_parser("adapt", help="learn a new task in the search space transferred from similar learned tasks")
+    _training_arguments(s)
+    s.add_argument("--library", required=True, help="skill library directory (skill.yaml files, e.g. training runs)")
+    s.add_argument("--method", default="full", choices=["full", "nosim"],
+                   help="full: box of the L most similar tasks; nosim: box of all other tasks (ablation)")
+    s.add_argument("--L", type=int, default=3, help="how many similar tasks (full)")
+    s.add_argument("--out", required=True, help="run directory; an existing run there is resumed")
+    s.add_argument("--ros", action="store_true", help="over the node graph (optimizer node and the rest)")
+    s.add_argument("--workers", type=int, default=0, help="in-process trial processes (default: one per core)")
+    s.add_argument("--quiet", action="store_true", help="no progress bar")
+    s.add_argument("--json", action="store_true")
+    s.set_defaults(func=cmd_adapt)
+
+    s = sub.add_parser("library", help="list the skills of a skill library directory")
+    s.add_argument("directory")
+    s.add_argument("--json", action="store_true")
+    s.set_defaults(func=cmd_library)
+
+    s = sub.add_parser("similarity", help="turning-function distances between hole shapes (paper §3.4)")
+    s.add_argument("--library", default=None, help="the tasks of this skill library (default: the task library)")
+    s.add_argument("--tasks-file", default=argparse.SUPPRESS, help="task library YAML (as the global option)")
+    s.add_argument("--plot", default=None, metavar="OUT.png", help="heat map and each shape's turning function")
+    s.add_argument("--json", action="store_true")
+    s.set_defaults(func=cmd_similarity)
 
     s = sub.add_parser("plot", help="PNG plots of a training run directory")
     s.add_argument("run_dir")

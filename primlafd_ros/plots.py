@@ -129,3 +129,43 @@ def plot_run(run_dir: str | Path, tasks_file=None) -> list[str]:
     paths = [plot_objective(history, out), plot_success(history, out)]
     trace = plot_search_trace(history, run, out, tasks_file)
     return paths + ([trace] if trace else [])
+
+
+def plot_similarity(names, holes, distances, out_png) -> str:
+    """``primlafd similarity --plot``: the distance matrix as a heat map, and each shape's outline
+    and turning function (Theta(s) - Theta(0) over the perimeter-normalised arc length)."""
+    from .core.similarity import turning_function
+    plt = _pyplot()
+    n = len(names)
+    fig = plt.figure(figsize=(13, 6))
+    ax = fig.add_axes([0.09, 0.16, 0.38, 0.76])
+    im = ax.imshow(distances, cmap="viridis_r")
+    ax.set_xticks(range(n), names, rotation=45, ha="right")
+    ax.set_yticks(range(n), names)
+    for i in range(n):
+        for j in range(n):
+            ax.text(j, i, f"{distances[i][j]:.2f}", ha="center", va="center", fontsize=8,
+                    color="white" if distances[i][j] > 0.6 * np.max(distances) else "black")
+    fig.colorbar(im, ax=ax, fraction=0.046, label="turning-function L1 distance")
+    ax.set_title("hole-shape distance (Arkin et al. 1991)")
+    tf_ax = fig.add_axes([0.57, 0.12, 0.41, 0.8])
+    cmap = plt.get_cmap("tab10")
+    for k, (name, hole) in enumerate(zip(names, holes)):
+        tf = turning_function(hole, name)
+        s = np.append(tf.breaks, 1.0)
+        theta = np.append(tf.angles, tf.angles[-1]) - tf.angles[0]
+        tf_ax.step(s, np.degrees(theta), where="post", color=cmap(k % 10), label=name)
+        inset = fig.add_axes([0.575 + 0.05 * (k % 8), 0.80 - 0.07 * (k // 8), 0.045, 0.09])
+        h = np.vstack([hole, hole[:1]])
+        inset.plot(h[:, 0], h[:, 1], color=cmap(k % 10))
+        inset.set_aspect("equal")
+        inset.axis("off")
+    tf_ax.set_xlabel("arc length / perimeter")
+    tf_ax.set_ylabel("tangent angle - initial, deg")
+    tf_ax.set_ylim(-60, 470)
+    tf_ax.legend(loc="lower right", fontsize=8)
+    tf_ax.set_title("turning functions")
+    Path(out_png).parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out_png, dpi=110)
+    plt.close(fig)
+    return str(out_png)

@@ -144,13 +144,13 @@ def train_in_process(config: TrainingConfig, out_dir: str | Path, space=None, mo
                      workers: int = 1, tasks_file=None, progress=None) -> dict:
     from .core.bo import Training, ensure_writable
     from .core.tasks import TaskLibrary
-    TaskLibrary.load(tasks_file)[config.task]           # unknown task: a clear error before any work
+    task = TaskLibrary.load(tasks_file)[config.task]    # unknown task: a clear error before any work
     out = ensure_writable(Path(out_dir).expanduser())
     t = time.perf_counter()
     objective, provenance, initial = make_objective(config, out, model, demos, tasks_file=tasks_file)
     provenance["mode"] = "in-process"
     with InProcessTrials(config.task, out, config.episode_time_limit, tasks_file, workers) as trials:
         summary = Training(config, objective, trials, out, space, progress, provenance=provenance,
-                           initial_params=initial).run()
+                           initial_params=initial, hole=task.hole).run()
     summary["setup_s"] = round(time.perf_counter() - t - summary["wall_s"], 1)
     return summary

@@ -217,9 +217,10 @@ class Training:
     def __init__(self, config: TrainingConfig, objective, run_trials: TrialRunner, out_dir: str | Path,
                  space: SearchSpace | None = None, progress: Callable[[dict], None] | None = None,
                  should_stop: Callable[[], bool] | None = None, provenance: dict | None = None,
-                 initial_params: PrimitiveParams | None = None):
+                 initial_params: PrimitiveParams | None = None, hole=None):
         self.config, self.objective, self.run_trials = config, objective, run_trials
         self.initial_params = initial_params
+        self.hole = hole            # the task's hole outline: a finished run writes OUT/skill.yaml
         self.space = space or SearchSpace.table1()
         self.out = Path(out_dir)
         self.progress = progress or (lambda event: None)
@@ -303,6 +304,8 @@ class Training:
             if not self.should_stop():
                 h["evaluation"] = self._evaluate(best, h)
                 h["status"] = "finished"
+                if self.hole is not None:
+                    self._write_skill(best, h)
             else:
                 h["status"] = "cancelled"
         h["wall_s"] = round(wall_before + time.perf_counter() - t_start, 3)
@@ -310,6 +313,15 @@ class Training:
         event = self._event(h, h["status"])
         self.progress(event)
         return event
+
+    def _write_skill(self, best: PrimitiveParams, h: dict) -> None:
+        from .transfer import SKILL_FILE, Skill
+        Skill(task=self.config.task, hole=self.hole, params=best, objective=self.config.objective,
+              eval_success_rate=h["evaluation"]["success_rate"],
+              provenance={"run": str(self.out.resolve()), "selected_iteration": h["selected_iteration"],
+                          "first_success_iteration": h["first_success_iteration"],
+                          "search_space": self.space.source, "config": asdict(self.config)}
+              ).save(self.out / SKILL_FILE)
 
     def _trial_record(self, job: TrialJob, o: TrialOutcome) -> dict:
         j = float(self.objective.score_trial(o.success, o.duration_s, o.states))

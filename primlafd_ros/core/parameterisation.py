@@ -8,8 +8,9 @@
     (3), so the soft end of [0, 40] N m/rad gets as much of the cube as the stiff end (a 6 deg
     tilt jams unless roll/pitch compliance is high: <= 1 N m/rad is u <= 0.29 instead of 2.5 % of
     the linear axis).
-  - **search exit depth** zeta as a fraction of the search depth gamma: zeta = u gamma (clipped
-    to zeta's box). The search target lies gamma below the contact, so the peg can never drop
+  - **search exit depth** zeta as a fraction of the search depth gamma: zeta = u gamma in the
+    Table-1 box; in a sub-box [zeta_lo, zeta_hi] (a transferred space), zeta = zeta_lo + u
+    (min(zeta_hi, gamma) - zeta_lo), which is zeta_lo where gamma <= zeta_lo. The search target lies gamma below the contact, so the peg can never drop
     further than gamma: a zeta >= gamma never ends the search (half of the linear box is this
     dead region). Only zeta < gamma is reachable, which is all of the feasible part of Table 1.
 
@@ -45,8 +46,7 @@ class Parameterisation:
         w = u.copy()
         w[_STIFF] = u[_STIFF] ** STIFFNESS_POWER
         v = self.lo + w * (self.hi - self.lo)
-        gamma = v[_GAMMA]
-        v[_ZETA] = float(np.clip(u[_ZETA] * gamma, self.lo[_ZETA], self.hi[_ZETA]))
+        v[_ZETA] = self.lo[_ZETA] + u[_ZETA] * self._zeta_span(v[_GAMMA])
         return PrimitiveParams.from_vector(np.clip(v, LOW, HIGH))
 
     def to_unit(self, params: PrimitiveParams) -> list[float]:
@@ -55,6 +55,9 @@ class Parameterisation:
         v = params.vector()
         w = np.clip((v - self.lo) / (self.hi - self.lo), 0.0, 1.0)
         w[_STIFF] = w[_STIFF] ** (1.0 / STIFFNESS_POWER)
-        gamma = v[_GAMMA]
-        w[_ZETA] = 0.0 if gamma <= 0 else min(1.0, v[_ZETA] / gamma)
+        span = self._zeta_span(v[_GAMMA])
+        w[_ZETA] = 0.0 if span <= 0 else float(np.clip((v[_ZETA] - self.lo[_ZETA]) / span, 0.0, 1.0))
         return w.tolist()
+
+    def _zeta_span(self, gamma: float) -> float:
+        return max(0.0, min(self.hi[_ZETA], gamma) - self.lo[_ZETA])

@@ -132,7 +132,8 @@ class OptimizerNode(Node):
                 trials = GraphTrials(client, out, cfg.episode_time_limit, float(self.p("recovery_timeout")),
                                      log=self.get_logger().warning)
                 Training(cfg, objective, trials, out, space, progress=self.publish_progress,
-                         should_stop=self._cancel.is_set, provenance=provenance, initial_params=initial).run()
+                         should_stop=self._cancel.is_set, provenance=provenance, initial_params=initial,
+                         hole=TaskLibrary.load(self.p("tasks_file") or None)[task].hole).run()
         except Exception as exc:        # noqa: BLE001 -- any failure ends the training, never the node
             message = f"{type(exc).__name__}: {exc}"
             self.get_logger().error(f"training stopped: {message}")
