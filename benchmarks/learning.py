@@ -33,7 +33,12 @@ from primlafd_ros.training import N_DEMONSTRATIONS, train_in_process  # noqa: E4
 
 
 def _value(text: str):
-    return {"true": True, "false": False}.get(text.lower(), text)
+    if text.lower() in ("true", "false"):
+        return text.lower() == "true"
+    try:
+        return float(text)
+    except ValueError:
+        return text
 
 
 def main() -> int:

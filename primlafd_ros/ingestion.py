@@ -64,7 +64,9 @@ class BagTrajectory:
     # with ``signals=True`` (else None): per tick, in the hole frame
     force: np.ndarray | None = None             # contact force on the tool, N (z up: pressing on the plate > 0)
     target_position: np.ndarray | None = None   # the impedance controller's target, m
+    target_rotation: np.ndarray | None = None   # and its orientation
     stiffness: np.ndarray | None = None         # the commanded 6 stiffnesses
+    hole_pose: np.ndarray | None = None         # 4x4, the hole frame in the robot base frame
 
     def states(self) -> np.ndarray:
         return states(self.position, self.rotation, self.config.state)
@@ -116,6 +118,8 @@ def load_trajectory(path: str | Path, config: IngestionConfig | None = None, sig
                          rotation=np.einsum("ji,njk->nik", r_h, rot), config=cfg, phase=phase)
     if signals:
         _add_signals(traj, reader, cfg, ticks, r_h, p_h, path)
+        traj.hole_pose = np.eye(4)
+        traj.hole_pose[:3, :3], traj.hole_pose[:3, 3] = r_h, p_h
     return traj
 
 
@@ -145,6 +149,9 @@ def _add_signals(traj: BagTrajectory, reader: BagReader, cfg: IngestionConfig, t
     ip = _at_ticks(p_t, ticks)
     tp = np.array([[p[i].pose.position.x, p[i].pose.position.y, p[i].pose.position.z] for i in ip])
     traj.target_position = (tp - p_h) @ r_h
+    q = [p[i].pose.orientation for i in ip]
+    traj.target_rotation = np.einsum("ji,njk->nik", r_h, np.array([matrix_from_quaternion([o.w, o.x, o.y, o.z])
+                                                                  for o in q]))
     k_t, k = got[cfg.target_stiffness_topic]
     traj.stiffness = np.array([list(k[i].data) for i in _at_ticks(k_t, ticks)], dtype=float)
 

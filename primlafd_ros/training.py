@@ -8,6 +8,8 @@ from __future__ import annotations
 import hashlib
 import time
 from pathlib import Path
+
+import numpy as np
 from typing import Sequence
 
 from .core.bo import TrainingConfig, TrialJob, TrialOutcome
@@ -44,7 +46,7 @@ def make_objective(config: TrainingConfig, out_dir: str | Path, model: str | Non
         provenance.update({"demonstrations": str(demos), "n_demonstrations": len(trajectories)})
     initial = None
     if config.initial_design == "demonstrations":
-        initial = demonstration_params(config, demos, out)
+        initial = demonstration_params(config, demos, out, tasks_file)
         provenance["initial_params"] = str(out / "demo_params.yaml")
     if config.objective == "time":
         return TimeObjective(episode_limit=config.episode_time_limit), provenance, initial
@@ -62,17 +64,21 @@ def make_objective(config: TrainingConfig, out_dir: str | Path, model: str | Non
     return obj, provenance, initial
 
 
-def demonstration_params(config: TrainingConfig, demos: str | Path, out: Path) -> PrimitiveParams:
+def demonstration_params(config: TrainingConfig, demos: str | Path, out: Path, tasks_file=None) -> PrimitiveParams:
     """The parameters read off the demonstration bags (core.demo_prior), saved to OUT."""
-    from .core.demo_prior import DemoSignals, estimate
+    from .core.demo_prior import DemoSignals, estimate, in_nominal
     from .core.parameterisation import Parameterisation
     from .core.search_space import SearchSpace
+    from .core.tasks import TaskLibrary
     from .ingestion import load_trajectory
+    nominal = TaskLibrary.load(tasks_file)[config.task].nominal_hole_pose.matrix()
     files = sorted(Path(demos).glob("*.mcap"))
     signals = []
     for f in files:
         t = load_trajectory(f, signals=True)
-        signals.append(DemoSignals(t.position, t.force, t.target_position, t.stiffness))
+        signals.append(DemoSignals(t.position, t.force, t.target_position, t.stiffness,
+                                   in_nominal(t.position, t.hole_pose, nominal), t.rotation, t.target_rotation,
+                                   np.einsum("ji,jk,nkl->nil", nominal[:3, :3], t.hole_pose[:3, :3], t.rotation)))
     params, source = estimate(signals, Parameterisation(SearchSpace.table1(), config.parameterisation),
                               [f.name for f in files])
     params.save(out / "demo_params.yaml")

@@ -56,7 +56,8 @@ def test_trust_region_beats_random_search_on_a_21d_function_with_a_known_optimum
     space = SearchSpace.table1()
     coords = Parameterisation(space, "linear")
     optimum = np.random.default_rng(100 + seed).uniform(0.2, 0.8, len(NAMES))
-    opt = TrustRegionOptimizer(coords, seed=seed, initial_points=10)
+    opt = TrustRegionOptimizer(coords, seed=seed, initial_points=10, length_init=0.8, perturbed_dims=21,
+                               failure_tolerance=4)
     best = -np.inf
     for _ in range(30):
         p = opt.ask()

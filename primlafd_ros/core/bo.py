@@ -90,7 +90,8 @@ def make_optimizer(config: "TrainingConfig", space: SearchSpace, initial_params:
     if config.initial_design == "demonstrations" and initial_params is None:
         raise TrainingError("initial_design 'demonstrations' needs the parameters read off the demonstrations")
     return TrustRegionOptimizer(Parameterisation(space, config.parameterisation), config.seed,
-                                config.initial_points,
+                                config.initial_points, length_init=config.region,
+                                perturbed_dims=config.perturbed_dims,
                                 initial_centre=initial_params if config.initial_design == "demonstrations" else None)
 
 
@@ -120,6 +121,8 @@ class TrainingConfig:
     progress: bool = True                 # LfD progress terms (core.objectives); off in the paper
     initial_design: str = "demonstrations"  # start at parameters read off the demos (core.demo_prior), or random
     selection: str = "model"              # the skill: the iterate of best GP mean, or of best J (paper)
+    region: float = 0.4                   # trust region: initial side in the unit cube (core.trust_region)
+    perturbed_dims: float = 5.0           # trust region: coordinates moved per candidate, on average
 
     @classmethod
     def preset(cls, name: str, **overrides) -> "TrainingConfig":
@@ -153,6 +156,9 @@ class TrainingConfig:
         if self.initial_design == "demonstrations" and self.optimizer != "trust_region":
             raise ValueError("initial_design 'demonstrations' needs optimizer 'trust_region' "
                              "(skopt's GP-EI draws its own random initial points)")
+        if not (0 < self.region <= 1.6) or not (1 <= self.perturbed_dims <= 21):
+            raise ValueError(f"region must be in (0, 1.6] and perturbed_dims in [1, 21], got "
+                             f"{self.region!r}, {self.perturbed_dims!r}")
         if self.selection not in SELECTIONS:
             raise ValueError(f"unknown selection {self.selection!r}; use one of {', '.join(SELECTIONS)}")
         if self.selection == "model" and self.optimizer != "trust_region":

@@ -14,11 +14,12 @@ Then, as medians over the demonstrations (maxima for the search extent):
 | parameter                      | read as |
 |--------------------------------|---------|
 | contact_force_threshold (eta)  | the largest contact force in the ``TOUCH_WINDOW`` after touch |
-| search_amplitude_x, _y (A, B)  | the largest |x|, |y| of the touch points: how far from the hole the demonstrations came down |
+| search_amplitude_x, _y (A, B)  | ``COVERAGE`` x the largest |x|, |y| of where the demonstrations entered the hole, in the robot's *nominal* hole frame: the hole-pose uncertainty the search must cover (the margin covers poses beyond the demonstrations' and the search's lag behind its target under friction) |
 | search_depth (gamma)           | how far below the peg the target was while feeling for the hole (touch to entry) |
 | search_stiffness_*             | the commanded stiffness from touch to entry |
 | insertion_depth (lambda)       | how far below the touch height the target went after entry |
-| insertion_stiffness_*          | the commanded stiffness after entry |
+| insertion_stiffness_x, _y, _z, _yaw | the commanded stiffness after entry |
+| insertion_stiffness_roll, _pitch | the same torque as the person's at the robot's misalignment: k_demo x (the largest angle between the person's target and the peg after entry) / (the largest tilt of the seated peg in the robot's nominal hole frame). The person aims along the hole; the robot aims along its nominal frame and must yield to the hole's tilt, so it may press on the walls no harder than they did |
 
 The rest — contact_displacement (delta), search_frequency, yaw_frequency, search_exit_depth
 (zeta) — have no counterpart (a Lissajous figure, or the moment a person decides the peg is in,
@@ -38,6 +39,7 @@ from .params import AXES, HIGH, LOW, NAMES, SPECS, PrimitiveParams
 TOUCH_FORCE = 1.0      # N
 ENTRY_DROP = 0.001     # m
 TOUCH_WINDOW = 5       # ticks (0.5 s at 10 Hz)
+COVERAGE = 1.5         # search amplitude / largest hole offset seen in the demonstrations
 FROM_DEMONSTRATIONS = ("contact_force_threshold", "search_amplitude_x", "search_amplitude_y", "search_depth",
                        *[f"search_stiffness_{a}" for a in AXES], "insertion_depth",
                        *[f"insertion_stiffness_{a}" for a in AXES])
@@ -55,6 +57,10 @@ class DemoSignals:
     force: np.ndarray             # (n, 3) contact force on the tool
     target_position: np.ndarray   # (n, 3) the controller's target
     stiffness: np.ndarray         # (n, 6) commanded
+    nominal_position: np.ndarray  # (n, 3) TCP in the robot's *nominal* hole frame (where it believes the hole is)
+    rotation: np.ndarray | None = None          # (n, 3, 3) TCP orientation, hole frame
+    target_rotation: np.ndarray | None = None   # (n, 3, 3) the controller's target orientation, hole frame
+    nominal_rotation: np.ndarray | None = None  # (n, 3, 3) TCP orientation in the nominal hole frame
 
 
 def segment(d: DemoSignals, name: str = "demonstration") -> tuple[int, int]:
@@ -69,30 +75,48 @@ def segment(d: DemoSignals, name: str = "demonstration") -> tuple[int, int]:
     return touch, touch + int(below[0])
 
 
+def _angle(r: np.ndarray) -> np.ndarray:
+    """Rotation angle of each of a stack of rotation matrices, rad."""
+    return np.arccos(np.clip((np.trace(r, axis1=1, axis2=2) - 1.0) / 2.0, -1.0, 1.0))
+
+
+def in_nominal(position_in_hole: np.ndarray, hole_pose: np.ndarray, nominal_pose: np.ndarray) -> np.ndarray:
+    """TCP positions (rows, hole frame) in the robot's nominal hole frame."""
+    base = np.asarray(position_in_hole) @ hole_pose[:3, :3].T + hole_pose[:3, 3]
+    return (base - nominal_pose[:3, 3]) @ nominal_pose[:3, :3]
+
+
 def estimate(demos: Sequence[DemoSignals], coords, names: Sequence[str] | None = None) -> tuple[PrimitiveParams, dict]:
     """(parameters, {name: "demonstrations" | "middle"}) from the demonstrations; ``coords`` is
     the optimiser's :class:`~.parameterisation.Parameterisation` (its middle fills the rest)."""
     if not demos:
         raise DemonstrationError("no demonstrations to read parameters from")
     names = names or [f"demonstration {i + 1}" for i in range(len(demos))]
-    rows = {"eta": [], "ax": [], "ay": [], "gamma": [], "k_search": [], "lam": [], "k_ins": []}
+    rows = {"eta": [], "ax": [], "ay": [], "gamma": [], "k_search": [], "lam": [], "k_ins": [], "lag": [], "tilt": []}
     for d, name in zip(demos, names):
         touch, entry = segment(d, name)
         z_touch = d.position[touch, 2]
         rows["eta"].append(d.force[touch:touch + TOUCH_WINDOW, 2].max())
-        rows["ax"].append(abs(d.position[touch, 0]))
-        rows["ay"].append(abs(d.position[touch, 1]))
+        rows["ax"].append(abs(d.nominal_position[entry, 0]))
+        rows["ay"].append(abs(d.nominal_position[entry, 1]))
         rows["gamma"].append(np.median(d.position[touch:entry, 2] - d.target_position[touch:entry, 2]))
         rows["k_search"].append(np.median(d.stiffness[touch:entry], axis=0))
         rows["lam"].append(np.max(z_touch - d.target_position[entry:, 2]))
         rows["k_ins"].append(np.median(d.stiffness[entry:], axis=0))
+        if d.rotation is not None:
+            rows["lag"].append(_angle(np.einsum("nji,njk->nik", d.target_rotation[entry:], d.rotation[entry:])).max())
+            rows["tilt"].append(float(np.arccos(np.clip(abs(d.nominal_rotation[-1][2, 2]), 0.0, 1.0))))
     values = coords.from_unit(np.full(len(NAMES), 0.5)).as_dict()
-    read = {"contact_force_threshold": np.median(rows["eta"]), "search_amplitude_x": np.max(rows["ax"]),
-            "search_amplitude_y": np.max(rows["ay"]), "search_depth": np.median(rows["gamma"]),
+    read = {"contact_force_threshold": np.median(rows["eta"]), "search_amplitude_x": COVERAGE * np.max(rows["ax"]),
+            "search_amplitude_y": COVERAGE * np.max(rows["ay"]), "search_depth": np.median(rows["gamma"]),
             "insertion_depth": np.median(rows["lam"])}
     k_s, k_i = np.median(rows["k_search"], axis=0), np.median(rows["k_ins"], axis=0)
     for i, a in enumerate(AXES):
         read[f"search_stiffness_{a}"], read[f"insertion_stiffness_{a}"] = k_s[i], k_i[i]
+    if rows["lag"] and max(rows["tilt"]) > 0:
+        scale = max(rows["lag"]) / max(rows["tilt"])
+        read["insertion_stiffness_roll"] = k_i[3] * min(1.0, scale)
+        read["insertion_stiffness_pitch"] = k_i[4] * min(1.0, scale)
     values.update({n: float(v) for n, v in read.items()})
     values["search_exit_depth"] = values["search_depth"] / 2
     box_lo, box_hi = np.array(coords.lo), np.array(coords.hi)

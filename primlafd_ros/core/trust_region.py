@@ -10,9 +10,11 @@ a hypercube *trust region* centred on the best point so far, sized in the unit c
 * then each ``ask`` fits a GP (Matern 5/2, one length scale, fitted noise; normalised objective)
   to every point told so far, centres the region on the told point of best GP mean (not of best
   observed J: two trials on random hole poses make J noisy, and the best observation is often
-  a lucky one), draws ``candidates`` points uniformly in the region (each coordinate of the
-  centre perturbed with probability min(1, 20/d), as in BoTorch's TuRBO) and returns the one of
-  highest Expected Improvement over that centre's mean;
+  a lucky one), draws ``candidates`` points uniformly in the region, each moving only some
+  coordinates of the centre (each with probability min(1, ``perturbed_dims`` / d), at least
+  one: BoTorch's TuRBO uses 20 / d for d in the hundreds; with 21 dimensions and ~30 noisy
+  evaluations, moving ~5 at a time lets the GP tell which changes helped), and returns the one
+  of highest Expected Improvement over that centre's mean;
 * after each ``tell``: an improvement on the best (by more than 1e-3 of its magnitude) counts a
   success, else a failure; ``success_tolerance`` successes in a row double the side (up to
   ``length_max``), ``failure_tolerance`` failures in a row halve it; below ``length_min`` the
@@ -34,9 +36,9 @@ class TrustRegionOptimizer:
     """``ask() -> PrimitiveParams``, ``tell(params, objective)``; maximises the objective."""
 
     def __init__(self, coords, seed: int = 0, initial_points: int = 10, candidates: int = 2000,
-                 length_init: float = 0.8, length_min: float = 0.5 ** 7, length_max: float = 1.6,
-                 success_tolerance: int = 3, failure_tolerance: int = 4,
-                 initial_centre: PrimitiveParams | None = None):
+                 length_init: float = 0.4, length_min: float = 0.5 ** 7, length_max: float = 1.6,
+                 success_tolerance: int = 3, failure_tolerance: int = 6,
+                 initial_centre: PrimitiveParams | None = None, perturbed_dims: float = 5.0):
         self.coords = coords                     # a core.parameterisation.Parameterisation
         self.dim = len(coords.lo)
         self.rng = np.random.default_rng(np.random.SeedSequence([int(seed), 0x7B0]))
@@ -44,6 +46,7 @@ class TrustRegionOptimizer:
         self.length_init, self.length_min, self.length_max = length_init, length_min, length_max
         self.success_tolerance, self.failure_tolerance = int(success_tolerance), int(failure_tolerance)
         self.length = length_init
+        self.perturbed_dims = float(perturbed_dims)
         self.successes = self.failures = 0
         self.X: list[np.ndarray] = []
         self.y: list[float] = []
@@ -77,7 +80,7 @@ class TrustRegionOptimizer:
         lo = np.clip(centre - self.length / 2, 0.0, 1.0)
         hi = np.clip(centre + self.length / 2, 0.0, 1.0)
         cand = np.tile(centre, (self.candidates, 1))
-        mask = self.rng.random((self.candidates, self.dim)) < min(1.0, 20.0 / self.dim)
+        mask = self.rng.random((self.candidates, self.dim)) < min(1.0, self.perturbed_dims / self.dim)
         mask[np.arange(self.candidates), self.rng.integers(0, self.dim, self.candidates)] = True
         draw = lo + self.rng.random((self.candidates, self.dim)) * (hi - lo)
         cand[mask] = draw[mask]

@@ -1,0 +1,79 @@
+"""Parameters read off demonstration bags (core/demo_prior.py): the default initial design."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from primlafd_ros.core.demo_prior import DemonstrationError, DemoSignals, FROM_DEMONSTRATIONS, estimate, segment
+from primlafd_ros.core.demonstrator import HumanModel
+from primlafd_ros.core.parameterisation import Parameterisation
+from primlafd_ros.core.params import HIGH, LOW, NAMES
+from primlafd_ros.core.search_space import SearchSpace
+from primlafd_ros.demonstrations import record_demonstrations_in_process
+from primlafd_ros.ingestion import load_trajectory
+from primlafd_ros.training import demonstration_params
+from primlafd_ros.core.bo import TrainingConfig
+
+
+@pytest.fixture(scope="module")
+def demo_dir(tmp_path_factory):
+    d = tmp_path_factory.mktemp("demos")
+    record_demonstrations_in_process("round", 3, d)
+    return d
+
+
+def _signals(path):
+    from primlafd_ros.core.demo_prior import in_nominal
+    from primlafd_ros.core.tasks import TaskLibrary
+    t = load_trajectory(path, signals=True)
+    nominal = TaskLibrary.load()["round"].nominal_hole_pose.matrix()
+    return DemoSignals(t.position, t.force, t.target_position, t.stiffness,
+                       in_nominal(t.position, t.hole_pose, nominal), t.rotation, t.target_rotation,
+                       np.einsum("ji,jk,nkl->nil", nominal[:3, :3], t.hole_pose[:3, :3], t.rotation))
+
+
+def test_real_demonstrations_give_parameters_inside_table_1_that_match_what_the_person_did(demo_dir, tmp_path):
+    files = sorted(demo_dir.glob("*.mcap"))
+    demos = [_signals(f) for f in files]
+    params, source = estimate(demos, Parameterisation(SearchSpace.table1(), "feasible"))
+    v = params.vector()
+    assert np.all(v >= LOW) and np.all(v <= HIGH)
+    human = HumanModel()
+    np.testing.assert_allclose(params.search_stiffness, human.stiffness)      # what the person commanded
+    np.testing.assert_allclose(params.insertion_stiffness[[0, 1, 2, 5]], np.array(human.stiffness)[[0, 1, 2, 5]])
+    # roll / pitch: the person's torque at the robot's misalignment (their lag ~0.3 deg, tilt up to 6 deg)
+    assert 0.0 < params.insertion_stiffness_roll == params.insertion_stiffness_pitch < 0.2 * human.stiffness[3]
+    assert human.contact_force <= params.contact_force_threshold <= 2.5 * human.contact_force
+    assert params.insertion_depth > 0.020                                       # past the 20 mm seat
+    assert 0.0 < params.search_exit_depth < params.search_depth
+    # the search covers where the holes were (seeds 10000+: within +-5 mm of the nominal pose)
+    from primlafd_ros.core.demo_prior import COVERAGE
+    from primlafd_ros.sim.perturbation import Perturbation
+    from primlafd_ros.core.seeds import DEMONSTRATION_BASE
+    offsets = np.array([Perturbation().sample(DEMONSTRATION_BASE + k)[:2] for k in range(3)])
+    np.testing.assert_allclose([params.search_amplitude_x, params.search_amplitude_y],
+                               COVERAGE * np.abs(offsets).max(axis=0), atol=0.6e-3)
+    assert {n for n, s in source.items() if s == "demonstrations"} == set(FROM_DEMONSTRATIONS)
+    # touch before entry, entry before the end, for each demonstration
+    for d in demos:
+        touch, entry = segment(d)
+        assert 0 < touch < entry < len(d.position) - 1
+    # the training's helper writes what it used
+    cfg = TrainingConfig(task="round")
+    again = demonstration_params(cfg, demo_dir, tmp_path)
+    assert again == params and (tmp_path / "demo_params.yaml").exists()
+
+
+def test_demonstrations_without_contact_or_entry_are_refused_by_name():
+    n = 30
+    z = np.linspace(0.02, 0.0, n)
+    free = DemoSignals(np.c_[np.zeros(n), np.zeros(n), z], np.zeros((n, 3)), np.c_[np.zeros((n, 2)), z],
+                       np.tile([600, 600, 600, 40, 40, 40.0], (n, 1)), np.zeros((n, 3)))
+    with pytest.raises(DemonstrationError, match="demo_3.mcap: the contact force never exceeds"):
+        estimate([free], Parameterisation(SearchSpace.table1()), ["demo_3.mcap"])
+    flat = np.zeros((n, 3))
+    touching = DemoSignals(flat, np.tile([0, 0, 5.0], (n, 1)), flat, free.stiffness, flat)     # pressing, never in
+    with pytest.raises(DemonstrationError, match="never goes 1 mm below"):
+        estimate([touching], Parameterisation(SearchSpace.table1()))
+    with pytest.raises(DemonstrationError, match="no demonstrations"):
+        estimate([], Parameterisation(SearchSpace.table1()))
