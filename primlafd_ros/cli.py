@@ -467,6 +467,15 @@ def _training_arguments(s) -> None:
                    help="override the preset's initial design (parameters read off the demonstrations, or random)")
 
 
+def _run_arguments(s) -> None:
+    """What ``train`` and ``adapt`` share: where and how the run goes."""
+    s.add_argument("--out", required=True, help="run directory; an existing run there is resumed")
+    s.add_argument("--ros", action="store_true", help="over the node graph (optimizer node and the rest)")
+    s.add_argument("--workers", type=int, default=0, help="in-process trial processes (default: one per core)")
+    s.add_argument("--quiet", action="store_true", help="no progress bar")
+    s.add_argument("--json", action="store_true")
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="primlafd", description=__doc__.strip() + " Prim-LAfD insertion skills.")
     p.add_argument("--tasks-file", default=None, help="task library YAML (default: config/tasks.yaml)")
@@ -523,11 +532,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     s = sub.add_parser("train", help="learn a task's primitive parameters by Bayesian optimisation")
     _training_arguments(s)
-    s.add_argument("--out", required=True, help="run directory; an existing run there is resumed")
-    s.add_argument("--ros", action="store_true", help="over the node graph (optimizer node and the rest)")
-    s.add_argument("--workers", type=int, default=0, help="in-process trial processes (default: one per core)")
-    s.add_argument("--quiet", action="store_true", help="no progress bar")
-    s.add_argument("--json", action="store_true")
+    _run_arguments(s)
     s.set_defaults(func=cmd_train)
 
     s = sub.add_parser("graph", help="start bridge, controller, policy, recorder and optimizer; Ctrl-C stops them")
@@ -548,11 +553,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--method", default="full", choices=["full", "nosim"],
                    help="full: box of the L most similar tasks; nosim: box of all other tasks (ablation)")
     s.add_argument("--L", type=int, default=3, help="how many similar tasks (full)")
-    s.add_argument("--out", required=True, help="run directory; an existing run there is resumed")
-    s.add_argument("--ros", action="store_true", help="over the node graph (optimizer node and the rest)")
-    s.add_argument("--workers", type=int, default=0, help="in-process trial processes (default: one per core)")
-    s.add_argument("--quiet", action="store_true", help="no progress bar")
-    s.add_argument("--json", action="store_true")
+    _run_arguments(s)
     s.set_defaults(func=cmd_adapt)
 
     s = sub.add_parser("library", help="list the skills of a skill library directory")

@@ -15,10 +15,13 @@ a hypercube *trust region* centred on the best point so far, sized in the unit c
   one: BoTorch's TuRBO uses 20 / d for d in the hundreds; with 21 dimensions and ~30 noisy
   evaluations, moving ~5 at a time lets the GP tell which changes helped), and returns the one
   of highest Expected Improvement over that centre's mean;
-* after each ``tell``: an improvement on the best (by more than 1e-3 of its magnitude) counts a
-  success, else a failure; ``success_tolerance`` successes in a row double the side (up to
-  ``length_max``), ``failure_tolerance`` failures in a row halve it; below ``length_min`` the
-  region restarts at ``length_init`` around the best point.
+* after each ``tell``: an observation above the GP mean at the centre (by more than 1e-3 of its
+  magnitude) counts a success, else a failure (against the best *observation*, as in noise-free
+  TuRBO, one lucky iteration makes every later one a failure and collapses the region on it); ``success_tolerance`` successes in a row double the side (up to
+  ``length_max``), ``failure_tolerance`` failures in a row halve it, down to ``length_min``.
+  TuRBO restarts a collapsed region; with ~30 noisy evaluations a collapse only re-tests one
+  point (seen: 20 near-identical proposals in a row), so here the region keeps a floor of 0.1
+  and shrinks only after 10 failures in a row.
 
 Deterministic for a seed: replaying the same ask/tell sequence proposes the same points (a
 resumed training relies on it).
@@ -36,8 +39,8 @@ class TrustRegionOptimizer:
     """``ask() -> PrimitiveParams``, ``tell(params, objective)``; maximises the objective."""
 
     def __init__(self, coords, seed: int = 0, initial_points: int = 10, candidates: int = 2000,
-                 length_init: float = 0.4, length_min: float = 0.5 ** 7, length_max: float = 1.6,
-                 success_tolerance: int = 3, failure_tolerance: int = 6,
+                 length_init: float = 0.4, length_min: float = 0.1, length_max: float = 1.6,
+                 success_tolerance: int = 3, failure_tolerance: int = 10,
                  initial_centre: PrimitiveParams | None = None, perturbed_dims: float = 5.0):
         self.coords = coords                     # a core.parameterisation.Parameterisation
         self.dim = len(coords.lo)
@@ -48,6 +51,7 @@ class TrustRegionOptimizer:
         self.length = length_init
         self.perturbed_dims = float(perturbed_dims)
         self.successes = self.failures = 0
+        self._centre_mean = None                 # GP mean at the region's centre when last asked
         self.X: list[np.ndarray] = []
         self.y: list[float] = []
         self._design = self._latin_hypercube(self.initial_points)
@@ -86,6 +90,7 @@ class TrustRegionOptimizer:
         cand[mask] = draw[mask]
         mean, std = gp.predict(cand, return_std=True)
         best = float(gp.predict(centre[None])[0])
+        self._centre_mean = best
         z = (mean - best) / np.maximum(std, 1e-12)
         ei = (mean - best) * _norm_cdf(z) + std * _norm_pdf(z)
         return cand[int(np.argmax(ei))]
@@ -101,7 +106,7 @@ class TrustRegionOptimizer:
             raise ValueError(f"objective must be finite, got {objective}")
         u = np.asarray(self.coords.to_unit(params), dtype=float)
         if len(self.y) >= len(self._design):          # the region adapts once the design is done
-            best = max(self.y)
+            best = self._centre_mean if self._centre_mean is not None else max(self.y)
             if objective > best + 1e-3 * abs(best):
                 self.successes, self.failures = self.successes + 1, 0
             else:
@@ -109,9 +114,7 @@ class TrustRegionOptimizer:
             if self.successes >= self.success_tolerance:
                 self.length, self.successes = min(2.0 * self.length, self.length_max), 0
             elif self.failures >= self.failure_tolerance:
-                self.length, self.failures = self.length / 2.0, 0
-                if self.length < self.length_min:
-                    self.length = self.length_init
+                self.length, self.failures = max(self.length / 2.0, self.length_min), 0
         self.X.append(u)
         self.y.append(float(objective))
 
@@ -121,8 +124,10 @@ class TrustRegionOptimizer:
         from sklearn.exceptions import ConvergenceWarning
         from sklearn.gaussian_process import GaussianProcessRegressor
         from sklearn.gaussian_process.kernels import ConstantKernel, Matern, WhiteKernel
-        kernel = ConstantKernel(1.0, (0.01, 100.0)) * Matern(0.5, (0.01, 10.0), nu=2.5) + \
-            WhiteKernel(1e-2, (1e-6, 1.0))
+        # a length scale below 0.1 of the cube would let the GP interpolate the noise between
+        # near-identical points (two trials each on random poses): it must average them instead
+        kernel = ConstantKernel(1.0, (0.01, 100.0)) * Matern(0.5, (0.1, 10.0), nu=2.5) + \
+            WhiteKernel(0.1, (1e-3, 1.0))
         gp = GaussianProcessRegressor(kernel, normalize_y=True, n_restarts_optimizer=2,
                                       random_state=self.seed + len(y))
         with warnings.catch_warnings():
