@@ -186,6 +186,12 @@ def test_in_process_training_runs_real_episodes_and_scores_them_from_their_bags(
             assert t["objective"] == pytest.approx(model.score(load_trajectory(bag).states(), t["success"]))
             assert t["duration_s"] <= 4.0 + 1e-6 or t["success"]
     assert out["best_objective"] == pytest.approx(max(it["objective"] for it in h["iterations"]))
+    # the default design starts at the parameters read off the demonstrations; a skill file is left
+    start = PrimitiveParams.load(tmp_path / "demo_params.yaml").as_dict()
+    assert h["iterations"][0]["params"] == pytest.approx(start, abs=1e-12) and h["initial_params"] == start
+    from primlafd_ros.core.transfer import Skill
+    skill = Skill.load(tmp_path / "skill.yaml")
+    assert skill.task == "rectangle" and skill.eval_success_rate == out["eval_success_rate"]
     r = subprocess.run([sys.executable, "-m", "primlafd_ros.cli", "plot", str(tmp_path), "--json"],
                        capture_output=True, text=True, timeout=120)
     assert r.returncode == 0, r.stderr

@@ -26,7 +26,8 @@ def _start_graph(start_node, out, iterations=3, **optimizer):
     start_node("primitive_policy", use_sim_time=True, time_limit=TIME_LIMIT, **common)
     start_node("bag_recorder", output_dir=str(out), use_sim_time=True)
     params = {"objective": "time", "iterations": iterations, "trials_per_iteration": 2, "evaluation_trials": 0,
-              "initial_points": 2, "output_dir": str(out), "recovery_timeout": 30.0, **common, **optimizer}
+              "initial_points": 2, "initial_design": "random", "output_dir": str(out), "recovery_timeout": 30.0,
+              **common, **optimizer}
     return start_node("optimizer", **params), params
 
 

@@ -39,7 +39,8 @@ LEVELS = {"failed": DiagnosticStatus.ERROR, "cancelled": DiagnosticStatus.WARN}
 
 
 def _no_recording(task, n, directory):
-    raise TrainingError(f"the LfD objective needs demonstrations: none in {directory}; set demos_dir or "
+    raise TrainingError(f"the LfD objective and the initial design from demonstrations need demonstrations: "
+                        f"none in {directory}; set demos_dir or "
                         f"objective_model (record them with: primlafd demos record --task {task} --out DIR)")
 
 

@@ -73,9 +73,11 @@ def follow_training(client: RosClient, graph: Graph | None = None, progress=None
 
 def train_over_graph(config: TrainingConfig, out: str | Path, space: str = "", model: str | None = None,
                      demos: str | None = None, tasks_file: str = "", progress=None) -> dict:
-    """``primlafd train --ros``: demonstrations over the graph if LfD needs them, then training."""
+    """``primlafd train --ros``: demonstrations over the graph if LfD or the initial design needs
+    them, then training."""
     out = Path(out).expanduser().resolve()
-    if config.objective == "lfd" and not model and not demos and not sorted((out / "demos").glob("*.mcap")):
+    needs = (config.objective == "lfd" and not model) or config.initial_design == "demonstrations"
+    if needs and not demos and not sorted((out / "demos").glob("*.mcap")):
         from ..training import N_DEMONSTRATIONS
         from .demo_recording import record_demonstrations
         record_demonstrations(config.task, N_DEMONSTRATIONS, out / "demos", tasks_file=tasks_file,
