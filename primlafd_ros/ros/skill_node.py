@@ -46,6 +46,7 @@ class SkillNode(Node):
         self.create_timer(0.25, self.on_watch, clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.pose = self.wrench = None
         self.pose_wall = 0.0
+        self._observation_waiter: Future | None = None
         self.skill = None
         self.done: Future | None = None
         self.t_start = None
@@ -64,9 +65,38 @@ class SkillNode(Node):
             self.pose_wall = time.monotonic()
         except ValueError as exc:
             self.get_logger().error(f"ee_pose ignored: {exc}", throttle_duration_sec=1.0)
+        self._wake_waiter()
 
     def on_wrench(self, msg: WrenchStamped) -> None:
         self.wrench = messages.wrench_from_msg(msg)
+        self._wake_waiter()
+
+    def _observing(self) -> bool:
+        return self.pose is not None and self.wrench is not None and \
+            time.monotonic() - self.pose_wall <= self.get_parameter("observation_timeout").value
+
+    def _wake_waiter(self) -> None:
+        w = self._observation_waiter
+        if w is not None and not w.done() and self._observing():
+            w.set_result(True)
+
+    async def _wait_for_observations(self) -> bool:
+        """Up to ``observation_timeout`` for a fresh pose and wrench: a node just (re)started has
+        not yet matched its publishers (seen: a policy restarted mid-training refused the next
+        episode for want of an ee_pose that arrived a moment later)."""
+        if self._observing():
+            return True
+        waiter = Future(executor=self.executor)
+        self._observation_waiter = waiter
+        timer = self.create_timer(self.get_parameter("observation_timeout").value,
+                                  lambda: waiter.done() or waiter.set_result(False),
+                                  clock=Clock(clock_type=ClockType.STEADY_TIME))
+        try:
+            await waiter
+        finally:
+            self._observation_waiter = None
+            self.destroy_timer(timer)
+        return self._observing()
 
     def _refuse(self, response, problem: str):
         response.success = False
@@ -76,8 +106,7 @@ class SkillNode(Node):
     async def on_run(self, request, response):
         if self.skill is not None:
             return self._refuse(response, "an episode is already running")
-        if self.pose is None or self.wrench is None or \
-                time.monotonic() - self.pose_wall > self.get_parameter("observation_timeout").value:
+        if not await self._wait_for_observations():
             return self._refuse(response, "no ee_pose / ft_sensor/wrench: are impedance_controller "
                                           "and the robot (mujoco_bridge) running?")
         try:
