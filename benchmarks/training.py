@@ -1,4 +1,4 @@
-"""Benchmark (issue 5): the paper-faithful method, in-process — LfD and Time training on a few
+"""Benchmark (issue 5): the paper-faithful method (`--preset paper`), in-process — LfD and Time training on a few
 tasks, N iterations x 2 trials, several run seeds; first-success iteration, evaluation success
 over 20 fresh poses, wall time. Bags and histories go to --runs (not to git); the table and the
 rows to --out.
@@ -42,7 +42,8 @@ def main() -> int:
             record_demonstrations_in_process(task, N_DEMONSTRATIONS, demos)
         for objective in args.objectives.split(","):
             for seed in (int(s) for s in args.seeds.split(",")):
-                cfg = TrainingConfig(task=task, objective=objective, iterations=args.iterations, seed=seed)
+                cfg = TrainingConfig.preset("paper", task=task, objective=objective, iterations=args.iterations,
+                                            seed=seed)      # issue 5 measured the paper-faithful method
                 t = time.perf_counter()
                 s = train_in_process(cfg, runs / task / f"{objective}_seed{seed}", demos=str(demos),
                                      workers=args.workers)
