@@ -115,6 +115,9 @@ class RosClient:
         return {n: parameter_value_to_python(v) for n, v in zip(names, values)}
 
     def set_parameters(self, node_name: str, timeout: float = 10.0, **params):
+        """Set parameters (asked twice if the first request goes unanswered: on a loaded machine
+        a request sent to a node that has just started can be lost, and setting the same values
+        again is harmless)."""
         req = SetParameters.Request()
         req.parameters = [Parameter(name=k, value=parameter_value(v)) for k, v in params.items()]
-        return self.call(SetParameters, f"/{node_name}/set_parameters", req, timeout).results
+        return self.call_retrying(SetParameters, f"/{node_name}/set_parameters", req, timeout, attempts=2).results
