@@ -44,7 +44,8 @@ def main() -> int:
     ap.add_argument("--L", type=int, default=3)
     ap.add_argument("--seeds", default="3")
     ap.add_argument("--iterations", type=int, default=40)
-    ap.add_argument("--demos", default="/tmp/p6/bench", help="DIR/<task>/demos holds each task's demonstrations")
+    ap.add_argument("--demos", default="/tmp/primlafd_bench_learning",
+                    help="DIR/<task>/demos holds each task's demonstrations (benchmarks/learning.py --runs)")
     ap.add_argument("--workers", type=int, default=os.cpu_count() or 1)
     ap.add_argument("--runs", default="/tmp/primlafd_bench_transfer")
     ap.add_argument("--out", default="results/bench_transfer.jsonl")

@@ -34,7 +34,7 @@ from typing import Sequence
 
 import numpy as np
 
-from .params import AXES, HIGH, LOW, NAMES, SPECS, PrimitiveParams
+from .params import AXES, HIGH, LOW, NAMES, PrimitiveParams
 
 TOUCH_FORCE = 1.0      # N
 ENTRY_DROP = 0.001     # m
@@ -126,8 +126,3 @@ def estimate(demos: Sequence[DemoSignals], coords, names: Sequence[str] | None =
         clipped["search_exit_depth"] = clipped["search_depth"]
     source = {n: ("demonstrations" if n in FROM_DEMONSTRATIONS else "middle") for n in NAMES}
     return PrimitiveParams(clipped), source
-
-
-def describe(params: PrimitiveParams, source: dict) -> str:
-    """A table of the estimate, one line per parameter, for logs and the CLI."""
-    return "\n".join(f"  {n:28s} {params[n]:10.4g} {SPECS[n].unit:8s} ({source[n]})" for n in NAMES)
