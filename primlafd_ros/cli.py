@@ -419,6 +419,20 @@ def cmd_adapt(args) -> int:
                    "distances": [round(dist, 6) for _, dist in chosen], "search_space": str(space_file)})
 
 
+def cmd_experiment(args) -> int:
+    from .experiment import ExperimentConfig, run_experiment
+    cfg = ExperimentConfig.load(args.config, workers=args.workers, tasks_file=args.tasks_file)
+    log = (lambda *_: None) if args.json else (lambda line: print(line, flush=True))
+    summary = run_experiment(cfg, args.out, log=log)
+    if args.json:
+        print(json.dumps(summary))
+    else:
+        print(f"experiment: {summary['jobs']} jobs ({summary['ran']} run now) in {summary['wall_s']:.0f} s; "
+              + (f"{len(summary['failed'])} failed" if summary["failed"] else
+                 f"table {summary['out']}/table.md, report {summary['out']}/REPORT.md, figure {summary['out']}/figure.png"))
+    return 1 if summary["failed"] else 0
+
+
 def cmd_plot(args) -> int:
     from .plots import plot_run
     paths = plot_run(args.run_dir, tasks_file=args.tasks_file)
@@ -567,6 +581,15 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--plot", default=None, metavar="OUT.png", help="heat map and each shape's turning function")
     s.add_argument("--json", action="store_true")
     s.set_defaults(func=cmd_similarity)
+
+    s = sub.add_parser("experiment", help="the paper's experiment: Time, LfD, NoSim, Full on every task, "
+                                          "both presets; resumable")
+    s.add_argument("--config", default=str(config_path("experiment.yaml")),
+                   help="experiment YAML (default: config/experiment.yaml; config/experiment_quick.yaml is minutes)")
+    s.add_argument("--out", required=True, help="output directory (rerun the same command to resume)")
+    s.add_argument("--workers", type=int, default=None, help="parallel processes (default: the config's; 0 = one per core)")
+    s.add_argument("--json", action="store_true")
+    s.set_defaults(func=cmd_experiment)
 
     s = sub.add_parser("plot", help="PNG plots of a training run directory")
     s.add_argument("run_dir")

@@ -70,7 +70,7 @@ def test_static_deflection_is_force_over_stiffness(sim, axis, force):
 def _state(q=None) -> ArmState:
     q = np.zeros(6) if q is None else q
     return ArmState(q=q, qd=np.zeros(6), position=np.array([0.4, 0.0, 0.2]), rotation=np.eye(3),
-                    jacobian=np.vstack([np.eye(6)]), gravity=np.ones(6), mass_matrix_inv=np.eye(6))
+                    jacobian=np.vstack([np.eye(6)]), gravity=np.ones(6), task_inertia=np.eye(6))
 
 
 def test_watchdog_holds_the_current_pose_when_targets_stop():

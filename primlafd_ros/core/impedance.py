@@ -28,7 +28,7 @@ class ArmState:
     rotation: np.ndarray       # tool-centre-point orientation (3, 3)
     jacobian: np.ndarray       # geometric Jacobian of the TCP, [linear; angular] (6, n)
     gravity: np.ndarray        # joint torques that hold the arm against gravity, g(q) (n,)
-    mass_matrix_inv: np.ndarray  # inverse joint-space inertia M(q)^-1 (n, n)
+    task_inertia: np.ndarray   # task-space inertia Lambda = (J M^-1 J^T)^-1 of the TCP (6, 6)
 
 
 @dataclass(frozen=True)
@@ -65,19 +65,31 @@ class ImpedanceController:
         self.stiffness_max = np.asarray(stiffness_max, dtype=float)
         self.torque_limit = np.asarray(torque_limit, dtype=float)
         self.damping_ratio = float(damping_ratio)
+        self._gains_for = (None, None, None)   # (task_inertia, target, stiffness) the gains are for
+        self._gains = (np.zeros(6), np.zeros(6))
+
+    def gains(self, task_inertia: np.ndarray, target: Target, stiffness) -> tuple[np.ndarray, np.ndarray]:
+        """(K clamped to [0, k_max], D = 2 zeta sqrt(K diag(R6^T Lambda R6))) in the target frame.
+
+        Memoised on the identity of its three inputs: they change at the policy's 10 Hz and when
+        the arm model refreshes Lambda, not every 1 kHz cycle."""
+        f = self._gains_for
+        if f[0] is task_inertia and f[1] is target and f[2] is stiffness:
+            return self._gains
+        k = np.minimum(np.maximum(stiffness, 0.0), self.stiffness_max)
+        rt6 = target.rotation6_t
+        lam_diag = ((rt6 @ task_inertia) * rt6).sum(axis=1)
+        d = (2.0 * self.damping_ratio) * np.sqrt(k * np.maximum(lam_diag, 0.0))
+        self._gains_for, self._gains = (task_inertia, target, stiffness), (k, d)
+        return k, d
 
     def _local(self, state: ArmState, target: Target, stiffness) -> tuple[np.ndarray, np.ndarray]:
         """Control wrench in the target frame, and the Jacobian seen in that frame."""
-        k = np.minimum(np.maximum(stiffness, 0.0), self.stiffness_max)
+        k, d = self.gains(state.task_inertia, target, stiffness)
         rt6 = target.rotation6_t
         jl = rt6 @ state.jacobian
-        err = np.empty(6)
-        err[:3] = state.position - target.position
-        err[3:] = orientation_error(state.rotation, target.rotation)
-        err = rt6 @ err
-        # task-space inertia Lambda = (J M^-1 J^T)^-1 in the target frame; its diagonal sets D
-        lam_diag = np.linalg.inv(jl @ state.mass_matrix_inv @ jl.T).diagonal()
-        d = (2.0 * self.damping_ratio) * np.sqrt(k * np.maximum(lam_diag, 0.0))
+        err = rt6 @ np.concatenate((state.position - target.position,
+                                    orientation_error(state.rotation, target.rotation)))
         return -k * err - d * (jl @ state.qd), jl
 
     def wrench(self, state: ArmState, target: Target, stiffness) -> np.ndarray:
@@ -91,7 +103,8 @@ class ImpedanceController:
         f, jl = self._local(state, target, stiffness)
         tau = jl.T @ f                       # J^T R F_local == J^T F
         tau += state.gravity
-        return np.minimum(np.maximum(tau, -self.torque_limit), self.torque_limit)
+        np.maximum(tau, -self.torque_limit, out=tau)
+        return np.minimum(tau, self.torque_limit, out=tau)
 
 
 class SupervisedController:
@@ -121,7 +134,7 @@ class SupervisedController:
         return self.hold is not None
 
     def set_target(self, target: Target, stiffness, now: float) -> None:
-        k = np.asarray(stiffness, dtype=float)
+        k = np.array(stiffness, dtype=float)     # a copy: the law's gains are memoised on it
         if not (np.all(np.isfinite(target.position)) and np.all(np.isfinite(target.rotation)) and np.all(np.isfinite(k))):
             self.fault = "non-finite target or stiffness"
             return

@@ -3,6 +3,11 @@
 On a real robot this is the controller's own model of the arm (as a URDF + Pinocchio would be);
 here it is a MuJoCo model of the same arm and tool, evaluated on its own MjData at the joint
 state the controller received, so it sees only what a robot driver publishes.
+
+The task-space inertia Lambda(q) (which only sets the damping, eq. 2) depends on q alone and
+changes slowly; it is recomputed when any joint has moved more than ``inertia_tolerance`` rad
+since the last computation (2 mrad: Lambda changes by well under 1 % over that), which takes the
+mass-matrix factorisation and the 6x6 inverse off most 1 kHz cycles.
 """
 from __future__ import annotations
 
@@ -19,8 +24,11 @@ class MujocoArmModel:
         from .scene import build_scene
         return cls(mujoco.MjModel.from_xml_string(build_scene(task).xml))
 
-    def __init__(self, model: mujoco.MjModel, tcp_site: str = "peg_tip"):
+    def __init__(self, model: mujoco.MjModel, tcp_site: str = "peg_tip", inertia_tolerance: float = 2e-3):
         self.model = model
+        self.inertia_tolerance = float(inertia_tolerance)
+        self._lambda = np.zeros((6, 6))
+        self._lambda_q = np.full(model.nq, np.inf)    # q at which _lambda was computed
         self.data = mujoco.MjData(model)
         self.site = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, tcp_site)
         self._jac = np.zeros((6, model.nv))     # [linear; angular], filled in place
@@ -35,13 +43,22 @@ class MujocoArmModel:
         d.qvel[:] = 0.0
         mujoco.mj_kinematics(m, d)
         mujoco.mj_comPos(m, d)
-        mujoco.mj_crb(m, d)
         mujoco.mj_jacSite(m, d, self._jac[:3], self._jac[3:], self.site)
-        mujoco.mj_factorM(m, d)
-        mujoco.mj_solveM(m, d, self._minv, self._eye)   # M^-1 from the sparse LDL factor
+        if np.abs(d.qpos - self._lambda_q).max() > self.inertia_tolerance:
+            self._lambda = self.task_inertia()
+            self._lambda_q[:] = d.qpos
         mujoco.mj_rne(m, d, 0, self._g)      # bias at zero velocity = gravity torques
         return ArmState(q=np.array(q, dtype=float), qd=np.array(qd, dtype=float),
                         position=d.site_xpos[self.site].copy(),
                         rotation=d.site_xmat[self.site].reshape(3, 3).copy(),
                         jacobian=self._jac.copy(),
-                        gravity=self._g.copy(), mass_matrix_inv=self._minv.copy())
+                        gravity=self._g.copy(), task_inertia=self._lambda)
+
+    def task_inertia(self) -> np.ndarray:
+        """Lambda = (J M^-1 J^T)^-1 at the current kinematics (after mj_kinematics, mj_comPos and
+        mj_jacSite on ``self.data``)."""
+        m, d = self.model, self.data
+        mujoco.mj_crb(m, d)
+        mujoco.mj_factorM(m, d)
+        mujoco.mj_solveM(m, d, self._minv, self._eye)   # M^-1 from the sparse LDL factor
+        return np.linalg.inv(self._jac @ self._minv @ self._jac.T)

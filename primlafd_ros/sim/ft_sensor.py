@@ -21,7 +21,11 @@ class ButterworthLowPass:
         norm = 1.0 / (1.0 + math.sqrt(2.0) * k + k * k)
         self.b = np.array([k * k, 2 * k * k, k * k]) * norm
         self.a = np.array([2 * (k * k - 1), 1 - math.sqrt(2.0) * k + k * k]) * norm
-        self._z = np.zeros((2, channels))
+        b, a = self.b, self.a
+        # one step of the transposed direct form II as a matrix: [y; z0'; z1'] = M [x; z0; z1]
+        self._m = np.array([[b[0], 1.0, 0.0], [b[1] - a[0] * b[0], -a[0], 1.0], [b[2] - a[1] * b[0], -a[1], 0.0]])
+        self._s = np.zeros((3, channels))     # [x; z0; z1]
+        self._z = self._s[1:]
 
     def reset(self, value: np.ndarray) -> None:
         """Start at steady state on ``value`` (no start-up transient)."""
@@ -31,11 +35,11 @@ class ButterworthLowPass:
         self._z[1] = v * (self.b[2] - self.a[1])
 
     def __call__(self, x: np.ndarray) -> np.ndarray:
-        z, b, a = self._z, self.b, self.a
-        y = b[0] * x + z[0]
-        z[0] = b[1] * x - a[0] * y + z[1]
-        z[1] = b[2] * x - a[1] * y
-        return y
+        s = self._s
+        s[0] = x
+        out = self._m @ s
+        s[1:] = out[1:]
+        return out[0]
 
 
 class ForceTorqueSensor:
@@ -61,7 +65,7 @@ class ForceTorqueSensor:
         self.wrench = np.zeros(6)
 
     def weight_in_sensor(self, r_world_sensor: np.ndarray) -> np.ndarray:
-        return self._w @ (r_world_sensor.T @ self._weight)
+        return self._w @ (self._weight @ r_world_sensor)      # W (R^T weight)
 
     def contact(self, reading: np.ndarray, r_world_sensor: np.ndarray) -> np.ndarray:
         """Unfiltered contact wrench from one reading."""

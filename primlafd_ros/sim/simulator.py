@@ -67,6 +67,7 @@ class _World:
         tool = name(mujoco.mjtObj.mjOBJ_BODY, "tool")
         self.tool_mass = float(m.body_subtreemass[tool])
         self.torque_limit = m.actuator_ctrlrange[:, 1].copy()
+        self.torque_min = -self.torque_limit
         self.nq = m.nq
         self.plate_geoms = [g for g in range(m.ngeom) if m.geom_bodyid[g] == name(mujoco.mjtObj.mjOBJ_BODY, "hole")]
         fs = name(mujoco.mjtObj.mjOBJ_SENSOR, "ft_force")
@@ -149,7 +150,8 @@ class Simulator:
                 raise SimulationError(f"expected {w.nq} joint torques, got shape {tau.shape}")
             if not math.isfinite(float(tau.sum())):
                 raise SimulationError(f"joint torques must be finite, got {tau.tolist()}")
-            np.clip(tau, -w.torque_limit, w.torque_limit, out=d.ctrl)
+            np.maximum(tau, w.torque_min, out=d.ctrl)
+            np.minimum(d.ctrl, w.torque_limit, out=d.ctrl)
             mujoco.mj_step(m, d)
             if not math.isfinite(float(d.qpos.sum())):
                 raise SimulationError("simulation state became NaN; reset the trial")

@@ -1,0 +1,680 @@
+"""The paper's experiment (§4), end to end: Time vs LfD vs NoSim vs Full on the task library.
+
+``run_experiment(config, out)``:
+
+1. records each task's demonstrations once (in-process, the simulated person), into
+   ``OUT/demos/<task>``;
+2. learns every task with ``Time`` and ``LfD`` (``iterations`` x ``trials_per_iteration``, then
+   ``evaluation_trials`` fresh poses), for each preset and run seed;
+3. leave-one-out transfer: each task again with ``NoSim`` (box of all other tasks' skills) and
+   ``Full`` (box of the ``L`` most similar ones), the library being the LfD skills of the *other*
+   tasks learned with the same preset and run seed;
+4. writes ``table.md``, ``table.csv``, ``figure.png``, ``curves.png``, ``similarity.png``, the
+   search traces of the learned skills and ``REPORT.md``, every number read back from the runs'
+   own ``history.json``.
+
+Every job is one ``train_in_process`` run (the objects the ROS nodes wrap) in its own directory
+``OUT/runs/<preset>/seed<s>/<method>/<task>``; jobs run in parallel processes (one per core) as
+soon as what they need is there. A job is finished when its ``result.json`` exists, so a rerun
+after an interruption redoes nothing finished (and an interrupted run resumes from its history).
+"""
+from __future__ import annotations
+
+import csv
+import json
+import math
+import os
+import statistics
+import time
+import traceback
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .core.yamlio import read_yaml
+
+LEARNING = ("time", "lfd")
+TRANSFER = ("nosim", "full")
+METHODS = LEARNING + TRANSFER
+LABELS = {"time": "Time", "lfd": "LfD", "nosim": "NoSim", "full": "Full"}
+RESULT_FILE = "result.json"
+
+
+class ExperimentError(ValueError):
+    """An experiment configuration that cannot run, or an output directory that does not match it."""
+
+
+@dataclass(frozen=True)
+class ExperimentConfig:
+    tasks: tuple = ()                       # empty: every task of the library
+    presets: tuple = ("paper", "default")
+    methods: tuple = METHODS
+    seeds: tuple = (0,)
+    iterations: int = 40
+    trials_per_iteration: int = 2
+    evaluation_trials: int = 20
+    demonstrations: int = 10
+    L: int = 3
+    workers: int = 0                        # 0: one process per core
+    tasks_file: str | None = None
+
+    @classmethod
+    def load(cls, path: str | Path, **overrides) -> "ExperimentConfig":
+        d = read_yaml(path, "experiment configuration", ExperimentError)
+        if not isinstance(d, dict):
+            raise ExperimentError(f"experiment configuration {path}: expected a mapping")
+        known = {f for f in cls.__dataclass_fields__}
+        unknown = sorted(set(d) - known)
+        if unknown:
+            raise ExperimentError(f"experiment configuration {path}: unknown key(s) {', '.join(unknown)}; "
+                                  f"known: {', '.join(sorted(known))}")
+        d = {**d, **{k: v for k, v in overrides.items() if v is not None}}
+        if d.get("tasks") in ("all", None):
+            d["tasks"] = ()
+        for k in ("tasks", "presets", "methods", "seeds"):
+            if k in d:
+                v = d[k]
+                d[k] = tuple(v) if isinstance(v, (list, tuple)) else (v,)
+        if d.get("tasks_file") is not None:
+            tf = Path(d["tasks_file"])
+            d["tasks_file"] = str(tf if tf.is_absolute() else (Path(path).parent / tf).resolve())
+        try:
+            return cls(**d).validated()
+        except TypeError as exc:
+            raise ExperimentError(f"experiment configuration {path}: {exc}") from None
+
+    def validated(self) -> "ExperimentConfig":
+        from .core.bo import PRESETS, TrainingConfig
+        from .core.tasks import TaskLibrary
+        lib = TaskLibrary.load(self.tasks_file)
+        tasks = tuple(self.tasks) or tuple(lib.names())
+        for t in tasks:
+            lib[t]                                   # TaskError names an unknown task
+        if len(set(tasks)) != len(tasks):
+            raise ExperimentError(f"tasks listed twice: {list(tasks)}")
+        for p in self.presets:
+            if p not in PRESETS:
+                raise ExperimentError(f"unknown preset {p!r}; use {', '.join(PRESETS)}")
+        for m in self.methods:
+            if m not in METHODS:
+                raise ExperimentError(f"unknown method {m!r}; use {', '.join(METHODS)}")
+        if set(self.methods) & set(TRANSFER):
+            if "lfd" not in self.methods:
+                raise ExperimentError("NoSim and Full transfer the LfD skills of the other tasks: methods need 'lfd'")
+            if not isinstance(self.L, int) or not 1 <= self.L <= len(tasks) - 1:
+                raise ExperimentError(f"L = {self.L!r}: leave-one-out over {len(tasks)} tasks has "
+                                      f"{len(tasks) - 1} other task(s) to transfer from")
+        for name in ("iterations", "trials_per_iteration", "demonstrations"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int) or v < 1:
+                raise ExperimentError(f"{name} must be a positive integer, got {v!r}")
+        if isinstance(self.workers, bool) or not isinstance(self.workers, int) or self.workers < 0:
+            raise ExperimentError(f"workers must be an integer >= 0 (0: one per core), got {self.workers!r}")
+        for s in self.seeds:
+            for p in self.presets:           # every field a run will get is checked before any work
+                TrainingConfig.preset(p, task=tasks[0], seed=s, iterations=self.iterations,
+                                      trials_per_iteration=self.trials_per_iteration,
+                                      evaluation_trials=self.evaluation_trials)
+        return ExperimentConfig(**{**asdict(self), "tasks": tasks, "presets": tuple(self.presets),
+                                   "methods": tuple(m for m in METHODS if m in self.methods),
+                                   "seeds": tuple(self.seeds)})
+
+    def as_dict(self) -> dict:
+        d = asdict(self)
+        return {k: list(v) if isinstance(v, tuple) else v for k, v in d.items()}
+
+
+@dataclass(frozen=True)
+class Job:
+    kind: str            # demos | learn | transfer
+    task: str
+    preset: str = ""
+    method: str = ""
+    seed: int = 0
+    deps: tuple = field(default=(), compare=False)
+
+    @property
+    def key(self) -> str:
+        if self.kind == "demos":
+            return f"demos/{self.task}"
+        return f"runs/{self.preset}/seed{self.seed}/{self.method}/{self.task}"
+
+
+def plan(cfg: ExperimentConfig) -> list[Job]:
+    """Every job of the experiment, each after the jobs it needs."""
+    jobs = [Job("demos", t) for t in cfg.tasks]
+    needs_demos = {t: (f"demos/{t}",) for t in cfg.tasks}
+    for preset in cfg.presets:
+        for seed in cfg.seeds:
+            for m in (m for m in ("lfd", "time") if m in cfg.methods):
+                jobs += [Job("learn", t, preset, m, seed, needs_demos[t]) for t in cfg.tasks]
+    for preset in cfg.presets:
+        for seed in cfg.seeds:
+            for m in (m for m in TRANSFER if m in cfg.methods):
+                for t in cfg.tasks:
+                    lib = tuple(Job("learn", o, preset, "lfd", seed).key for o in cfg.tasks if o != t)
+                    jobs.append(Job("transfer", t, preset, m, seed, needs_demos[t] + lib))
+    return jobs
+
+
+def run_job(job: Job, cfg: ExperimentConfig, out: str) -> dict:
+    """One job, in whichever process runs it; writes its ``result.json`` last."""
+    out_dir = Path(out)
+    job_dir = out_dir / job.key
+    t0 = time.perf_counter()
+    from .core.bo import TrainingConfig
+    from .core.tasks import TaskLibrary
+    from .training import train_in_process
+    if job.kind == "demos":
+        from .demonstrations import record_demonstrations_in_process
+        have = sorted(job_dir.glob("*.mcap"))
+        if len(have) < cfg.demonstrations:
+            record_demonstrations_in_process(job.task, cfg.demonstrations, job_dir, tasks_file=cfg.tasks_file)
+        result = {"demonstrations": len(sorted(job_dir.glob("*.mcap")))}
+    else:
+        space, extra = None, {}
+        if job.kind == "transfer":
+            from .core.transfer import Skill, transferred_space
+            skills = [Skill.load(out_dir / Job("learn", o, job.preset, "lfd", job.seed).key / "skill.yaml")
+                      for o in cfg.tasks if o != job.task]
+            hole = TaskLibrary.load(cfg.tasks_file)[job.task].hole
+            space, chosen = transferred_space(job.method, hole, skills, cfg.L, exclude=job.task)
+            extra = {"source_tasks": [s.task for s, _ in chosen], "distances": [round(d, 6) for _, d in chosen]}
+        objective = "time" if job.method == "time" else "lfd"
+        tc = TrainingConfig.preset(job.preset, task=job.task, objective=objective, seed=job.seed,
+                                   iterations=cfg.iterations, trials_per_iteration=cfg.trials_per_iteration,
+                                   evaluation_trials=cfg.evaluation_trials)
+        s = train_in_process(tc, job_dir, space=space, demos=str(out_dir / "demos" / job.task), workers=1,
+                             tasks_file=cfg.tasks_file)
+        if s["state"] != "finished":
+            raise RuntimeError(f"{job.key}: training ended {s['state']!r}")
+        result = {k: s.get(k) for k in ("first_success_iteration", "eval_success_rate", "successes", "trials")}
+        result.update(extra)
+    result.update({"job": job.key, "kind": job.kind, "task": job.task, "preset": job.preset,
+                   "method": job.method, "seed": job.seed, "wall_s": round(time.perf_counter() - t0, 1),
+                   "pid": os.getpid()})
+    tmp = job_dir / (RESULT_FILE + ".tmp")
+    tmp.write_text(json.dumps(result, indent=1))
+    tmp.replace(job_dir / RESULT_FILE)
+    return result
+
+
+def _run_job_safely(job: Job, cfg: ExperimentConfig, out: str) -> dict:
+    try:
+        return run_job(job, cfg, out)
+    except Exception as exc:                       # reported by the scheduler; the others go on
+        return {"job": job.key, "error": f"{type(exc).__name__}: {exc}", "traceback": traceback.format_exc()}
+
+
+def is_done(out: Path, job: Job) -> bool:
+    return (out / job.key / RESULT_FILE).is_file()
+
+
+def run_experiment(cfg: ExperimentConfig, out: str | Path, log=print) -> dict:
+    """Run (or resume) the whole experiment; then write every output. Returns a summary."""
+    out = Path(out).expanduser().resolve()
+    out.mkdir(parents=True, exist_ok=True)
+    cfg_file = out / "experiment.json"
+    if cfg_file.exists():
+        old = json.loads(cfg_file.read_text())
+        same = {k: v for k, v in old.items() if k != "workers"} == {k: v for k, v in cfg.as_dict().items() if k != "workers"}
+        if not same:
+            diff = {k: (old.get(k), v) for k, v in cfg.as_dict().items() if old.get(k) != v and k != "workers"}
+            raise ExperimentError(f"{out} holds an experiment with another configuration {diff}; "
+                                  "use a new --out directory")
+    else:
+        cfg_file.write_text(json.dumps(cfg.as_dict(), indent=1))
+    jobs = plan(cfg)
+    done = {j.key for j in jobs if is_done(out, j)}
+    todo = [j for j in jobs if j.key not in done]
+    workers = cfg.workers or os.cpu_count() or 1
+    log(f"experiment: {len(jobs)} jobs, {len(done)} already finished, {len(todo)} to run on {workers} process(es); "
+        f"output {out}")
+    t0 = time.perf_counter()
+    failed: dict[str, str] = {}
+    timing = _load_timing(out)
+    if todo:
+        _schedule(todo, done, failed, cfg, out, workers, log, t0, timing)
+    wall = time.perf_counter() - t0
+    timing["sessions"].append({"jobs_run": len(todo), "wall_s": round(wall, 1), "workers": workers,
+                               "date": time.strftime("%Y-%m-%d %H:%M:%S")})
+    (out / "timing.json").write_text(json.dumps(timing, indent=1))
+    outputs = write_outputs(cfg, out) if not failed else []
+    if failed:
+        log(f"experiment: {len(failed)} job(s) failed or could not start; rerun the same command to retry them:")
+        for k, why in failed.items():
+            log(f"  {k}: {why}")
+    return {"out": str(out), "jobs": len(jobs), "ran": len(todo) - len(failed), "failed": failed,
+            "wall_s": round(wall, 1), "outputs": outputs}
+
+
+def _load_timing(out: Path) -> dict:
+    p = out / "timing.json"
+    return json.loads(p.read_text()) if p.exists() else {"sessions": []}
+
+
+def _schedule(todo, done, failed, cfg, out, workers, log, t0, timing) -> None:
+    import multiprocessing as mp
+    from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+    pending = list(todo)
+    running = {}
+    n_total, n_done = len(todo), 0
+    with ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn")) as pool:
+        while pending or running:
+            for j in list(pending):
+                if len(running) >= workers:
+                    break
+                if any(d in failed for d in j.deps):
+                    failed[j.key] = "needs " + ", ".join(d for d in j.deps if d in failed)
+                    pending.remove(j)
+                elif all(d in done for d in j.deps):
+                    running[pool.submit(_run_job_safely, j, cfg, str(out))] = j
+                    pending.remove(j)
+            if not running:
+                for j in pending:
+                    failed[j.key] = "its inputs never finished"
+                break
+            finished, _ = wait(running, return_when=FIRST_COMPLETED)
+            for f in finished:
+                j = running.pop(f)
+                r = f.result()
+                n_done += 1
+                el = time.perf_counter() - t0
+                if "error" in r:
+                    failed[j.key] = r["error"]
+                    (out / j.key).mkdir(parents=True, exist_ok=True)
+                    (out / j.key / "error.txt").write_text(r["traceback"])
+                    log(f"[{n_done}/{n_total} {el:6.0f} s] FAILED {j.key}: {r['error']}")
+                    continue
+                done.add(j.key)
+                what = (f"first success {r.get('first_success_iteration') or '*'}, "
+                        f"skill {r['eval_success_rate']:.0%}" if j.kind != "demos" else
+                        f"{r['demonstrations']} demonstrations")
+                eta = el / n_done * (n_total - n_done)
+                log(f"[{n_done}/{n_total} {el:6.0f} s, ~{eta:4.0f} s left] {j.key}: {what} ({r['wall_s']:.0f} s)")
+
+
+# ---------------------------------------------------------------------------------------------- results
+@dataclass
+class RunRow:
+    """One run, as read from its own history.json."""
+    preset: str
+    method: str
+    task: str
+    seed: int
+    first_success_iteration: int | None
+    success_rate: float | None
+    evaluation_trials: int
+    training_successes: int
+    training_trials: int
+    iterations: int
+    source_tasks: list
+    cumulative_successes: list     # after each iteration
+    evaluation_terminations: dict  # how the learned skill's evaluation trials ended
+    training_terminations: dict    # how the training trials ended
+
+
+def read_rows(cfg: ExperimentConfig, out: Path) -> list[RunRow]:
+    rows = []
+    for j in plan(cfg):
+        if j.kind == "demos":
+            continue
+        d = out / j.key
+        h = json.loads((d / "history.json").read_text())
+        its = h["iterations"]
+        first = next((it["iteration"] for it in its if it["successes"] > 0), None)
+        if first != h.get("first_success_iteration"):
+            raise ExperimentError(f"{d}/history.json: first success {h.get('first_success_iteration')} "
+                                  f"does not match its iterations ({first})")
+        ev = h.get("evaluation") or {}
+        cum = list(np.cumsum([it["successes"] for it in its]).astype(int).tolist())
+        src = json.loads((d / RESULT_FILE).read_text()).get("source_tasks", []) if j.kind == "transfer" else []
+        ev_file = d / "evaluation.json"
+        ev_trials = json.loads(ev_file.read_text()).get("trials", []) if ev_file.exists() else []
+        rows.append(RunRow(j.preset, j.method, j.task, j.seed, first, ev.get("success_rate"), int(ev.get("trials", 0)),
+                           int(sum(it["successes"] for it in its)),
+                           int(sum(len(it["trials"]) for it in its)), len(its), src, cum,
+                           _tally(t["termination"] for t in ev_trials),
+                           _tally(t["termination"] for it in its for t in it["trials"])))
+    return rows
+
+
+def _tally(names) -> dict:
+    out: dict = {}
+    for n in names:
+        out[n] = out.get(n, 0) + 1
+    return dict(sorted(out.items(), key=lambda kv: -kv[1]))
+
+
+def _mean_std(xs):
+    xs = [x for x in xs if x is not None]
+    if not xs:
+        return None, None
+    return statistics.fmean(xs), (statistics.stdev(xs) if len(xs) > 1 else 0.0)
+
+
+@dataclass
+class Cell:
+    preset: str
+    method: str
+    task: str
+    firsts: list               # per seed, None: no success within the iterations
+    rates: list                # per seed
+
+    @property
+    def first_mean(self):
+        return _mean_std(self.firsts)[0]
+
+    @property
+    def never(self) -> int:
+        return sum(f is None for f in self.firsts)
+
+    @property
+    def first_for_ranking(self) -> float:
+        """Mean iterations to the first success, a run without one counted as iterations + 1."""
+        return statistics.fmean(f if f is not None else self.limit + 1 for f in self.firsts)
+
+    limit: int = 40
+
+    @property
+    def rate_mean(self):
+        return _mean_std(self.rates)[0]
+
+
+def cells(cfg: ExperimentConfig, rows: list[RunRow]) -> dict:
+    out = {}
+    for p in cfg.presets:
+        for m in cfg.methods:
+            for t in cfg.tasks:
+                rs = sorted((r for r in rows if (r.preset, r.method, r.task) == (p, m, t)), key=lambda r: r.seed)
+                out[(p, m, t)] = Cell(p, m, t, [r.first_success_iteration for r in rs],
+                                      [r.success_rate for r in rs], limit=cfg.iterations)
+    return out
+
+
+def _fmt_first(c: Cell) -> str:
+    if c.never == len(c.firsts):
+        return "★"
+    m, s = _mean_std(c.firsts)
+    txt = f"{m:.1f}" if len(c.firsts) > 1 else f"{m:.0f}"
+    if len(c.firsts) > 1:
+        txt += f" ± {s:.1f}"
+    if c.never:
+        txt += f" ({c.never}★)"
+    return txt
+
+
+def _fmt_rate(c: Cell) -> str:
+    m, s = _mean_std(c.rates)
+    if m is None:
+        return "-"
+    return f"{100 * m:.0f} %" + (f" ± {100 * s:.0f}" if len(c.rates) > 1 else "")
+
+
+def write_table(cfg: ExperimentConfig, cs: dict, out: Path) -> tuple[str, str]:
+    with open(out / "table.csv", "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(["preset", "method", "task", "seeds", "first_success_per_seed", "first_success_mean",
+                    "first_success_std", "runs_without_success", "success_rate_per_seed", "success_rate_mean",
+                    "success_rate_std"])
+        for (p, m, t), c in cs.items():
+            fm, fs = _mean_std(c.firsts)
+            rm, rsd = _mean_std(c.rates)
+            w.writerow([p, LABELS[m], t, " ".join(map(str, cfg.seeds)),
+                        " ".join("*" if x is None else str(x) for x in c.firsts),
+                        "" if fm is None else round(fm, 2), "" if fs is None else round(fs, 2), c.never,
+                        " ".join("" if x is None else f"{x:.2f}" for x in c.rates),
+                        "" if rm is None else round(rm, 4), "" if rsd is None else round(rsd, 4)])
+    lines = [f"# Prim-LAfD experiment: {len(cfg.tasks)} tasks, {cfg.iterations} iterations x "
+             f"{cfg.trials_per_iteration} trials, skill evaluated on {cfg.evaluation_trials} fresh poses, "
+             f"run seed(s) {', '.join(map(str, cfg.seeds))}", "",
+             "Each cell: iterations to the first success (★: none within "
+             f"{cfg.iterations}) / success rate of the learned skill; mean ± sd over seeds where there are several.", ""]
+    for p in cfg.presets:
+        lines += [f"## preset `{p}`", "", "| task | " + " | ".join(LABELS[m] for m in cfg.methods) + " |",
+                  "|---|" + "---:|" * len(cfg.methods)]
+        for t in cfg.tasks:
+            lines.append(f"| {t} | " + " | ".join(f"{_fmt_first(cs[(p, m, t)])} / {_fmt_rate(cs[(p, m, t)])}"
+                                                   for m in cfg.methods) + " |")
+        med = []
+        for m in cfg.methods:
+            cc = [cs[(p, m, t)] for t in cfg.tasks]
+            firsts = [f if f is not None else cfg.iterations + 1 for c in cc for f in c.firsts]
+            rates = [r for c in cc for r in c.rates if r is not None]
+            med.append(f"{statistics.median(firsts):.0f} / {100 * statistics.median(rates):.0f} %" if rates else "-")
+        lines += ["| **median** | " + " | ".join(med) + " |", ""]
+    lines.append(f"(median over tasks and seeds; a run with no success counts as {cfg.iterations + 1} iterations)")
+    md = "\n".join(lines) + "\n"
+    (out / "table.md").write_text(md)
+    return str(out / "table.md"), str(out / "table.csv")
+
+
+# ---------------------------------------------------------------------------------------------- figures
+def write_figure(cfg: ExperimentConfig, cs: dict, out: Path) -> str:
+    """The paper's results figure: learning (Time, LfD) and generalisation (LfD, NoSim, Full),
+    iterations to the first success above, success rate below; presets side by side (hatched:
+    paper)."""
+    from .plots import _pyplot
+    plt = _pyplot()
+    panels = [("learning", [m for m in ("time", "lfd") if m in cfg.methods]),
+              ("generalisation", [m for m in ("lfd", "nosim", "full") if m in cfg.methods])]
+    panels = [p for p in panels if p[1] and (p[0] == "learning" or set(p[1]) & set(TRANSFER))]
+    colours = {"time": "tab:gray", "lfd": "tab:blue", "nosim": "tab:orange", "full": "tab:green"}
+    fig, axes = plt.subplots(2, len(panels), figsize=(8 * len(panels), 8), squeeze=False)
+    x = np.arange(len(cfg.tasks))
+    for col, (title, methods) in enumerate(panels):
+        bars = [(p, m) for m in methods for p in cfg.presets]
+        width = 0.8 / len(bars)
+        for b, (p, m) in enumerate(bars):
+            off = (b - (len(bars) - 1) / 2) * width
+            cc = [cs[(p, m, t)] for t in cfg.tasks]
+            hatch = "//" if p == "paper" else None
+            label = f"{LABELS[m]} ({p})"
+            firsts = [c.first_for_ranking for c in cc]
+            fsd = [(_mean_std(c.firsts)[1] or 0.0) for c in cc]
+            ax = axes[0, col]
+            ax.bar(x + off, firsts, width, yerr=fsd if len(cfg.seeds) > 1 else None, color=colours[m],
+                   alpha=0.55 if p == "paper" else 0.95, hatch=hatch, edgecolor="k", lw=0.4, label=label)
+            for xi, c in zip(x, cc):
+                if c.never == len(c.firsts):
+                    ax.text(xi + off, cfg.iterations + 1.5, "★", ha="center", fontsize=9)
+            ax = axes[1, col]
+            rates = [100 * (c.rate_mean or 0.0) for c in cc]
+            rsd = [100 * (_mean_std(c.rates)[1] or 0.0) for c in cc]
+            ax.bar(x + off, rates, width, yerr=rsd if len(cfg.seeds) > 1 else None, color=colours[m],
+                   alpha=0.55 if p == "paper" else 0.95, hatch=hatch, edgecolor="k", lw=0.4, label=label)
+        axes[0, col].set(title=f"{title}: iterations to the first success (★: none)", ylim=(0, cfg.iterations + 4),
+                         ylabel="iterations")
+        axes[1, col].set(title=f"{title}: success rate of the learned skill ({cfg.evaluation_trials} trials)",
+                         ylim=(0, 105), ylabel="success, %")
+        for r in (0, 1):
+            axes[r, col].set_xticks(x, cfg.tasks, rotation=30, ha="right")
+            axes[r, col].grid(axis="y", alpha=0.3)
+        axes[0, col].legend(fontsize=7, ncol=2)
+    fig.suptitle(f"Prim-LAfD experiment — run seed(s) {', '.join(map(str, cfg.seeds))}; hatched: preset paper")
+    fig.tight_layout()
+    path = out / "figure.png"
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return str(path)
+
+
+def write_curves(cfg: ExperimentConfig, rows: list[RunRow], out: Path) -> str:
+    """Learning curves: training successes so far against iteration, mean over tasks and seeds."""
+    from .plots import _pyplot
+    plt = _pyplot()
+    fig, axes = plt.subplots(1, len(cfg.presets), figsize=(6.5 * len(cfg.presets), 4.5), squeeze=False)
+    colours = {"time": "tab:gray", "lfd": "tab:blue", "nosim": "tab:orange", "full": "tab:green"}
+    for ax, p in zip(axes[0], cfg.presets):
+        for m in cfg.methods:
+            curves = [r.cumulative_successes for r in rows if (r.preset, r.method) == (p, m)]
+            if not curves:
+                continue
+            n = max(len(c) for c in curves)
+            arr = np.array([c + [c[-1]] * (n - len(c)) for c in curves], dtype=float)
+            it = np.arange(1, n + 1)
+            ax.plot(it, arr.mean(axis=0), color=colours[m], label=LABELS[m])
+            ax.fill_between(it, arr.min(axis=0), arr.max(axis=0), color=colours[m], alpha=0.12)
+        ax.set(title=f"preset {p}: training successes so far (mean; band: min-max over tasks)",
+               xlabel="iteration", ylabel=f"successes of {cfg.trials_per_iteration} x iteration trials")
+        ax.grid(alpha=0.3)
+        ax.legend()
+    fig.tight_layout()
+    path = out / "curves.png"
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return str(path)
+
+
+def write_similarity(cfg: ExperimentConfig, out: Path) -> str:
+    from .core.similarity import distance_matrix
+    from .core.tasks import TaskLibrary
+    from .plots import plot_similarity
+    lib = TaskLibrary.load(cfg.tasks_file)
+    holes = [lib[t].hole for t in cfg.tasks]
+    return plot_similarity(list(cfg.tasks), holes, distance_matrix(holes), out / "similarity.png")
+
+
+def write_traces(cfg: ExperimentConfig, out: Path) -> list[str]:
+    """The search trace (Lissajous, eq. 6) of each learned LfD skill, first run seed, each preset."""
+    from .plots import load_history, plot_search_trace
+    paths = []
+    tdir = out / "traces"
+    tdir.mkdir(exist_ok=True)
+    for p in cfg.presets:
+        for t in cfg.tasks:
+            run = out / Job("learn", t, p, "lfd", cfg.seeds[0]).key
+            tmp = tdir / f"_{p}_{t}"
+            tmp.mkdir(exist_ok=True)
+            got = plot_search_trace(load_history(run), run, tmp, cfg.tasks_file)
+            if got:
+                dest = tdir / f"{p}_{t}.png"
+                Path(got).replace(dest)
+                paths.append(str(dest))
+            tmp.rmdir()
+    return paths
+
+
+# ---------------------------------------------------------------------------------------------- report
+COMPARABLE = 0.10       # "comparable success": within 10 percentage points
+
+
+def claims(cfg: ExperimentConfig, cs: dict, preset: str) -> list[dict]:
+    """The paper's claims (§4), each judged on this run's table for one preset."""
+    T = list(cfg.tasks)
+    c = lambda m, t: cs[(preset, m, t)]  # noqa: E731
+    res = []
+    has = set(cfg.methods)
+    n = len(T)
+    if {"time", "lfd"} <= has:
+        both = [t for t in T if c("lfd", t).first_for_ranking <= c("time", t).first_for_ranking
+                and (c("lfd", t).rate_mean or 0) >= (c("time", t).rate_mean or 0)
+                and (c("lfd", t).first_for_ranking, c("lfd", t).rate_mean) != (c("time", t).first_for_ranking, c("time", t).rate_mean)]
+        res.append({"claim": "LfD beats Time on almost all tasks in both metrics",
+                    "rule": "LfD needs no more iterations and reaches no lower success, not tied on both; "
+                            f"'almost all': at least {math.ceil(0.75 * n)} of {n}",
+                    "holds": len(both) >= math.ceil(0.75 * n),
+                    "evidence": f"{len(both)} of {n}: {', '.join(both) or 'none'}"})
+        never = [t for t in T if c("time", t).never == len(c("time", t).firsts)]
+        res.append({"claim": "Time finds no success within the iterations on some tasks (paper: parallelogram, RJ45)",
+                    "rule": "at least one task where no Time run succeeded during training",
+                    "holds": bool(never), "evidence": f"Time never succeeded on: {', '.join(never) or 'none'}"})
+        lfd_all = [t for t in T if c("lfd", t).never == 0]
+        res.append({"claim": "LfD reaches a successful trial on all tasks",
+                    "rule": "every LfD run has a first success",
+                    "holds": len(lfd_all) == n,
+                    "evidence": f"{len(lfd_all)} of {n}" + (f"; not on {', '.join(sorted(set(T) - set(lfd_all)))}"
+                                                            if len(lfd_all) < n else "")})
+    if {"full", "lfd"} <= has:
+        fewer = [t for t in T if c("full", t).first_for_ranking < c("lfd", t).first_for_ranking]
+        comp = [t for t in T if (c("full", t).rate_mean or 0) >= (c("lfd", t).rate_mean or 0) - COMPARABLE]
+        ok = [t for t in fewer if t in comp]
+        res.append({"claim": "Full needs fewer iterations than LfD at comparable or better success",
+                    "rule": f"per task: fewer iterations and success no more than {100 * COMPARABLE:.0f} points "
+                            "below LfD; holds on a majority of tasks",
+                    "holds": len(ok) > n / 2,
+                    "evidence": f"{len(ok)} of {n} ({', '.join(ok) or 'none'}); fewer iterations on {len(fewer)}, "
+                                f"comparable success on {len(comp)}"})
+        firsts = [f if f is not None else math.inf for t in T for f in c("full", t).firsts]
+        found = [f for f in firsts if f != math.inf]
+        med = statistics.median(firsts)
+        res.append({"claim": "Full adapts in as few as 15 iterations on average (target here: median <= 10)",
+                    "rule": "median over tasks and seeds of Full's iterations to the first success <= 10 "
+                            "(a run with none counts as never)",
+                    "holds": med <= 10,
+                    "evidence": ("median: never" if med == math.inf else f"median {med:.1f}")
+                                + (f", mean {statistics.fmean(found):.1f} over the {len(found)} of {len(firsts)} "
+                                   "runs that succeeded" if found else ", no run succeeded")})
+    if {"full", "nosim"} <= has:
+        beats = [t for t in T if c("full", t).first_for_ranking <= c("nosim", t).first_for_ranking
+                 and (c("full", t).rate_mean or 0) >= (c("nosim", t).rate_mean or 0)
+                 and (c("full", t).first_for_ranking, c("full", t).rate_mean) != (c("nosim", t).first_for_ranking, c("nosim", t).rate_mean)]
+        res.append({"claim": "Full beats NoSim on all tasks",
+                    "rule": "per task: Full no worse in both metrics and better in one",
+                    "holds": len(beats) == n, "evidence": f"{len(beats)} of {n}: {', '.join(beats) or 'none'}"})
+    return res
+
+
+def _merge(tallies) -> dict:
+    return _tally(k for t in tallies for k, n in t.items() for _ in range(n))
+
+
+def _share(t: dict) -> str:
+    n = sum(t.values())
+    return ", ".join(f"{k} {100 * v / n:.0f} %" for k, v in t.items()) + f" (of {n})" if n else "-"
+
+
+def write_report(cfg: ExperimentConfig, cs: dict, rows: list[RunRow], out: Path) -> str:
+    timing = _load_timing(out)
+    wall = sum(s["wall_s"] for s in timing["sessions"])
+    sessions = ", ".join(f"{s['jobs_run']} jobs in {s['wall_s']:.0f} s on {s['workers']} processes"
+                         for s in timing["sessions"])
+    lines = ["# Prim-LAfD experiment: does each claim of the paper hold here?", "",
+             f"Configuration: {json.dumps(cfg.as_dict())}", "",
+             f"Wall time: {wall:.0f} s over {len(timing['sessions'])} session(s) "
+             f"({sessions}); "
+             f"{os.cpu_count()} cores.", "",
+             "Every number comes from the runs' own `history.json` (OUT/runs/<preset>/seed<s>/<method>/<task>/); "
+             "the table is `table.md`, the figure `figure.png`. Seeds: training trials, evaluation poses and "
+             "demonstrations are drawn from disjoint seed ranges (core/seeds.py).", ""]
+    for p in cfg.presets:
+        lines += [f"## preset `{p}`", ""]
+        for r in claims(cfg, cs, p):
+            verdict = "HOLDS" if r["holds"] else "DOES NOT HOLD"
+            lines += [f"- **{r['claim']}** — {verdict} here. {r['evidence']}. (rule: {r['rule']})"]
+        lines += ["", "How the trials ended (what a failing method gets wrong):", "",
+                  "| method | training trials | the learned skills' evaluation trials |", "|---|---|---|"]
+        for m in cfg.methods:
+            rs = [r for r in rows if (r.preset, r.method) == (p, m)]
+            lines.append(f"| {LABELS[m]} | {_share(_merge(r.training_terminations for r in rs))} | "
+                         f"{_share(_merge(r.evaluation_terminations for r in rs))} |")
+        lines.append("")
+    lines += ["## How to read this", "",
+              "- `paper` is the paper's method as written (skopt GP-EI over the Table-1 box, eq. 8 summed over the "
+              "trajectory, random initial points, best-J skill); `default` is this package's learning "
+              "configuration (trust region, demonstration start, feasible coordinates, progress terms, GP-mean "
+              "skill). Both see the same demonstrations, hole poses and evaluation poses.",
+              "- A claim that does not hold is a finding about this simulated cell and this implementation, "
+              "not something tuned away: nothing is set per task.",
+              "- Terminations: `seated` is a success; `no_contact` the move-until-contact primitive ran its "
+              "displacement without touching; `time_limit` the episode's 20 s ran out (mostly still searching); "
+              "others are named after the primitive that ended the episode (core/primitives.py).", ""]
+    findings = out / "FINDINGS.md"
+    if findings.exists():
+        lines += ["## Findings (hand-written, from this run)", "", findings.read_text().strip(), ""]
+    (out / "REPORT.md").write_text("\n".join(lines))
+    return str(out / "REPORT.md")
+
+
+def write_outputs(cfg: ExperimentConfig, out: Path) -> list[str]:
+    rows = read_rows(cfg, out)
+    cs = cells(cfg, rows)
+    paths = list(write_table(cfg, cs, out))
+    paths.append(write_figure(cfg, cs, out))
+    paths.append(write_curves(cfg, rows, out))
+    if len(cfg.tasks) > 1:
+        paths.append(write_similarity(cfg, out))
+    paths += write_traces(cfg, out)
+    paths.append(write_report(cfg, cs, rows, out))
+    return paths

@@ -1,0 +1,134 @@
+"""``primlafd experiment`` end to end on a tiny configuration: the jobs, the resume, the outputs,
+and that every number in the table is the run's own history."""
+from __future__ import annotations
+
+import csv
+import json
+from pathlib import Path
+
+import pytest
+import yaml
+
+from primlafd_ros.cli import main
+from primlafd_ros.experiment import ExperimentConfig, ExperimentError, plan, run_experiment
+from primlafd_ros.resources import config_path
+
+TINY = {"tasks": ["triangle", "rectangle"], "presets": ["default", "paper"], "methods": ["time", "lfd", "nosim", "full"],
+        "seeds": [1], "iterations": 2, "trials_per_iteration": 2, "evaluation_trials": 2, "demonstrations": 10,
+        "L": 1, "workers": 2}
+
+
+def _write(tmp: Path, d: dict) -> Path:
+    p = tmp / "exp.yaml"
+    p.write_text(yaml.safe_dump(d))
+    return p
+
+
+@pytest.fixture(scope="module")
+def experiment(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("experiment")
+    cfg = ExperimentConfig.load(_write(tmp, TINY))
+    out = tmp / "out"
+    log = []
+    summary = run_experiment(cfg, out, log=log.append)
+    return cfg, out, summary, log
+
+
+def test_every_job_ran_and_every_output_is_written(experiment):
+    cfg, out, summary, log = experiment
+    assert summary["failed"] == {}
+    assert summary["jobs"] == 2 + 2 * 2 * 2 + 2 * 2 * 2 == len(plan(cfg))
+    for name in ("table.md", "table.csv", "figure.png", "curves.png", "similarity.png", "REPORT.md"):
+        assert (out / name).stat().st_size > 0, name
+    assert sorted(p.name for p in (out / "traces").glob("*.png")) == [
+        "default_rectangle.png", "default_triangle.png", "paper_rectangle.png", "paper_triangle.png"]
+    for preset in cfg.presets:
+        for method in cfg.methods:
+            for task in cfg.tasks:
+                run = out / "runs" / preset / "seed1" / method / task
+                bags = list((run / "bags").glob("*.mcap"))
+                assert len(bags) == 2 * 2 + 2, f"{run}: a bag per training and evaluation trial"
+    report = (out / "REPORT.md").read_text()
+    for claim in ("LfD beats Time", "Time finds no success", "LfD reaches a successful trial on all tasks",
+                  "Full needs fewer iterations", "Full beats NoSim"):
+        assert report.count(claim) == 2, claim             # judged once per preset
+
+
+def test_table_numbers_are_the_runs_own_history(experiment):
+    cfg, out, _, _ = experiment
+    rows = list(csv.DictReader((out / "table.csv").open()))
+    assert len(rows) == len(cfg.presets) * len(cfg.methods) * len(cfg.tasks)
+    labels = {"Time": "time", "LfD": "lfd", "NoSim": "nosim", "Full": "full"}
+    for r in rows:
+        h = json.loads((out / "runs" / r["preset"] / "seed1" / labels[r["method"]] / r["task"] / "history.json").read_text())
+        first = next((it["iteration"] for it in h["iterations"] if it["successes"] > 0), None)
+        assert r["first_success_per_seed"] == ("*" if first is None else str(first))
+        ev = h["evaluation"]
+        assert ev["trials"] == cfg.evaluation_trials
+        assert float(r["success_rate_mean"]) == pytest.approx(ev["successes"] / ev["trials"])
+        assert h["config"]["seed"] == 1 and h["config"]["iterations"] == cfg.iterations
+    md = (out / "table.md").read_text()
+    assert "## preset `default`" in md and "## preset `paper`" in md
+
+
+def test_transfer_uses_the_other_tasks_skills_of_the_same_preset(experiment):
+    cfg, out, _, _ = experiment
+    for preset in cfg.presets:
+        for method in ("nosim", "full"):
+            for task in cfg.tasks:
+                run = out / "runs" / preset / "seed1" / method / task
+                result = json.loads((run / "result.json").read_text())
+                other = [t for t in cfg.tasks if t != task]
+                assert result["source_tasks"] == other
+                h = json.loads((run / "history.json").read_text())
+                assert h["search_space_source"].startswith(f"{method} from {other[0]}")
+                skill = yaml.safe_load((out / "runs" / preset / "seed1" / "lfd" / other[0] / "skill.yaml").read_text())
+                for name, (lo, hi) in h["search_space"].items():   # the box holds the source skill
+                    assert lo - 1e-9 <= skill["params"][name] <= hi + 1e-9, name
+
+
+def test_rerun_redoes_nothing_and_a_lost_result_reruns_only_its_job(experiment):
+    cfg, out, _, _ = experiment
+    hist = out / "runs/default/seed1/lfd/triangle/history.json"
+    before = hist.read_text()
+    again = run_experiment(cfg, out, log=lambda *_: None)
+    assert again["ran"] == 0 and again["failed"] == {}
+    (out / "runs/paper/seed1/time/rectangle/result.json").unlink()
+    third = run_experiment(cfg, out, log=lambda *_: None)
+    assert third["ran"] == 1
+    assert (out / "runs/paper/seed1/time/rectangle/result.json").exists()
+    assert hist.read_text() == before
+    timing = json.loads((out / "timing.json").read_text())
+    assert [s["jobs_run"] for s in timing["sessions"]] == [len(plan(cfg)), 0, 1]
+
+
+def test_another_configuration_in_the_same_directory_is_refused(experiment, tmp_path):
+    cfg, out, _, _ = experiment
+    other = ExperimentConfig.load(_write(tmp_path, {**TINY, "iterations": 3}))
+    with pytest.raises(ExperimentError, match="another configuration"):
+        run_experiment(other, out, log=lambda *_: None)
+
+
+@pytest.mark.parametrize("change,message", [
+    ({"taks": ["round"]}, "unknown key"),
+    ({"tasks": ["round", "hexagonal"]}, "hexagonal"),
+    ({"presets": ["fast"]}, "unknown preset 'fast'"),
+    ({"methods": ["time", "full"]}, "need 'lfd'"),
+    ({"L": 2}, "L = 2"),
+    ({"iterations": 0}, "iterations"),
+    ({"seeds": [100]}, "run seed"),
+])
+def test_bad_configuration_is_a_clear_error(tmp_path, change, message, capsys):
+    p = _write(tmp_path, {**TINY, **change})
+    assert main(["experiment", "--config", str(p), "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert message in err and "Traceback" not in err
+    assert not (tmp_path / "o").exists()
+
+
+def test_shipped_configurations_load():
+    full = ExperimentConfig.load(config_path("experiment.yaml"))
+    assert len(full.tasks) == 8 and full.iterations == 40 and full.evaluation_trials == 20 and full.L == 3
+    assert set(full.presets) == {"paper", "default"} and full.methods == ("time", "lfd", "nosim", "full")
+    quick = ExperimentConfig.load(config_path("experiment_quick.yaml"))
+    assert len(quick.tasks) < 8 and quick.iterations < 40
