@@ -36,6 +36,10 @@ def _value(text: str):
     if text.lower() in ("true", "false"):
         return text.lower() == "true"
     try:
+        return int(text)
+    except ValueError:
+        pass
+    try:
         return float(text)
     except ValueError:
         return text

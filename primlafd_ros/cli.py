@@ -235,7 +235,8 @@ class ProgressBar:
 
 def training_config(args):
     from .core.bo import TrainingConfig
-    overrides = {k: getattr(args, k) for k in ("optimizer", "parameterisation", "progress", "initial_design")
+    overrides = {k: getattr(args, k) for k in ("optimizer", "parameterisation", "progress", "initial_design",
+                                               "retest_iterations")
                  if getattr(args, k, None) is not None}
     return TrainingConfig.preset(args.preset, task=args.task, objective=args.objective, iterations=args.iterations,
                                  trials_per_iteration=args.trials, seed=args.seed,
@@ -479,6 +480,9 @@ def _training_arguments(s) -> None:
                    help="override the preset's LfD progress terms")
     s.add_argument("--initial-design", dest="initial_design", default=None, choices=["demonstrations", "random"],
                    help="override the preset's initial design (parameters read off the demonstrations, or random)")
+    s.add_argument("--retest-iterations", dest="retest_iterations", type=int, default=None, metavar="N",
+                   help="override the preset's: the last N iterations re-run the incumbent (best GP mean) instead of "
+                        "trying new parameters")
 
 
 def _run_arguments(s) -> None:

@@ -234,18 +234,21 @@ def run_experiment(cfg: ExperimentConfig, out: str | Path, log=print) -> dict:
     t0 = time.perf_counter()
     failed: dict[str, str] = {}
     timing = _load_timing(out)
-    if todo:
-        _schedule(todo, done, failed, cfg, out, workers, log, t0, timing)
-    wall = time.perf_counter() - t0
-    timing["sessions"].append({"jobs_run": len(todo), "wall_s": round(wall, 1), "workers": workers,
-                               "date": time.strftime("%Y-%m-%d %H:%M:%S")})
-    (out / "timing.json").write_text(json.dumps(timing, indent=1))
+    finished_before = len(done)
+    try:
+        if todo:
+            _schedule(todo, done, failed, cfg, out, workers, log, t0)
+    finally:                 # the wall time of an interrupted session counts too
+        wall = time.perf_counter() - t0
+        timing["sessions"].append({"jobs_run": len(done) - finished_before, "wall_s": round(wall, 1),
+                                   "workers": workers, "date": time.strftime("%Y-%m-%d %H:%M:%S")})
+        (out / "timing.json").write_text(json.dumps(timing, indent=1))
     outputs = write_outputs(cfg, out) if not failed else []
     if failed:
         log(f"experiment: {len(failed)} job(s) failed or could not start; rerun the same command to retry them:")
         for k, why in failed.items():
             log(f"  {k}: {why}")
-    return {"out": str(out), "jobs": len(jobs), "ran": len(todo) - len(failed), "failed": failed,
+    return {"out": str(out), "jobs": len(jobs), "ran": len(done) - finished_before, "failed": failed,
             "wall_s": round(wall, 1), "outputs": outputs}
 
 
@@ -254,45 +257,59 @@ def _load_timing(out: Path) -> dict:
     return json.loads(p.read_text()) if p.exists() else {"sessions": []}
 
 
-def _schedule(todo, done, failed, cfg, out, workers, log, t0, timing) -> None:
+def _schedule(todo, done, failed, cfg, out, workers, log, t0) -> None:
     import multiprocessing as mp
-    from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+    from concurrent.futures import ProcessPoolExecutor
     pending = list(todo)
     running = {}
-    n_total, n_done = len(todo), 0
-    with ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn")) as pool:
-        while pending or running:
-            for j in list(pending):
-                if len(running) >= workers:
-                    break
-                if any(d in failed for d in j.deps):
-                    failed[j.key] = "needs " + ", ".join(d for d in j.deps if d in failed)
-                    pending.remove(j)
-                elif all(d in done for d in j.deps):
-                    running[pool.submit(_run_job_safely, j, cfg, str(out))] = j
-                    pending.remove(j)
-            if not running:
-                for j in pending:
-                    failed[j.key] = "its inputs never finished"
+    pool = ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn"))
+    try:
+        _drive(pool, pending, running, done, failed, cfg, out, workers, log, t0)
+    except BaseException:
+        # Ctrl-C or a crash here: stop the workers now (their runs resume from their histories)
+        for proc in list(getattr(pool, "_processes", {}).values()):
+            proc.terminate()
+        pool.shutdown(wait=False, cancel_futures=True)
+        log(f"experiment: stopped with {len(running)} job(s) running; rerun the same command to resume")
+        raise
+    pool.shutdown()
+
+
+def _drive(pool, pending, running, done, failed, cfg, out, workers, log, t0) -> None:
+    from concurrent.futures import FIRST_COMPLETED, wait
+    n_total, n_done = len(pending), 0
+    while pending or running:
+        for j in list(pending):
+            if len(running) >= workers:
                 break
-            finished, _ = wait(running, return_when=FIRST_COMPLETED)
-            for f in finished:
-                j = running.pop(f)
-                r = f.result()
-                n_done += 1
-                el = time.perf_counter() - t0
-                if "error" in r:
-                    failed[j.key] = r["error"]
-                    (out / j.key).mkdir(parents=True, exist_ok=True)
-                    (out / j.key / "error.txt").write_text(r["traceback"])
-                    log(f"[{n_done}/{n_total} {el:6.0f} s] FAILED {j.key}: {r['error']}")
-                    continue
-                done.add(j.key)
-                what = (f"first success {r.get('first_success_iteration') or '*'}, "
-                        f"skill {r['eval_success_rate']:.0%}" if j.kind != "demos" else
-                        f"{r['demonstrations']} demonstrations")
-                eta = el / n_done * (n_total - n_done)
-                log(f"[{n_done}/{n_total} {el:6.0f} s, ~{eta:4.0f} s left] {j.key}: {what} ({r['wall_s']:.0f} s)")
+            if any(d in failed for d in j.deps):
+                failed[j.key] = "needs " + ", ".join(d for d in j.deps if d in failed)
+                pending.remove(j)
+            elif all(d in done for d in j.deps):
+                running[pool.submit(_run_job_safely, j, cfg, str(out))] = j
+                pending.remove(j)
+        if not running:
+            for j in pending:
+                failed[j.key] = "its inputs never finished"
+            break
+        finished, _ = wait(running, return_when=FIRST_COMPLETED)
+        for f in finished:
+            j = running.pop(f)
+            r = f.result()
+            n_done += 1
+            el = time.perf_counter() - t0
+            if "error" in r:
+                failed[j.key] = r["error"]
+                (out / j.key).mkdir(parents=True, exist_ok=True)
+                (out / j.key / "error.txt").write_text(r["traceback"])
+                log(f"[{n_done}/{n_total} {el:6.0f} s] FAILED {j.key}: {r['error']}")
+                continue
+            done.add(j.key)
+            what = (f"first success {r.get('first_success_iteration') or '*'}, "
+                    f"skill {r['eval_success_rate']:.0%}" if j.kind != "demos" else
+                    f"{r['demonstrations']} demonstrations")
+            eta = el / n_done * (n_total - n_done)
+            log(f"[{n_done}/{n_total} {el:6.0f} s, ~{eta:4.0f} s left] {j.key}: {what} ({r['wall_s']:.0f} s)")
 
 
 # ---------------------------------------------------------------------------------------------- results
@@ -484,14 +501,15 @@ def write_figure(cfg: ExperimentConfig, cs: dict, out: Path) -> str:
             rsd = [100 * (_mean_std(c.rates)[1] or 0.0) for c in cc]
             ax.bar(x + off, rates, width, yerr=rsd if len(cfg.seeds) > 1 else None, color=colours[m],
                    alpha=0.55 if p == "paper" else 0.95, hatch=hatch, edgecolor="k", lw=0.4, label=label)
-        axes[0, col].set(title=f"{title}: iterations to the first success (★: none)", ylim=(0, cfg.iterations + 4),
+        axes[0, col].set(title=f"{title}: iterations to the first success (★: none)",
+                         ylim=(0, 1.45 * (cfg.iterations + 2)),    # room for the legend above the bars
                          ylabel="iterations")
         axes[1, col].set(title=f"{title}: success rate of the learned skill ({cfg.evaluation_trials} trials)",
                          ylim=(0, 105), ylabel="success, %")
         for r in (0, 1):
             axes[r, col].set_xticks(x, cfg.tasks, rotation=30, ha="right")
             axes[r, col].grid(axis="y", alpha=0.3)
-        axes[0, col].legend(fontsize=7, ncol=2)
+        axes[0, col].legend(fontsize=7, ncol=len(methods), loc="upper center")
     fig.suptitle(f"Prim-LAfD experiment — run seed(s) {', '.join(map(str, cfg.seeds))}; hatched: preset paper")
     fig.tight_layout()
     path = out / "figure.png"
@@ -514,10 +532,11 @@ def write_curves(cfg: ExperimentConfig, rows: list[RunRow], out: Path) -> str:
             n = max(len(c) for c in curves)
             arr = np.array([c + [c[-1]] * (n - len(c)) for c in curves], dtype=float)
             it = np.arange(1, n + 1)
-            ax.plot(it, arr.mean(axis=0), color=colours[m], label=LABELS[m])
+            style = {"time": "--", "lfd": "-", "nosim": ":", "full": "-."}[m]     # tells overlapping curves apart
+            ax.plot(it, arr.mean(axis=0), style, color=colours[m], lw=1.8, label=LABELS[m])
             ax.fill_between(it, arr.min(axis=0), arr.max(axis=0), color=colours[m], alpha=0.12)
-        ax.set(title=f"preset {p}: training successes so far (mean; band: min-max over tasks)",
-               xlabel="iteration", ylabel=f"successes of {cfg.trials_per_iteration} x iteration trials")
+        ax.set(title=f"preset {p}: mean over tasks and seeds (band: min-max)",
+               xlabel="iteration", ylabel=f"training successes so far ({cfg.trials_per_iteration} trials per iteration)")
         ax.grid(alpha=0.3)
         ax.legend()
     fig.tight_layout()

@@ -132,3 +132,60 @@ def test_shipped_configurations_load():
     assert set(full.presets) == {"paper", "default"} and full.methods == ("time", "lfd", "nosim", "full")
     quick = ExperimentConfig.load(config_path("experiment_quick.yaml"))
     assert len(quick.tasks) < 8 and quick.iterations < 40
+
+
+def _children(pid: int) -> list[int]:
+    kids = []
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            fields = stat.read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        if int(fields[1]) == pid:
+            kids.append(int(stat.parent.name))
+    return kids
+
+
+def _alive(pid: int) -> bool:
+    try:
+        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except OSError:
+        return False
+    return state != "Z"
+
+
+def test_an_interrupted_experiment_stops_its_workers_and_resumes(tmp_path):
+    import signal
+    import subprocess
+    import sys
+    import time
+    small = {**TINY, "presets": ["default"], "methods": ["lfd", "full"]}
+    cfg_file = _write(tmp_path, small)
+    out = tmp_path / "out"
+    proc = subprocess.Popen([sys.executable, "-m", "primlafd_ros.cli", "experiment", "--config", str(cfg_file),
+                             "--out", str(out)], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                            cwd=Path(__file__).resolve().parent.parent)
+    workers = []
+    try:
+        deadline = time.monotonic() + 240
+        first = out / "runs/default/seed1/lfd/triangle/result.json"
+        while not first.exists() and proc.poll() is None and time.monotonic() < deadline:
+            workers = sorted(set(workers) | set(_children(proc.pid)))
+            time.sleep(0.2)
+        assert first.exists(), proc.stdout.read() if proc.poll() is not None else "no job finished in 240 s"
+        workers = sorted(set(workers) | set(_children(proc.pid)))
+        proc.send_signal(signal.SIGINT)
+        text = proc.communicate(timeout=60)[0]
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    assert proc.returncode == 130, text
+    assert "rerun the same command to resume" in text
+    time.sleep(0.5)
+    assert workers and not [p for p in workers if _alive(p)], f"workers left running: {workers}"
+    kept = first.stat().st_mtime_ns
+    summary = run_experiment(ExperimentConfig.load(cfg_file), out, log=lambda *_: None)
+    assert summary["failed"] == {} and summary["ran"] < summary["jobs"]
+    assert first.stat().st_mtime_ns == kept                      # a finished job is not redone
+    assert (out / "REPORT.md").exists()

@@ -185,3 +185,25 @@ def test_model_selection_names_the_skill_by_the_gp_mean_and_evaluates_that_one(t
     assert 1 <= sel <= 8 and ev["selected_iteration"] == sel and ev["selection"] == "model"
     assert ev["params"] == h["iterations"][sel - 1]["params"]
     assert PrimitiveParams.load(tmp_path / "best_params.yaml").as_dict() == pytest.approx(ev["params"])
+
+
+def test_retest_iterations_rerun_the_incumbent_and_resume_to_the_same_runs(tmp_path):
+    cfg = TrainingConfig(task="round", objective="time", iterations=8, evaluation_trials=0, initial_points=3,
+                         initial_design="random", retest_iterations=3)
+    Training(cfg, TimeObjective(), SyntheticTrials(), tmp_path / "ref").run()
+    ref = json.loads((tmp_path / "ref" / "history.json").read_text())
+    its = ref["iterations"]
+    assert [it["retest_of"] for it in its[:5]] == [None] * 5
+    for it in its[5:]:                       # a re-run of an earlier iterate, with new hole poses
+        src = its[it["retest_of"] - 1]
+        assert 1 <= it["retest_of"] < it["iteration"] and it["params"] == src["params"]
+        assert {t["seed"] for t in it["trials"]}.isdisjoint(t["seed"] for t in src["trials"])
+    with pytest.raises(KeyboardInterrupt):
+        Training(cfg, TimeObjective(), SyntheticTrials(crash_at_call=7), tmp_path / "run").run()
+    Training(cfg, TimeObjective(), SyntheticTrials(), tmp_path / "run").run()
+    h = json.loads((tmp_path / "run" / "history.json").read_text())
+    assert [(it["params"], it["retest_of"]) for it in h["iterations"]] == [(it["params"], it["retest_of"]) for it in its]
+    with pytest.raises(ValueError, match="retest_iterations"):
+        TrainingConfig(task="round", iterations=8, retest_iterations=8)
+    with pytest.raises(ValueError, match="selection 'model'"):
+        TrainingConfig.preset("paper", task="round", retest_iterations=2)

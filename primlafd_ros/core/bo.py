@@ -123,6 +123,7 @@ class TrainingConfig:
     selection: str = "model"              # the skill: the iterate of best GP mean, or of best J (paper)
     region: float = 0.4                   # trust region: initial side in the unit cube (core.trust_region)
     perturbed_dims: float = 5.0           # trust region: coordinates moved per candidate, on average
+    retest_iterations: int = 0            # the last N iterations re-run the incumbent (best GP mean) instead of asking
 
     @classmethod
     def preset(cls, name: str, **overrides) -> "TrainingConfig":
@@ -163,6 +164,11 @@ class TrainingConfig:
             raise ValueError(f"unknown selection {self.selection!r}; use one of {', '.join(SELECTIONS)}")
         if self.selection == "model" and self.optimizer != "trust_region":
             raise ValueError("selection 'model' needs optimizer 'trust_region'")
+        r = self.retest_iterations
+        if isinstance(r, bool) or not isinstance(r, int) or not 0 <= r < self.iterations:
+            raise ValueError(f"retest_iterations must be an integer in [0, iterations), got {r!r}")
+        if r and self.selection != "model":
+            raise ValueError("retest_iterations needs selection 'model' (the incumbent is the best GP mean)")
         if not isinstance(self.progress, bool):
             raise ValueError(f"progress must be true or false, got {self.progress!r}")
         check_run_seed(self.seed)
@@ -273,7 +279,8 @@ class Training:
         wall_before = float(h.get("wall_s", 0.0))
         opt = make_optimizer(cfg, self.space, self.initial_params)
         for it in h["iterations"]:                       # replay: same optimiser state as before
-            opt.ask()
+            if it.get("retest_of") is None:
+                opt.ask()
             opt.tell(PrimitiveParams(it["params"]), it["objective"])
         h["status"] = "running"
         while len(h["iterations"]) < cfg.iterations:
@@ -281,7 +288,14 @@ class Training:
                 h["status"] = "cancelled"
                 break
             i = len(h["iterations"]) + 1
-            params = opt.ask()
+            retest_of = None
+            if i > cfg.iterations - cfg.retest_iterations:
+                # re-run the incumbent: its repeats average the trial noise out of the GP mean that
+                # names the skill; a lucky incumbent drops and the next best gets re-run
+                retest_of = opt.recommend() + 1
+                params = PrimitiveParams(h["iterations"][retest_of - 1]["params"])
+            else:
+                params = opt.ask()
             t_it = time.perf_counter()
             jobs = [TrialJob(params, training_seed(cfg.seed, i, t, cfg.trials_per_iteration),
                              f"bags/iter_{i:03d}_trial_{t + 1}.mcap") for t in range(cfg.trials_per_iteration)]
@@ -295,6 +309,7 @@ class Training:
                 h["first_success_iteration"] = i
             h["iterations"].append({"iteration": i, "params": params.as_dict(), "trials": trials,
                                     "objective": j_mean, "successes": sum(t["success"] for t in trials),
+                                    "retest_of": retest_of,
                                     "best_objective": h["best_objective"], "best_iteration": h["best_iteration"],
                                     "wall_s": round(time.perf_counter() - t_it, 3)})
             h["wall_s"] = round(wall_before + time.perf_counter() - t_start, 3)

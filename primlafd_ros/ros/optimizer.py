@@ -54,7 +54,7 @@ class OptimizerNode(Node):
                               # the learning configuration: a preset (core.bo.PRESETS), each part
                               # overridable ("" keeps the preset's; progress: "true" / "false")
                               ("preset", "default"), ("optimizer", ""), ("parameterisation", ""),
-                              ("progress", ""), ("initial_design", "")):
+                              ("progress", ""), ("initial_design", ""), ("retest_iterations", -1)):
             self.declare_parameter(name, default)
         self.pub = self.create_publisher(DiagnosticStatus, "~/progress",
                                          QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL))
@@ -74,6 +74,8 @@ class OptimizerNode(Node):
         if task:
             library[task]
         overrides = {k: self.p(k) for k in ("optimizer", "parameterisation", "initial_design") if self.p(k)}
+        if self.p("retest_iterations") >= 0:          # -1 keeps the preset's
+            overrides["retest_iterations"] = self.p("retest_iterations")
         if self.p("progress"):
             if self.p("progress") not in ("true", "false"):
                 raise ValueError(f"progress must be 'true', 'false' or '' (the preset's), got {self.p('progress')!r}")
