@@ -46,6 +46,10 @@ def test_real_demonstrations_give_parameters_inside_table_1_that_match_what_the_
     assert human.contact_force <= params.contact_force_threshold <= 2.5 * human.contact_force
     assert params.insertion_depth > 0.020                                       # past the 20 mm seat
     assert 0.0 < params.search_exit_depth < params.search_depth
+    # gamma: the person's firmest press while feeling for the hole (not their typical one)
+    gaps = [d.position[a:b, 2] - d.target_position[a:b, 2] for d, (a, b) in ((d, segment(d)) for d in demos)]
+    assert params.search_depth == pytest.approx(min(0.02, np.median([g.max() for g in gaps])))
+    assert params.search_depth > 2 * np.median([np.median(g) for g in gaps])
     # the search covers where the holes were (seeds 10000+: within +-5 mm of the nominal pose)
     from primlafd_ros.core.demo_prior import COVERAGE
     from primlafd_ros.sim.perturbation import Perturbation

@@ -13,6 +13,10 @@ from primlafd_ros.cli import main
 from primlafd_ros.experiment import ExperimentConfig, ExperimentError, plan, run_experiment
 from primlafd_ros.resources import config_path
 
+#: config/experiment_quick.yaml as shipped (4 tasks, both presets, all four methods, L = 2), with
+#: fewer iterations and evaluation trials so that the suite stays fast
+QUICK_OVERRIDES = {"iterations": 2, "evaluation_trials": 2, "seeds": [1], "workers": 2}
+#: a smaller one for the tests that need their own experiment
 TINY = {"tasks": ["triangle", "rectangle"], "presets": ["default", "paper"], "methods": ["time", "lfd", "nosim", "full"],
         "seeds": [1], "iterations": 2, "trials_per_iteration": 2, "evaluation_trials": 2, "demonstrations": 10,
         "L": 1, "workers": 2}
@@ -27,7 +31,8 @@ def _write(tmp: Path, d: dict) -> Path:
 @pytest.fixture(scope="module")
 def experiment(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("experiment")
-    cfg = ExperimentConfig.load(_write(tmp, TINY))
+    cfg = ExperimentConfig.load(config_path("experiment_quick.yaml"), **QUICK_OVERRIDES)
+    assert len(cfg.tasks) == 4 and cfg.L == 2 and set(cfg.presets) == {"paper", "default"}
     out = tmp / "out"
     log = []
     summary = run_experiment(cfg, out, log=log.append)
@@ -37,11 +42,12 @@ def experiment(tmp_path_factory):
 def test_every_job_ran_and_every_output_is_written(experiment):
     cfg, out, summary, log = experiment
     assert summary["failed"] == {}
-    assert summary["jobs"] == 2 + 2 * 2 * 2 + 2 * 2 * 2 == len(plan(cfg))
+    n = len(cfg.tasks)
+    assert summary["jobs"] == n + 2 * 2 * n + 2 * 2 * n == len(plan(cfg))
     for name in ("table.md", "table.csv", "figure.png", "curves.png", "similarity.png", "REPORT.md"):
         assert (out / name).stat().st_size > 0, name
-    assert sorted(p.name for p in (out / "traces").glob("*.png")) == [
-        "default_rectangle.png", "default_triangle.png", "paper_rectangle.png", "paper_triangle.png"]
+    assert sorted(p.name for p in (out / "traces").glob("*.png")) == sorted(
+        f"{p}_{t}.png" for p in cfg.presets for t in cfg.tasks)
     for preset in cfg.presets:
         for method in cfg.methods:
             for task in cfg.tasks:
@@ -79,12 +85,14 @@ def test_transfer_uses_the_other_tasks_skills_of_the_same_preset(experiment):
                 run = out / "runs" / preset / "seed1" / method / task
                 result = json.loads((run / "result.json").read_text())
                 other = [t for t in cfg.tasks if t != task]
-                assert result["source_tasks"] == other
+                src = result["source_tasks"]
+                assert set(src) <= set(other) and len(src) == (cfg.L if method == "full" else len(other))
                 h = json.loads((run / "history.json").read_text())
-                assert h["search_space_source"].startswith(f"{method} from {other[0]}")
-                skill = yaml.safe_load((out / "runs" / preset / "seed1" / "lfd" / other[0] / "skill.yaml").read_text())
-                for name, (lo, hi) in h["search_space"].items():   # the box holds the source skill
-                    assert lo - 1e-9 <= skill["params"][name] <= hi + 1e-9, name
+                assert h["search_space_source"] == f"{method} from {', '.join(src)}"
+                for t in src:                        # the box holds every source skill
+                    skill = yaml.safe_load((out / "runs" / preset / "seed1" / "lfd" / t / "skill.yaml").read_text())
+                    for name, (lo, hi) in h["search_space"].items():
+                        assert lo - 1e-9 <= skill["params"][name] <= hi + 1e-9, (t, name)
 
 
 def test_rerun_redoes_nothing_and_a_lost_result_reruns_only_its_job(experiment):
@@ -104,7 +112,7 @@ def test_rerun_redoes_nothing_and_a_lost_result_reruns_only_its_job(experiment):
 
 def test_another_configuration_in_the_same_directory_is_refused(experiment, tmp_path):
     cfg, out, _, _ = experiment
-    other = ExperimentConfig.load(_write(tmp_path, {**TINY, "iterations": 3}))
+    other = ExperimentConfig.load(config_path("experiment_quick.yaml"), **{**QUICK_OVERRIDES, "iterations": 3})
     with pytest.raises(ExperimentError, match="another configuration"):
         run_experiment(other, out, log=lambda *_: None)
 

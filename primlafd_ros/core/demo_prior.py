@@ -15,7 +15,7 @@ Then, as medians over the demonstrations (maxima for the search extent):
 |--------------------------------|---------|
 | contact_force_threshold (eta)  | the largest contact force in the ``TOUCH_WINDOW`` after touch |
 | search_amplitude_x, _y (A, B)  | ``COVERAGE`` x the largest |x|, |y| of where the demonstrations entered the hole, in the robot's *nominal* hole frame: the hole-pose uncertainty the search must cover (the margin covers poses beyond the demonstrations' and the search's lag behind its target under friction) |
-| search_depth (gamma)           | how far below the peg the target was while feeling for the hole (touch to entry) |
+| search_depth (gamma)           | how far below the peg the target was at the person's firmest press while feeling for the hole (the largest gap, touch to entry): their typical press (the median gap, ~1.2 N) is enough for a hand that stays over the opening, not for a Lissajous sweep that passes over it |
 | search_stiffness_*             | the commanded stiffness from touch to entry |
 | insertion_depth (lambda)       | how far below the touch height the target went after entry |
 | insertion_stiffness_x, _y, _z, _yaw | the commanded stiffness after entry |
@@ -99,7 +99,7 @@ def estimate(demos: Sequence[DemoSignals], coords, names: Sequence[str] | None =
         rows["eta"].append(d.force[touch:touch + TOUCH_WINDOW, 2].max())
         rows["ax"].append(abs(d.nominal_position[entry, 0]))
         rows["ay"].append(abs(d.nominal_position[entry, 1]))
-        rows["gamma"].append(np.median(d.position[touch:entry, 2] - d.target_position[touch:entry, 2]))
+        rows["gamma"].append(np.max(d.position[touch:entry, 2] - d.target_position[touch:entry, 2]))
         rows["k_search"].append(np.median(d.stiffness[touch:entry], axis=0))
         rows["lam"].append(np.max(z_touch - d.target_position[entry:, 2]))
         rows["k_ins"].append(np.median(d.stiffness[entry:], axis=0))
