@@ -27,6 +27,7 @@ import os
 import statistics
 import time
 import traceback
+from collections import Counter
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
@@ -322,11 +323,6 @@ class RunRow:
     seed: int
     first_success_iteration: int | None
     success_rate: float | None
-    evaluation_trials: int
-    training_successes: int
-    training_trials: int
-    iterations: int
-    source_tasks: list
     cumulative_successes: list     # after each iteration
     evaluation_terminations: dict  # how the learned skill's evaluation trials ended
     training_terminations: dict    # how the training trials ended
@@ -346,22 +342,17 @@ def read_rows(cfg: ExperimentConfig, out: Path) -> list[RunRow]:
                                   f"does not match its iterations ({first})")
         ev = h.get("evaluation") or {}
         cum = list(np.cumsum([it["successes"] for it in its]).astype(int).tolist())
-        src = json.loads((d / RESULT_FILE).read_text()).get("source_tasks", []) if j.kind == "transfer" else []
         ev_file = d / "evaluation.json"
         ev_trials = json.loads(ev_file.read_text()).get("trials", []) if ev_file.exists() else []
-        rows.append(RunRow(j.preset, j.method, j.task, j.seed, first, ev.get("success_rate"), int(ev.get("trials", 0)),
-                           int(sum(it["successes"] for it in its)),
-                           int(sum(len(it["trials"]) for it in its)), len(its), src, cum,
+        rows.append(RunRow(j.preset, j.method, j.task, j.seed, first, ev.get("success_rate"), cum,
                            _tally(t["termination"] for t in ev_trials),
                            _tally(t["termination"] for it in its for t in it["trials"])))
     return rows
 
 
 def _tally(names) -> dict:
-    out: dict = {}
-    for n in names:
-        out[n] = out.get(n, 0) + 1
-    return dict(sorted(out.items(), key=lambda kv: -kv[1]))
+    """{name: count}, most frequent first."""
+    return dict(Counter(names).most_common())
 
 
 def _mean_std(xs):
@@ -378,10 +369,7 @@ class Cell:
     task: str
     firsts: list               # per seed, None: no success within the iterations
     rates: list                # per seed
-
-    @property
-    def first_mean(self):
-        return _mean_std(self.firsts)[0]
+    limit: int = 40            # the run's iterations
 
     @property
     def never(self) -> int:
@@ -391,8 +379,6 @@ class Cell:
     def first_for_ranking(self) -> float:
         """Mean iterations to the first success, a run without one counted as iterations + 1."""
         return statistics.fmean(f if f is not None else self.limit + 1 for f in self.firsts)
-
-    limit: int = 40
 
     @property
     def rate_mean(self):
@@ -636,7 +622,7 @@ def claims(cfg: ExperimentConfig, cs: dict, preset: str) -> list[dict]:
 
 
 def _merge(tallies) -> dict:
-    return _tally(k for t in tallies for k, n in t.items() for _ in range(n))
+    return dict(sum((Counter(t) for t in tallies), Counter()).most_common())
 
 
 def _share(t: dict) -> str:
