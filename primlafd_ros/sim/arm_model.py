@@ -52,6 +52,8 @@ class MujocoArmModel:
                         position=d.site_xpos[self.site].copy(),
                         rotation=d.site_xmat[self.site].reshape(3, 3).copy(),
                         jacobian=self._jac.copy(),
+                        # a new array at each refresh, never written in place: the impedance law
+                        # memoises its gains on this object's identity
                         gravity=self._g.copy(), task_inertia=self._lambda)
 
     def task_inertia(self) -> np.ndarray:
