@@ -50,6 +50,24 @@ def test_real_demonstrations_give_parameters_inside_table_1_that_match_what_the_
     gaps = [d.position[a:b, 2] - d.target_position[a:b, 2] for d, (a, b) in ((d, segment(d)) for d in demos)]
     assert params.search_depth == pytest.approx(min(0.02, np.median([g.max() for g in gaps])))
     assert params.search_depth > 2 * np.median([np.median(g) for g in gaps])
+    # zeta: how far the peg had dropped when the person began pushing it in (they decide at 2 mm)
+    from primlafd_ros.core.demo_prior import push_start
+    drops = []
+    for d in demos:
+        touch, entry = segment(d)
+        push = push_start(d, entry)
+        assert push is not None and d.target_position[push, 2] < d.target_position[push - 1, 2] - 0.001
+        drops.append(d.position[touch, 2] - d.position[push - 1, 2])
+    assert params.search_exit_depth == pytest.approx(np.median(drops))
+    assert 0.002 <= params.search_exit_depth <= 0.0035 < params.search_depth
+    # one Lissajous figure in what a 20 s episode leaves after the person's approach and push
+    touch_s = np.median([segment(d)[0] / 10 for d in demos])
+    push_s = np.median([(len(d.position) - 1 - segment(d)[1]) / 10 for d in demos])
+    assert params.search_frequency == pytest.approx(1 / (20.0 - touch_s - push_s))
+    assert 0.05 < params.search_frequency < 0.08
+    assert params.yaw_frequency == pytest.approx(10 * params.search_frequency)     # n2/n1 of the box's middle
+    shorter, _ = estimate(demos, Parameterisation(SearchSpace.table1(), "feasible"), episode_time_limit=10.0)
+    assert shorter.search_frequency == pytest.approx(1 / (10.0 - touch_s - push_s))
     # the search covers where the holes were (seeds 10000+: within +-5 mm of the nominal pose)
     from primlafd_ros.core.demo_prior import COVERAGE
     from primlafd_ros.sim.perturbation import Perturbation
@@ -79,5 +97,12 @@ def test_demonstrations_without_contact_or_entry_are_refused_by_name():
     touching = DemoSignals(flat, np.tile([0, 0, 5.0], (n, 1)), flat, free.stiffness, flat)     # pressing, never in
     with pytest.raises(DemonstrationError, match="never goes 1 mm below"):
         estimate([touching], Parameterisation(SearchSpace.table1()))
+    # touched and went in, but the target never went down (no push to read): zeta from the middle
+    z_in = np.r_[np.zeros(10), np.linspace(0, -0.003, 20)]
+    pos = np.c_[np.zeros(n), np.zeros(n), z_in]
+    force = np.tile([0, 0, 5.0], (n, 1))
+    still = DemoSignals(pos, force, np.c_[np.zeros((n, 2)), np.full(n, -0.005)], free.stiffness, pos)
+    p, src = estimate([still], Parameterisation(SearchSpace.table1()))
+    assert src["search_exit_depth"] == "middle" and p.search_exit_depth == pytest.approx(p.search_depth / 2)
     with pytest.raises(DemonstrationError, match="no demonstrations"):
         estimate([], Parameterisation(SearchSpace.table1()))

@@ -21,11 +21,14 @@ Then, as medians over the demonstrations (maxima for the search extent):
 | insertion_stiffness_x, _y, _z, _yaw | the commanded stiffness after entry |
 | insertion_stiffness_roll, _pitch | the same torque as the person's at the robot's misalignment: k_demo x (the largest angle between the person's target and the peg after entry) / (the largest tilt of the seated peg in the robot's nominal hole frame). The person aims along the hole; the robot aims along its nominal frame and must yield to the hole's tilt, so it may press on the walls no harder than they did |
 
-The rest — contact_displacement (delta), search_frequency, yaw_frequency, search_exit_depth
-(zeta) — have no counterpart (a Lissajous figure, or the moment a person decides the peg is in,
-is not in the data): they take the middle of the optimiser's coordinates (:mod:`.parameterisation`;
-zeta = gamma / 2 there). Every value is clipped into Table 1, and the result says where each
-came from.
+| search_exit_depth (zeta)       | how far the peg had dropped below the touch height when the person stopped feeling and began to push it in (the first tick after touch at which their target goes down faster than ``PUSH_RATE``): the drop at which they decided it was in |
+| search_frequency (n1/T)        | the slowest sweep that completes one whole Lissajous figure in the time the episode leaves for the search: 1 / (episode time limit - the person's time to touch - their time from entry to the end). A faster sweep passes over the opening before the peg can drop in (measured: one figure per episode takes the printed shapes' demonstration start from 14-17 to 17-19 of 20) |
+| yaw_frequency (n2/T)           | as many yaw oscillations per Lissajous figure as at the middle of the box (n2/n1 = 10) |
+
+The rest — contact_displacement (delta) — has no counterpart (how far the robot's own
+alignment ends above the plate is not in the data): it takes the middle of the optimiser's
+coordinates (:mod:`.parameterisation`). Every value is clipped into Table 1, and the result says
+where each came from.
 """
 from __future__ import annotations
 
@@ -40,7 +43,10 @@ TOUCH_FORCE = 1.0      # N
 ENTRY_DROP = 0.001     # m
 TOUCH_WINDOW = 5       # ticks (0.5 s at 10 Hz)
 COVERAGE = 1.5         # search amplitude / largest hole offset seen in the demonstrations
-FROM_DEMONSTRATIONS = ("contact_force_threshold", "search_amplitude_x", "search_amplitude_y", "search_depth",
+PUSH_RATE = 0.005      # m/s: a target going down faster than this after touch is the person pushing in
+RATE_HZ = 10.0         # the demonstrations' tick rate
+FROM_DEMONSTRATIONS = ("contact_force_threshold", "search_amplitude_x", "search_amplitude_y", "search_frequency",
+                       "yaw_frequency", "search_depth", "search_exit_depth",
                        *[f"search_stiffness_{a}" for a in AXES], "insertion_depth",
                        *[f"insertion_stiffness_{a}" for a in AXES])
 
@@ -86,13 +92,23 @@ def in_nominal(position_in_hole: np.ndarray, hole_pose: np.ndarray, nominal_pose
     return (base - nominal_pose[:3, 3]) @ nominal_pose[:3, :3]
 
 
-def estimate(demos: Sequence[DemoSignals], coords, names: Sequence[str] | None = None) -> tuple[PrimitiveParams, dict]:
+def push_start(d: DemoSignals, entry: int) -> int | None:
+    """The first tick at or after entry at which the target goes down faster than ``PUSH_RATE``
+    (the person pushing the peg in), or None if it never does."""
+    down = np.flatnonzero(np.diff(d.target_position[entry:, 2]) < -PUSH_RATE / RATE_HZ)
+    return entry + int(down[0]) + 1 if len(down) else None
+
+
+def estimate(demos: Sequence[DemoSignals], coords, names: Sequence[str] | None = None,
+             episode_time_limit: float = 20.0) -> tuple[PrimitiveParams, dict]:
     """(parameters, {name: "demonstrations" | "middle"}) from the demonstrations; ``coords`` is
-    the optimiser's :class:`~.parameterisation.Parameterisation` (its middle fills the rest)."""
+    the optimiser's :class:`~.parameterisation.Parameterisation` (its middle fills the rest);
+    ``episode_time_limit`` (s) is the trials' (it sets the search frequency)."""
     if not demos:
         raise DemonstrationError("no demonstrations to read parameters from")
     names = names or [f"demonstration {i + 1}" for i in range(len(demos))]
-    rows = {"eta": [], "ax": [], "ay": [], "gamma": [], "k_search": [], "lam": [], "k_ins": [], "lag": [], "tilt": []}
+    rows = {"eta": [], "ax": [], "ay": [], "gamma": [], "k_search": [], "lam": [], "k_ins": [], "lag": [], "tilt": [],
+            "zeta": [], "t_touch": [], "t_push": []}
     for d, name in zip(demos, names):
         touch, entry = segment(d, name)
         z_touch = d.position[touch, 2]
@@ -103,6 +119,11 @@ def estimate(demos: Sequence[DemoSignals], coords, names: Sequence[str] | None =
         rows["k_search"].append(np.median(d.stiffness[touch:entry], axis=0))
         rows["lam"].append(np.max(z_touch - d.target_position[entry:, 2]))
         rows["k_ins"].append(np.median(d.stiffness[entry:], axis=0))
+        rows["t_touch"].append(touch / RATE_HZ)
+        rows["t_push"].append((len(d.position) - 1 - entry) / RATE_HZ)
+        push = push_start(d, entry)
+        if push is not None:
+            rows["zeta"].append(z_touch - d.position[push - 1, 2])
         if d.rotation is not None:
             rows["lag"].append(_angle(np.einsum("nji,njk->nik", d.target_rotation[entry:], d.rotation[entry:])).max())
             rows["tilt"].append(float(np.arccos(np.clip(abs(d.nominal_rotation[-1][2, 2]), 0.0, 1.0))))
@@ -117,12 +138,19 @@ def estimate(demos: Sequence[DemoSignals], coords, names: Sequence[str] | None =
         scale = max(rows["lag"]) / max(rows["tilt"])
         read["insertion_stiffness_roll"] = k_i[3] * min(1.0, scale)
         read["insertion_stiffness_pitch"] = k_i[4] * min(1.0, scale)
+    # one whole Lissajous figure in what the episode leaves after the person's approach and push
+    search_time = episode_time_limit - np.median(rows["t_touch"]) - np.median(rows["t_push"])
+    middle_ratio = values["yaw_frequency"] / values["search_frequency"] if values["search_frequency"] > 0 else 10.0
+    read["search_frequency"] = 1.0 / max(search_time, 1.0 / HIGH[NAMES.index("search_frequency")])
+    read["yaw_frequency"] = middle_ratio * read["search_frequency"]
     values.update({n: float(v) for n, v in read.items()})
-    values["search_exit_depth"] = values["search_depth"] / 2
+    values["search_exit_depth"] = float(np.median(rows["zeta"])) if rows["zeta"] else values["search_depth"] / 2
     box_lo, box_hi = np.array(coords.lo), np.array(coords.hi)
     clipped = {n: float(np.clip(values[n], max(LOW[i], box_lo[i]), min(HIGH[i], box_hi[i])))
                for i, n in enumerate(NAMES)}
     if clipped["search_exit_depth"] > clipped["search_depth"]:
         clipped["search_exit_depth"] = clipped["search_depth"]
     source = {n: ("demonstrations" if n in FROM_DEMONSTRATIONS else "middle") for n in NAMES}
+    if not rows["zeta"]:
+        source["search_exit_depth"] = "middle"       # nobody pushed: gamma / 2
     return PrimitiveParams(clipped), source
