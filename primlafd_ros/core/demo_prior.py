@@ -20,8 +20,7 @@ Then, as medians over the demonstrations (maxima for the search extent):
 | insertion_depth (lambda)       | how far below the touch height the target went after entry |
 | insertion_stiffness_x, _y, _z, _yaw | the commanded stiffness after entry |
 | insertion_stiffness_roll, _pitch | the same torque as the person's at the robot's misalignment: k_demo x (the largest angle between the person's target and the peg after entry) / (the largest tilt of the seated peg in the robot's nominal hole frame). The person aims along the hole; the robot aims along its nominal frame and must yield to the hole's tilt, so it may press on the walls no harder than they did |
-
-| search_exit_depth (zeta)       | how far the peg had dropped below the touch height when the person stopped feeling and began to push it in (the first tick after touch at which their target goes down faster than ``PUSH_RATE``): the drop at which they decided it was in |
+| search_exit_depth (zeta)       | how far the peg had dropped below the touch height when the person stopped feeling and began to push it in (the first tick from entry on at which their target goes down faster than ``PUSH_RATE``; ``search_depth / 2`` if it never does): the drop at which they decided it was in |
 | search_frequency (n1/T)        | the slowest sweep that completes one whole Lissajous figure in the time the episode leaves for the search: 1 / (episode time limit - the person's time to touch - their time from entry to the end). A faster sweep passes over the opening before the peg can drop in (measured: one figure per episode takes the printed shapes' demonstration start from 14-17 to 17-19 of 20) |
 | yaw_frequency (n2/T)           | as many yaw oscillations per Lissajous figure as at the middle of the box (n2/n1 = 10) |
 
