@@ -304,7 +304,8 @@ def cmd_graph(args) -> int:
     cfg = training_config(args)
     env = ros_environment()
     out = Path(args.out).expanduser().resolve()
-    logs = tempfile.mkdtemp(prefix="primlafd_graph_")
+    (out / "logs").mkdir(parents=True, exist_ok=True)
+    logs = tempfile.mkdtemp(prefix="graph_", dir=out / "logs")     # the nodes' logs stay with the run
     signal.signal(signal.SIGTERM, _interrupted)
     with Graph(log_dir=logs, env=env) as graph:
         start_training_graph(graph, cfg, out, args.space or "", args.model, args.demos, args.tasks_file or "")

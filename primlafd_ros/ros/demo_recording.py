@@ -21,7 +21,8 @@ def record_demonstrations(task: str, n: int, out_dir: str | Path, first_seed: in
                           tasks_file: str = "", max_attempts: int | None = None, progress=print) -> list[dict]:
     out = Path(out_dir).expanduser().resolve()
     out.mkdir(parents=True, exist_ok=True)
-    logs = tempfile.mkdtemp(prefix="primlafd_demos_")
+    (out / "logs").mkdir(exist_ok=True)
+    logs = tempfile.mkdtemp(prefix="demos_", dir=out / "logs")    # the nodes' logs stay with the bags
     done, attempt = [], 0
     common = {"task": task, "tasks_file": tasks_file}
     with Graph(log_dir=logs) as g, RosClient() as c:

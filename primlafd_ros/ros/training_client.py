@@ -82,7 +82,8 @@ def train_over_graph(config: TrainingConfig, out: str | Path, space: str = "", m
         from .demo_recording import record_demonstrations
         record_demonstrations(config.task, N_DEMONSTRATIONS, out / "demos", tasks_file=tasks_file,
                               progress=lambda row: None)
-    logs = tempfile.mkdtemp(prefix="primlafd_train_")
+    (out / "logs").mkdir(parents=True, exist_ok=True)
+    logs = tempfile.mkdtemp(prefix="train_", dir=out / "logs")    # the nodes' logs stay with the run
     with Graph(log_dir=logs) as graph, RosClient() as client:
         start_training_graph(graph, config, out, space, model, demos, tasks_file)
         client.wait_for_services(["/optimizer/start_training"], 30)
