@@ -11,6 +11,11 @@ the whole Table-1 space (``benchmarks/learning.py``, same seeds). Rows are appen
         --out results/bench_transfer.jsonl --runs /tmp/primlafd_bench_transfer
     .venv/bin/python benchmarks/transfer.py --table results/bench_transfer.jsonl \\
         --baseline results/bench_learning.jsonl
+
+``--set FIELD=VALUE`` overrides a field of the default configuration in every transfer run (e.g.
+``initial_design=random``, to compare iterations to a first success without the demonstration
+start, against ``benchmarks/learning.py --set initial_design=random``); ``--label`` names such a
+configuration in the rows, and ``--table --label L --baseline-label M`` compares like with like.
 """
 from __future__ import annotations
 
@@ -29,6 +34,9 @@ from primlafd_ros.core.tasks import TaskLibrary  # noqa: E402
 from primlafd_ros.core.transfer import load_library, transferred_space  # noqa: E402
 from primlafd_ros.demonstrations import record_demonstrations_in_process  # noqa: E402
 from primlafd_ros.training import N_DEMONSTRATIONS, train_in_process  # noqa: E402
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from learning import _value  # noqa: E402
 
 
 def _rows(path):
@@ -51,14 +59,20 @@ def main() -> int:
     ap.add_argument("--out", default="results/bench_transfer.jsonl")
     ap.add_argument("--table", default=None)
     ap.add_argument("--baseline", default="results/bench_learning.jsonl", help="rows of learning in Table 1")
+    ap.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE", help="override a default field")
+    ap.add_argument("--label", default="default", help="the configuration's name in the rows")
+    ap.add_argument("--baseline-label", default="default", help="the Table-1 rows to compare with (--table)")
     args = ap.parse_args()
     if args.table:
-        print(table(_rows(args.table), _rows(args.baseline)))
+        rows = [r for r in _rows(args.table) if r.get("label", "default") == args.label]
+        print(table(rows, _rows(args.baseline), args.baseline_label))
         return 0
+    overrides = {k: _value(v) for k, v in (kv.split("=", 1) for kv in args.set)}
     skills = load_library(args.library)
     lib = TaskLibrary.load()
     tasks = lib.names() if args.tasks == "all" else args.tasks.split(",")
-    done = {(r["task"], r["method"], r["seed"]) for r in _rows(args.out)}
+    done = {(r["task"], r["method"], r["seed"]) for r in _rows(args.out) if r.get("label", "default") == args.label}
+    tag = "" if args.label == "default" else args.label.replace(" ", "_").replace("=", "-") + "_"
     for task in tasks:
         demos = Path(args.demos) / task / "demos"
         if not sorted(demos.glob("*.mcap")):
@@ -68,11 +82,11 @@ def main() -> int:
             for seed in (int(s) for s in args.seeds.split(",")):
                 if (task, method, seed) in done:
                     continue
-                cfg = TrainingConfig(task=task, iterations=args.iterations, seed=seed)
+                cfg = TrainingConfig(task=task, iterations=args.iterations, seed=seed, **overrides)
                 t = time.perf_counter()
-                s = train_in_process(cfg, Path(args.runs) / task / f"{method}_seed{seed}", space=space,
+                s = train_in_process(cfg, Path(args.runs) / task / f"{tag}{method}_seed{seed}", space=space,
                                      demos=str(demos), workers=args.workers)
-                row = {"task": task, "method": method, "seed": seed, "L": args.L,
+                row = {"label": args.label, "overrides": overrides, "task": task, "method": method, "seed": seed, "L": args.L,
                        "source_tasks": [sk.task for sk, _ in chosen],
                        "distances": [round(d, 4) for _, d in chosen],
                        "first_success_iteration": s["first_success_iteration"],
@@ -85,8 +99,8 @@ def main() -> int:
     return 0
 
 
-def table(rows, baseline) -> str:
-    base = {(r["task"], r["seed"]): r for r in baseline if r["label"] == "default"}
+def table(rows, baseline, baseline_label: str = "default") -> str:
+    base = {(r["task"], r["seed"]): r for r in baseline if r["label"] == baseline_label}
     lines = ["| task | similar tasks (full, L=3) | Table 1: first / eval | full: first / eval | nosim: first / eval |",
              "|---|---|---|---|---|"]
     for task in dict.fromkeys(r["task"] for r in rows):
