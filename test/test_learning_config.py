@@ -177,7 +177,7 @@ def test_a_killed_training_resumes_to_the_same_proposals_with_either_preset(pres
 
 def test_model_selection_names_the_skill_by_the_gp_mean_and_evaluates_that_one(tmp_path):
     cfg = TrainingConfig(task="round", objective="time", iterations=8, evaluation_trials=2, initial_points=4,
-                         initial_design="random")
+                         initial_design="random", selection="model")
     Training(cfg, TimeObjective(), SyntheticTrials(), tmp_path).run()
     h = json.loads((tmp_path / "history.json").read_text())
     ev = json.loads((tmp_path / "evaluation.json").read_text())
@@ -207,3 +207,50 @@ def test_retest_iterations_rerun_the_incumbent_and_resume_to_the_same_runs(tmp_p
         TrainingConfig(task="round", iterations=8, retest_iterations=8)
     with pytest.raises(ValueError, match="selection 'model'"):
         TrainingConfig.preset("paper", task="round", retest_iterations=2)
+
+
+def _told(values, noise, seed=0):
+    """A trust-region optimiser told 30 points around the centre of the cube as its proposals
+    are (a few coordinates of the start moved at a time), the first (the 'start') at u = 0.5 on
+    every axis; objective = values(u) + noise."""
+    rng = np.random.default_rng(seed)
+    opt = TrustRegionOptimizer(Parameterisation(SearchSpace.table1(), "feasible"), seed=seed, initial_points=3)
+    us = [np.full(len(NAMES), 0.5)]
+    for _ in range(29):
+        u = np.full(len(NAMES), 0.5)
+        moved = rng.choice(len(NAMES), 5, replace=False)
+        u[moved] += rng.uniform(-0.2, 0.2, 5)
+        us.append(u)
+    for u in us:
+        p = opt.coords.from_unit(u)
+        opt.tell(p, float(values(np.asarray(opt.coords.to_unit(p))) + noise * rng.normal()))
+    return opt
+
+
+def test_confident_selection_keeps_the_start_against_noise_and_leaves_it_for_a_clear_improvement():
+    flat = _told(lambda u: 0.0, noise=1.0)
+    assert flat.recommend_over(0) == 0                       # nothing beats the start: keep it
+    assert flat.recommend() != 0                             # the best GP mean alone picks a lucky one
+    slope = _told(lambda u: 30.0 * (u[0] - 0.5), noise=1.0)  # a clear, consistent improvement along x
+    best = slope.recommend_over(0)
+    assert best != 0 and slope.X[best][0] > 0.55
+    assert slope.recommend_over(0, confidence=1e6) == 0      # unless the bar is out of reach
+
+
+def test_confident_selection_is_the_default_and_names_the_start_when_trials_are_pure_noise(tmp_path):
+    assert TrainingConfig(task="round").selection == "confident" == PRESETS["default"]["selection"]
+
+    class CoinFlips:            # every parameter set succeeds with probability 1/2: nothing to learn
+        def __call__(self, jobs):
+            from primlafd_ros.core.bo import TrialOutcome
+            return [TrialOutcome(success=bool(j.seed % 2), duration_s=10.0 if j.seed % 2 else 20.0,
+                                 termination="seated" if j.seed % 2 else "time_limit") for j in jobs]
+
+    cfg = TrainingConfig(task="round", objective="time", iterations=12, evaluation_trials=2, initial_points=4)
+    Training(cfg, TimeObjective(), CoinFlips(), tmp_path, initial_params=PrimitiveParams.mid_range()).run()
+    h = json.loads((tmp_path / "history.json").read_text())
+    ev = json.loads((tmp_path / "evaluation.json").read_text())
+    assert h["selected_iteration"] == 1 == ev["selected_iteration"] and ev["selection"] == "confident"
+    assert ev["params"] == pytest.approx(PrimitiveParams.mid_range().as_dict())
+    with pytest.raises(ValueError, match="selection 'confident' needs optimizer 'trust_region'"):
+        TrainingConfig(task="round", optimizer="gp", initial_design="random")

@@ -11,8 +11,10 @@
   vs random 1.04-1.30, 4 seeds) while the isotropic kernel reached 0.38-0.60. It *maximises* J:
   skopt minimises, so it is told -J.
 * :class:`Training` — N iterations x T trials: an iteration's objective is the mean J over its T
-  trials, each on a freshly sampled hole pose (:mod:`.seeds`); the learned skill is the iterate
-  with the best J, then evaluated on fresh poses. The trials themselves are run by a callable
+  trials, each on a freshly sampled hole pose (:mod:`.seeds`); the learned skill is chosen by
+  ``selection`` (the paper's: the iterate with the best J; the default: the demonstration start
+  unless the GP is sure an iterate beats it, :meth:`.TrustRegionOptimizer.recommend_over`), then
+  evaluated on fresh poses. The trials themselves are run by a callable
   (in-process or over the node graph), so this loop is the same for both. The history is JSON,
   written atomically after every iteration; a run resumes from it with no trial lost or repeated
   (an interrupted iteration is run again from its start, its trials were never recorded).
@@ -41,11 +43,11 @@ OPTIMIZERS = ("trust_region", "gp")
 #: named learning configurations: ``default`` is the product's, ``paper`` the paper-faithful one
 PRESETS = {
     "default": {"optimizer": "trust_region", "parameterisation": "feasible", "progress": True,
-                "initial_design": "demonstrations", "selection": "model"},
+                "initial_design": "demonstrations", "selection": "confident"},
     "paper": {"optimizer": "gp", "parameterisation": "linear", "progress": False, "initial_design": "random",
               "selection": "best_objective"},
 }
-SELECTIONS = ("model", "best_objective")
+SELECTIONS = ("confident", "model", "best_objective")
 INITIAL_DESIGNS = ("demonstrations", "random")
 
 
@@ -120,7 +122,8 @@ class TrainingConfig:
     parameterisation: str = "feasible"    # core.parameterisation: feasible (warped) or linear (paper)
     progress: bool = True                 # LfD progress terms (core.objectives); off in the paper
     initial_design: str = "demonstrations"  # start at parameters read off the demos (core.demo_prior), or random
-    selection: str = "model"              # the skill: the iterate of best GP mean, or of best J (paper)
+    selection: str = "confident"          # the skill: the start unless the GP is sure an iterate beats it,
+                                          # the iterate of best GP mean ("model"), or of best J (paper)
     region: float = 0.4                   # trust region: initial side in the unit cube (core.trust_region)
     perturbed_dims: float = 5.0           # trust region: coordinates moved per candidate, on average
     retest_iterations: int = 0            # the last N iterations re-run the incumbent (best GP mean) instead of asking
@@ -162,13 +165,13 @@ class TrainingConfig:
                              f"{self.region!r}, {self.perturbed_dims!r}")
         if self.selection not in SELECTIONS:
             raise ValueError(f"unknown selection {self.selection!r}; use one of {', '.join(SELECTIONS)}")
-        if self.selection == "model" and self.optimizer != "trust_region":
-            raise ValueError("selection 'model' needs optimizer 'trust_region'")
+        if self.selection in ("model", "confident") and self.optimizer != "trust_region":
+            raise ValueError(f"selection {self.selection!r} needs optimizer 'trust_region'")
         r = self.retest_iterations
         if isinstance(r, bool) or not isinstance(r, int) or not 0 <= r < self.iterations:
             raise ValueError(f"retest_iterations must be an integer in [0, iterations), got {r!r}")
-        if r and self.selection != "model":
-            raise ValueError("retest_iterations needs selection 'model' (the incumbent is the best GP mean)")
+        if r and self.selection == "best_objective":
+            raise ValueError("retest_iterations needs selection 'model' or 'confident' (the incumbent is the best GP mean)")
         if not isinstance(self.progress, bool):
             raise ValueError(f"progress must be true or false, got {self.progress!r}")
         check_run_seed(self.seed)
@@ -316,7 +319,11 @@ class Training:
             self._save(h)
             self.progress(self._event(h, "training"))
         if h["status"] == "running" and h["iterations"]:
-            if cfg.selection == "model":
+            if cfg.selection == "confident":
+                # against the demonstration start (iteration 1) where there is one, else the best GP mean
+                start = self.initial_params is not None and cfg.initial_design == "demonstrations"
+                h["selected_iteration"] = opt.recommend_over(0 if start else opt.recommend()) + 1
+            elif cfg.selection == "model":
                 h["selected_iteration"] = opt.recommend() + 1
             else:
                 h["selected_iteration"] = h["best_iteration"]

@@ -23,6 +23,12 @@ a hypercube *trust region* centred on the best point so far, sized in the unit c
   point (seen: 20 near-identical proposals in a row), so here the region keeps a floor of 0.1
   and shrinks only after 10 failures in a row.
 
+The skill at the end (``recommend_over``, the default's ``selection: confident``): the told
+point whose improvement over the start the GP is surest of, by ``CONFIDENCE`` = 2 posterior sd
+of the noise-free difference; the start itself unless one clears that. Two trials per point on
+fresh poses cannot tell a 90 % from a 60 % configuration, and the best GP mean alone named
+skills below their own start (benchmarks: 339 vs 367 of 480 evaluation trials).
+
 Deterministic for a seed: replaying the same ask/tell sequence proposes the same points (a
 resumed training relies on it).
 """
@@ -33,6 +39,9 @@ import math
 import numpy as np
 
 from .params import PrimitiveParams
+
+#: sd of the posterior improvement by which an iterate must beat the start to be named the skill
+CONFIDENCE = 2.0
 
 
 class TrustRegionOptimizer:
@@ -101,6 +110,22 @@ class TrustRegionOptimizer:
         X, y = np.array(self.X), np.array(self.y)
         return int(np.argmax(self._fit(X, y).predict(X)))
 
+    def recommend_over(self, reference: int = 0, confidence: float = CONFIDENCE) -> int:
+        """Index of the told point whose improvement over told point ``reference`` (the
+        demonstration start) the GP is surest of: the largest lower bound
+        mu(x) - mu(x_ref) - ``confidence`` sd(f(x) - f(x_ref)) of the noise-free objective's
+        posterior; ``reference`` itself (bound 0) unless some point's bound is positive. A
+        neighbour that looks better by a lucky pair of trials does not displace the start."""
+        X, y = np.array(self.X), np.array(self.y)
+        gp = self._fit(X, y)
+        mean = gp.predict(X)
+        var, cov_ref = _latent_cov(gp, X, X[reference])
+        sd = np.sqrt(np.maximum(var + var[reference] - 2.0 * cov_ref, 0.0))
+        bound = mean - mean[reference] - confidence * sd
+        bound[reference] = 0.0
+        best = int(np.argmax(bound))
+        return best if bound[best] > 0.0 else int(reference)
+
     def tell(self, params: PrimitiveParams, objective: float) -> None:
         if not math.isfinite(objective):
             raise ValueError(f"objective must be finite, got {objective}")
@@ -134,6 +159,18 @@ class TrustRegionOptimizer:
             warnings.simplefilter("ignore", ConvergenceWarning)
             gp.fit(X, y)
         return gp
+
+
+def _latent_cov(gp, X: np.ndarray, x_ref: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Posterior variance of the noise-free objective at each row of X and its covariance with
+    the objective at x_ref (the fitted white-noise term left out), in the objective's units."""
+    from scipy.linalg import solve_triangular
+    signal = gp.kernel_.k1                       # ConstantKernel * Matern; k2 is the noise
+    xs = np.vstack([X, x_ref[None]])
+    v = solve_triangular(gp.L_, signal(gp.X_train_, xs), lower=True)
+    post = signal(xs) - v.T @ v
+    scale = float(np.atleast_1d(gp._y_train_std)[0]) ** 2
+    return np.diag(post)[:-1] * scale, post[:-1, -1] * scale
 
 
 def _norm_pdf(z: np.ndarray) -> np.ndarray:
