@@ -75,7 +75,7 @@ def main() -> int:
     tag = label.replace(" ", "_").replace("=", "-")
     for task in tasks:
         demos = runs / task / "demos"
-        if not sorted(demos.glob("*.mcap")):
+        if len(sorted(demos.glob("*.mcap"))) < N_DEMONSTRATIONS:        # none, or a recording cut short
             record_demonstrations_in_process(task, N_DEMONSTRATIONS, demos)
         for seed in (int(s) for s in args.seeds.split(",")):
             if (label, task, args.objective, seed, args.iterations) in done:

@@ -75,7 +75,7 @@ def main() -> int:
     tag = "" if args.label == "default" else args.label.replace(" ", "_").replace("=", "-") + "_"
     for task in tasks:
         demos = Path(args.demos) / task / "demos"
-        if not sorted(demos.glob("*.mcap")):
+        if len(sorted(demos.glob("*.mcap"))) < N_DEMONSTRATIONS:        # none, or a recording cut short
             record_demonstrations_in_process(task, N_DEMONSTRATIONS, demos)
         for method in args.methods.split(","):
             space, chosen = transferred_space(method, lib[task].hole, skills, args.L, exclude=task)

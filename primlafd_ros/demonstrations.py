@@ -1,10 +1,13 @@
 """Demonstrations recorded in-process: the simulated person (``core.demonstrator``) driven by the
 same runner, controller and simulator as an in-process trial, one MCAP bag each with the
 topics the node graph records (``ros/episode_bag.py``), so ingestion reads both alike. Hole
-poses use the demonstration seeds (``core.seeds``); a demonstration that fails is dropped.
+poses use the demonstration seeds (``core.seeds``); a demonstration that fails is dropped. Each
+bag is written as ``NAME.mcap.part`` and renamed when it is complete, so a recording killed
+half-way leaves complete bags only.
 Over the node graph the same is done by ``ros/demo_recording.py``."""
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 from .core.demonstrator import Demonstrator
@@ -18,23 +21,27 @@ def record_demonstrations_in_process(task: str, n: int, out_dir: str | Path, fir
     out = Path(out_dir).expanduser().resolve()
     out.mkdir(parents=True, exist_ok=True)
     runner = worker_runner(tasks_file)
+    for stale in out.glob("*.mcap.part"):          # left by a recording that was killed
+        stale.unlink()
     done, attempt = [], 0
     while len(done) < n and attempt < (max_attempts or 2 * n):
         seed, person = first_seed + attempt, attempt
         path = out / f"{task}_demo_{len(done):02d}.mcap"
-        bag = EpisodeBag(path, runner.sim.joint_names, full_rate=False)
+        part = path.with_name(path.name + ".part")
+        bag = EpisodeBag(part, runner.sim.joint_names, full_rate=False)
         try:
             r = runner.run(task, None, seed, record=False, on_step=bag,
                            skill=lambda info, hole, person=person: Demonstrator(info.task, hole, person))
         finally:
             info = bag.close()
         attempt += 1
-        row = {"bag": info["path"], "seed": seed, "success": r.success, "duration_s": round(r.duration_s, 3),
+        row = {"bag": str(path), "seed": seed, "success": r.success, "duration_s": round(r.duration_s, 3),
                "messages": info["messages"], "wall_s": round(r.wall_s, 2)}
         if r.success:
+            os.replace(part, path)
             done.append(row)
         else:
-            path.unlink(missing_ok=True)
+            part.unlink(missing_ok=True)
         if progress:
             progress(row)
     if len(done) < n:

@@ -35,12 +35,18 @@ def make_objective(config: TrainingConfig, out_dir: str | Path, model: str | Non
                              "as the model, or --initial-design random")
         if not demos:
             demos = out / "demos"
-            if not sorted(Path(demos).glob("*.mcap")):
+            # ours to record: again (the same bags: the person and the seeds are fixed) if a
+            # recording was cut short
+            have = sorted(Path(demos).glob("*.mcap"))
+            if len(have) < N_DEMONSTRATIONS:
                 if record is None:
                     from .demonstrations import record_demonstrations_in_process
                     record_demonstrations_in_process(config.task, N_DEMONSTRATIONS, demos, tasks_file=tasks_file)
-                else:
+                elif not have:
                     record(config.task, N_DEMONSTRATIONS, demos)
+                else:
+                    raise ValueError(f"{demos} holds {len(have)} of {N_DEMONSTRATIONS} demonstrations (a recording "
+                                     "cut short?): remove the folder to record them again, or pass --demos DIR")
         from .ingestion import load_demonstrations
         trajectories = load_demonstrations(demos)
         provenance.update({"demonstrations": str(demos), "n_demonstrations": len(trajectories)})

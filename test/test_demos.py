@@ -58,3 +58,32 @@ def test_demonstrations_record_ingest_and_fit(tmp_path):
     assert r.returncode == 0, r.stderr
     scored = json.loads(r.stdout)
     assert scored["success"] is True and np.isfinite(scored["objective"])
+
+
+def test_a_recording_killed_half_way_leaves_only_complete_bags_and_records_the_same_again(tmp_path):
+    import signal
+    import time
+    from primlafd_ros.bags import BagReader
+    from primlafd_ros.demonstrations import record_demonstrations_in_process
+    from primlafd_ros.ingestion import load_trajectory
+    cut = tmp_path / "cut"
+    proc = subprocess.Popen([sys.executable, "-c", "from primlafd_ros.demonstrations import "
+                             f"record_demonstrations_in_process as r; r('round', 10, {str(cut)!r})"])
+    try:
+        deadline = time.monotonic() + 120
+        while len(list(cut.glob("*.mcap"))) < 1 and time.monotonic() < deadline:
+            time.sleep(0.05)
+        time.sleep(0.5)                              # part-way through the next bag
+    finally:
+        proc.send_signal(signal.SIGKILL)
+        proc.wait()
+    bags = sorted(cut.glob("*.mcap"))
+    assert 1 <= len(bags) < 10
+    for b in bags:                                   # every .mcap is complete (readable with its summary)
+        BagReader(b).topics()
+    rows = record_demonstrations_in_process("round", 2, cut)
+    assert not list(cut.glob("*.part")) and len(rows) == 2
+    ref = tmp_path / "ref"
+    record_demonstrations_in_process("round", 2, ref)
+    for a, b in zip(sorted(cut.glob("*.mcap"))[:2], sorted(ref.glob("*.mcap"))):
+        np.testing.assert_array_equal(load_trajectory(a).states(), load_trajectory(b).states())
