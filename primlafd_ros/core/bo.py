@@ -320,9 +320,10 @@ class Training:
             self.progress(self._event(h, "training"))
         if h["status"] == "running" and h["iterations"]:
             if cfg.selection == "confident":
-                # against the demonstration start (iteration 1) where there is one, else the best GP mean
+                # against the demonstration start (iteration 1); with no start nothing can beat the
+                # best GP mean by a margin, so that is the skill
                 start = self.initial_params is not None and cfg.initial_design == "demonstrations"
-                h["selected_iteration"] = opt.recommend_over(0 if start else opt.recommend()) + 1
+                h["selected_iteration"] = (opt.recommend_over(0) if start else opt.recommend()) + 1
             elif cfg.selection == "model":
                 h["selected_iteration"] = opt.recommend() + 1
             else:
