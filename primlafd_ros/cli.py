@@ -306,7 +306,10 @@ def cmd_graph(args) -> int:
     out = Path(args.out).expanduser().resolve()
     (out / "logs").mkdir(parents=True, exist_ok=True)
     logs = tempfile.mkdtemp(prefix="graph_", dir=out / "logs")     # the nodes' logs stay with the run
+    # SIGTERM and SIGINT stop the graph, also when SIGINT arrives ignored from the parent (a
+    # script's background job): like `ros2 launch`, the supervisor always answers Ctrl-C
     signal.signal(signal.SIGTERM, _interrupted)
+    signal.signal(signal.SIGINT, _interrupted)
     with Graph(log_dir=logs, env=env) as graph:
         start_training_graph(graph, cfg, out, args.space or "", args.model, args.demos, args.tasks_file or "")
         print(f"graph for task {cfg.task}: {', '.join(f'{n.name} (pid {n.pid})' for n in graph.nodes)}\n"

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import os
 import random
+import signal
 import sys
 import time
 from pathlib import Path
@@ -18,6 +19,12 @@ os.environ.setdefault("ROS_DOMAIN_ID", str(random.Random(os.getpid() ^ int(time.
 # `ros2 run` finds packages through AMENT_PREFIX_PATH; the venv is this package's prefix.
 os.environ["AMENT_PREFIX_PATH"] = os.pathsep.join(
     p for p in [sys.prefix, os.environ.get("AMENT_PREFIX_PATH", "")] if p)
+
+# The tests send SIGINT as a terminal's Ctrl-C would. A suite started as a script's background job
+# inherits SIGINT *ignored*, and so would every CLI it starts (Python keeps an ignored SIGINT):
+# restore the terminal's disposition, so the children see Ctrl-C as a user's shell delivers it.
+if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
+    signal.signal(signal.SIGINT, signal.default_int_handler)
 
 REPO = Path(__file__).resolve().parent.parent
 _DOMAINS = iter(range(10_000))

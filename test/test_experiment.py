@@ -162,7 +162,6 @@ def _alive(pid: int) -> bool:
     return state != "Z"
 
 
-@pytest.mark.xfail(reason="third session: passes alone, fails inside the full suite (SIGINT seems not to reach or stop the child; not yet found why, see the issue 6 note) - under investigation", strict=False)
 def test_an_interrupted_experiment_stops_its_workers_and_resumes(tmp_path):
     import signal
     import subprocess

@@ -21,11 +21,18 @@ def _children(pid: int) -> list[int]:
     return [int(x) for x in out.split()]
 
 
-@pytest.mark.xfail(reason="third session: passes alone, fails inside the full suite (SIGINT seems not to reach or stop the child; not yet found why, see the issue 6 note) - under investigation", strict=False)
-def test_graph_starts_the_training_nodes_and_ctrl_c_stops_them_all(tmp_path, ros_client):
+def _ignore_sigint():
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+@pytest.mark.parametrize("inherited_sigint", ["default", "ignored"])
+def test_graph_starts_the_training_nodes_and_ctrl_c_stops_them_all(tmp_path, ros_client, inherited_sigint):
+    """Also when started with SIGINT ignored (a script's background job): like `ros2 launch`, the
+    graph answers SIGINT itself."""
     proc = subprocess.Popen([sys.executable, "-m", "primlafd_ros.cli", "graph", "--task", "rectangle",
                              "--objective", "time", "--out", str(tmp_path / "runs")],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=REPO)
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=REPO,
+                            preexec_fn=_ignore_sigint if inherited_sigint == "ignored" else None)
     try:
         first = proc.stdout.readline()
         assert first.startswith("graph for task rectangle"), first + proc.stderr.read()
