@@ -10,6 +10,10 @@ PY=${PYTHON:-python3}
 [ -x .venv/bin/python ] || "$PY" -m venv .venv
 # pinned versions that work together (constraints.txt); ROS 2 Jazzy rclpy + Fast DDS from PyPI
 .venv/bin/python -m pip install --quiet --disable-pip-version-check -c constraints.txt ".[ros,test]"
+# the compiled impedance law also next to the sources, for what runs from the checkout (the tests,
+# the nodes they start); optional like in the install: without a C compiler the numpy law serves
+.venv/bin/python setup.py --quiet build_ext --inplace >/dev/null 2>&1 \
+  || echo "bootstrap: no C compiler? the impedance law runs in numpy (slower; see BENCHMARKS.md)"
 # DDS stays on this machine, in its own domain, unless the caller says otherwise
 export ROS_AUTOMATIC_DISCOVERY_RANGE=${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST}
 export ROS_DOMAIN_ID=${ROS_DOMAIN_ID:-$(( (RANDOM % 100) + 1 ))}

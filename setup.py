@@ -8,7 +8,7 @@ script directories); the ``primlafd`` CLI is an ordinary console script.
 import os
 from glob import glob
 
-from setuptools import find_packages, setup
+from setuptools import Extension, find_packages, setup
 
 PACKAGE = "primlafd_ros"
 NODES = ["mujoco_bridge", "impedance_controller", "primitive_policy", "bag_recorder", "bag_player", "demonstrator",
@@ -68,6 +68,10 @@ setup(
         "ros": ["ros-jazzy-rclpy[fastrtps]", "ros-jazzy-common-interfaces", "ros-jazzy-std-srvs"],
         "test": ["pytest>=8", "rosbags>=0.10"],
     },
+    # the impedance law's 1 kHz arithmetic in C (primlafd_ros.compiled_law); optional: without a
+    # C compiler the install goes on and the numpy law serves
+    ext_modules=[Extension(f"{PACKAGE}._impedance", [f"{PACKAGE}/_impedance.c"], optional=True,
+                           extra_compile_args=["-O2"])],
     entry_points={"console_scripts": ["primlafd = primlafd_ros.cli:main"]},
     zip_safe=False,
 )

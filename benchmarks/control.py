@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import statistics
 import sys
 import time
@@ -21,6 +22,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
+from primlafd_ros import compiled_law  # noqa: E402
 from primlafd_ros.core.params import PrimitiveParams  # noqa: E402
 from primlafd_ros.core.tasks import TaskLibrary  # noqa: E402
 from primlafd_ros.episode import EpisodeRunner  # noqa: E402
@@ -28,16 +30,35 @@ from primlafd_ros.resources import config_path  # noqa: E402
 from primlafd_ros.sim.bench import controller_cost  # noqa: E402
 
 
-def in_process(tasks, seeds):
+LAWS = {"compiled": "1", "numpy": "0"}     # PRIMLAFD_COMPILED_LAW for each (primlafd_ros.compiled_law)
+
+
+def _law(name: str) -> str:
+    os.environ["PRIMLAFD_COMPILED_LAW"] = LAWS[name]
+    if name == "compiled" and not compiled_law.available():
+        raise SystemExit("the compiled law is not built: reinstall (./bootstrap.sh) with a C compiler")
+    return name
+
+
+def in_process(tasks, seeds, laws):
+    """Per task and law: episodes with the two laws interleaved seed by seed (same machine
+    state for both), median real-time factor."""
     runner = EpisodeRunner()
     rows = []
     for t in tasks:
         p = PrimitiveParams.load(config_path("expert_params.yaml"), key=t)
-        res = [runner.run(t, p, s, record=False) for s in seeds]
-        rows.append({"task": t, "rtf_median": round(statistics.median(r.rtf for r in res), 1),
-                     "episode_sim_s_median": round(statistics.median(r.sim_s for r in res), 1),
-                     "successes": sum(r.success for r in res), "trials": len(res)})
-        print(json.dumps(rows[-1]), flush=True)
+        res = {law: [] for law in laws}
+        for s in seeds:
+            for law in laws:
+                _law(law)
+                res[law].append(runner.run(t, p, s, record=False))
+        for law in laws:
+            rs = res[law]
+            rows.append({"task": t, "law": law, "rtf_median": round(statistics.median(r.rtf for r in rs), 1),
+                         "episode_sim_s_median": round(statistics.median(r.sim_s for r in rs), 1),
+                         "us_per_step_median": round(statistics.median(1e6 * r.wall_s / (r.sim_s / 1e-3) for r in rs), 1),
+                         "successes": sum(r.success for r in rs), "trials": len(rs)})
+            print(json.dumps(rows[-1]), flush=True)
     return rows
 
 
@@ -85,12 +106,18 @@ def main():
     ap.add_argument("--seconds-realtime", type=float, default=60.0)
     ap.add_argument("--out", default=None)
     ap.add_argument("--skip-ros", action="store_true")
+    ap.add_argument("--laws", default="compiled,numpy", help="impedance laws to time, interleaved")
+    ap.add_argument("--tasks", default="all")
     a = ap.parse_args()
-    tasks = TaskLibrary.load().names()
-    report = {"in_process": in_process(tasks, range(5)),
-              "controller_cost": [controller_cost(t) for t in tasks]}
-    for row in report["controller_cost"]:
-        print(json.dumps(row), flush=True)
+    laws = a.laws.split(",")
+    tasks = TaskLibrary.load().names() if a.tasks == "all" else a.tasks.split(",")
+    report = {"in_process": in_process(tasks, range(5), laws), "controller_cost": []}
+    for t in tasks:
+        for law in laws:
+            _law(law)
+            report["controller_cost"].append({**controller_cost(t), "law": law})
+            print(json.dumps(report["controller_cost"][-1]), flush=True)
+    _law(laws[0])
     if not a.skip_ros:
         report["ros_lockstep"] = ros_lockstep()
         report["ros_realtime"] = ros_realtime(a.seconds_realtime)

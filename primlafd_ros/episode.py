@@ -11,7 +11,8 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
-from .core.impedance import ImpedanceController, SupervisedController, Target
+from .compiled_law import impedance_controller
+from .core.impedance import SupervisedController, Target
 from .core.params import PrimitiveParams
 from .core.transforms import quaternion_from_matrix
 from .core.primitives import K_MAX, Observation, InsertionPolicy, PolicyConfig
@@ -20,8 +21,9 @@ from .sim.simulator import RobotState, Simulator
 
 
 def make_controller(torque_limit, watchdog_timeout: float = 0.5) -> SupervisedController:
-    """The product's controller: eq. 2 with stiffness clamped to k_max (Table-1 maxima)."""
-    return SupervisedController(ImpedanceController(K_MAX, torque_limit), K_MAX, watchdog_timeout)
+    """The product's controller: eq. 2 with stiffness clamped to k_max (Table-1 maxima), its
+    1 kHz arithmetic compiled where the extension was built (:mod:`.compiled_law`)."""
+    return SupervisedController(impedance_controller(K_MAX, torque_limit), K_MAX, watchdog_timeout)
 
 
 @dataclass

@@ -117,3 +117,81 @@ def test_torque_limits_are_respected():
     law = ImpedanceController(K_MAX, [5.0] * 6)
     tau = law.update(_state(), Target(np.array([10.0, 0, 0]), np.eye(3)), K_MAX)
     assert np.abs(tau).max() <= 5.0
+
+
+def _rotation(v):
+    th = float(np.linalg.norm(v))
+    k = np.asarray(v) / th
+    kx = np.array([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]])
+    return np.eye(3) + np.sin(th) * kx + (1 - np.cos(th)) * kx @ kx
+
+
+def test_compiled_law_is_built_and_used_where_a_compiler_exists():
+    import shutil
+    from primlafd_ros import compiled_law
+    if not (shutil.which("cc") or shutil.which("gcc")):
+        pytest.skip("no C compiler here: the numpy law serves")
+    assert compiled_law._impedance is not None, "primlafd_ros._impedance not built: run ./bootstrap.sh"
+    assert isinstance(make_controller(np.ones(6)).law, compiled_law.CompiledImpedanceController)
+
+
+def test_compiled_law_gives_the_numpy_laws_torques(sim, monkeypatch):
+    """Random states, targets (also within 1e-7 rad and near 180 deg of the state's orientation)
+    and stiffnesses beyond k_max, plus the arm's own states along a tracked step: the same torques."""
+    from primlafd_ros import compiled_law
+    if compiled_law._impedance is None:
+        pytest.skip("the compiled law is not built here")
+    limit = np.array([60.0, 60.0, 40.0, 12.0, 12.0, 8.0])
+    numpy_law = ImpedanceController(K_MAX, limit)
+    c_law = compiled_law.CompiledImpedanceController(K_MAX, limit)
+    rng = np.random.default_rng(7)
+    worst = 0.0
+    for i in range(500):
+        a = rng.normal(size=(6, 6))
+        rot = _rotation(rng.normal(size=3))
+        s = ArmState(q=rng.normal(size=6), qd=rng.normal(size=6), position=0.1 * rng.normal(size=3), rotation=rot,
+                     jacobian=rng.normal(size=(6, 6)), gravity=5 * rng.normal(size=6), task_inertia=a @ a.T + np.eye(6))
+        near = [rot @ _rotation(np.array([0.0, 0.0, 1e-9])), rot @ _rotation(np.array([np.pi - 1e-8, 0.0, 0.0]))]
+        t = Target(0.1 * rng.normal(size=3), near[i % 2] if i % 5 == 0 else _rotation(rng.normal(size=3)))
+        k = rng.uniform(0.0, 1.5, 6) * K_MAX
+        ref, got = numpy_law.update(s, t, k), c_law.update(s, t, k)
+        if i % 10 == 5:      # within 1e-8 rad of 180 deg: acos is ill-conditioned there, last-bit
+            assert np.allclose(ref, got, rtol=0, atol=1e-5)    # differences in R Rd^T grow ~1e8 times
+        else:
+            worst = max(worst, float(np.abs(ref - got).max()))
+        assert np.all(np.abs(got) <= limit)
+    assert worst < 1e-9, worst
+    # the arm's own states while tracking a step (what the 1 kHz loop really sees)
+    sim.reset("round", 0)
+    arm = MujocoArmModel(sim.world.model)
+    state = sim.step(None)
+    a0 = arm.state(state.q, state.qd)
+    target = Target(a0.position + [0.01, -0.01, 0.02], a0.rotation @ _rotation(np.array([0.05, 0.0, 0.1])))
+    for _ in range(300):
+        a = arm.state(state.q, state.qd)
+        ref, got = numpy_law.update(a, target, K_MAX), c_law.update(a, target, K_MAX)
+        assert np.allclose(ref, got, rtol=1e-12, atol=1e-12)
+        state = sim.step(got)
+
+
+def test_compiled_law_refuses_bad_buffers_by_name():
+    from primlafd_ros import compiled_law
+    if compiled_law._impedance is None:
+        pytest.skip("the compiled law is not built here")
+    ok = [np.zeros(6), np.zeros((6, 6)), np.zeros(6), np.zeros(3), np.eye(3), np.zeros(3), np.eye(3), np.ones(6),
+          np.ones(6), np.zeros(6), np.ones(6)]
+    compiled_law._impedance.torques(*ok)
+    bad = list(ok)
+    bad[1] = np.zeros((6, 5))
+    with pytest.raises(ValueError, match="jacobian has 30 elements, expected 36"):
+        compiled_law._impedance.torques(*bad)
+    bad = list(ok)
+    bad[7] = np.ones(6, dtype=np.float32)
+    with pytest.raises(TypeError, match="k must be float64"):
+        compiled_law._impedance.torques(*bad)
+    bad = list(ok)
+    bad[4] = np.eye(3).T
+    with pytest.raises(TypeError, match="rotation must be a C-contiguous"):
+        compiled_law._impedance.torques(*bad)
+    with pytest.raises(TypeError, match="takes 11 arguments"):
+        compiled_law._impedance.torques(*ok[:5])

@@ -36,6 +36,11 @@ class Target:
     position: np.ndarray       # (3,)
     rotation: np.ndarray       # (3, 3)
 
+    def __post_init__(self):
+        # float64, contiguous: what the compiled law (primlafd_ros.compiled_law) reads directly
+        object.__setattr__(self, "position", np.ascontiguousarray(self.position, dtype=float))
+        object.__setattr__(self, "rotation", np.ascontiguousarray(self.rotation, dtype=float))
+
     @cached_property
     def rotation6_t(self) -> np.ndarray:
         """blockdiag(R, R)^T: maps base-frame twists and wrenches into the target frame."""

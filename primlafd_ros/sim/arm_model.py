@@ -5,9 +5,10 @@ here it is a MuJoCo model of the same arm and tool, evaluated on its own MjData 
 state the controller received, so it sees only what a robot driver publishes.
 
 The task-space inertia Lambda(q) (which only sets the damping, eq. 2) depends on q alone and
-changes slowly; it is recomputed when any joint has moved more than ``inertia_tolerance`` rad
-since the last computation (2 mrad: Lambda changes by well under 1 % over that), which takes the
-mass-matrix factorisation and the 6x6 inverse off most 1 kHz cycles.
+changes slowly; it is recomputed when the joints have moved more than ``inertia_tolerance`` rad
+(Euclidean norm over the joints) since the last computation (2 mrad: Lambda changes by well
+under 1 % over that), which takes the mass-matrix factorisation and the 6x6 inverse off most
+1 kHz cycles.
 """
 from __future__ import annotations
 
@@ -28,7 +29,8 @@ class MujocoArmModel:
         self.model = model
         self.inertia_tolerance = float(inertia_tolerance)
         self._lambda = np.zeros((6, 6))
-        self._lambda_q = np.full(model.nq, np.inf)    # q at which _lambda was computed
+        self._tolerance_sq = self.inertia_tolerance ** 2
+        self._lambda_q = np.full(model.nq, 1e150)     # q at which _lambda was computed (none yet)
         self.data = mujoco.MjData(model)
         self.site = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, tcp_site)
         self._jac = np.zeros((6, model.nv))     # [linear; angular], filled in place
@@ -39,16 +41,17 @@ class MujocoArmModel:
 
     def state(self, q: np.ndarray, qd: np.ndarray) -> ArmState:
         m, d = self.model, self.data
-        d.qpos[:] = q
-        d.qvel[:] = 0.0
+        d.qpos[:] = q                        # qvel stays zero (set once): mj_rne then gives g(q)
         mujoco.mj_kinematics(m, d)
         mujoco.mj_comPos(m, d)
         mujoco.mj_jacSite(m, d, self._jac[:3], self._jac[3:], self.site)
-        if np.abs(d.qpos - self._lambda_q).max() > self.inertia_tolerance:
+        dq = d.qpos - self._lambda_q
+        if dq @ dq > self._tolerance_sq:        # moved more than inertia_tolerance (2-norm)
             self._lambda = self.task_inertia()
             self._lambda_q[:] = d.qpos
         mujoco.mj_rne(m, d, 0, self._g)      # bias at zero velocity = gravity torques
-        return ArmState(q=np.array(q, dtype=float), qd=np.array(qd, dtype=float),
+        # q, qd as given (no copy when already float64: every caller passes fresh arrays)
+        return ArmState(q=np.asarray(q, dtype=float), qd=np.asarray(qd, dtype=float),
                         position=d.site_xpos[self.site].copy(),
                         rotation=d.site_xmat[self.site].reshape(3, 3).copy(),
                         jacobian=self._jac.copy(),
