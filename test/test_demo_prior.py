@@ -73,8 +73,9 @@ def test_real_demonstrations_give_parameters_inside_table_1_that_match_what_the_
     from primlafd_ros.sim.perturbation import Perturbation
     from primlafd_ros.core.seeds import DEMONSTRATION_BASE
     offsets = np.array([Perturbation().sample(DEMONSTRATION_BASE + k)[:2] for k in range(3)])
-    np.testing.assert_allclose([params.search_amplitude_x, params.search_amplitude_y],
-                               COVERAGE * np.abs(offsets).max(axis=0), atol=0.6e-3)
+    # one bound for both axes: the largest horizontal offset, |x| or |y|
+    assert params.search_amplitude_x == params.search_amplitude_y
+    assert params.search_amplitude_x == pytest.approx(COVERAGE * np.abs(offsets).max(), abs=0.6e-3)
     assert {n for n, s in source.items() if s == "demonstrations"} == set(FROM_DEMONSTRATIONS)
     # touch before entry, entry before the end, for each demonstration
     for d in demos:

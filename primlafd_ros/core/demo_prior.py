@@ -14,7 +14,7 @@ Then, as medians over the demonstrations (maxima for the search extent):
 | parameter                      | read as |
 |--------------------------------|---------|
 | contact_force_threshold (eta)  | the largest contact force in the ``TOUCH_WINDOW`` after touch |
-| search_amplitude_x, _y (A, B)  | ``COVERAGE`` x the largest |x|, |y| of where the demonstrations entered the hole, in the robot's *nominal* hole frame: the hole-pose uncertainty the search must cover (the margin covers poses beyond the demonstrations' and the search's lag behind its target under friction) |
+| search_amplitude_x, _y (A, B)  | both ``COVERAGE`` x the largest horizontal offset (|x| or |y|) of where the demonstrations entered the hole, in the robot's *nominal* hole frame: the hole-pose uncertainty the search must cover (the margin covers poses beyond the demonstrations' and the search's lag behind its target under friction). Pooled over x and y: a fixture's position tolerance is one bound in every horizontal direction, and 20 samples of it estimate that bound better than 10 per axis (per axis, 10 demonstrations put B at 4.9 mm for the connectors, inside the 5 mm error: 15 -> 19 and 19 -> 23 of 40 dev poses pooled, printed shapes -2 of 240 - fourth session, BENCHMARKS.md) |
 | search_depth (gamma)           | how far below the peg the target was at the person's firmest press while feeling for the hole (the largest gap, touch to entry): their typical press (the median gap, ~1.2 N) is enough for a hand that stays over the opening, not for a Lissajous sweep that passes over it |
 | search_stiffness_*             | the commanded stiffness from touch to entry |
 | insertion_depth (lambda)       | how far below the touch height the target went after entry |
@@ -42,7 +42,7 @@ TOUCH_FORCE = 1.0      # N
 ENTRY_DROP = 0.001     # m
 TOUCH_WINDOW = 5       # ticks (0.5 s at 10 Hz)
 COVERAGE = 1.5         # search amplitude / largest hole offset seen in the demonstrations
-PUSH_RATE = 0.005      # m/s: a target going down faster than this after touch is the person pushing in
+PUSH_RATE = 0.005      # m/s: a target going down faster than this, from the entry tick on, is the person pushing in
 RATE_HZ = 10.0         # the demonstrations' tick rate
 FROM_DEMONSTRATIONS = ("contact_force_threshold", "search_amplitude_x", "search_amplitude_y", "search_frequency",
                        "yaw_frequency", "search_depth", "search_exit_depth",
@@ -127,8 +127,9 @@ def estimate(demos: Sequence[DemoSignals], coords, names: Sequence[str] | None =
             rows["lag"].append(_angle(np.einsum("nji,njk->nik", d.target_rotation[entry:], d.rotation[entry:])).max())
             rows["tilt"].append(float(np.arccos(np.clip(abs(d.nominal_rotation[-1][2, 2]), 0.0, 1.0))))
     values = coords.from_unit(np.full(len(NAMES), 0.5)).as_dict()
-    read = {"contact_force_threshold": np.median(rows["eta"]), "search_amplitude_x": COVERAGE * np.max(rows["ax"]),
-            "search_amplitude_y": COVERAGE * np.max(rows["ay"]), "search_depth": np.median(rows["gamma"]),
+    amplitude = COVERAGE * max(np.max(rows["ax"]), np.max(rows["ay"]))     # one horizontal bound
+    read = {"contact_force_threshold": np.median(rows["eta"]), "search_amplitude_x": amplitude,
+            "search_amplitude_y": amplitude, "search_depth": np.median(rows["gamma"]),
             "insertion_depth": np.median(rows["lam"])}
     k_s, k_i = np.median(rows["k_search"], axis=0), np.median(rows["k_ins"], axis=0)
     for i, a in enumerate(AXES):
@@ -139,7 +140,7 @@ def estimate(demos: Sequence[DemoSignals], coords, names: Sequence[str] | None =
         read["insertion_stiffness_pitch"] = k_i[4] * min(1.0, scale)
     # one whole Lissajous figure in what the episode leaves after the person's approach and push
     search_time = episode_time_limit - np.median(rows["t_touch"]) - np.median(rows["t_push"])
-    middle_ratio = values["yaw_frequency"] / values["search_frequency"] if values["search_frequency"] > 0 else 10.0
+    middle_ratio = values["yaw_frequency"] / values["search_frequency"]      # the box middle's n2/n1 (> 0)
     read["search_frequency"] = 1.0 / max(search_time, 1.0 / HIGH[NAMES.index("search_frequency")])
     read["yaw_frequency"] = middle_ratio * read["search_frequency"]
     values.update({n: float(v) for n, v in read.items()})

@@ -169,7 +169,10 @@ def _latent_cov(gp, X: np.ndarray, x_ref: np.ndarray) -> tuple[np.ndarray, np.nd
     xs = np.vstack([X, x_ref[None]])
     v = solve_triangular(gp.L_, signal(gp.X_train_, xs), lower=True)
     post = signal(xs) - v.T @ v
-    scale = float(np.atleast_1d(gp._y_train_std)[0]) ** 2
+    # back to the objective's units (normalize_y): the public predictive variance at x_ref is
+    # scale * (latent + noise) in the normalised units, so the scale needs no private attribute
+    full = float(gp.predict(x_ref[None], return_std=True)[1][0]) ** 2
+    scale = full / (post[-1, -1] + gp.kernel_.k2.noise_level)
     return np.diag(post)[:-1] * scale, post[:-1, -1] * scale
 
 
