@@ -96,18 +96,20 @@ def controller_cost(task: str, seconds: float = 2.0, sim: Simulator | None = Non
     mujoco.mj_resetData(m, d)
     d.mocap_pos[:], d.mocap_quat[:] = hole[:3, 3], _quat(hole)
     d.qpos[:], d.qvel[:] = x0[:m.nq], x0[m.nq:]
-    t_ctl = t_step = 0.0
+    t_ctl, t_step = np.empty(len(taus)), np.empty(len(taus))
+    clock = time.perf_counter
     for i, tau in enumerate(taus):
         if i % 100 == 0:                       # the policy's 10 Hz
             ctl.set_target(target, SLIDE_STIFFNESS, i * sim.dt)
-        t0 = time.perf_counter()
+        t0 = clock()
         ctl.command(arm.state(d.qpos, d.qvel), i * sim.dt)
-        t1 = time.perf_counter()
+        t1 = clock()
         d.ctrl[:] = tau
         mujoco.mj_step(m, d)
-        t2 = time.perf_counter()
-        t_ctl += t1 - t0
-        t_step += t2 - t1
-    n = len(taus)
-    return {"task": task, "controller_us": round(1e6 * t_ctl / n, 1), "mj_step_us": round(1e6 * t_step / n, 1),
-            "ratio": round(t_ctl / t_step, 2)}
+        t2 = clock()
+        t_ctl[i], t_step[i] = t1 - t0, t2 - t1
+    # medians per step: a step that another process preempted does not move them (shared machines)
+    c, p = float(np.median(t_ctl)), float(np.median(t_step))
+    return {"task": task, "controller_us": round(1e6 * c, 1), "mj_step_us": round(1e6 * p, 1),
+            "ratio": round(c / p, 2), "controller_us_mean": round(1e6 * float(t_ctl.mean()), 1),
+            "mj_step_us_mean": round(1e6 * float(t_step.mean()), 1)}
