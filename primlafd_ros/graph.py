@@ -81,7 +81,8 @@ class NodeProcess:
         env = env or ros_environment()
         args = [executable(name, env=env), *ros_args(params or {})]
         self.log_path = Path(log_dir) / f"{name}.log" if log_dir else None
-        self._log = open(self.log_path, "w") if self.log_path else subprocess.DEVNULL
+        # appended: a node restarted under the same name (after a crash) keeps its predecessor's log
+        self._log = open(self.log_path, "a") if self.log_path else subprocess.DEVNULL
         self.proc = subprocess.Popen(args, stdout=self._log, stderr=subprocess.STDOUT, env=env, cwd=cwd)
         self.pid = self.proc.pid
 

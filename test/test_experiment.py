@@ -163,6 +163,7 @@ def _alive(pid: int) -> bool:
 
 
 def test_an_interrupted_experiment_stops_its_workers_and_resumes(tmp_path):
+    import os
     import signal
     import subprocess
     import sys
@@ -173,7 +174,7 @@ def test_an_interrupted_experiment_stops_its_workers_and_resumes(tmp_path):
     proc = subprocess.Popen([sys.executable, "-m", "primlafd_ros.cli", "experiment", "--config", str(cfg_file),
                              "--out", str(out)], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
                             cwd=Path(__file__).resolve().parent.parent)
-    workers = []
+    workers, text = [], ""
     try:
         deadline = time.monotonic() + 240
         first = out / "runs/default/seed1/lfd/triangle/result.json"
@@ -185,7 +186,12 @@ def test_an_interrupted_experiment_stops_its_workers_and_resumes(tmp_path):
         proc.send_signal(signal.SIGINT)
         text = proc.communicate(timeout=60)[0]
     finally:
-        if proc.poll() is None:
+        if proc.poll() is None:          # it did not stop: its workers go with it, by PID
+            for pid in set(workers) | set(_children(proc.pid)):
+                try:
+                    os.kill(pid, signal.SIGKILL)
+                except ProcessLookupError:
+                    pass
             proc.kill()
             proc.wait()
     assert proc.returncode == 130, text

@@ -45,7 +45,15 @@ def test_graph_starts_the_training_nodes_and_ctrl_c_stops_them_all(tmp_path, ros
         assert ros_client.wait_for_services(wanted, 30), "the graph's services did not appear"
     finally:
         proc.send_signal(signal.SIGINT)
-        assert proc.wait(60) == 0
+        try:
+            code = proc.wait(60)
+        except subprocess.TimeoutExpired:      # Ctrl-C failed: still stop everything it started
+            code = None
+            for pid in _children(proc.pid):
+                os.kill(pid, signal.SIGKILL)
+            proc.kill()
+            proc.wait()
+    assert code == 0, "the graph did not stop on SIGINT within 60 s"
     time.sleep(0.5)
     for pid in nodes:
         with pytest.raises(ProcessLookupError):

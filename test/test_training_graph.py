@@ -75,7 +75,9 @@ def test_training_started_by_a_separate_client_process_writes_bags_and_history(s
 def test_killed_optimizer_resumes_and_a_policy_that_stops_is_waited_for(start_node, ros_client, tmp_path):
     from std_srvs.srv import Trigger
     out = tmp_path / "run"
-    optimizer, params = _start_graph(start_node, out)
+    # 4 iterations: whenever the kills below land (a loaded machine delays this test's polling
+    # by seconds), trials that need the policy remain after them
+    optimizer, params = _start_graph(start_node, out, iterations=4)
     assert ros_client.call(Trigger, "/optimizer/start_training", timeout=30).success
     _wait(lambda: len(_history(out)["iterations"]) >= 1, 120, "the first iteration")
     os.kill(optimizer.pid, signal.SIGKILL)            # the optimizer dies mid-run
@@ -86,9 +88,12 @@ def test_killed_optimizer_resumes_and_a_policy_that_stops_is_waited_for(start_no
     # went to it is never answered, so ask again (what `primlafd training start` does)
     answer = ros_client.call_retrying(Trigger, "/optimizer/start_training", timeout=10, attempts=4)
     assert answer.success and json.loads(answer.message)["resumed"] is True
-    # the policy stops in the middle of the next trial, and comes back a little later
-    nxt = out / "bags" / f"iter_{done_before + 1:03d}_trial_2.mcap"
-    _wait(nxt.exists, 120, f"{nxt.name} to start")
+    # once the resumed optimizer has finished an iteration of its own, the policy stops (mid-trial
+    # or between trials: down 12 s, longer than a trial) and comes back a little later. (Not
+    # keyed to a bag appearing: the killed optimizer may have left a recording running into the
+    # next trial's bag.)
+    _wait(lambda: len(_history(out)["iterations"]) > done_before, 120, "an iteration after the resume")
+    assert len(_history(out)["iterations"]) < 4, "the training ended before the policy could be stopped"
     policy = next(n for n in start_node.__self__.nodes if n.name == "primitive_policy" and n.alive())
     policy.proc.send_signal(signal.SIGTERM)
     policy.proc.wait(10)
@@ -97,10 +102,18 @@ def test_killed_optimizer_resumes_and_a_policy_that_stops_is_waited_for(start_no
     _wait(lambda: _history(out).get("status") == "finished", 240, "the training to finish")
     h = _history(out)
     seeds = [t["seed"] for it in h["iterations"] for t in it["trials"]]
-    assert [it["iteration"] for it in h["iterations"]] == [1, 2, 3]
-    assert seeds == [training_seed(0, i, t, 2) for i in (1, 2, 3) for t in (0, 1)], "each trial exactly once"
+    assert [it["iteration"] for it in h["iterations"]] == [1, 2, 3, 4]
+    assert seeds == [training_seed(0, i, t, 2) for i in (1, 2, 3, 4) for t in (0, 1)], "each trial exactly once"
+    # the outage (12 s + the restart) was waited for by the trial it hit: a call in flight to the
+    # policy failed and the trial ran again (the failure kept with it), or, stopped between two
+    # trials, the next trial's parameter set waited for the policy to come back (set_parameters
+    # tries twice for 10 s): that trial then took longer than the outage
     retried = [t for it in h["iterations"] for t in it["trials"] if t["failed_attempts"]]
-    assert len(retried) == 1 and "primitive_policy" in retried[0]["failed_attempts"][0]["reason"]
+    trials = [t for it in h["iterations"] for t in it["trials"]]
+    if retried:
+        assert len(retried) == 1 and "primitive_policy" in retried[0]["failed_attempts"][0]["reason"]
+    else:
+        assert max(t["wall_s"] for t in trials) > 12.0, [t["wall_s"] for t in trials]
 
 
 def test_bad_training_requests_are_refused_and_the_optimizer_lives_on(start_node, ros_client, tmp_path):

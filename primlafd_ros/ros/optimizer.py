@@ -121,9 +121,7 @@ class OptimizerNode(Node):
         from .graph_trials import GraphTrials
         try:
             with RosClient(f"optimizer_trials_{id(self)}") as client:
-                graph = client.get_parameters("mujoco_bridge", ["task"])["task"]
-                policy = client.get_parameters("primitive_policy", ["task", "time_limit"])
-                control = client.get_parameters("impedance_controller", ["task"])["task"]
+                graph, policy, control = self._graph_settings(client)
                 task = cfg.task if cfg.task != "?" else graph
                 if {graph, policy["task"], control} != {task}:
                     raise TrainingError(f"the graph runs task {graph!r} (policy {policy['task']!r}, controller "
@@ -141,6 +139,23 @@ class OptimizerNode(Node):
             message = f"{type(exc).__name__}: {exc}"
             self.get_logger().error(f"training stopped: {message}")
             self.publish_progress({"state": "failed", "error": message, "out": str(out)})
+
+    def _graph_settings(self, client):
+        """(bridge task, policy {task, time_limit}, controller task). A node that does not answer
+        (restarting, say) is waited for up to ``recovery_timeout`` once, as a trial's would be."""
+        from .client import NodeNotAnswering
+        from .graph_trials import SERVICES
+        for attempt in range(2):
+            try:
+                return (client.get_parameters("mujoco_bridge", ["task"])["task"],
+                        client.get_parameters("primitive_policy", ["task", "time_limit"]),
+                        client.get_parameters("impedance_controller", ["task"])["task"])
+            except NodeNotAnswering as exc:
+                if attempt:
+                    raise
+                timeout = float(self.p("recovery_timeout"))
+                self.get_logger().warning(f"{exc}; waiting up to {timeout:g} s for the graph")
+                client.wait_for_services(SERVICES, timeout)
 
     def publish_progress(self, event: dict) -> None:
         state = event.get("state", "")
