@@ -6,9 +6,12 @@
    one process, nothing else running;
 2. the controller's cost per 1 ms step (arm model + impedance law) as a ratio to bare mj_step on
    the same states (peg sliding on the plate);
-3. the ROS graph in lock-step: three processes, real-time factor of full episodes on `round`;
-4. real-time mode over 60 s: bridge + controller paced to the wall clock, torque arrival period
-   p50/p99 and missed deadlines (steps taken with no new torque).
+3. the ROS graph in lock-step: real-time factor of full episodes on `round`, with the controller
+   as its own node (three processes, a DDS round trip per 1 ms step) and in the bridge's loop
+   (two processes, ``--in-loop-controller``), the two modes alternating;
+4. real-time mode over 60 s, both modes: bridge + controller paced to the wall clock, torque
+   period p50/p99, missed deadlines (steps taken with no new torque) and overruns (steps begun
+   more than a period late).
 """
 from __future__ import annotations
 
@@ -62,30 +65,37 @@ def in_process(tasks, seeds, laws):
     return rows
 
 
-def ros_lockstep(episodes=3):
+MODES = {"controller_node": False, "controller_in_loop": True}     # in_loop_controller for each
+
+
+def ros_lockstep(episodes=3, rounds=2):
+    """``rounds`` times each mode in turn, a fresh graph of each with ``episodes`` episodes."""
     from primlafd_ros.graph import Graph, ros_environment
     from primlafd_ros.ros.client import RosClient
     from primlafd_ros.ros.episode_client import run_episode_graph, start_episode_graph
     ros_environment()
     p = PrimitiveParams.load(config_path("expert_params.yaml"), key="round")
-    out = []
-    with Graph() as g, RosClient() as c:
-        start_episode_graph(g, "round", 0)
-        for seed in range(episodes):
-            r = run_episode_graph(c, p, seed=seed)
-            out.append({k: r[k] for k in ("success", "duration_s", "rtf", "misses", "sim_s", "wall_s")})
-            print(json.dumps(out[-1]), flush=True)
-    return {"episodes": out, "rtf_median": round(statistics.median(r["rtf"] for r in out), 2)}
+    out = {m: [] for m in MODES}
+    for _ in range(rounds):
+        for mode, in_loop in MODES.items():
+            with Graph() as g, RosClient() as c:
+                start_episode_graph(g, "round", 0, in_loop_controller=in_loop)
+                for seed in range(episodes):
+                    r = run_episode_graph(c, p, seed=seed)
+                    out[mode].append({k: r[k] for k in ("success", "duration_s", "rtf", "misses", "sim_s", "wall_s")})
+                    print(json.dumps({"mode": mode, **out[mode][-1]}), flush=True)
+    return {m: {"episodes": rs, "rtf_median": round(statistics.median(r["rtf"] for r in rs), 2)} for m, rs in out.items()}
 
 
-def ros_realtime(seconds):
+def ros_realtime(seconds, in_loop=False):
     from std_srvs.srv import Trigger
     from primlafd_ros.graph import Graph, ros_environment
     from primlafd_ros.ros.client import RosClient
     ros_environment()
     with Graph() as g, RosClient() as c:
-        g.start("mujoco_bridge", task="round", lockstep=False, rate=1.0)
-        g.start("impedance_controller", task="round")
+        g.start("mujoco_bridge", task="round", lockstep=False, rate=1.0, in_loop_controller=in_loop)
+        if not in_loop:
+            g.start("impedance_controller", task="round")
         c.call(Trigger, "/mujoco_bridge/stats", timeout=30)
         time.sleep(3.0)        # the controller connects and takes the brakes off
         s0 = json.loads(c.call(Trigger, "/mujoco_bridge/stats").message)
@@ -97,6 +107,7 @@ def ros_realtime(seconds):
     return {"seconds": round(wall, 1), "steps": steps, "steps_per_s": round(steps / wall, 1),
             "missed_deadlines": s1["stale"] - s0["stale"],
             "missed_fraction": round((s1["stale"] - s0["stale"]) / max(1, steps), 4),
+            "overruns": s1["overruns"] - s0["overruns"],
             "command_period_ms_p50": round(1e3 * s1["command_period_p50"], 3),
             "command_period_ms_p99": round(1e3 * s1["command_period_p99"], 3)}
 
@@ -106,13 +117,14 @@ def main():
     ap.add_argument("--seconds-realtime", type=float, default=60.0)
     ap.add_argument("--out", default=None)
     ap.add_argument("--skip-ros", action="store_true")
+    ap.add_argument("--ros-only", action="store_true", help="only the ROS graph measures (3 and 4)")
     ap.add_argument("--laws", default="compiled,numpy", help="impedance laws to time, interleaved")
     ap.add_argument("--tasks", default="all")
     a = ap.parse_args()
     laws = a.laws.split(",")
     tasks = TaskLibrary.load().names() if a.tasks == "all" else a.tasks.split(",")
-    report = {"in_process": in_process(tasks, range(5), laws), "controller_cost": []}
-    for t in tasks:
+    report = {"in_process": [] if a.ros_only else in_process(tasks, range(5), laws), "controller_cost": []}
+    for t in ([] if a.ros_only else tasks):
         for law in laws:
             _law(law)
             report["controller_cost"].append({**controller_cost(t), "law": law})
@@ -120,8 +132,10 @@ def main():
     _law(laws[0])
     if not a.skip_ros:
         report["ros_lockstep"] = ros_lockstep()
-        report["ros_realtime"] = ros_realtime(a.seconds_realtime)
-        print(json.dumps(report["ros_realtime"]), flush=True)
+        report["ros_realtime"] = {}
+        for mode, in_loop in MODES.items():
+            report["ros_realtime"][mode] = ros_realtime(a.seconds_realtime, in_loop)
+            print(json.dumps({"mode": mode, **report["ros_realtime"][mode]}), flush=True)
     if a.out:
         Path(a.out).parent.mkdir(parents=True, exist_ok=True)
         Path(a.out).write_text(json.dumps(report, indent=1))

@@ -10,6 +10,7 @@ ROS_DOMAIN_ID of your own before launching.
 """
 from launch import LaunchDescription
 from launch.actions import DeclareLaunchArgument
+from launch.conditions import UnlessCondition
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
@@ -26,6 +27,8 @@ ARGUMENTS = {
     "objective_model": ("", "LfD model JSON (primlafd demos fit)"),
     "demos_dir": ("", "demonstration bags; '' = <out>/demos"),
     "out": ("primlafd_runs/latest", "run directory (history.json, bags/, ...)"),
+    "in_loop_controller": ("false", "true: the impedance controller in mujoco_bridge's process and 1 kHz loop "
+                                    "(ros2_control style; topics at 100 Hz)"),
 }
 
 
@@ -33,8 +36,10 @@ def generate_launch_description():
     arg = {name: LaunchConfiguration(name) for name in ARGUMENTS}
     common = {"task": arg["task"], "tasks_file": arg["tasks_file"]}
     nodes = [
-        Node(package="primlafd_ros", executable="mujoco_bridge", parameters=[common]),
-        Node(package="primlafd_ros", executable="impedance_controller", parameters=[common]),
+        Node(package="primlafd_ros", executable="mujoco_bridge",
+             parameters=[{**common, "in_loop_controller": arg["in_loop_controller"]}]),
+        Node(package="primlafd_ros", executable="impedance_controller", parameters=[common],
+             condition=UnlessCondition(arg["in_loop_controller"])),
         Node(package="primlafd_ros", executable="primitive_policy",
              parameters=[{**common, "use_sim_time": True, "time_limit": arg["time_limit"]}]),
         Node(package="primlafd_ros", executable="bag_recorder",

@@ -38,10 +38,19 @@ static void orientation_error(const double *r, const double *rd, double *out) {
     if (angle < 1e-7) {
         out[0] = 0.5 * v0; out[1] = 0.5 * v1; out[2] = 0.5 * v2;
     } else if (M_PI - angle < 1e-6) {
-        for (int i = 0; i < 3; i++) {
-            double a = (e[4 * i] + 1.0) / 2.0;
-            out[i] = angle * sqrt(a > 0.0 ? a : 0.0);
-        }
+        /* the axis from the symmetric part through its largest component; the sign from v */
+        int k = 0;
+        for (int i = 1; i < 3; i++)
+            if (e[4 * i] > e[4 * k]) k = i;
+        double a = (e[4 * k] - c) / (1.0 - c);
+        double nk = sqrt(a > 0.0 ? a : 0.0);
+        double axis[3];
+        for (int j = 0; j < 3; j++)
+            axis[j] = (e[3 * k + j] + e[3 * j + k]) / (2.0 * (1.0 - c) * nk);
+        axis[k] = nk;
+        double scale = (axis[0] * v0 + axis[1] * v1 + axis[2] * v2) >= 0.0 ? angle : -angle;
+        for (int j = 0; j < 3; j++)
+            out[j] = scale * axis[j];
     } else {
         double s = angle / (2.0 * sin(angle));
         out[0] = s * v0; out[1] = s * v1; out[2] = s * v2;

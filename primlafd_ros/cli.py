@@ -61,10 +61,11 @@ def cmd_episode(args) -> int:
         _writable(args.bag)
     if args.ros:
         from .ros.episode_client import run_episode_ros
-        r = run_episode_ros(args.task, params, args.seed, tasks_file=args.tasks_file or "", bag=args.bag)
+        r = run_episode_ros(args.task, params, args.seed, tasks_file=args.tasks_file or "", bag=args.bag,
+                            in_loop_controller=args.in_loop_controller)
         out = {k: r[k] for k in ("task", "seed", "success", "duration_s", "termination", "rtf", "wall_s",
                                  "policy_success", "misses", "primitives", "final_tip_in_hole")}
-        out["mode"] = "ros"
+        out["mode"] = "ros, controller in the loop" if args.in_loop_controller else "ros"
         if args.bag:
             out["bag"] = r["bag"]
     else:
@@ -258,7 +259,8 @@ def _train(args, cfg, space, extra: dict | None = None) -> int:
     if args.ros:
         from .ros.training_client import train_over_graph
         summary = train_over_graph(cfg, args.out, args.space or "", model=args.model, demos=args.demos,
-                                   tasks_file=args.tasks_file or "", progress=progress)
+                                   tasks_file=args.tasks_file or "", progress=progress,
+                                   in_loop_controller=args.in_loop_controller)
     else:
         from .training import train_in_process
         summary = train_in_process(cfg, args.out, space, model=args.model, demos=args.demos,
@@ -311,7 +313,8 @@ def cmd_graph(args) -> int:
     signal.signal(signal.SIGTERM, _interrupted)
     signal.signal(signal.SIGINT, _interrupted)
     with Graph(log_dir=logs, env=env) as graph:
-        start_training_graph(graph, cfg, out, args.space or "", args.model, args.demos, args.tasks_file or "")
+        start_training_graph(graph, cfg, out, args.space or "", args.model, args.demos, args.tasks_file or "",
+                             in_loop_controller=args.in_loop_controller)
         print(f"graph for task {cfg.task}: {', '.join(f'{n.name} (pid {n.pid})' for n in graph.nodes)}\n"
               f"  logs in {logs}; runs in {out}\n"
               f"  in another shell:\n"
@@ -489,10 +492,17 @@ def _training_arguments(s) -> None:
                         "trying new parameters")
 
 
+def _in_loop_argument(s) -> None:
+    s.add_argument("--in-loop-controller", dest="in_loop_controller", action="store_true",
+                   help="with --ros: the impedance controller runs in mujoco_bridge's process and loop "
+                        "(ros2_control style: no DDS round trip per 1 ms step; topics at 100 Hz)")
+
+
 def _run_arguments(s) -> None:
     """What ``train`` and ``adapt`` share: where and how the run goes."""
     s.add_argument("--out", required=True, help="run directory; an existing run there is resumed")
     s.add_argument("--ros", action="store_true", help="over the node graph (optimizer node and the rest)")
+    _in_loop_argument(s)
     s.add_argument("--workers", type=int, default=0, help="in-process trial processes (default: one per core)")
     s.add_argument("--quiet", action="store_true", help="no progress bar")
     s.add_argument("--json", action="store_true")
@@ -512,6 +522,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--params", default="expert", help="expert | mid | a parameter YAML file")
     s.add_argument("--seed", type=int, default=0, help="hole-pose perturbation seed")
     s.add_argument("--ros", action="store_true", help="over the node graph (bridge, controller, policy processes)")
+    _in_loop_argument(s)
     s.add_argument("--bag", default=None, metavar="OUT.mcap", help="record the episode's topics to an MCAP bag")
     s.add_argument("--json", action="store_true")
     s.set_defaults(func=cmd_episode)
@@ -560,6 +571,8 @@ def build_parser() -> argparse.ArgumentParser:
     s = sub.add_parser("graph", help="start bridge, controller, policy, recorder and optimizer; Ctrl-C stops them")
     _training_arguments(s)
     s.add_argument("--out", default="primlafd_runs/latest", help="where the optimizer writes its runs")
+    s.add_argument("--in-loop-controller", dest="in_loop_controller", action="store_true",
+                   help="the impedance controller in mujoco_bridge's process and loop (ros2_control style)")
     s.set_defaults(func=cmd_graph)
 
     s = sub.add_parser("training", help="start, follow or cancel the training of a running optimizer node")

@@ -126,3 +126,48 @@ def test_lockstep_steps_on_the_answer_to_its_latest_state_across_resets(start_no
     assert not lagging, f"{len(lagging)} of {len(pairs)} steps applied another state's torque"
     stats = json.loads(ros_client.call(Trigger, "/mujoco_bridge/stats").message)
     assert stats["misses"] == 0 and "late" in stats
+
+
+def test_in_loop_controller_holds_tracks_and_keeps_its_interface(start_node, ros_client):
+    """With the controller in the bridge's loop (one process, ros2_control style) the arm is held
+    against gravity with no torque topic, a target moves it, the controller's services and
+    ``ee_pose`` are there, and the state topics come at 100 Hz of sim time."""
+    from geometry_msgs.msg import PoseStamped
+    bridge = start_node("mujoco_bridge", task="round", seed=2, in_loop_controller=True)
+    node = ros_client.node
+    stamps, q, clocks, pose = [], [], [], []
+    node.create_subscription(JointState, "joint_states",
+                             lambda m: (stamps.append(stamp_to_seconds(m.header.stamp)), q.append(np.array(m.position))), 1000)
+    node.create_subscription(Clock, "/clock", lambda m: clocks.append(stamp_to_seconds(m.clock)), 1000)
+    node.create_subscription(PoseStamped, "ee_pose", lambda m: pose.append(m), 1000)
+    ros_client.spin_until(lambda: len(stamps) > 150 and pose, 60, "joint states and ee_pose from the in-loop bridge")
+    assert bridge.alive(), bridge.log()
+    assert node.count_subscribers("effort_controller/commands") == 0, "no torque topic with the controller in the loop"
+
+    ticks = np.round(np.array(stamps) / 1e-3).astype(int)
+    assert np.all(ticks % 10 == 0), "joint_states every 10th step (100 Hz)"
+    assert np.all(np.diff(ticks) == 10), "none skipped"
+    assert set(np.round(np.array(clocks) / 1e-3).astype(int) % 10) == {0}
+    held = np.array(q[-100:])                         # a second of sim time with no target
+    assert np.ptp(held, axis=0).max() < 1e-3, "the hosted controller must hold the arm against gravity"
+
+    assert ros_client.call(Trigger, "/impedance_controller/reset").success
+    goal = pose[-1]
+    x0 = goal.pose.position.x
+    goal.pose.position.x = x0 + 0.02
+    target = node.create_publisher(PoseStamped, "impedance_controller/target_pose", 10)
+    import time
+    for _ in range(200):                              # at 10 Hz of wall time until the arm is there
+        target.publish(goal)
+        end = time.monotonic() + 0.1
+        ros_client.spin_until(lambda: time.monotonic() > end, 5)
+        if abs(pose[-1].pose.position.x - (x0 + 0.02)) < 0.002:
+            break
+    assert abs(pose[-1].pose.position.x - (x0 + 0.02)) < 0.002, "the target must move the arm 2 cm in x"
+
+    t_before = stamps[-1]
+    assert ros_client.call(Trigger, "/mujoco_bridge/reset").success
+    ros_client.spin_until(lambda: any(t < t_before for t in stamps[-50:]) and stamps[-1] > 0.2, 30,
+                          "stepping again after the reset")
+    stats = json.loads(ros_client.call(Trigger, "/mujoco_bridge/stats").message)
+    assert stats["controller"] == "in_loop" and stats["misses"] == 0 and not stats["brakes"], stats

@@ -126,6 +126,21 @@ def _rotation(v):
     return np.eye(3) + np.sin(th) * kx + (1 - np.cos(th)) * kx @ kx
 
 
+def test_orientation_error_near_180_degrees_keeps_the_axis_and_its_sign():
+    """Within 1e-6 rad of 180 deg the antisymmetric part vanishes; the axis (also with components
+    of both signs) comes from the symmetric part, its sign from what is left of the other."""
+    from primlafd_ros.core.impedance import orientation_error
+    rng = np.random.default_rng(3)
+    for _ in range(50):
+        n = rng.normal(size=3)
+        n /= np.linalg.norm(n)
+        for gap in (9e-7, 3e-7, 1e-7):
+            angle = np.pi - gap
+            assert np.allclose(orientation_error(_rotation(angle * n), np.eye(3)), angle * n, atol=1e-6), (n, gap)
+        at_pi = orientation_error(_rotation(np.pi * n), np.eye(3))     # +n and -n are the same rotation
+        assert min(np.abs(at_pi - np.pi * n).max(), np.abs(at_pi + np.pi * n).max()) < 1e-6, n
+
+
 def test_compiled_law_is_built_and_used_where_a_compiler_exists():
     import shutil
     from primlafd_ros import compiled_law
@@ -151,7 +166,9 @@ def test_compiled_law_gives_the_numpy_laws_torques(sim, monkeypatch):
         rot = _rotation(rng.normal(size=3))
         s = ArmState(q=rng.normal(size=6), qd=rng.normal(size=6), position=0.1 * rng.normal(size=3), rotation=rot,
                      jacobian=rng.normal(size=(6, 6)), gravity=5 * rng.normal(size=6), task_inertia=a @ a.T + np.eye(6))
-        near = [rot @ _rotation(np.array([0.0, 0.0, 1e-9])), rot @ _rotation(np.array([np.pi - 1e-8, 0.0, 0.0]))]
+        axis = rng.normal(size=3)
+        axis /= np.linalg.norm(axis)
+        near = [rot @ _rotation(np.array([0.0, 0.0, 1e-9])), rot @ _rotation((np.pi - 1e-8) * axis)]
         t = Target(0.1 * rng.normal(size=3), near[i % 2] if i % 5 == 0 else _rotation(rng.normal(size=3)))
         k = rng.uniform(0.0, 1.5, 6) * K_MAX
         ref, got = numpy_law.update(s, t, k), c_law.update(s, t, k)

@@ -1,4 +1,5 @@
-"""Whole episodes: in-process, over the three-process node graph, and with bad input."""
+"""Whole episodes: in-process, over the node graph (three processes, or two with the controller in
+the bridge's loop), and with bad input."""
 from __future__ import annotations
 
 import json
@@ -50,7 +51,8 @@ def test_same_seed_same_episode(runner):
     assert a.duration_s == b.duration_s and a.final_tip_in_hole == b.final_tip_in_hole
 
 
-def test_ros_graph_episode_matches_in_process(runner, tmp_path):
+@pytest.mark.parametrize("in_loop", [False, True], ids=["controller_node", "controller_in_loop"])
+def test_ros_graph_episode_matches_in_process(runner, tmp_path, in_loop):
     pytest.importorskip("rclpy")
     from primlafd_ros.graph import Graph, ros_environment
     from primlafd_ros.ros.client import RosClient
@@ -59,7 +61,8 @@ def test_ros_graph_episode_matches_in_process(runner, tmp_path):
     local = runner.run("round", params, 0)
     ros_environment()
     with Graph(log_dir=tmp_path) as graph, RosClient() as client:
-        start_episode_graph(graph, "round", 0)
+        start_episode_graph(graph, "round", 0, in_loop_controller=in_loop)
+        assert len(graph.nodes) == (2 if in_loop else 3)
         ros = run_episode_graph(client, params, seed=0, timeout=120)
         assert all(n.alive() for n in graph.nodes), graph.dead()
     assert local.success and ros["success"] and ros["policy_success"], ros

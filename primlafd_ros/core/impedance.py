@@ -57,9 +57,15 @@ def orientation_error(rotation: np.ndarray, target: np.ndarray) -> np.ndarray:
     v = np.array([e[2, 1] - e[1, 2], e[0, 2] - e[2, 0], e[1, 0] - e[0, 1]])
     if angle < 1e-7:
         return 0.5 * v
-    if math.pi - angle < 1e-6:   # near 180 deg the antisymmetric part vanishes
-        axis = np.sqrt(np.maximum((np.diag(e) + 1.0) / 2.0, 0.0))
-        return angle * axis
+    if math.pi - angle < 1e-6:
+        # near 180 deg the antisymmetric part v vanishes: the axis from the symmetric part,
+        # (E + E^T)/2 = c I + (1 - c) n n^T, through its largest component n_k; the sign from v
+        d = np.diag(e)
+        k = int(np.argmax(d))
+        n_k = math.sqrt(max((d[k] - c) / (1.0 - c), 0.0))
+        axis = (e[k] + e[:, k]) / (2.0 * (1.0 - c) * n_k)
+        axis[k] = n_k
+        return angle * (axis if axis @ v >= 0.0 else -axis)
     return (angle / (2.0 * math.sin(angle))) * v
 
 

@@ -12,7 +12,7 @@ from std_srvs.srv import Trigger
 
 from ..graph import Graph
 from .client import NodeNotAnswering, RosClient
-from .episode_client import accepted, run_skill, started
+from .episode_client import accepted, run_skill, start_robot, started
 
 DEMO_SEED_BASE = 10_000
 
@@ -26,8 +26,7 @@ def record_demonstrations(task: str, n: int, out_dir: str | Path, first_seed: in
     done, attempt = [], 0
     common = {"task": task, "tasks_file": tasks_file}
     with Graph(log_dir=logs) as g, RosClient() as c:
-        g.start("mujoco_bridge", seed=first_seed, **common)
-        g.start("impedance_controller", **common)
+        start_robot(g, task, first_seed, tasks_file)
         g.start("demonstrator", use_sim_time=True, **common)
         g.start("bag_recorder", output_dir=str(out), use_sim_time=True)
         try:

@@ -1,5 +1,6 @@
 """One episode over the node graph: mujoco_bridge + impedance_controller + primitive_policy as
-three processes in lock-step sim time, driven through their services (what the optimizer does)."""
+three processes in lock-step sim time (or two, with the controller in the bridge's loop), driven
+through their services (what the optimizer does)."""
 from __future__ import annotations
 
 import json
@@ -14,11 +15,20 @@ from ..graph import Graph
 from .client import NodeNotAnswering, RosClient
 
 
-def start_episode_graph(graph: Graph, task: str, seed: int, tasks_file: str = "", lockstep: bool = True):
+def start_robot(graph: Graph, task: str, seed: int, tasks_file: str = "", lockstep: bool = True,
+                in_loop_controller: bool = False) -> None:
+    """The simulated robot and its impedance controller: two processes over DDS (one torque per
+    joint state), or one with the controller in the bridge's loop (``in_loop_controller``)."""
     common = {"task": task, "tasks_file": tasks_file}
-    graph.start("mujoco_bridge", seed=seed, lockstep=lockstep, **common)
-    graph.start("impedance_controller", **common)
-    graph.start("primitive_policy", use_sim_time=True, **common)
+    graph.start("mujoco_bridge", seed=seed, lockstep=lockstep, in_loop_controller=in_loop_controller, **common)
+    if not in_loop_controller:
+        graph.start("impedance_controller", **common)
+
+
+def start_episode_graph(graph: Graph, task: str, seed: int, tasks_file: str = "", lockstep: bool = True,
+                        in_loop_controller: bool = False):
+    start_robot(graph, task, seed, tasks_file, lockstep, in_loop_controller)
+    graph.start("primitive_policy", use_sim_time=True, task=task, tasks_file=tasks_file)
 
 
 def run_episode_graph(client: RosClient, params: PrimitiveParams, seed: int | None = None,
@@ -73,11 +83,12 @@ def accepted(results, node: str) -> None:
 
 
 def run_episode_ros(task: str, params: PrimitiveParams, seed: int, tasks_file: str = "",
-                    log_dir: str | None = None, bag: str | None = None) -> dict:
-    """Start the three nodes (and ``bag_recorder`` for ``bag``), run one episode, stop them."""
+                    log_dir: str | None = None, bag: str | None = None, in_loop_controller: bool = False) -> dict:
+    """Start the three nodes (two with ``in_loop_controller``; and ``bag_recorder`` for
+    ``bag``), run one episode, stop them."""
     log_dir = log_dir or tempfile.mkdtemp(prefix="primlafd_graph_")
     with Graph(log_dir=log_dir) as graph, RosClient() as client:
-        start_episode_graph(graph, task, seed, tasks_file)
+        start_episode_graph(graph, task, seed, tasks_file, in_loop_controller=in_loop_controller)
         if bag:
             bag_path = Path(bag).expanduser().resolve()
             graph.start("bag_recorder", output_dir=str(bag_path.parent), use_sim_time=True)

@@ -6,6 +6,11 @@ target's frame); publishes ``effort_controller/commands`` for every joint state 
 ``ee_pose`` (the TCP = peg tip, every ``ee_pose_decimation`` states). With no target for
 ``watchdog_timeout`` seconds of the joint states' time it holds the current pose; a non-finite
 state or torque stops it commanding (``~/fault`` says why) until ``~/reset``.
+
+In the loop (``in_loop=True``, ros2_control style): hosted by ``mujoco_bridge`` with
+``in_loop_controller:=true`` in the bridge's process, the bridge calls :meth:`control` with each
+state it steps from; no ``joint_states`` subscription and no torque topic, the same targets,
+``ee_pose``, ``~/fault`` and ``~/reset``. The 1 kHz loop then makes no DDS round trip.
 """
 from __future__ import annotations
 
@@ -29,7 +34,7 @@ from . import messages, node_main
 class ImpedanceControllerNode(Node):
     EVENTS_EXECUTOR = True   # no timers; one message in, one out, 1000 times a second
 
-    def __init__(self, **kwargs):
+    def __init__(self, in_loop: bool = False, **kwargs):
         super().__init__("impedance_controller", **kwargs)
         self.declare_parameter("task", "round")
         self.declare_parameter("tasks_file", "")
@@ -43,10 +48,11 @@ class ImpedanceControllerNode(Node):
         self.decimation = max(1, int(self.get_parameter("ee_pose_decimation").value))
         self.frame = self.get_parameter("base_frame").value
         qos = QoSProfile(depth=10)
-        self.pub_tau = self.create_publisher(Float64MultiArray, "effort_controller/commands", qos)
         self.pub_pose = self.create_publisher(PoseStamped, "ee_pose", qos)
         self.pub_fault = self.create_publisher(String, "~/fault", QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL))
-        self.create_subscription(JointState, "joint_states", self.on_joint_state, qos)
+        if not in_loop:
+            self.pub_tau = self.create_publisher(Float64MultiArray, "effort_controller/commands", qos)
+            self.create_subscription(JointState, "joint_states", self.on_joint_state, qos)
         self.create_subscription(PoseStamped, "~/target_pose", self.on_target_pose, qos)
         self.create_subscription(Float64MultiArray, "~/target_stiffness", self.on_target_stiffness, qos)
         self.create_service(Trigger, "~/reset", self.on_reset)
@@ -56,23 +62,31 @@ class ImpedanceControllerNode(Node):
         self._reported = None
 
     def on_joint_state(self, msg: JointState) -> None:
-        t = messages.stamp_to_seconds(msg.header.stamp)
-        if t < self.now:                       # the robot was reset: forget the old trial's target
-            self.controller.reset()
-        self.now = t
         q, qd = np.asarray(msg.position, dtype=float), np.asarray(msg.velocity, dtype=float)
         if q.shape != (self.arm.model.nq,) or qd.shape != q.shape:
             self._report(f"joint_states has {q.size} positions / {qd.size} velocities, expected {self.arm.model.nq}")
             return
+        self.control(q, qd, messages.stamp_to_seconds(msg.header.stamp), answers=msg.header.stamp)
+
+    def control(self, q: np.ndarray, qd: np.ndarray, t: float, answers=None) -> np.ndarray | None:
+        """One cycle of eq. 2 for the joint state (q, qd) at time t: the torques, or None once
+        the controller has stopped commanding. With ``answers`` (the state's stamp) the torques
+        are also published, labelled with it (the topic path); ``ee_pose`` every
+        ``ee_pose_decimation`` cycles."""
+        if t < self.now:                       # the robot was reset: forget the old trial's target
+            self.controller.reset()
+        self.now = t
         state = self.arm.state(q, qd)
         tau = self.controller.command(state, t)
         if tau is None:
             self._report(f"stopped commanding: {self.controller.fault}")
-            return
-        self.pub_tau.publish(messages.torque_command(tau, answers=msg.header.stamp))
+            return None
+        if answers is not None:
+            self.pub_tau.publish(messages.torque_command(tau, answers=answers))
         self.count += 1
         if self.count % self.decimation == 0:
             self.pub_pose.publish(messages.pose_stamped(state.position, state.rotation, t, self.frame))
+        return tau
 
     def on_target_pose(self, msg: PoseStamped) -> None:
         try:

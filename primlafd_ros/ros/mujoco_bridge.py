@@ -12,11 +12,23 @@ Publishes ``joint_states`` (sensor_msgs/JointState), ``ft_sensor/wrench``
   flight across a reset did that, and the lag grew by a step per reset until the wrist
   oscillated). Unlabelled commands from other controllers are taken as they come. Until the first torque after a reset the brakes hold the arm and time stands still.
 * real-time (``lockstep:=false``): steps at ``rate`` x wall-clock speed with the latest torque.
+* ``in_loop_controller:=true`` (ros2_control style): the process also hosts the
+  ``impedance_controller`` node and calls its control law with every state it steps from, so the
+  1 kHz loop makes no DDS round trip; ``effort_controller/commands`` is then not subscribed.
+  Lock-step then steps as fast as the loop runs (the policy still follows ``/clock``); if the
+  controller stops commanding (its ``~/fault``), the brakes hold until it commands again.
+  ``joint_states``, ``ft_sensor/wrench`` and ``/clock`` are then published at 100 Hz by default
+  (as ros2_control's broadcasters commonly are), not at the 1 kHz of the loop.
+* ``joint_states_decimation``, ``wrench_decimation``, ``clock_decimation``: publish every N-th
+  step; 0 (default) = every step over the topic, every ``IN_LOOP_DECIMATION``-th with the
+  controller in the loop. Over the topic every joint state is published (the controller answers
+  each one).
 
 ``~/reset`` (std_srvs/Trigger) starts a trial with the ``task`` and ``seed`` parameters; an
 unknown task is refused with a message and the current trial goes on. ``~/stats`` (Trigger)
 answers JSON counters: steps, misses, rejected commands, sim time; in real-time mode also
-``stale`` (steps taken with no new torque since the last: missed deadlines) and the torques'
+``stale`` (steps taken with no new torque since the last: missed deadlines), ``overruns``
+(steps begun more than one period after their tick: the loop itself too slow) and the torques'
 arrival period p50/p99. ``~/evaluate`` (Trigger) is
 the simulation's ground truth for evaluation only (a real cell has none): success = the peg
 seated in the true hole, the tip position in the true hole frame and the true hole pose, which
@@ -45,6 +57,8 @@ from ..core.transforms import quaternion_from_matrix
 from ..sim.simulator import SimulationError, Simulator
 from . import messages, node_main
 
+IN_LOOP_DECIMATION = 10     # 100 Hz topics when the 1 kHz loop is closed inside the process
+
 
 class MujocoBridge(Node):
     EVENTS_EXECUTOR = True   # no timers; one message in, one out, 1000 times a second
@@ -58,6 +72,9 @@ class MujocoBridge(Node):
         self.declare_parameter("step_timeout", 1.0)
         self.declare_parameter("tasks_file", "")
         self.declare_parameter("ft_frame_id", "ft_sensor")
+        self.declare_parameter("in_loop_controller", False)
+        for topic in ("joint_states", "wrench", "clock"):
+            self.declare_parameter(f"{topic}_decimation", 0)
         tasks_file = self.get_parameter("tasks_file").value or None
         self.sim = Simulator(TaskLibrary.load(tasks_file))
         qos = QoSProfile(depth=10)
@@ -66,11 +83,16 @@ class MujocoBridge(Node):
         self.pub_clock = self.create_publisher(Clock, "/clock", qos)
         self.pub_hole = self.create_publisher(PoseStamped, "~/hole_pose",
                                               QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL))
-        self.create_subscription(Float64MultiArray, "effort_controller/commands", self.on_command, qos)
+        self.in_loop = None
+        if self.get_parameter("in_loop_controller").value:
+            from .impedance_controller import ImpedanceControllerNode
+            self.in_loop = ImpedanceControllerNode(in_loop=True)
+        else:
+            self.create_subscription(Float64MultiArray, "effort_controller/commands", self.on_command, qos)
         self.create_service(Trigger, "~/reset", self.on_reset)
         self.create_service(Trigger, "~/stats", self.on_stats)
         self.create_service(Trigger, "~/evaluate", self.on_evaluate)
-        self.steps = self.misses = self.rejected = self.stale = self.late = 0
+        self.steps = self.misses = self.rejected = self.stale = self.late = self.overruns = 0
         self._published_stamp = None
         self.command_times = deque(maxlen=120_000)   # wall-clock arrival of torques (real-time stats)
         self._fresh = False
@@ -85,6 +107,15 @@ class MujocoBridge(Node):
         self.rate = max(1e-3, float(self.get_parameter("rate").value))
         self.step_timeout = float(self.get_parameter("step_timeout").value)
         self.ft_frame_id = self.get_parameter("ft_frame_id").value
+        in_loop = self.in_loop is not None         # fixed at start-up (the hosted node exists or not)
+        for topic in ("joint_states", "wrench", "clock"):
+            n = int(self.get_parameter(f"{topic}_decimation").value)
+            n = n if n > 0 else (IN_LOOP_DECIMATION if in_loop else 1)
+            if topic == "joint_states" and n > 1 and not in_loop:
+                self.get_logger().warning("joint_states_decimation applies with in_loop_controller only: a "
+                                          "controller over the topic answers every state; publishing all of them")
+                n = 1
+            setattr(self, f"{topic}_decimation", n)
 
     # ------------------------------------------------------------------ trial and stepping
     def _reset_trial(self, task: str, seed: int) -> str:
@@ -96,13 +127,29 @@ class MujocoBridge(Node):
         return f"trial started: task '{info.task.name}', seed {info.seed}"
 
     def publish_state(self) -> None:
+        """The state after a step (or a reset): joint states first (a controller over the topic
+        waits for them), then the wrench and ``/clock``, each every ``*_decimation`` steps."""
         st = self.sim.state()
-        joints = messages.joint_state(st, self.sim.joint_names)
-        self.pub_clock.publish(messages.clock(st.time))
-        self.pub_wrench.publish(messages.wrench(st, self.ft_frame_id))
-        self.pub_joints.publish(joints)
-        self._published_stamp = messages.stamp_ns(joints.header.stamp)
+        k = int(round(st.time / self.sim.dt))        # steps since the reset
+        if k % self.joint_states_decimation == 0:
+            joints = messages.joint_state(st, self.sim.joint_names)
+            self.pub_joints.publish(joints)
+            self._published_stamp = messages.stamp_ns(joints.header.stamp)
+        if k % self.wrench_decimation == 0:
+            self.pub_wrench.publish(messages.wrench(st, self.ft_frame_id))
+        if k % self.clock_decimation == 0:
+            self.pub_clock.publish(messages.clock(st.time))
         self._published_at = time.monotonic()
+        if self.in_loop is not None:
+            self._control_in_loop(st)
+
+    def _control_in_loop(self, st) -> None:
+        """The hosted controller's torque for the state just published; None (it stopped
+        commanding: its ``~/fault`` says why) puts the brakes on."""
+        self.command = self.in_loop.control(st.q, st.qd, st.time)
+        if self.command is not None:
+            self._fresh = True
+            self.command_times.append(time.monotonic())
 
     def advance(self) -> None:
         if not self.lockstep and self.command is not None:
@@ -159,7 +206,8 @@ class MujocoBridge(Node):
     def on_stats(self, request, response):
         response.success = True
         stats = {"steps": self.steps, "misses": self.misses, "rejected": self.rejected, "stale": self.stale,
-                 "late": self.late,
+                 "overruns": self.overruns,
+                 "late": self.late, "controller": "in_loop" if self.in_loop is not None else "topic",
                  "time": self.sim.time, "task": self.sim.info.task.name, "seed": self.sim.info.seed,
                  "brakes": self.command is None}
         if len(self.command_times) > 2:
@@ -180,10 +228,31 @@ class MujocoBridge(Node):
 
     # ------------------------------------------------------------------ loop
     def spin(self, executor: SingleThreadedExecutor) -> None:
-        """Lock-step: wait for torques, time out after ``step_timeout``. Real-time: pace steps."""
+        """Lock-step: wait for torques, time out after ``step_timeout`` (with the controller in
+        the loop: step as fast as it runs). Real-time: pace steps."""
+        if self.in_loop is None:
+            self._spin(executor)
+            return
+        executor.add_node(self.in_loop)
+        try:
+            self._spin(executor)
+        finally:
+            executor.remove_node(self.in_loop)
+            self.in_loop.destroy_node()
+
+    def _spin(self, executor) -> None:
         next_tick = time.monotonic()
         while rclpy.ok():
             now = time.monotonic()
+            if self.in_loop is not None and self.command is None:
+                executor.spin_once(timeout_sec=0.05)          # brakes on: ask the controller again
+                self._control_in_loop(self.sim.state())
+                next_tick = time.monotonic()
+                continue
+            if self.lockstep and self.in_loop is not None:
+                executor.spin_once(timeout_sec=0.0)           # targets, services; then one step
+                self.advance()
+                continue
             if self.lockstep:
                 deadline = self._published_at + self.step_timeout
                 if now >= deadline:
@@ -193,6 +262,7 @@ class MujocoBridge(Node):
             else:
                 period = self.sim.dt / self.rate
                 if now >= next_tick:
+                    self.overruns += now - next_tick > period
                     self.advance()
                     next_tick = max(next_tick + period, now - 10 * period)
                     continue

@@ -68,7 +68,7 @@ class SkillNode(Node):
         self._wake_waiter()
 
     def on_wrench(self, msg: WrenchStamped) -> None:
-        self.wrench = messages.wrench_from_msg(msg)
+        self.wrench = msg              # converted at the 10 Hz tick, not for each message
         self._wake_waiter()
 
     def _observing(self) -> bool:
@@ -129,7 +129,7 @@ class SkillNode(Node):
         t = self.now()
         self.t_start = t if self.t_start is None else self.t_start
         p, r = self.pose
-        cmd = self.skill.step(Observation(p, r, self.wrench), t)
+        cmd = self.skill.step(Observation(p, r, messages.wrench_from_msg(self.wrench)), t)
         self.pub_state.publish(String(data=self.skill.active))
         if self.skill.done:
             self._finish(self.skill.termination, t)

@@ -14,6 +14,7 @@ from std_srvs.srv import Trigger
 from ..core.bo import TrainingConfig, TrainingError
 from ..graph import Graph
 from .client import RosClient
+from .episode_client import start_robot
 from .optimizer import progress_from_msg
 
 FINAL = ("finished", "cancelled", "failed")
@@ -21,11 +22,10 @@ FINAL = ("finished", "cancelled", "failed")
 
 def start_training_graph(graph: Graph, config: TrainingConfig, out: str | Path, space: str = "",
                          model: str | None = None, demos: str | None = None, tasks_file: str = "",
-                         recovery_timeout: float = 60.0) -> None:
+                         recovery_timeout: float = 60.0, in_loop_controller: bool = False) -> None:
     common = {"task": config.task, "tasks_file": tasks_file}
     out = str(Path(out).expanduser().resolve())
-    graph.start("mujoco_bridge", seed=0, **common)
-    graph.start("impedance_controller", **common)
+    start_robot(graph, config.task, 0, tasks_file, in_loop_controller=in_loop_controller)
     graph.start("primitive_policy", use_sim_time=True, time_limit=float(config.episode_time_limit), **common)
     graph.start("bag_recorder", output_dir=out, use_sim_time=True)
     graph.start("optimizer", objective=config.objective, iterations=config.iterations,
@@ -72,7 +72,8 @@ def follow_training(client: RosClient, graph: Graph | None = None, progress=None
 
 
 def train_over_graph(config: TrainingConfig, out: str | Path, space: str = "", model: str | None = None,
-                     demos: str | None = None, tasks_file: str = "", progress=None) -> dict:
+                     demos: str | None = None, tasks_file: str = "", progress=None,
+                     in_loop_controller: bool = False) -> dict:
     """``primlafd train --ros``: demonstrations over the graph if LfD or the initial design needs
     them, then training."""
     out = Path(out).expanduser().resolve()
@@ -85,6 +86,7 @@ def train_over_graph(config: TrainingConfig, out: str | Path, space: str = "", m
     (out / "logs").mkdir(parents=True, exist_ok=True)
     logs = tempfile.mkdtemp(prefix="train_", dir=out / "logs")    # the nodes' logs stay with the run
     with Graph(log_dir=logs) as graph, RosClient() as client:
-        start_training_graph(graph, config, out, space, model, demos, tasks_file)
+        start_training_graph(graph, config, out, space, model, demos, tasks_file,
+                             in_loop_controller=in_loop_controller)
         client.wait_for_services(["/optimizer/start_training"], 30)
         return follow_training(client, graph, progress)
