@@ -9,6 +9,7 @@ import subprocess
 import sys
 import time
 
+import numpy as np
 import pytest
 
 pytest.importorskip("rclpy")
@@ -135,3 +136,27 @@ def test_bad_training_requests_are_refused_and_the_optimizer_lives_on(start_node
         assert not answer.success and words in answer.message, answer.message
         assert optimizer.alive()
     assert not (out / "history.json").exists()
+
+
+def test_training_over_the_graph_with_the_controller_in_the_loop(tmp_path):
+    """`train --ros --in-loop-controller`: four processes (the controller inside the bridge's);
+    trials run, bags are recorded with the state topics at 100 Hz, the history is written."""
+    from primlafd_ros.bags import BagReader
+    out = tmp_path / "run"
+    r = subprocess.run([sys.executable, "-m", "primlafd_ros.cli", "train", "--task", TASK, "--objective", "time",
+                        "--iterations", "2", "--trials", "2", "--eval-trials", "1", "--time-limit", str(TIME_LIMIT),
+                        "--initial-design", "random", "--ros", "--in-loop-controller", "--out", str(out),
+                        "--quiet", "--json"], capture_output=True, text=True, timeout=400)
+    assert r.returncode == 0, r.stdout + r.stderr
+    summary = json.loads(r.stdout.strip().splitlines()[-1])
+    assert summary["mode"] == "ros" and summary["state"] == "finished" and summary["iterations"] == 2
+    h = _history(out)
+    assert len(h["iterations"]) == 2 and all(len(it["trials"]) == 2 for it in h["iterations"])
+    logs = {p.name for p in out.glob("logs/train_*/*.log")}
+    assert "mujoco_bridge.log" in logs and "impedance_controller.log" not in logs, logs
+    bags = sorted((out / "bags").glob("iter_*.mcap"))
+    assert len(bags) == 4
+    stamps = [m.decode().header.stamp for m in BagReader(bags[0]).messages(["/joint_states"])]
+    ms = np.array([s.sec * 1000 + round(s.nanosec / 1e6) for s in stamps])
+    assert len(ms) > 100 and np.all(ms % 10 == 0) and np.median(np.diff(ms)) == 10, "100 Hz joint states"
+    assert any(True for _ in BagReader(bags[0]).messages(["/ee_pose"]))

@@ -16,6 +16,14 @@ class NodeNotAnswering(TimeoutError):
     pass
 
 
+# A new service client is matched by the server only after discovery reaches it, and Fast DDS's
+# server drops a response to a client it has not matched within 100 ms ("failed to send response
+# (timeout)"): seen on a loaded machine, the client's first request then goes unanswered. So a
+# client is kept for the RosClient's life, and its first request waits this long after the
+# service looks ready from our side.
+NEW_CLIENT_SETTLE_S = 0.3
+
+
 def parameter_value(v) -> ParameterValue:
     val = ParameterValue()
     if isinstance(v, bool):
@@ -40,8 +48,13 @@ class RosClient:
         self.node = rclpy.create_node(name or f"primlafd_client_{os.getpid()}", context=self.context)
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
+        self._clients: dict = {}
+        self._unsettled: set = set()
 
     def close(self) -> None:
+        for cli in self._clients.values():
+            self.node.destroy_client(cli)
+        self._clients.clear()
         self.executor.remove_node(self.node)
         self.node.destroy_node()
         self.executor.shutdown()
@@ -63,28 +76,35 @@ class RosClient:
     def call(self, srv_type, name: str, request=None, timeout: float = 10.0, gone_after: float = 3.0):
         """Call a service and wait for the answer, up to ``timeout`` s; a server that leaves the
         graph while we wait (its node died) is given up on after ``gone_after`` s."""
-        cli = self.node.create_client(srv_type, name)
-        try:
-            self.spin_until(cli.service_is_ready, timeout, f"service {name} (is its node running?)")
-            fut = cli.call_async(request or srv_type.Request())
-            gone_since = [None]
+        key = (srv_type, name)
+        cli = self._clients.get(key)
+        if cli is None:
+            cli = self._clients[key] = self.node.create_client(srv_type, name)
+            self._unsettled.add(key)
+        if not cli.service_is_ready():       # (re)appearing server: it has to discover us again
+            self._unsettled.add(key)
+        self.spin_until(cli.service_is_ready, timeout, f"service {name} (is its node running?)")
+        if key in self._unsettled:
+            settled = time.monotonic() + NEW_CLIENT_SETTLE_S
+            self.spin_until(lambda: time.monotonic() > settled, NEW_CLIENT_SETTLE_S + 1.0)
+            self._unsettled.discard(key)
+        fut = cli.call_async(request or srv_type.Request())
+        gone_since = [None]
 
-            def answered_or_gone() -> bool:
-                if fut.done():
-                    return True
-                now = time.monotonic()
-                if cli.service_is_ready():
-                    gone_since[0] = None
-                elif gone_since[0] is None:
-                    gone_since[0] = now
-                elif now - gone_since[0] > gone_after:
-                    raise NodeNotAnswering(f"{name} went away while answering (its node stopped)")
-                return False
+        def answered_or_gone() -> bool:
+            if fut.done():
+                return True
+            now = time.monotonic()
+            if cli.service_is_ready():
+                gone_since[0] = None
+            elif gone_since[0] is None:
+                gone_since[0] = now
+            elif now - gone_since[0] > gone_after:
+                raise NodeNotAnswering(f"{name} went away while answering (its node stopped)")
+            return False
 
-            self.spin_until(answered_or_gone, timeout, f"an answer from {name}")
-            return fut.result()
-        finally:
-            self.node.destroy_client(cli)
+        self.spin_until(answered_or_gone, timeout, f"an answer from {name}")
+        return fut.result()
 
     def call_retrying(self, srv_type, name: str, request=None, timeout: float = 10.0, attempts: int = 3):
         """``call``, asked again when no answer comes: after a node is killed and restarted, DDS
