@@ -117,14 +117,13 @@ def main():
     ap.add_argument("--seconds-realtime", type=float, default=60.0)
     ap.add_argument("--out", default=None)
     ap.add_argument("--skip-ros", action="store_true")
-    ap.add_argument("--ros-only", action="store_true", help="only the ROS graph measures (3 and 4)")
     ap.add_argument("--laws", default="compiled,numpy", help="impedance laws to time, interleaved")
     ap.add_argument("--tasks", default="all")
     a = ap.parse_args()
     laws = a.laws.split(",")
     tasks = TaskLibrary.load().names() if a.tasks == "all" else a.tasks.split(",")
-    report = {"in_process": [] if a.ros_only else in_process(tasks, range(5), laws), "controller_cost": []}
-    for t in ([] if a.ros_only else tasks):
+    report = {"in_process": in_process(tasks, range(5), laws), "controller_cost": []}
+    for t in tasks:
         for law in laws:
             _law(law)
             report["controller_cost"].append({**controller_cost(t), "law": law})

@@ -65,7 +65,8 @@ def cmd_episode(args) -> int:
                             in_loop_controller=args.in_loop_controller)
         out = {k: r[k] for k in ("task", "seed", "success", "duration_s", "termination", "rtf", "wall_s",
                                  "policy_success", "misses", "primitives", "final_tip_in_hole")}
-        out["mode"] = "ros, controller in the loop" if args.in_loop_controller else "ros"
+        out["mode"] = "ros"
+        out["in_loop_controller"] = args.in_loop_controller
         if args.bag:
             out["bag"] = r["bag"]
     else:
@@ -494,7 +495,7 @@ def _training_arguments(s) -> None:
 
 def _in_loop_argument(s) -> None:
     s.add_argument("--in-loop-controller", dest="in_loop_controller", action="store_true",
-                   help="with --ros: the impedance controller runs in mujoco_bridge's process and loop "
+                   help="over the graph: the impedance controller runs in mujoco_bridge's process and loop "
                         "(ros2_control style: no DDS round trip per 1 ms step; topics at 100 Hz)")
 
 
@@ -571,8 +572,7 @@ def build_parser() -> argparse.ArgumentParser:
     s = sub.add_parser("graph", help="start bridge, controller, policy, recorder and optimizer; Ctrl-C stops them")
     _training_arguments(s)
     s.add_argument("--out", default="primlafd_runs/latest", help="where the optimizer writes its runs")
-    s.add_argument("--in-loop-controller", dest="in_loop_controller", action="store_true",
-                   help="the impedance controller in mujoco_bridge's process and loop (ros2_control style)")
+    _in_loop_argument(s)
     s.set_defaults(func=cmd_graph)
 
     s = sub.add_parser("training", help="start, follow or cancel the training of a running optimizer node")
