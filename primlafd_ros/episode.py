@@ -171,9 +171,19 @@ def worker_runner(tasks_file=None, time_limit: float | None = None) -> EpisodeRu
 
 def evaluate(task: str, params: PrimitiveParams, seeds, workers: int = 1, tasks_file=None) -> list[dict]:
     """Run one episode per seed (in ``workers`` processes); the results in seed order."""
-    jobs = [(task, params.vector(), int(s), tasks_file) for s in seeds]
+    return evaluate_sets(task, [params], seeds, workers, tasks_file)[0]
+
+
+def evaluate_sets(task: str, param_sets, seeds, workers: int = 1, tasks_file=None) -> list[list[dict]]:
+    """:func:`evaluate` for several parameter sets on the same seeds, in one pool of workers
+    (one list of per-seed results per set, in the order given)."""
+    seeds = [int(s) for s in seeds]
+    jobs = [(task, p.vector(), s, tasks_file) for p in param_sets for s in seeds]
     if workers <= 1:
-        return [_evaluate_one(j) for j in jobs]
-    import multiprocessing as mp
-    with mp.get_context("spawn").Pool(workers) as pool:
-        return pool.map(_evaluate_one, jobs)
+        rows = [_evaluate_one(j) for j in jobs]
+    else:
+        import multiprocessing as mp
+        with mp.get_context("spawn").Pool(workers) as pool:
+            rows = pool.map(_evaluate_one, jobs, chunksize=1)
+    n = len(seeds)
+    return [rows[i * n:(i + 1) * n] for i in range(len(param_sets))]

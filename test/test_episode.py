@@ -51,6 +51,21 @@ def test_same_seed_same_episode(runner):
     assert a.duration_s == b.duration_s and a.final_tip_in_hole == b.final_tip_in_hole
 
 
+def test_evaluating_several_sets_in_worker_processes_keeps_sets_and_seeds_apart(runner):
+    """``evaluate_sets`` (``primlafd evaluate``, benchmarks/ceiling.py): one pool for all sets;
+    each set's results in seed order, the same episodes as this process runs."""
+    from primlafd_ros.episode import evaluate_sets
+    expert = PrimitiveParams.load(EXPERT_FILE, key="round")
+    short = expert.replace(contact_displacement=0.005)     # never reaches the plate
+    seeds = [0, 1]
+    pooled = evaluate_sets("round", [expert, short], seeds, workers=2)
+    assert [[r["seed"] for r in rows] for rows in pooled] == [seeds, seeds]
+    assert [r["success"] for r in pooled[0]] == [True, True]
+    assert [r["termination"] for r in pooled[1]] == ["no_contact", "no_contact"]
+    here = runner.run("round", expert, 1, record=False)
+    assert pooled[0][1]["duration_s"] == here.duration_s, "a worker runs the same episode"
+
+
 @pytest.mark.parametrize("in_loop", [False, True], ids=["controller_node", "controller_in_loop"])
 def test_ros_graph_episode_matches_in_process(runner, tmp_path, in_loop):
     pytest.importorskip("rclpy")
