@@ -16,7 +16,7 @@ training or evaluation block. Rows (one per evaluated point and phase) are appen
 
 ``--grid``: ``;``-separated axes, each ``name=v1,v2,...``; ``a+b=v,...`` ties parameters to one
 value (both search amplitudes, say). The grid is the product of the axes; ``--grid`` repeated
-gives the union of several grids (a point in two of them is evaluated once).
+gives the union of several grids (a parameter set in two of them is evaluated once).
 """
 from __future__ import annotations
 
@@ -79,10 +79,13 @@ def main() -> int:
     try:
         TaskLibrary.load()[args.task]
         base = load_params(args.base, args.task)
-        changes = []
+        changes, points = [], []
         for spec in args.grid:
-            changes += [c for c in parse_grid(spec) if c not in changes]
-        points = [base.replace(**c) for c in changes]
+            for c in parse_grid(spec):
+                p = base.replace(**c)
+                if p not in points:          # the same parameter set from two grids: once
+                    changes.append(c)
+                    points.append(p)
         dev, confirm = parse_seeds(args.dev_seeds), parse_seeds(args.confirm_seeds)
         if set(dev) & set(confirm):
             raise ValueError("development and confirmation seeds overlap")
@@ -99,8 +102,8 @@ def main() -> int:
     for change, res in zip(changes, dev_results):
         rows.append(_row(args.task, args.base, change, "dev", dev, res))
         print(f"dev  {rows[-1]['successes']:3d}/{len(dev)}  {change}", flush=True)
-    ranked = sorted(range(len(points)), key=lambda i: -rows[i]["successes"])[:max(0, args.top)]
-    chosen = [({}, base)] + [(changes[i], points[i]) for i in ranked]
+    ranked = [i for i in sorted(range(len(points)), key=lambda i: -rows[i]["successes"]) if points[i] != base]
+    chosen = [({}, base)] + [(changes[i], points[i]) for i in ranked[:max(0, args.top)]]
     for (change, _), res in zip(chosen, evaluate_sets(args.task, [p for _, p in chosen], confirm, args.workers)):
         rows.append(_row(args.task, args.base, change, "confirm", confirm, res))
         print(f"conf {rows[-1]['successes']:3d}/{len(confirm)}  {change or '(base)'}", flush=True)
