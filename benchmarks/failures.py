@@ -17,6 +17,8 @@ import os
 import sys
 
 from primlafd_ros.cli import load_params, parse_seeds
+from primlafd_ros.core.params import PrimitiveParams
+from primlafd_ros.core.tasks import TaskLibrary
 from primlafd_ros.episode import worker_runner
 
 
@@ -27,7 +29,6 @@ def near_edge(delta_mm_deg) -> bool:
 
 def diagnose(job) -> dict:
     task, vector, seed = job
-    from primlafd_ros.core.params import PrimitiveParams
     runner = worker_runner()
     r = runner.run(task, PrimitiveParams.from_vector(vector), seed, record=False)
     d = runner.sim.hole_perturbation()
@@ -46,6 +47,9 @@ def main() -> int:
     args = ap.parse_args()
     try:
         tasks = args.task.split(",")
+        library = TaskLibrary.load()
+        for t in tasks:
+            library[t]
         jobs = [(t, load_params(args.params, t).vector(), s) for t in tasks for s in parse_seeds(args.seeds)]
     except (ValueError, KeyError) as exc:
         print(f"failures: {exc}", file=sys.stderr)
