@@ -14,7 +14,7 @@ Then, as medians over the demonstrations (maxima for the search extent):
 | parameter                      | read as |
 |--------------------------------|---------|
 | contact_force_threshold (eta)  | the largest contact force in the ``TOUCH_WINDOW`` after touch |
-| search_amplitude_x, _y (A, B)  | both ``COVERAGE`` x the largest horizontal offset (|x| or |y|) of where the demonstrations entered the hole, in the robot's *nominal* hole frame: the hole-pose uncertainty the search must cover (the margin covers poses beyond the demonstrations' and the search's lag behind its target under friction). Pooled over x and y: a fixture's position tolerance is one bound in every horizontal direction, and 20 samples of it estimate that bound better than 10 per axis (per axis, 10 demonstrations put B at 4.9 mm for the connectors, inside the 5 mm error: 15 -> 19 and 19 -> 23 of 40 dev poses pooled, printed shapes -2 of 240 - fourth session, BENCHMARKS.md) |
+| search_amplitude_x, _y (A, B)  | both ``COVERAGE`` x the largest horizontal offset (|x| or |y|) of where the demonstrations entered the hole, in the robot's *nominal* hole frame: the hole-pose uncertainty the search must cover (the margin covers poses beyond the demonstrations' and the search's lag behind its target under friction). Pooled over x and y: a fixture's position tolerance is one bound in every horizontal direction, and 20 samples of it estimate that bound better than 10 per axis (per axis, 10 demonstrations put B at 4.9 mm for the connectors, inside the 5 mm error: 15 -> 19 and 19 -> 23 of 40 dev poses pooled, printed shapes -2 of 240 - fourth session, BENCHMARKS.md). ``COVERAGE`` 1.75 since the sixth session (was 1.5): with k_xy <= 600 N/m the friction of the press lags the peg ~3 mm behind its target, and a grid search found both connectors best at 8-9 mm; the start alone on 40 dev poses, same run: 250 -> 263 of 320, 7 of 8 tasks up |
 | search_depth (gamma)           | how far below the peg the target was at the person's firmest press while feeling for the hole (the largest gap, touch to entry): their typical press (the median gap, ~1.2 N) is enough for a hand that stays over the opening, not for a Lissajous sweep that passes over it |
 | search_stiffness_*             | the commanded stiffness from touch to entry |
 | insertion_depth (lambda)       | how far below the touch height the target went after entry |
@@ -41,7 +41,7 @@ from .params import AXES, HIGH, LOW, NAMES, PrimitiveParams
 TOUCH_FORCE = 1.0      # N
 ENTRY_DROP = 0.001     # m
 TOUCH_WINDOW = 5       # ticks (0.5 s at 10 Hz)
-COVERAGE = 1.5         # search amplitude / largest hole offset seen in the demonstrations
+COVERAGE = 1.75        # search amplitude / largest hole offset seen in the demonstrations
 PUSH_RATE = 0.005      # m/s: a target going down faster than this, from the entry tick on, is the person pushing in
 RATE_HZ = 10.0         # the demonstrations' tick rate
 FROM_DEMONSTRATIONS = ("contact_force_threshold", "search_amplitude_x", "search_amplitude_y", "search_frequency",
