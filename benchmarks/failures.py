@@ -12,14 +12,12 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import multiprocessing as mp
 import os
 import sys
 
 from primlafd_ros.cli import load_params, parse_seeds
-from primlafd_ros.core.params import PrimitiveParams
 from primlafd_ros.core.tasks import TaskLibrary
-from primlafd_ros.episode import worker_runner
+from primlafd_ros.episode import evaluate_sets
 
 
 def near_edge(delta_mm_deg) -> bool:
@@ -27,15 +25,13 @@ def near_edge(delta_mm_deg) -> bool:
     return max(abs(dx), abs(dy)) > 4.0 or abs(dyaw) > 4.5
 
 
-def diagnose(job) -> dict:
-    task, vector, seed = job
-    runner = worker_runner()
-    r = runner.run(task, PrimitiveParams.from_vector(vector), seed, record=False)
-    d = runner.sim.hole_perturbation()
-    delta = [round(v * 1000, 2) for v in d[:3]] + [round(math.degrees(v), 2) for v in d[3:]]
-    return {"task": task, "seed": seed, "success": r.success, "termination": r.termination,
-            "primitives": [[p["name"], p["reason"], round(p["t_exit"], 1)] for p in r.primitives],
-            "hole_error_mm_deg": delta, "final_tip_in_hole_mm": [round(v * 1000, 2) for v in r.final_tip_in_hole]}
+def diagnosis(task: str, row: dict) -> dict:
+    """One ``evaluate_sets`` row in millimetres and degrees."""
+    d = row["hole_perturbation"]
+    return {"task": task, "seed": row["seed"], "success": row["success"], "termination": row["termination"],
+            "primitives": [[p["name"], p["reason"], round(p["t_exit"], 1)] for p in row["primitives"]],
+            "hole_error_mm_deg": [round(v * 1000, 2) for v in d[:3]] + [round(math.degrees(v), 2) for v in d[3:]],
+            "final_tip_in_hole_mm": [round(v * 1000, 2) for v in row["final_tip_in_hole"]]}
 
 
 def main() -> int:
@@ -50,12 +46,12 @@ def main() -> int:
         library = TaskLibrary.load()
         for t in tasks:
             library[t]
-        jobs = [(t, load_params(args.params, t).vector(), s) for t in tasks for s in parse_seeds(args.seeds)]
+        params = {t: load_params(args.params, t) for t in tasks}
+        seeds = parse_seeds(args.seeds)
     except (ValueError, KeyError) as exc:
         print(f"failures: {exc}", file=sys.stderr)
         return 2
-    with mp.get_context("spawn").Pool(args.workers) as pool:
-        rows = pool.map(diagnose, jobs, chunksize=1)
+    rows = [diagnosis(t, r) for t in tasks for r in evaluate_sets(t, [params[t]], seeds, args.workers)[0]]
     for r in rows:
         print(json.dumps(r))
     for t in tasks:

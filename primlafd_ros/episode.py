@@ -153,7 +153,9 @@ def _evaluate_one(job) -> dict:
     runner = worker_runner(tasks_file)
     r = runner.run(task, PrimitiveParams.from_vector(params_vector), seed, record=False)
     return {"seed": seed, "success": r.success, "duration_s": r.duration_s, "termination": r.termination,
-            "wall_s": r.wall_s, "sim_s": r.sim_s}
+            "wall_s": r.wall_s, "sim_s": r.sim_s, "primitives": r.primitives,
+            "hole_perturbation": runner.sim.hole_perturbation().tolist(),   # [m m m rad rad rad], ground truth
+            "final_tip_in_hole": r.final_tip_in_hole}
 
 
 _RUNNERS: dict = {}

@@ -64,6 +64,8 @@ def test_evaluating_several_sets_in_worker_processes_keeps_sets_and_seeds_apart(
     assert [r["termination"] for r in pooled[1]] == ["no_contact", "no_contact"]
     here = runner.run("round", expert, 1, record=False)
     assert pooled[0][1]["duration_s"] == here.duration_s, "a worker runs the same episode"
+    assert pooled[0][1]["hole_perturbation"] == runner.sim.hole_perturbation().tolist()
+    assert pooled[0][1]["primitives"] == here.primitives and pooled[0][1]["final_tip_in_hole"] == here.final_tip_in_hole
 
 
 @pytest.mark.parametrize("in_loop", [False, True], ids=["controller_node", "controller_in_loop"])
