@@ -17,6 +17,7 @@ from .core.params import PrimitiveParams
 from .core.transforms import quaternion_from_matrix
 from .core.primitives import K_MAX, Observation, InsertionPolicy, PolicyConfig
 from .sim.arm_model import MujocoArmModel
+from .sim.scene import sensor_origin_in_tcp
 from .sim.simulator import RobotState, Simulator
 
 
@@ -103,7 +104,8 @@ class EpisodeRunner:
         info = sim.reset(task, seed)
         arm = self.arm(task)
         controller = make_controller(sim.world.torque_limit)
-        policy = skill(info, sim.true_hole_pose()) if skill else InsertionPolicy(params, info.task, cfg)
+        policy = skill(info, sim.true_hole_pose()) if skill else InsertionPolicy(
+            params, info.task, cfg, sensor_origin_in_tcp=sensor_origin_in_tcp(info.task, sim.description))
         hole = sim.true_hole_pose()
         if hasattr(on_step, "begin"):
             on_step.begin(hole)
@@ -180,12 +182,16 @@ def evaluate_sets(task: str, param_sets, seeds, workers: int = 1, tasks_file=Non
     """:func:`evaluate` for several parameter sets on the same seeds, in one pool of workers
     (one list of per-seed results per set, in the order given)."""
     seeds = [int(s) for s in seeds]
-    jobs = [(task, p.vector(), s, tasks_file) for p in param_sets for s in seeds]
-    if workers <= 1:
-        rows = [_evaluate_one(j) for j in jobs]
-    else:
-        import multiprocessing as mp
-        with mp.get_context("spawn").Pool(workers) as pool:
-            rows = pool.map(_evaluate_one, jobs, chunksize=1)
+    rows = evaluate_jobs([(task, p, s) for p in param_sets for s in seeds], workers, tasks_file)
     n = len(seeds)
     return [rows[i * n:(i + 1) * n] for i in range(len(param_sets))]
+
+
+def evaluate_jobs(jobs, workers: int = 1, tasks_file=None) -> list[dict]:
+    """One episode per ``(task, params, seed)``, in ``workers`` spawned processes; results in order."""
+    jobs = [(task, p.vector(), int(seed), tasks_file) for task, p, seed in jobs]
+    if workers <= 1:
+        return [_evaluate_one(j) for j in jobs]
+    import multiprocessing as mp
+    with mp.get_context("spawn").Pool(workers) as pool:
+        return pool.map(_evaluate_one, jobs, chunksize=1)

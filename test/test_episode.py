@@ -37,6 +37,33 @@ def test_expert_parameters_insert_and_the_trajectory_is_recorded(runner):
     assert r.duration_s == pytest.approx(traj.time[-1])
 
 
+# the parallelogram's demonstration start (COVERAGE 1.75, run-seed-12 demonstrations)
+PARALLELOGRAM_START = {"contact_displacement": 0.05, "contact_force_threshold": 5.517896055175807, "insertion_depth": 0.03961854191138021, "insertion_stiffness_pitch": 0.34035741240285533, "insertion_stiffness_roll": 0.34035741240285533, "insertion_stiffness_x": 600.0, "insertion_stiffness_y": 600.0, "insertion_stiffness_yaw": 5.0, "insertion_stiffness_z": 400.0, "search_amplitude_x": 0.008090734151125406, "search_amplitude_y": 0.008090734151125406, "search_depth": 0.013438523934393029, "search_exit_depth": 0.0025770317633151576, "search_frequency": 0.06269592476489029, "search_stiffness_pitch": 5.0, "search_stiffness_roll": 5.0, "search_stiffness_x": 600.0, "search_stiffness_y": 600.0, "search_stiffness_yaw": 5.0, "search_stiffness_z": 400.0, "yaw_frequency": 0.6269592476489029}  # noqa: E501
+
+
+def test_seated_is_read_from_the_plate_the_search_felt(runner):
+    """Hole-pose seed 5005 tilts the plate 3.3 deg against the peg: read from the first touch, the
+    policy called the peg seated while it stood 2.2 mm short of the seat (ground truth: failed). With
+    the plate fitted to the centres of pressure its call matches the ground truth, and the reading
+    is the true depth to 0.2 mm."""
+    from primlafd_ros.core import primitives
+    depths = []
+    exit_ = primitives.CompliantInsertion.exit
+
+    def spy(self, obs):
+        depths.append(self.plate.depth(obs.position))
+        return exit_(self, obs)
+
+    primitives.CompliantInsertion.exit = spy
+    try:
+        r = runner.run("parallelogram", PrimitiveParams(PARALLELOGRAM_START), 5005)
+    finally:
+        primitives.CompliantInsertion.exit = exit_
+    assert r.termination == "seated" and r.success, r.summary()
+    true_depth = -r.final_tip_in_hole[2]
+    assert abs(depths[-1] - true_depth) < 2e-4, (depths[-1], true_depth)
+
+
 def test_mid_range_parameters_fail_where_experts_succeed(runner):
     """Learning must matter: the middle of Table 1 does not insert the rectangle."""
     mid = PrimitiveParams.mid_range()

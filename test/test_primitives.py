@@ -8,6 +8,7 @@ import pytest
 
 from primlafd_ros.core import params as P
 from primlafd_ros.core.params import ParameterError, PrimitiveParams
+from primlafd_ros.core.plate import PlateEstimate
 from primlafd_ros.core.primitives import (CompliantInsertion, FreeSpaceAlignment, InsertionPolicy,
                                           LissajousSearch, MoveUntilContact, Observation, PolicyConfig,
                                           TaskObservation, rot_z)
@@ -114,7 +115,7 @@ def test_search_cannot_exit_when_zeta_exceeds_gamma():
 def test_insertion_exits_when_seated_and_still():
     task = LIB["round"]
     prim = CompliantInsertion(EXPERT, task, PolicyConfig())
-    prim.surface_z = 0.001
+    prim.plate = PlateEstimate(np.array([0.0, 0.0, 0.001]))   # no tilt felt: level through the touch
     prim.enter(tobs(5.0, z=-0.004))
     seat = 0.001 - task.depth
     assert prim.exit(tobs(5.1, z=-0.010)) is None                     # still going down
@@ -124,7 +125,7 @@ def test_insertion_exits_when_seated_and_still():
     assert prim.exit(tobs(5.5, z=seat)) is None
     assert prim.exit(tobs(5.6, z=seat)) == "seated"                   # still for 0.3 s
     jammed = CompliantInsertion(EXPERT, task, PolicyConfig())
-    jammed.surface_z = 0.001
+    jammed.plate = PlateEstimate(np.array([0.0, 0.0, 0.001]))
     jammed.enter(tobs(5.0, z=-0.004))
     assert all(jammed.exit(tobs(5.0 + 0.1 * i, z=-0.008)) is None for i in range(1, 30)), "stuck above the seat"
 

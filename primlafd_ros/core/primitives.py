@@ -11,8 +11,10 @@ Each primitive is a desired-trajectory generator f, an exit condition h and a st
    0, 0, phi sin(2 pi n2/T t)], a = 7, b = 6, phi = 6 deg, k = k_search; exits when the peg has
    dropped more than zeta below its entry height.
 4. compliant insertion (eq. 7): u(x_enter, x_enter - [0, 0, lambda]), k = k_insertion; exits on
-   the task's success condition: the tip has gone the task's depth below the contact surface
-   found in (2) and has stopped descending (it rests on the seat).
+   the task's success condition: the tip is the task's depth (within its tolerance) below the
+   plate's top face and has stopped descending (it rests on the seat). The top face is fitted to
+   the centres of pressure felt during (3) (:mod:`plate`), or is the level plane through the
+   point of (2)'s contact when the wrench carries no torque.
 
 The machine runs at 10 Hz: ``step(observation, t) -> Command`` and records why each primitive
 ended (:class:`PrimitiveRecord`). The episode also ends on a time limit, or when a primitive
@@ -25,8 +27,10 @@ from abc import ABC, abstractmethod
 from dataclasses import dataclass
 
 import numpy as np
+from shapely.geometry import Polygon
 
 from .params import PrimitiveParams
+from .plate import PlateEstimate, center_of_pressure
 from .tasks import Task
 from .transforms import rpy_to_matrix
 
@@ -34,6 +38,7 @@ from .transforms import rpy_to_matrix
 K_MAX = np.array([600.0, 600.0, 600.0, 40.0, 40.0, 40.0])
 LISSAJOUS_A, LISSAJOUS_B = 7, 6
 YAW_AMPLITUDE = math.radians(6.0)   # phi: the largest yaw error of the estimated hole pose
+FACE_MARGIN = 0.001                 # m: a centre of pressure this far outside the end face still counts
 
 
 @dataclass(frozen=True)
@@ -96,6 +101,7 @@ class TaskObservation:
     position: np.ndarray
     rotation: np.ndarray
     force: np.ndarray                  # contact force on the tool, task frame
+    torque: np.ndarray | None = None   # contact torque on the tool about the tip, task frame
 
 
 class Primitive(ABC):
@@ -195,7 +201,7 @@ class CompliantInsertion(Primitive):
 
     def __init__(self, params: PrimitiveParams, task: Task, config: PolicyConfig):
         self.lam, self.k, self.task, self.c = params.insertion_depth, params.insertion_stiffness, task, config
-        self.surface_z = 0.0
+        self.plate = PlateEstimate(np.zeros(3))   # set by the policy: what the search felt
         self.yaw = 0.0
 
     def enter(self, obs):
@@ -212,8 +218,8 @@ class CompliantInsertion(Primitive):
         t_prev, z_prev = self._last
         self._last = (obs.t, obs.position[2])
         speed = (z_prev - obs.position[2]) / max(1e-9, obs.t - t_prev)
-        depth = self.surface_z - obs.position[2]
-        if depth >= self.task.depth - self.task.success_tolerance and speed < self.c.seated_still_speed:
+        if speed < self.c.seated_still_speed and \
+                abs(self.plate.depth(obs.position) - self.task.depth) <= self.task.success_tolerance:
             self._still_since = obs.t if self._still_since is None else self._still_since
             if obs.t - self._still_since >= self.c.seated_still_time - 1e-9:
                 return "seated"
@@ -228,11 +234,15 @@ class InsertionPolicy:
     SEQUENCE = ("alignment", "contact", "search", "insertion")
 
     def __init__(self, params: PrimitiveParams, task: Task, config: PolicyConfig | None = None,
-                 sensor_in_tcp: np.ndarray | None = None):
+                 sensor_in_tcp: np.ndarray | None = None, sensor_origin_in_tcp: np.ndarray | None = None):
         self.params, self.task, self.config = params, task, config or PolicyConfig()
         self.hole = task.nominal_hole_pose.matrix()      # the robot only knows the nominal pose
         # the F/T sensor frame relative to the TCP (flange z points toward the peg, TCP z away)
         self.sensor_in_tcp = np.diag([1.0, -1.0, -1.0]) if sensor_in_tcp is None else sensor_in_tcp
+        # where the sensor's origin is in the TCP frame; without it the torque is not used
+        self.sensor_origin_in_tcp = None if sensor_origin_in_tcp is None else np.asarray(sensor_origin_in_tcp, float)
+        # the peg's end face, tip frame (a corner touching reads up to ~1 mm outside: the filter)
+        self._face = Polygon(task.peg).convex_hull.buffer(FACE_MARGIN)
         self.reset()
 
     def reset(self) -> None:
@@ -246,6 +256,7 @@ class InsertionPolicy:
         self.termination: str | None = None
         self.t_start: float | None = None
         self.last_command: Command | None = None
+        self.plate: PlateEstimate | None = None
 
     @property
     def active(self) -> str:
@@ -257,17 +268,23 @@ class InsertionPolicy:
 
     def to_task(self, obs: Observation, t: float) -> TaskObservation:
         r_h, p_h = self.hole[:3, :3], self.hole[:3, 3]
-        f_base = obs.rotation @ self.sensor_in_tcp @ np.asarray(obs.wrench[:3])
+        f_tcp = self.sensor_in_tcp @ np.asarray(obs.wrench[:3])
+        torque = None
+        if self.sensor_origin_in_tcp is not None and len(obs.wrench) >= 6:
+            # the torque about the tip: the sensor's, plus the force's moment over the tool's length
+            tau_tcp = self.sensor_in_tcp @ np.asarray(obs.wrench[3:6]) + np.cross(self.sensor_origin_in_tcp, f_tcp)
+            torque = r_h.T @ obs.rotation @ tau_tcp
         return TaskObservation(t=t, position=r_h.T @ (np.asarray(obs.position) - p_h),
-                               rotation=r_h.T @ obs.rotation, force=r_h.T @ f_base)
+                               rotation=r_h.T @ obs.rotation, force=r_h.T @ obs.rotation @ f_tcp, torque=torque)
 
     def _enter(self, index: int, tobs: TaskObservation) -> None:
         self.index = index
         prim = self.primitives[self.SEQUENCE[index]]
         prim.enter(tobs)
-        if prim.name == "insertion":      # the search began where the peg touched the plate
-            search = self.primitives["search"]
-            prim.surface_z, prim.yaw = search.p0[2], search.yaw
+        if prim.name == "search":         # the search begins where the peg touched the plate
+            self.plate = PlateEstimate(tobs.position, max(self.params.search_amplitude_x, self.params.search_amplitude_y))
+        if prim.name == "insertion":
+            prim.plate, prim.yaw = self.plate, self.primitives["search"].yaw
         self.records.append(PrimitiveRecord(prim.name, tobs.t))
 
     def _finish(self, reason: str, t: float) -> None:
@@ -282,6 +299,9 @@ class InsertionPolicy:
             self._enter(0, tobs)
         if not self.done:
             prim = self.primitives[self.SEQUENCE[self.index]]
+            if prim.name == "search" and tobs.torque is not None:    # the end face on the plate
+                self.plate.add(center_of_pressure(tobs.position, tobs.rotation, tobs.force, tobs.torque,
+                                                  self._face), tobs.position)
             reason = prim.exit(tobs)
             if reason is not None:
                 self.records[-1].t_exit, self.records[-1].reason = t, reason

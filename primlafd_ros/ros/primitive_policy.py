@@ -16,6 +16,7 @@ from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
 from ..core.params import NAMES, SPECS, ParameterError, PrimitiveParams
 from ..core.primitives import InsertionPolicy, PolicyConfig
 from ..resources import config_path
+from ..sim.scene import sensor_origin_in_tcp
 from . import node_main
 from .skill_node import SkillNode
 
@@ -44,7 +45,8 @@ class PrimitivePolicyNode(SkillNode):
 
     def make_skill(self) -> InsertionPolicy:
         params = PrimitiveParams({n: self.get_parameter(n).value for n in NAMES})
-        return InsertionPolicy(params, self.task(), self.config)
+        task = self.task()
+        return InsertionPolicy(params, task, self.config, sensor_origin_in_tcp=sensor_origin_in_tcp(task))
 
 
 def main(args=None) -> None:

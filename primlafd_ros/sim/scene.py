@@ -36,6 +36,13 @@ def robot_description(path: str | None = None) -> dict:
     return yaml.safe_load(Path(path or asset_path("lrmate200id.yaml")).read_text())
 
 
+def sensor_origin_in_tcp(task: Task, description: dict | None = None) -> np.ndarray:
+    """The F/T sensor's origin in the TCP (peg tip) frame, m: the gripper's height plus the
+    peg's length below it, along the tool axis (TCP z points from the tip toward the flange)."""
+    g = (description or robot_description())["gripper"]
+    return np.array([0.0, 0.0, float(g["size"][2]) + task.peg_length])
+
+
 def _fmt(v) -> str:
     return " ".join(f"{float(x):.9g}" for x in np.ravel(v))
 
@@ -110,7 +117,7 @@ def build_scene(task: Task, description: dict | None = None) -> SceneInfo:
         f'<site name="ft_sensor"/>'
         f'<geom name="ft_sensor_tool_side" type="cylinder" size="{s["radius"]} 0.001" pos="0 0 0.001" mass="{s["mass"] / 2}" rgba="0.6 0.6 0.6 1"/>'
         f'<geom name="gripper" type="box" size="{_fmt(np.array(g["size"]) / 2)}" pos="0 0 {gz / 2}" mass="{g["mass"]}" rgba="0.2 0.2 0.25 1"/>'
-        f'<body name="peg" pos="0 0 {gz + task.peg_length}" quat="0 1 0 0">'
+        f'<body name="peg" pos="0 0 {sensor_origin_in_tcp(task, d)[2]}" quat="0 1 0 0">'
         f'<site name="peg_tip"/>'
         + "".join(peg_geoms) +
         '</body></body></body>')
