@@ -13,8 +13,7 @@ z = 0), tau = sum r_i x F_i, so tau_x = sum y_i F_iz and tau_y = -sum x_i F_iz w
 Only points that can be end-face contacts on the plate are kept: the centre of pressure inside
 the end face's outline, the tip no lower below where it first touched than the steepest plate
 can take it over the search's amplitude (a peg that has dropped into the hole during the search
-presses on the hole's walls and rim instead). A
-plane fitted to them (least squares, no steeper than the hole-pose error allows, refitted
+presses on the hole's walls and rim instead). A plane fitted to them (least squares, no steeper than the hole-pose error allows, refitted
 without its lowest point until every point lies within ``TRIM`` of it: a wrong point lies below
 the plate, never above) gives the plate's height and tilt, so the depth is read along the plate's
 normal from its true top face. Before this, the depth was the tip's drop since it first touched
@@ -117,11 +116,6 @@ class PlateEstimate:
                     coef = self._solve(pts[keep])
                 self._coef = coef
         return self._coef
-
-    def normal(self) -> np.ndarray:
-        a, b, _ = self.coefficients
-        n = np.array([-a, -b, 1.0])
-        return n / np.linalg.norm(n)
 
     def depth(self, position: np.ndarray) -> float:
         """How far ``position`` lies below the plate's top face, along its normal (m)."""

@@ -241,7 +241,7 @@ class InsertionPolicy:
         self.sensor_in_tcp = np.diag([1.0, -1.0, -1.0]) if sensor_in_tcp is None else sensor_in_tcp
         # where the sensor's origin is in the TCP frame; without it the torque is not used
         self.sensor_origin_in_tcp = None if sensor_origin_in_tcp is None else np.asarray(sensor_origin_in_tcp, float)
-        # the peg's end face, tip frame (a corner touching reads up to ~1 mm outside: the filter)
+        # the peg's end face, tip frame (a corner touching can read just outside it)
         self._face = Polygon(task.peg).convex_hull.buffer(FACE_MARGIN)
         self.reset()
 
