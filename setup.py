@@ -68,9 +68,12 @@ setup(
         "ros": ["ros-jazzy-rclpy[fastrtps]", "ros-jazzy-common-interfaces", "ros-jazzy-std-srvs"],
         "test": ["pytest>=8", "rosbags>=0.10"],
     },
-    # the impedance law's 1 kHz arithmetic in C (primlafd_ros.compiled_law); optional: without a
-    # C compiler the install goes on and the numpy law serves
+    # the impedance law's 1 kHz arithmetic (primlafd_ros.compiled_law) and the simulated cell's
+    # 1 kHz MuJoCo calls (primlafd_ros.sim.compiled_cycle) in C; optional: without a C compiler
+    # the install goes on and the Python paths serve
     ext_modules=[Extension(f"{PACKAGE}._impedance", [f"{PACKAGE}/_impedance.c"], optional=True,
+                           extra_compile_args=["-O2"]),
+                 Extension(f"{PACKAGE}.sim._cycle", [f"{PACKAGE}/sim/_cycle.c"], optional=True,
                            extra_compile_args=["-O2"])],
     entry_points={"console_scripts": ["primlafd = primlafd_ros.cli:main"]},
     zip_safe=False,

@@ -3,7 +3,8 @@
     .venv/bin/python benchmarks/control.py [--seconds-realtime 60] [--out results/bench_control.json]
 
 1. in-process real-time factor of an episode per task (expert parameters, seeds 0-4, median),
-   one process, nothing else running;
+   one process, nothing else running; each impedance law (compiled / numpy) with each simulator
+   cycle (compiled / python, sim/compiled_cycle.py), interleaved seed by seed;
 2. the controller's cost per 1 ms step (arm model + impedance law) as a ratio to bare mj_step on
    the same states (peg sliding on the plate);
 3. the ROS graph in lock-step: real-time factor of full episodes on `round`, with the controller
@@ -26,6 +27,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from primlafd_ros import compiled_law  # noqa: E402
+from primlafd_ros.sim import compiled_cycle  # noqa: E402
 from primlafd_ros.core.params import PrimitiveParams  # noqa: E402
 from primlafd_ros.core.tasks import TaskLibrary  # noqa: E402
 from primlafd_ros.episode import EpisodeRunner  # noqa: E402
@@ -34,30 +36,39 @@ from primlafd_ros.sim.bench import controller_cost  # noqa: E402
 
 
 LAWS = {"compiled": "1", "numpy": "0"}     # PRIMLAFD_COMPILED_LAW for each (primlafd_ros.compiled_law)
+CYCLES = {"compiled": "1", "python": "0"}  # PRIMLAFD_COMPILED_CYCLE for each (primlafd_ros.sim.compiled_cycle)
 
 
-def _law(name: str) -> str:
+def _law(name: str, cycle: str = "compiled") -> str:
     os.environ["PRIMLAFD_COMPILED_LAW"] = LAWS[name]
+    os.environ["PRIMLAFD_COMPILED_CYCLE"] = CYCLES[cycle]
     if name == "compiled" and not compiled_law.available():
         raise SystemExit("the compiled law is not built: reinstall (./bootstrap.sh) with a C compiler")
+    if cycle == "compiled" and not compiled_cycle.available():
+        raise SystemExit("the compiled cycle is not built: reinstall (./bootstrap.sh) with a C compiler")
     return name
 
 
-def in_process(tasks, seeds, laws):
-    """Per task and law: episodes with the two laws interleaved seed by seed (same machine
-    state for both), median real-time factor."""
-    runner = EpisodeRunner()
+def in_process(tasks, seeds, laws, cycles=("compiled",)):
+    """Per task, law and simulator cycle: episodes with the variants interleaved seed by seed
+    (same machine state for all), median real-time factor. Each variant runs on its own runner
+    (the cycle is chosen when a world and an arm model are made)."""
+    variants = [(law, cycle) for cycle in cycles for law in laws]
+    runners = {}
     rows = []
     for t in tasks:
         p = PrimitiveParams.load(config_path("expert_params.yaml"), key=t)
-        res = {law: [] for law in laws}
+        res = {v: [] for v in variants}
         for s in seeds:
-            for law in laws:
-                _law(law)
-                res[law].append(runner.run(t, p, s, record=False))
-        for law in laws:
-            rs = res[law]
-            rows.append({"task": t, "law": law, "rtf_median": round(statistics.median(r.rtf for r in rs), 1),
+            for v in variants:
+                _law(*v)
+                if v not in runners:
+                    runners[v] = EpisodeRunner()
+                res[v].append(runners[v].run(t, p, s, record=False))
+        for law, cycle in variants:
+            rs = res[(law, cycle)]
+            rows.append({"task": t, "law": law, "cycle": cycle,
+                         "rtf_median": round(statistics.median(r.rtf for r in rs), 1),
                          "episode_sim_s_median": round(statistics.median(r.sim_s for r in rs), 1),
                          "us_per_step_median": round(statistics.median(1e6 * r.wall_s / (r.sim_s / 1e-3) for r in rs), 1),
                          "successes": sum(r.success for r in rs), "trials": len(rs)})
@@ -118,17 +129,20 @@ def main():
     ap.add_argument("--out", default=None)
     ap.add_argument("--skip-ros", action="store_true")
     ap.add_argument("--laws", default="compiled,numpy", help="impedance laws to time, interleaved")
+    ap.add_argument("--cycles", default="compiled,python",
+                    help="simulator cycles (sim/compiled_cycle.py) to time, interleaved")
     ap.add_argument("--tasks", default="all")
     a = ap.parse_args()
-    laws = a.laws.split(",")
+    laws, cycles = a.laws.split(","), a.cycles.split(",")
     tasks = TaskLibrary.load().names() if a.tasks == "all" else a.tasks.split(",")
-    report = {"in_process": in_process(tasks, range(5), laws), "controller_cost": []}
+    report = {"in_process": in_process(tasks, range(5), laws, cycles), "controller_cost": []}
     for t in tasks:
-        for law in laws:
-            _law(law)
-            report["controller_cost"].append({**controller_cost(t), "law": law})
-            print(json.dumps(report["controller_cost"][-1]), flush=True)
-    _law(laws[0])
+        for cycle in cycles:
+            for law in laws:
+                _law(law, cycle)
+                report["controller_cost"].append({**controller_cost(t), "law": law, "cycle": cycle})
+                print(json.dumps(report["controller_cost"][-1]), flush=True)
+    _law(laws[0], cycles[0])
     if not a.skip_ros:
         report["ros_lockstep"] = ros_lockstep()
         report["ros_realtime"] = {}

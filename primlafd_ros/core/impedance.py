@@ -118,6 +118,12 @@ class ImpedanceController:
         return np.minimum(tau, self.torque_limit, out=tau)
 
 
+def all_finite(*vectors: np.ndarray) -> bool:
+    """No element of these 1-D arrays is NaN or +-Inf (their sum as Python floats, which is also
+    what an overflow would turn infinite; ~4x cheaper than numpy's reductions on 6-vectors)."""
+    return math.isfinite(sum(sum(v.tolist()) for v in vectors))
+
+
 class SupervisedController:
     """The impedance law plus what keeps a real arm safe around it.
 
@@ -152,7 +158,7 @@ class SupervisedController:
         self.target, self.stiffness, self.target_time, self.hold = target, k, float(now), None
 
     def command(self, state: ArmState, now: float) -> np.ndarray | None:
-        if self.fault is None and not math.isfinite(float(state.q.sum() + state.qd.sum())):
+        if self.fault is None and not all_finite(state.q, state.qd):
             self.fault = "non-finite joint state"
         if self.fault is not None:
             return None
@@ -162,7 +168,7 @@ class SupervisedController:
             tau = self.law.update(state, self.hold, self.hold_stiffness)
         else:
             tau = self.law.update(state, self.target, self.stiffness)
-        if not math.isfinite(float(tau.sum())):
+        if not all_finite(tau):
             self.fault = "non-finite torque"
             return None
         return tau

@@ -16,6 +16,7 @@ import mujoco
 import numpy as np
 
 from ..core.impedance import ArmState
+from . import compiled_cycle
 
 
 class MujocoArmModel:
@@ -38,8 +39,15 @@ class MujocoArmModel:
         self._eye = np.eye(model.nv)
         # gravity torques come from mj_rne at zero velocity; keep a zero-velocity buffer
         self._g = np.zeros(model.nv)
+        fns = compiled_cycle.functions()     # the C cycle (compiled_cycle), or None: Python below
+        self._compiled = None if fns is None else (
+            compiled_cycle.module().arm_state,
+            (fns["mj_kinematics"], fns["mj_comPos"], fns["mj_jacSite"], fns["mj_rne"], model._address,
+             self.data._address, ), (self.data.qpos, self.data.site_xpos, self.data.site_xmat))
 
     def state(self, q: np.ndarray, qd: np.ndarray) -> ArmState:
+        if self._compiled is not None:
+            return self._compiled_state(q, qd)
         m, d = self.model, self.data
         d.qpos[:] = q                        # qvel stays zero (set once): mj_rne then gives g(q)
         mujoco.mj_kinematics(m, d)
@@ -58,6 +66,20 @@ class MujocoArmModel:
                         # a new array at each refresh, never written in place: the impedance law
                         # memoises its gains on this object's identity
                         gravity=self._g.copy(), task_inertia=self._lambda)
+
+    def _compiled_state(self, q: np.ndarray, qd: np.ndarray) -> ArmState:
+        """:meth:`state` with the MuJoCo calls and copies in one C call (same numbers)."""
+        arm_state, pointers, views = self._compiled
+        q = np.ascontiguousarray(q, dtype=float)
+        nv = self.model.nv
+        position, rotation, jacobian, gravity = np.empty(3), np.empty((3, 3)), np.empty((6, nv)), np.empty(nv)
+        if arm_state(*pointers, q, *views, position, rotation, jacobian, gravity, self._lambda_q, self.site,
+                     self._tolerance_sq):
+            self._jac[:] = jacobian
+            self._lambda = self.task_inertia()
+            self._lambda_q[:] = q
+        return ArmState(q=q, qd=np.asarray(qd, dtype=float), position=position, rotation=rotation,
+                        jacobian=jacobian, gravity=gravity, task_inertia=self._lambda)
 
     def task_inertia(self) -> np.ndarray:
         """Lambda = (J M^-1 J^T)^-1 at the current kinematics (after mj_kinematics, mj_comPos and

@@ -10,6 +10,8 @@ import math
 
 import numpy as np
 
+from . import compiled_cycle
+
 
 class ButterworthLowPass:
     """Second-order Butterworth low-pass (bilinear transform), one per channel."""
@@ -63,6 +65,7 @@ class ForceTorqueSensor:
         self._w = np.array([[1, 0, 0], [0, 1, 0], [0, 0, 1], [0, -cz, cy], [cz, 0, -cx], [-cy, cx, 0]], float)
         self.filter = ButterworthLowPass(cutoff_hz, sample_hz)
         self.wrench = np.zeros(6)
+        self._compiled = compiled_cycle.module() if compiled_cycle.available() else None
 
     def weight_in_sensor(self, r_world_sensor: np.ndarray) -> np.ndarray:
         return self._w @ (self._weight @ r_world_sensor)      # W (R^T weight)
@@ -77,5 +80,13 @@ class ForceTorqueSensor:
         return self.wrench
 
     def update(self, reading: np.ndarray, r_world_sensor: np.ndarray) -> np.ndarray:
-        self.wrench = self.filter(self.contact(reading, r_world_sensor))
+        """One sample: the filtered contact wrench (a new array; the C path writes the same
+        arithmetic into a copy)."""
+        if self._compiled is not None and reading.flags.c_contiguous and r_world_sensor.flags.c_contiguous:
+            wrench = self.wrench.copy()
+            self._compiled.ft_update(reading, r_world_sensor, self._w, self._weight, self.filter._m,
+                                     self.filter._s, wrench)
+            self.wrench = wrench
+        else:
+            self.wrench = self.filter(self.contact(reading, r_world_sensor))
         return self.wrench

@@ -14,6 +14,7 @@ import numpy as np
 
 from ..core.impedance import orientation_error
 from ..core.tasks import Pose, Task, TaskLibrary
+from . import compiled_cycle
 from .ft_sensor import ForceTorqueSensor
 from .perturbation import Perturbation
 from .scene import SceneInfo, build_scene, robot_description
@@ -79,6 +80,12 @@ class _World:
         mujoco.mj_forward(m, self.data)
         r = self.data.site_xmat[self.sensor_site].reshape(3, 3)
         self.tool_com = r.T @ (self.data.subtree_com[tool] - self.data.site_xpos[self.sensor_site])
+        # views onto the MjData's memory, taken once (each attribute access builds a new view)
+        d = self.data
+        self.qpos, self.qvel, self.ctrl = d.qpos, d.qvel, d.ctrl
+        self.ft_reading = d.sensordata[self.ft_adr]
+        self.sensor_rotation = d.site_xmat[self.sensor_site].reshape(3, 3)
+        self.address = (m._address, d._address)
 
 
 class Simulator:
@@ -121,8 +128,11 @@ class Simulator:
         self.world = w
         self._sensor = ForceTorqueSensor(w.tool_mass, w.tool_com, m.opt.gravity, self._cutoff, 1.0 / self.dt)
         self._hold_q = d.qpos.copy()
+        fns = compiled_cycle.functions()      # the C cycle, or None: the Python path below
+        self._mj_step = fns["mj_step"] if fns else None
+        self._physics_step_c = compiled_cycle.module().physics_step if fns else None
         self._brake(advance=False)
-        self._sensor.reset(self._reading(), self._sensor_rotation())
+        self._sensor.reset(w.ft_reading, w.sensor_rotation)
         self.info = TaskInfo(task=w.task, seed=int(seed), joint_names=self.joint_names, start_q=d.qpos.copy())
         return self.info
 
@@ -141,29 +151,40 @@ class Simulator:
         ``None`` keeps the brakes on: the arm holds its pose and time advances.
         """
         w = self._require()
-        m, d = w.model, w.data
         if torques is None:
             self._brake()
         else:
-            tau = np.asarray(torques, dtype=float)
+            tau = np.ascontiguousarray(torques, dtype=float)
             if tau.shape != (w.nq,):
                 raise SimulationError(f"expected {w.nq} joint torques, got shape {tau.shape}")
-            if not math.isfinite(float(tau.sum())):
+            if self._mj_step is not None:          # the same steps in one C call (compiled_cycle)
+                status = self._physics_step_c(self._mj_step, *w.address, tau, w.torque_min, w.torque_limit,
+                                              w.ctrl, w.qpos, self._hold_q)
+            else:
+                status = self._physics_step(w, tau)
+            if status == 1:
                 raise SimulationError(f"joint torques must be finite, got {tau.tolist()}")
-            np.maximum(tau, w.torque_min, out=d.ctrl)
-            np.minimum(d.ctrl, w.torque_limit, out=d.ctrl)
-            mujoco.mj_step(m, d)
-            if not math.isfinite(float(d.qpos.sum())):
+            if status == 2:
                 raise SimulationError("simulation state became NaN; reset the trial")
-            self._hold_q[:] = d.qpos
-        self._sensor.update(self._reading(), self._sensor_rotation())
+        self._sensor.update(w.ft_reading, w.sensor_rotation)
         return self.state()
+
+    def _physics_step(self, w: _World, tau: np.ndarray) -> int:
+        """ctrl = clip(tau), mj_step, brake pose = the new pose; 1: tau not finite, 2: NaN state."""
+        if not math.isfinite(float(tau.sum())):
+            return 1
+        np.maximum(tau, w.torque_min, out=w.ctrl)
+        np.minimum(w.ctrl, w.torque_limit, out=w.ctrl)
+        mujoco.mj_step(w.model, w.data)
+        if not math.isfinite(float(w.qpos.sum())):
+            return 2
+        self._hold_q[:] = w.qpos
+        return 0
 
     def state(self) -> RobotState:
         w = self._require()
-        d = w.data
-        return RobotState(time=float(d.time), q=d.qpos.copy(), qd=d.qvel.copy(),
-                          effort=d.ctrl.copy(), wrench=self._sensor.wrench.copy())
+        return RobotState(time=float(w.data.time), q=w.qpos.copy(), qd=w.qvel.copy(),
+                          effort=w.ctrl.copy(), wrench=self._sensor.wrench.copy())
 
     def _brake(self, advance: bool = True) -> None:
         """Brakes: the arm's pose held, with exactly the torque that keeps it still."""
@@ -179,14 +200,6 @@ class Simulator:
         d.qfrc_applied[:] = 0.0
         if advance:
             d.time += self.dt
-
-    def _reading(self) -> np.ndarray:
-        w = self.world
-        return w.data.sensordata[w.ft_adr]
-
-    def _sensor_rotation(self) -> np.ndarray:
-        w = self.world
-        return w.data.site_xmat[w.sensor_site].reshape(3, 3)
 
     def _require(self) -> _World:
         if self.world is None:
