@@ -11,6 +11,9 @@ libmujoco that the ``mujoco`` package loaded (function pointers through ctypes, 
 extension was not built (no C compiler at install time) or with ``PRIMLAFD_COMPILED_CYCLE=0``;
 test_simulator.py checks that both give the same states.
 
+The C side declares the five functions' signatures itself (no MuJoCo header): those of MuJoCo
+4.0, the version setup.py pins; a new MuJoCo major version means checking them again.
+
 Not covered: a MuJoCo *error* (not a warning) raised inside a C call cannot become a Python
 exception on this path; the scenes here never raise one (MuJoCo's contact and arena overflows
 are warnings), and the Python path is one environment variable away.
