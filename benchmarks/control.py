@@ -5,6 +5,8 @@
 1. in-process real-time factor of an episode per task (expert parameters, seeds 0-4, median),
    one process, nothing else running; each impedance law (compiled / numpy) with each simulator
    cycle (compiled / python, sim/compiled_cycle.py), interleaved seed by seed;
+   and the bare-physics cap of an episode (its own states replayed through mj_step alone:
+   the real-time factor a free controller, sensor chain and policy would give on this machine);
 2. the controller's cost per 1 ms step (arm model + impedance law) as a ratio to bare mj_step on
    the same states (peg sliding on the plate);
 3. the ROS graph in lock-step: real-time factor of full episodes on `round`, with the controller
@@ -32,7 +34,7 @@ from primlafd_ros.core.params import PrimitiveParams  # noqa: E402
 from primlafd_ros.core.tasks import TaskLibrary  # noqa: E402
 from primlafd_ros.episode import EpisodeRunner  # noqa: E402
 from primlafd_ros.resources import config_path  # noqa: E402
-from primlafd_ros.sim.bench import controller_cost  # noqa: E402
+from primlafd_ros.sim.bench import controller_cost, episode_physics_cap  # noqa: E402
 
 
 LAWS = {"compiled": "1", "numpy": "0"}     # PRIMLAFD_COMPILED_LAW for each (primlafd_ros.compiled_law)
@@ -135,7 +137,14 @@ def main():
     a = ap.parse_args()
     laws, cycles = a.laws.split(","), a.cycles.split(",")
     tasks = TaskLibrary.load().names() if a.tasks == "all" else a.tasks.split(",")
-    report = {"in_process": in_process(tasks, range(5), laws, cycles), "controller_cost": []}
+    report = {"in_process": in_process(tasks, range(5), laws, cycles), "controller_cost": [], "physics_cap": []}
+    _law(laws[0], cycles[0])
+    runner = EpisodeRunner()
+    for t in tasks:          # the real-time factor bare mj_step allows on this machine, per episode
+        p = PrimitiveParams.load(config_path("expert_params.yaml"), key=t)
+        for s in range(3):
+            report["physics_cap"].append(episode_physics_cap(t, p, s, runner))
+            print(json.dumps(report["physics_cap"][-1]), flush=True)
     for t in tasks:
         for cycle in cycles:
             for law in laws:

@@ -113,3 +113,37 @@ def controller_cost(task: str, seconds: float = 2.0, sim: Simulator | None = Non
     return {"task": task, "controller_us": round(1e6 * c, 1), "mj_step_us": round(1e6 * p, 1),
             "ratio": round(c / p, 2), "controller_us_mean": round(1e6 * float(t_ctl.mean()), 1),
             "mj_step_us_mean": round(1e6 * float(t_step.mean()), 1)}
+
+
+def episode_physics_cap(task: str, params, seed: int, runner=None) -> dict:
+    """The most real time an episode could run at on this machine: the episode is run once, the
+    physics state before every 1 ms step (qpos, qvel, warm start) and the torque then applied are
+    kept, and each step is replayed through ``mj_step`` alone from that state and timed. The
+    episode's simulated time over the summed ``mj_step`` time is the real-time factor of a
+    controller, sensor chain and policy that cost nothing."""
+    from ..episode import EpisodeRunner
+    runner = runner or EpisodeRunner()
+    w = runner.sim.world_for(task)
+    m, d = w.model, w.data
+    before, applied = [], []
+
+    def keep(state, arm_state, command, active):
+        applied.append(state.effort.copy())          # the torque the previous step applied
+        before.append((d.qpos.copy(), d.qvel.copy(), d.qacc_warmstart.copy()))
+
+    result = runner.run(task, params, seed, record=False, on_step=keep)
+    clock = time.perf_counter
+    total, deviation = 0.0, 0.0
+    n = len(before) - 1
+    for i in range(n):
+        qpos, qvel, warm = before[i]
+        d.qpos[:], d.qvel[:], d.qacc_warmstart[:] = qpos, qvel, warm
+        d.ctrl[:] = applied[i + 1]
+        t0 = clock()
+        mujoco.mj_step(m, d)
+        total += clock() - t0
+        deviation = max(deviation, float(np.abs(d.qpos - before[i + 1][0]).max()))
+    return {"task": task, "seed": int(seed), "episode_rtf": round(result.rtf, 2),
+            "physics_cap_rtf": round(n * runner.sim.dt / total, 2), "mj_step_us_per_step": round(1e6 * total / n, 1),
+            # the replay is the episode's own physics: every replayed step lands on the next kept state
+            "replay_max_qpos_deviation": deviation}
