@@ -17,7 +17,7 @@ from .core.params import PrimitiveParams
 from .core.transforms import quaternion_from_matrix
 from .core.primitives import K_MAX, Observation, InsertionPolicy, PolicyConfig
 from .sim.arm_model import MujocoArmModel
-from .sim.scene import sensor_origin_in_tcp
+from .sim.scene import sensor_mounting
 from .sim.simulator import RobotState, Simulator
 
 
@@ -105,7 +105,7 @@ class EpisodeRunner:
         arm = self.arm(task)
         controller = make_controller(sim.world.torque_limit)
         policy = skill(info, sim.true_hole_pose()) if skill else InsertionPolicy(
-            params, info.task, cfg, sensor_origin_in_tcp=sensor_origin_in_tcp(info.task, sim.description))
+            params, info.task, cfg, sensor=sensor_mounting(info.task, sim.description))
         hole = sim.true_hole_pose()
         if hasattr(on_step, "begin"):
             on_step.begin(hole)

@@ -14,6 +14,7 @@ from primlafd_ros.core.primitives import (CompliantInsertion, FreeSpaceAlignment
                                           TaskObservation, rot_z)
 from primlafd_ros.core.tasks import TaskLibrary
 from primlafd_ros.resources import config_path
+from primlafd_ros.sim.scene import sensor_mounting
 
 LIB = TaskLibrary.load()
 EXPERT = PrimitiveParams.load(config_path("expert_params.yaml"), key="round")
@@ -132,7 +133,7 @@ def test_insertion_exits_when_seated_and_still():
 
 def test_policy_runs_the_sequence_and_records_why_each_primitive_ended():
     task = LIB["round"]
-    pol = InsertionPolicy(EXPERT, task, PolicyConfig(time_limit=20.0))
+    pol = InsertionPolicy(EXPERT, task, PolicyConfig(time_limit=20.0), sensor=sensor_mounting(task))
     hole = task.nominal_hole_pose.matrix()
 
     def obs(p_task, f_task_z=0.0):
@@ -157,7 +158,7 @@ def test_policy_runs_the_sequence_and_records_why_each_primitive_ended():
 
 def test_policy_ends_on_the_time_limit_and_holds_its_last_target():
     task = LIB["round"]
-    pol = InsertionPolicy(EXPERT, task, PolicyConfig(time_limit=2.0))
+    pol = InsertionPolicy(EXPERT, task, PolicyConfig(time_limit=2.0), sensor=sensor_mounting(task))
     hole = task.nominal_hole_pose.matrix()
     o = Observation(position=hole[:3, 3] + [0.05, 0, 0.1], rotation=np.eye(3), wrench=np.zeros(6))
     cmds = [pol.step(o, 0.1 * i) for i in range(25)]

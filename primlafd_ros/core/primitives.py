@@ -31,6 +31,7 @@ from shapely.geometry import Polygon
 
 from .params import PrimitiveParams
 from .plate import PlateEstimate, center_of_pressure
+from .sensor_mounting import SensorMounting
 from .tasks import Task
 from .transforms import rpy_to_matrix
 
@@ -233,14 +234,11 @@ class InsertionPolicy:
 
     SEQUENCE = ("alignment", "contact", "search", "insertion")
 
-    def __init__(self, params: PrimitiveParams, task: Task, config: PolicyConfig | None = None,
-                 sensor_in_tcp: np.ndarray | None = None, sensor_origin_in_tcp: np.ndarray | None = None):
+    def __init__(self, params: PrimitiveParams, task: Task, config: PolicyConfig | None = None, *,
+                 sensor: SensorMounting):
         self.params, self.task, self.config = params, task, config or PolicyConfig()
         self.hole = task.nominal_hole_pose.matrix()      # the robot only knows the nominal pose
-        # the F/T sensor frame relative to the TCP (flange z points toward the peg, TCP z away)
-        self.sensor_in_tcp = np.diag([1.0, -1.0, -1.0]) if sensor_in_tcp is None else sensor_in_tcp
-        # where the sensor's origin is in the TCP frame; without it the torque is not used
-        self.sensor_origin_in_tcp = None if sensor_origin_in_tcp is None else np.asarray(sensor_origin_in_tcp, float)
+        self.sensor = sensor       # the F/T sensor in the TCP frame (the robot's description)
         # the peg's end face, tip frame (a corner touching can read just outside it)
         self._face = Polygon(task.peg).convex_hull.buffer(FACE_MARGIN)
         self.reset()
@@ -268,12 +266,9 @@ class InsertionPolicy:
 
     def to_task(self, obs: Observation, t: float) -> TaskObservation:
         r_h, p_h = self.hole[:3, :3], self.hole[:3, 3]
-        f_tcp = self.sensor_in_tcp @ np.asarray(obs.wrench[:3])
-        torque = None
-        if self.sensor_origin_in_tcp is not None and len(obs.wrench) >= 6:
-            # the torque about the tip: the sensor's, plus the force's moment over the tool's length
-            tau_tcp = self.sensor_in_tcp @ np.asarray(obs.wrench[3:6]) + np.cross(self.sensor_origin_in_tcp, f_tcp)
-            torque = r_h.T @ obs.rotation @ tau_tcp
+        f_tcp = self.sensor.force(obs.wrench)
+        tau_tcp = self.sensor.torque(obs.wrench)      # about the tip; None for a force-only reading
+        torque = None if tau_tcp is None else r_h.T @ obs.rotation @ tau_tcp
         return TaskObservation(t=t, position=r_h.T @ (np.asarray(obs.position) - p_h),
                                rotation=r_h.T @ obs.rotation, force=r_h.T @ obs.rotation @ f_tcp, torque=torque)
 

@@ -16,7 +16,7 @@ from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
 from ..core.params import NAMES, SPECS, ParameterError, PrimitiveParams
 from ..core.primitives import InsertionPolicy, PolicyConfig
 from ..resources import config_path
-from ..sim.scene import sensor_origin_in_tcp
+from ..sim.scene import sensor_mounting
 from . import node_main
 from .skill_node import SkillNode
 
@@ -46,7 +46,7 @@ class PrimitivePolicyNode(SkillNode):
     def make_skill(self) -> InsertionPolicy:
         params = PrimitiveParams({n: self.get_parameter(n).value for n in NAMES})
         task = self.task()
-        return InsertionPolicy(params, task, self.config, sensor_origin_in_tcp=sensor_origin_in_tcp(task))
+        return InsertionPolicy(params, task, self.config, sensor=sensor_mounting(task))
 
 
 def main(args=None) -> None:

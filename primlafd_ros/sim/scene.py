@@ -19,7 +19,9 @@ import yaml
 from shapely.geometry import Polygon
 
 from ..core import geometry
+from ..core.sensor_mounting import SensorMounting
 from ..core.tasks import Task
+from ..core.transforms import quaternion_from_matrix
 from ..resources import asset_path
 
 PLATE_MARGIN = 0.025   # plate extends this far beyond the hole on every side (m)
@@ -36,11 +38,17 @@ def robot_description(path: str | None = None) -> dict:
     return yaml.safe_load(Path(path or asset_path("lrmate200id.yaml")).read_text())
 
 
-def sensor_origin_in_tcp(task: Task, description: dict | None = None) -> np.ndarray:
-    """The F/T sensor's origin in the TCP (peg tip) frame, m: the gripper's height plus the
-    peg's length below it, along the tool axis (TCP z points from the tip toward the flange)."""
+#: the sensor's axes in the TCP frame: the peg hangs from the flange turned half a turn about x,
+#: so the TCP's z points from the tip back toward the flange (and the sensor's z toward the peg)
+SENSOR_AXES_IN_TCP = np.diag([1.0, -1.0, -1.0])
+
+
+def sensor_mounting(task: Task, description: dict | None = None) -> SensorMounting:
+    """The F/T sensor in the TCP (peg tip) frame: its axes (:data:`SENSOR_AXES_IN_TCP`) and its
+    origin, the gripper's height plus the peg's length above the tip along the tool axis. The
+    scene hangs the peg from the sensor by this very transform."""
     g = (description or robot_description())["gripper"]
-    return np.array([0.0, 0.0, float(g["size"][2]) + task.peg_length])
+    return SensorMounting(SENSOR_AXES_IN_TCP, np.array([0.0, 0.0, float(g["size"][2]) + task.peg_length]))
 
 
 def _fmt(v) -> str:
@@ -109,6 +117,7 @@ def build_scene(task: Task, description: dict | None = None) -> SceneInfo:
         piece_mass = peg_mass * Polygon(piece).area / peg_area
         peg_geoms.append(f'<geom name="peg{k}" type="mesh" mesh="peg{k}" mass="{piece_mass:.6g}" contype="1" conaffinity="0" {CONTACT} rgba="0.9 0.5 0.1 1"/>')
     gz = g["size"][2]
+    tcp_pos, tcp_rot = sensor_mounting(task, d).tcp_in_sensor()
     flange = (
         f'<body name="flange" pos="{_fmt(prev_pos)}" quat="{_fmt(prev_q)}">'
         f'<site name="flange"/>'
@@ -117,7 +126,7 @@ def build_scene(task: Task, description: dict | None = None) -> SceneInfo:
         f'<site name="ft_sensor"/>'
         f'<geom name="ft_sensor_tool_side" type="cylinder" size="{s["radius"]} 0.001" pos="0 0 0.001" mass="{s["mass"] / 2}" rgba="0.6 0.6 0.6 1"/>'
         f'<geom name="gripper" type="box" size="{_fmt(np.array(g["size"]) / 2)}" pos="0 0 {gz / 2}" mass="{g["mass"]}" rgba="0.2 0.2 0.25 1"/>'
-        f'<body name="peg" pos="0 0 {sensor_origin_in_tcp(task, d)[2]}" quat="0 1 0 0">'
+        f'<body name="peg" pos="{" ".join(repr(float(v)) for v in tcp_pos)}" quat="{_fmt(quaternion_from_matrix(tcp_rot))}">'
         f'<site name="peg_tip"/>'
         + "".join(peg_geoms) +
         '</body></body></body>')
