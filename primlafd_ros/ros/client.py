@@ -66,12 +66,18 @@ class RosClient:
     def __exit__(self, *exc):
         self.close()
 
+    #: longest wait for one event: a service's answer wakes the executor at once, so this only
+    #: bounds how late a time-based condition (a timeout, a node gone) is noticed; at 10 ms the
+    #: executor's wait-set rebuilds cost ~6 % of a core while waiting on an episode (2 cores)
+    IDLE_WAKE_S = 0.1
+
     def spin_until(self, condition, timeout: float, what: str = "condition") -> None:
         end = time.monotonic() + timeout
         while not condition():
-            if time.monotonic() > end:
+            now = time.monotonic()
+            if now > end:
                 raise NodeNotAnswering(f"timed out after {timeout:g} s waiting for {what}")
-            self.executor.spin_once(timeout_sec=0.01)
+            self.executor.spin_once(timeout_sec=min(self.IDLE_WAKE_S, max(end - now, 0.001)))
 
     def call(self, srv_type, name: str, request=None, timeout: float = 10.0, gone_after: float = 3.0):
         """Call a service and wait for the answer, up to ``timeout`` s; a server that leaves the
