@@ -3,7 +3,7 @@
  * mj_step, NaN check, brake pose), sim.ft_sensor.ForceTorqueSensor.update (tool-weight
  * compensation, the 50 Hz Butterworth) and sim.arm_model.MujocoArmModel.state (kinematics,
  * Jacobian, g(q)), without numpy's and the bindings' per-call overhead. Optional: where it was not
- * built, primlafd_ros.sim.compiled_cycle falls back to those Python paths; test_simulator.py checks
+ * built, primlafd_ros.sim.compiled_cycle falls back to those Python paths; test_compiled_cycle.py checks
  * that both give the same states.
  *
  * MuJoCo is called through function pointers taken from the libmujoco the `mujoco` package

@@ -43,7 +43,8 @@ class MujocoArmModel:
         self._compiled = None if fns is None else (
             compiled_cycle.module().arm_state,
             (fns["mj_kinematics"], fns["mj_comPos"], fns["mj_jacSite"], fns["mj_rne"], model._address,
-             self.data._address, ), (self.data.qpos, self.data.site_xpos, self.data.site_xmat))
+             self.data._address),
+            (self.data.qpos, self.data.site_xpos, self.data.site_xmat))     # views onto its MjData
 
     def state(self, q: np.ndarray, qd: np.ndarray) -> ArmState:
         if self._compiled is not None:

@@ -9,7 +9,7 @@ built, :class:`~.simulator.Simulator`, :class:`~.ft_sensor.ForceTorqueSensor` an
 libmujoco that the ``mujoco`` package loaded (function pointers through ctypes, on the
 ``_address`` of its MjModel / MjData). The Python paths stay, and are what runs where the
 extension was not built (no C compiler at install time) or with ``PRIMLAFD_COMPILED_CYCLE=0``;
-test_simulator.py checks that both give the same states.
+test_compiled_cycle.py checks that both give the same states.
 
 The C side declares the five functions' signatures itself (no MuJoCo header): those of MuJoCo
 4.0, the version setup.py pins; a new MuJoCo major version means checking them again.
