@@ -24,11 +24,11 @@ def test_compiled_cycle_is_built_and_used_where_a_compiler_exists(monkeypatch):
     assert compiled_cycle.module() is not None, "primlafd_ros.sim._cycle not built: run ./bootstrap.sh"
     sim = Simulator()
     sim.reset("round", 0)
-    assert sim._mj_step is not None and sim._sensor._compiled is not None
+    assert sim._compiled_step is not None and sim._sensor._compiled is not None
     assert MujocoArmModel(sim.world.model)._compiled is not None
     monkeypatch.setenv("PRIMLAFD_COMPILED_CYCLE", "0")       # the switch back to Python
     sim.reset("round", 0)
-    assert sim._mj_step is None and sim._sensor._compiled is None
+    assert sim._compiled_step is None and sim._sensor._compiled is None
     assert MujocoArmModel(sim.world.model)._compiled is None
 
 
@@ -61,7 +61,7 @@ def test_an_episode_in_contact_is_the_same_on_both_paths(monkeypatch):
     filter's sums in another order), the same primitives and outcome."""
     py, py_rows, py_runner = _episode(monkeypatch, "0", "rectangle", 2)
     c, c_rows, c_runner = _episode(monkeypatch, "1", "rectangle", 2)
-    assert py_runner.sim._mj_step is None and c_runner.sim._mj_step is not None
+    assert py_runner.sim._compiled_step is None and c_runner.sim._compiled_step is not None
     assert py.success and c.success and py.termination == c.termination == "seated"
     assert [r["name"] for r in py.primitives] == [r["name"] for r in c.primitives]
     assert [r["t_exit"] for r in py.primitives] == [r["t_exit"] for r in c.primitives]

@@ -6,6 +6,7 @@ through :meth:`Simulator.true_hole_pose` and :meth:`Simulator.success`.
 """
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, field
 
@@ -129,8 +130,8 @@ class Simulator:
         self._sensor = ForceTorqueSensor(w.tool_mass, w.tool_com, m.opt.gravity, self._cutoff, 1.0 / self.dt)
         self._hold_q = d.qpos.copy()
         fns = compiled_cycle.functions()      # the C cycle, or None: the Python path below
-        self._mj_step = fns["mj_step"] if fns else None
-        self._physics_step_c = compiled_cycle.module().physics_step if fns else None
+        self._compiled_step = None if fns is None else functools.partial(
+            compiled_cycle.module().physics_step, fns["mj_step"], *w.address)
         self._brake(advance=False)
         self._sensor.reset(w.ft_reading, w.sensor_rotation)
         self.info = TaskInfo(task=w.task, seed=int(seed), joint_names=self.joint_names, start_q=d.qpos.copy())
@@ -157,9 +158,8 @@ class Simulator:
             tau = np.ascontiguousarray(torques, dtype=float)
             if tau.shape != (w.nq,):
                 raise SimulationError(f"expected {w.nq} joint torques, got shape {tau.shape}")
-            if self._mj_step is not None:          # the same steps in one C call (compiled_cycle)
-                status = self._physics_step_c(self._mj_step, *w.address, tau, w.torque_min, w.torque_limit,
-                                              w.ctrl, w.qpos, self._hold_q)
+            if self._compiled_step is not None:    # the same steps in one C call (compiled_cycle)
+                status = self._compiled_step(tau, w.torque_min, w.torque_limit, w.ctrl, w.qpos, self._hold_q)
             else:
                 status = self._physics_step(w, tau)
             if status == 1:
