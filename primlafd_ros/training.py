@@ -85,7 +85,7 @@ def demonstration_params(config: TrainingConfig, demos: str | Path, out: Path, t
         signals.append(DemoSignals(t.position, t.force, t.target_position, t.stiffness,
                                    in_nominal(t.position, t.hole_pose, nominal), t.rotation, t.target_rotation,
                                    np.einsum("ji,jk,nkl->nil", nominal[:3, :3], t.hole_pose[:3, :3], t.rotation)))
-    params, source = estimate(signals, Parameterisation(SearchSpace.table1(), config.parameterisation),
+    params, source = estimate(signals, Parameterisation(SearchSpace.table1(), config.parameterisation, config.learned_names),
                               [f.name for f in files], config.episode_time_limit)
     params.save(out / "demo_params.yaml")
     return params

@@ -10,7 +10,7 @@ import pytest
 
 from primlafd_ros.core.bo import BayesianOptimizer, Training, TrainingConfig, TrainingError, TrialOutcome
 from primlafd_ros.core.objectives import TimeObjective
-from primlafd_ros.core.params import HIGH, LOW, NAMES, ParameterError, PrimitiveParams
+from primlafd_ros.core.params import HIGH, LOW, NAMES, TABLE_1_NAMES, ParameterError, PrimitiveParams
 from primlafd_ros.core.search_space import SearchSpace
 from primlafd_ros.core.seeds import DEMONSTRATION_BASE, evaluation_seeds, training_seed
 
@@ -23,26 +23,26 @@ def _sphere(u, optimum):
 @pytest.mark.parametrize("seed", [0, 1])
 def test_bo_beats_random_search_on_a_21d_function_with_a_known_optimum(seed):
     space = SearchSpace.table1()
-    optimum = np.random.default_rng(100 + seed).uniform(0.2, 0.8, len(NAMES))
+    optimum = np.random.default_rng(100 + seed).uniform(0.2, 0.8, len(TABLE_1_NAMES))
     budget = 30
     opt = BayesianOptimizer(space, seed=seed, initial_points=10)
     best_bo = -np.inf
     for _ in range(budget):
         p = opt.ask()
-        f = _sphere(space.to_unit(p), optimum)
+        f = _sphere(opt.coords.to_unit(p), optimum)
         opt.tell(p, f)
         best_bo = max(best_bo, f)
     rng = np.random.default_rng(seed)
-    best_random = max(_sphere(rng.uniform(size=len(NAMES)), optimum) for _ in range(budget))
+    best_random = max(_sphere(rng.uniform(size=len(TABLE_1_NAMES)), optimum) for _ in range(budget))
     assert best_bo > best_random + 0.2, (best_bo, best_random)
 
 
 def test_unit_cube_mapping_is_linear_per_dimension_and_round_trips():
     space = SearchSpace.from_bounds({"search_amplitude_x": [0.002, 0.012], "insertion_stiffness_z": [100, 300]})
-    p = space.from_unit([0.5] * 21)
+    p = space.from_unit([0.5] * 24)
     assert p.search_amplitude_x == pytest.approx(0.007) and p.insertion_stiffness_z == pytest.approx(200)
     assert p.contact_force_threshold == pytest.approx(5.5)            # unlisted: Table-1 range
-    assert np.allclose(space.to_unit(space.from_unit(np.linspace(0, 1, 21))), np.linspace(0, 1, 21))
+    assert np.allclose(space.to_unit(space.from_unit(np.linspace(0, 1, 24))), np.linspace(0, 1, 24))
 
 
 # ---------------------------------------------------------------------- search spaces

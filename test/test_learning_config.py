@@ -10,7 +10,7 @@ import pytest
 from primlafd_ros.core.bo import PRESETS, Training, TrainingConfig
 from primlafd_ros.core.objectives import LfdObjective, TimeObjective
 from primlafd_ros.core.parameterisation import STIFFNESS_POWER, Parameterisation
-from primlafd_ros.core.params import HIGH, LOW, NAMES, PrimitiveParams
+from primlafd_ros.core.params import HIGH, LOW, NAMES, TABLE_1_NAMES, PrimitiveParams
 from primlafd_ros.core.search_space import SearchSpace
 from primlafd_ros.core.trust_region import TrustRegionOptimizer
 
@@ -21,7 +21,7 @@ from test_objectives import _demos
 # ---------------------------------------------------------------------- feasible coordinates
 def test_feasible_coordinates_round_trip_exactly_and_stay_inside_table_1():
     coords = Parameterisation(SearchSpace.table1(), "feasible")
-    u = np.random.default_rng(0).random((500, 21))
+    u = np.random.default_rng(0).random((500, coords.dim))
     for x in u:
         p = coords.from_unit(x)
         v = p.vector()
@@ -33,16 +33,16 @@ def test_feasible_coordinates_round_trip_exactly_and_stay_inside_table_1():
 
 def test_feasible_coordinates_reach_both_ends_of_every_stiffness_and_give_soft_values_room():
     coords = Parameterisation(SearchSpace.table1(), "feasible")
-    lo, hi = coords.from_unit(np.zeros(21)), coords.from_unit(np.ones(21))
+    lo, hi = coords.from_unit(np.zeros(coords.dim)), coords.from_unit(np.ones(coords.dim))
     for n in NAMES:
         if "stiffness" in n:
             assert (lo[n], hi[n]) == (0.0, pytest.approx(HIGH[NAMES.index(n)]))
-    half = coords.from_unit(np.full(21, 0.5))
+    half = coords.from_unit(np.full(coords.dim, 0.5))
     assert half.insertion_stiffness_roll == pytest.approx(40.0 * 0.5 ** STIFFNESS_POWER)   # 5 N m/rad
     assert half.search_exit_depth == pytest.approx(half.search_depth / 2)
     # the linear (paper) coordinates are the search space's own map
     linear = Parameterisation(SearchSpace.table1(), "linear")
-    assert linear.from_unit(np.full(21, 0.5)) == SearchSpace.table1().from_unit(np.full(21, 0.5))
+    assert linear.from_unit(np.full(24, 0.5)) == SearchSpace.table1().from_unit(np.full(24, 0.5))
 
 
 def test_unknown_parameterisation_is_refused():
@@ -54,18 +54,18 @@ def test_unknown_parameterisation_is_refused():
 @pytest.mark.parametrize("seed", [0, 1])
 def test_trust_region_beats_random_search_on_a_21d_function_with_a_known_optimum(seed):
     space = SearchSpace.table1()
-    coords = Parameterisation(space, "linear")
-    optimum = np.random.default_rng(100 + seed).uniform(0.2, 0.8, len(NAMES))
+    coords = Parameterisation(space, "linear", TABLE_1_NAMES)
+    optimum = np.random.default_rng(100 + seed).uniform(0.2, 0.8, len(TABLE_1_NAMES))
     opt = TrustRegionOptimizer(coords, seed=seed, initial_points=10, length_init=0.8, perturbed_dims=21,
                                failure_tolerance=4)
     best = -np.inf
     for _ in range(30):
         p = opt.ask()
-        f = _sphere(space.to_unit(p), optimum)
+        f = _sphere(coords.to_unit(p), optimum)
         opt.tell(p, f)
         best = max(best, f)
     rng = np.random.default_rng(seed)
-    best_random = max(_sphere(rng.uniform(size=len(NAMES)), optimum) for _ in range(30))
+    best_random = max(_sphere(rng.uniform(size=len(TABLE_1_NAMES)), optimum) for _ in range(30))
     assert best > best_random + 0.2, (best, best_random)
 
 

@@ -31,7 +31,7 @@ from typing import Callable, Sequence
 
 import numpy as np
 
-from .params import NAMES, PrimitiveParams
+from .params import NAMES, TABLE_1_NAMES, PrimitiveParams
 from .parameterisation import PARAMETERISATIONS, Parameterisation
 from .search_space import SearchSpace
 from .trust_region import TrustRegionOptimizer
@@ -43,10 +43,13 @@ OPTIMIZERS = ("trust_region", "gp")
 #: named learning configurations: ``default`` is the product's, ``paper`` the paper-faithful one
 PRESETS = {
     "default": {"optimizer": "trust_region", "parameterisation": "feasible", "progress": True,
-                "initial_design": "demonstrations", "selection": "confident"},
+                "initial_design": "demonstrations", "selection": "confident", "primitives": "guided"},
     "paper": {"optimizer": "gp", "parameterisation": "linear", "progress": False, "initial_design": "random",
-              "selection": "best_objective"},
+              "selection": "best_objective", "primitives": "paper"},
 }
+#: which primitives a configuration learns: ``guided`` (the 21 of Table 1 and the extension: the
+#: search that feels for the opening, the insertion the torque aligns) or ``paper`` (eq. 4-7, Table 1)
+PRIMITIVES = {"guided": NAMES, "paper": TABLE_1_NAMES}
 SELECTIONS = ("confident", "model", "best_objective")
 INITIAL_DESIGNS = ("demonstrations", "random")
 
@@ -62,14 +65,14 @@ class BayesianOptimizer:
     KERNELS = ("isotropic", "ard")
 
     def __init__(self, space: SearchSpace, seed: int = 0, initial_points: int = 10, acq_func: str = "EI",
-                 kernel: str = "isotropic", parameterisation: str = "linear"):
+                 kernel: str = "isotropic", parameterisation: str = "linear", names=TABLE_1_NAMES):
         from skopt import Optimizer
         from skopt.space import Real
         if kernel not in self.KERNELS:
             raise ValueError(f"unknown kernel {kernel!r}; use one of {', '.join(self.KERNELS)}")
         self.space = space
-        self.coords = Parameterisation(space, parameterisation)
-        self._opt = Optimizer([Real(0.0, 1.0, name=n) for n in NAMES], base_estimator=_gp(kernel, seed),
+        self.coords = Parameterisation(space, parameterisation, names)
+        self._opt = Optimizer([Real(0.0, 1.0, name=n) for n in self.coords.names], base_estimator=_gp(kernel, seed),
                               acq_func=acq_func, n_initial_points=int(initial_points), random_state=int(seed))
         self.told = 0
 
@@ -88,10 +91,10 @@ def make_optimizer(config: "TrainingConfig", space: SearchSpace, initial_params:
     a demonstration-informed initial design)."""
     if config.optimizer == "gp":
         return BayesianOptimizer(space, config.seed, config.initial_points, kernel=config.kernel,
-                                 parameterisation=config.parameterisation)
+                                 parameterisation=config.parameterisation, names=config.learned_names)
     if config.initial_design == "demonstrations" and initial_params is None:
         raise TrainingError("initial_design 'demonstrations' needs the parameters read off the demonstrations")
-    return TrustRegionOptimizer(Parameterisation(space, config.parameterisation), config.seed,
+    return TrustRegionOptimizer(Parameterisation(space, config.parameterisation, config.learned_names), config.seed,
                                 config.initial_points, length_init=config.region,
                                 perturbed_dims=config.perturbed_dims,
                                 initial_centre=initial_params if config.initial_design == "demonstrations" else None)
@@ -127,6 +130,7 @@ class TrainingConfig:
     region: float = 0.4                   # trust region: initial side in the unit cube (core.trust_region)
     perturbed_dims: float = 5.0           # trust region: coordinates moved per candidate, on average
     retest_iterations: int = 0            # the last N iterations re-run the incumbent (best GP mean) instead of asking
+    primitives: str = "guided"            # PRIMITIVES: guided (Table 1 + extension) or paper (eq. 4-7, Table 1)
 
     @classmethod
     def preset(cls, name: str, **overrides) -> "TrainingConfig":
@@ -174,8 +178,15 @@ class TrainingConfig:
             raise ValueError("retest_iterations needs selection 'model' or 'confident' (the incumbent is the best GP mean)")
         if not isinstance(self.progress, bool):
             raise ValueError(f"progress must be true or false, got {self.progress!r}")
+        if self.primitives not in PRIMITIVES:
+            raise ValueError(f"unknown primitives {self.primitives!r}; use one of {', '.join(PRIMITIVES)}")
         check_run_seed(self.seed)
         training_seed(self.seed, self.iterations, self.trials_per_iteration - 1, self.trials_per_iteration)
+
+    @property
+    def learned_names(self) -> tuple:
+        """The parameters the optimiser moves (the others stay 0: :mod:`.params`)."""
+        return PRIMITIVES[self.primitives]
 
     def identity(self) -> dict:
         """What a resumed run must share with the run it continues (iterations may grow)."""

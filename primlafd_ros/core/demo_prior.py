@@ -126,7 +126,7 @@ def estimate(demos: Sequence[DemoSignals], coords, names: Sequence[str] | None =
         if d.rotation is not None:
             rows["lag"].append(_angle(np.einsum("nji,njk->nik", d.target_rotation[entry:], d.rotation[entry:])).max())
             rows["tilt"].append(float(np.arccos(np.clip(abs(d.nominal_rotation[-1][2, 2]), 0.0, 1.0))))
-    values = coords.from_unit(np.full(len(NAMES), 0.5)).as_dict()
+    values = dict(zip(NAMES, coords.from_unit(np.full(coords.dim, 0.5)).vector()))
     amplitude = COVERAGE * max(np.max(rows["ax"]), np.max(rows["ay"]))     # one horizontal bound
     read = {"contact_force_threshold": np.median(rows["eta"]), "search_amplitude_x": amplitude,
             "search_amplitude_y": amplitude, "search_depth": np.median(rows["gamma"]),
@@ -147,10 +147,10 @@ def estimate(demos: Sequence[DemoSignals], coords, names: Sequence[str] | None =
     values["search_exit_depth"] = float(np.median(rows["zeta"])) if rows["zeta"] else values["search_depth"] / 2
     box_lo, box_hi = np.array(coords.lo), np.array(coords.hi)
     clipped = {n: float(np.clip(values[n], max(LOW[i], box_lo[i]), min(HIGH[i], box_hi[i])))
-               for i, n in enumerate(NAMES)}
+               if n in coords.names else 0.0 for i, n in enumerate(NAMES)}
     if clipped["search_exit_depth"] > clipped["search_depth"]:
         clipped["search_exit_depth"] = clipped["search_depth"]
-    source = {n: ("demonstrations" if n in FROM_DEMONSTRATIONS else "middle") for n in NAMES}
+    source = {n: ("demonstrations" if n in FROM_DEMONSTRATIONS else "middle") for n in coords.names}
     if not rows["zeta"]:
         source["search_exit_depth"] = "middle"       # nobody pushed: gamma / 2
     return PrimitiveParams(clipped), source

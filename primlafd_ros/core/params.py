@@ -13,6 +13,18 @@
 | k_search     | search_stiffness_{x..yaw}     | N/m, N m/rad | [0, 600] x3, [0, 40] x3 | search |
 | lambda       | insertion_depth               | m      | [0, 0.05]        | insertion (eq. 7) |
 | k_insertion  | insertion_stiffness_{x..yaw}  | N/m, N m/rad | [0, 600] x3, [0, 40] x3 | insertion |
+
+The default preset's extension (beside Table 1; :data:`EXTENSION`): three parameters of the
+search that feels for the opening (:class:`~.primitives.GuidedSearch`) and of the insertion that
+lets the contact torque align the peg (:class:`~.primitives.AligningInsertion`). Each is 0 when
+not given, and 0 switches its behaviour off: with all three at 0 the primitives are eq. 4-7
+exactly (the ``paper`` preset never moves them).
+
+| symbol       | name                          | unit   | range            | primitive        |
+|--------------|-------------------------------|--------|------------------|------------------|
+| d_dip        | search_dip_depth              | m      | [0, 0.0008]      | guided search: the tip this far below the felt plate engages |
+| t_dwell      | search_dwell_time             | s      | [0, 4]           | guided search: longest engagement (0: never engages) |
+| g_align      | alignment_gain                | 1      | [0, 1]           | guided search (engaged) and insertion: torque-following rate |
 """
 from __future__ import annotations
 
@@ -63,10 +75,23 @@ TABLE_1: tuple[ParameterSpec, ...] = tuple([
     ParameterSpec("insertion_depth", "lambda", "m", 0.0, 0.05, "how far the insertion target goes down"),
     *_stiffness("insertion_stiffness", "k_insertion", "insertion"),
 ])
-SPECS: dict[str, ParameterSpec] = {s.name: s for s in TABLE_1}
-NAMES: tuple[str, ...] = tuple(SPECS)
-LOW = np.array([s.low for s in TABLE_1])
-HIGH = np.array([s.high for s in TABLE_1])
+#: the default preset's extension of Table 1 (see the module docstring); 0 = off = the paper's primitives
+EXTENSION: tuple[ParameterSpec, ...] = (
+    ParameterSpec("search_dip_depth", "d_dip", "m", 0.0, 0.0008,
+                  "the tip this far below the plate felt so far stops the sweep there (guided search)"),
+    ParameterSpec("search_dwell_time", "t_dwell", "s", 0.0, 4.0,
+                  "longest the guided search stays where it felt a dip (0: it never stops; eq. 6 alone)"),
+    ParameterSpec("alignment_gain", "g_align", "1", 0.0, 1.0,
+                  "fraction of the contact torque's deflection the orientation target follows per tick "
+                  "(0: a fixed orientation, as eq. 6-7)"),
+)
+ALL_SPECS: tuple[ParameterSpec, ...] = TABLE_1 + EXTENSION
+SPECS: dict[str, ParameterSpec] = {s.name: s for s in ALL_SPECS}
+NAMES: tuple[str, ...] = tuple(SPECS)                        # Table 1, then the extension (the vector order)
+TABLE_1_NAMES: tuple[str, ...] = tuple(s.name for s in TABLE_1)
+EXTENSION_NAMES: tuple[str, ...] = tuple(s.name for s in EXTENSION)
+LOW = np.array([s.low for s in ALL_SPECS])
+HIGH = np.array([s.high for s in ALL_SPECS])
 assert len(TABLE_1) == 21
 
 
@@ -82,23 +107,25 @@ def validate(name: str, value) -> float:
     if not math.isfinite(v):
         raise ParameterError(f"{name} must be finite, got {value!r}")
     if not s.low <= v <= s.high:
-        raise ParameterError(f"{name} = {v:g} {s.unit} is outside its Table-1 range [{s.low:g}, {s.high:g}] {s.unit}")
+        where = "Table-1" if name in TABLE_1_NAMES else "declared"
+        raise ParameterError(f"{name} = {v:g} {s.unit} is outside its {where} range [{s.low:g}, {s.high:g}] {s.unit}")
     return v
 
 
 class PrimitiveParams(Mapping[str, float]):
-    """An immutable, validated set of all 21 parameters; a mapping name -> value."""
+    """An immutable, validated set of the 21 Table-1 parameters and the extension's 3 (0 where
+    not given: the paper's primitives); a mapping name -> value."""
 
     __slots__ = ("_v",)
 
     def __init__(self, values: Mapping[str, float]):
-        missing = [n for n in NAMES if n not in values]
+        missing = [n for n in TABLE_1_NAMES if n not in values]
         if missing:
             raise ParameterError(f"missing parameter(s): {', '.join(missing)}")
         extra = [n for n in values if n not in SPECS]
         if extra:
             raise ParameterError(f"unknown parameter(s): {', '.join(map(str, extra))}; known: {', '.join(NAMES)}")
-        self._v = np.array([validate(n, values[n]) for n in NAMES])
+        self._v = np.array([validate(n, values[n] if n in values else 0.0) for n in NAMES])
 
     # mapping protocol
     def __getitem__(self, name: str) -> float:
@@ -132,14 +159,22 @@ class PrimitiveParams(Mapping[str, float]):
 
     @classmethod
     def from_vector(cls, v: Iterable[float]) -> "PrimitiveParams":
+        """From the vector in :data:`NAMES` order: all 24, or the 21 of Table 1 (extension 0)."""
         v = np.asarray(list(v), dtype=float)
-        if v.shape != (len(NAMES),):
-            raise ParameterError(f"expected a vector of {len(NAMES)} parameters, got shape {v.shape}")
+        if v.shape not in ((len(NAMES),), (len(TABLE_1_NAMES),)):
+            raise ParameterError(f"expected a vector of {len(NAMES)} (or the {len(TABLE_1_NAMES)} of Table 1) "
+                                 f"parameters, got shape {v.shape}")
         return cls(dict(zip(NAMES, v)))
 
     @classmethod
     def mid_range(cls) -> "PrimitiveParams":
-        return cls.from_vector((LOW + HIGH) / 2)
+        """Table 1's mid-range; the extension 0 (the paper's primitives)."""
+        return cls.from_vector(((LOW + HIGH) / 2)[:len(TABLE_1_NAMES)])
+
+    @property
+    def guided(self) -> bool:
+        """Whether any of the extension is on (else the primitives are eq. 4-7 exactly)."""
+        return bool(np.any(self._v[len(TABLE_1_NAMES):] != 0.0))
 
     def stiffness(self, prefix: str) -> np.ndarray:
         return np.array([self[f"{prefix}_{a}"] for a in AXES])
@@ -157,7 +192,9 @@ class PrimitiveParams(Mapping[str, float]):
 
     # YAML
     def as_dict(self) -> dict[str, float]:
-        return {n: float(v) for n, v in zip(NAMES, self._v)}
+        """All 24 by name; a set with the extension off writes the 21 of Table 1 alone."""
+        names = NAMES if self.guided else TABLE_1_NAMES
+        return {n: float(v) for n, v in zip(names, self._v)}
 
     def save(self, path: str | Path) -> None:
         Path(path).write_text(yaml.safe_dump(self.as_dict(), sort_keys=False))

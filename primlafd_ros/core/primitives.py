@@ -16,6 +16,20 @@ Each primitive is a desired-trajectory generator f, an exit condition h and a st
    the centres of pressure felt during (3) (:mod:`plate`), or is the level plane through the
    point of (2)'s contact when the wrench carries no torque.
 
+The default preset replaces (3) and (4) by primitives that use the wrist's torque while they
+run (their parameters extend Table 1, :data:`.params.EXTENSION`; at 0 they are (3) and (4)):
+
+3'. guided search (:class:`GuidedSearch`): eq. 6's sweep, which *stops where it feels the opening*:
+   when the tip sinks ``search_dip_depth`` below the plate felt so far (:mod:`plate`, fitted to
+   the centres of pressure) an edge of the peg has gone over the opening; the sweep halts there
+   (phase ``engaged``) for up to ``search_dwell_time`` while the yaw sweep goes on and the yaw
+   target follows the contact torque about the axis (``alignment_gain``), and goes on where it
+   stopped if the dip goes away. Exits like eq. 6 ("hole_found": dropped zeta below entry).
+4'. aligning insertion (:class:`AligningInsertion`): eq. 7's trajectory and stiffness, with the
+   orientation target following the contact torque (roll, pitch, yaw), so the walls of the hole
+   turn the peg into line instead of wedging it (measured: half the waterproof failures of the
+   paper's primitives were pegs 2-9 mm in, held off the key by the fixed yaw target).
+
 The machine runs at 10 Hz: ``step(observation, t) -> Command`` and records why each primitive
 ended (:class:`PrimitiveRecord`). The episode also ends on a time limit, or when a primitive
 cannot finish (no contact within delta, alignment not reached).
@@ -84,6 +98,7 @@ class PrimitiveRecord:
     t_enter: float
     t_exit: float | None = None
     reason: str | None = None
+    detail: dict | None = None         # what a primitive felt on the way (guided search: its engagements)
 
 
 def yaw_of(r: np.ndarray) -> float:
@@ -197,6 +212,86 @@ class LissajousSearch(Primitive):
         return "hole_found" if self.p0[2] - obs.position[2] > self.zeta else None
 
 
+ENGAGE_RELEASE_TIME = 0.5             # s: an engagement whose dip has gone lasts at least this long
+MAX_ALIGNMENT = math.radians(12.0)    # the torque-following correction, per axis: the yaw error (6 deg) + phi
+
+
+def follow_torque(offset: np.ndarray, torque: np.ndarray | None, stiffness: np.ndarray, gain: float,
+                  axes=(0, 1, 2)) -> np.ndarray:
+    """One tick of torque following: the orientation target moves ``gain`` of the way the
+    contact torque would deflect a spring of the commanded rotational ``stiffness``,
+    d_offset = gain * tau / k (task-frame roll, pitch, yaw; an axis with k = 0 is already free),
+    so that a wall pressing the peg turns its target instead of being fought. Bounded to
+    +-MAX_ALIGNMENT per axis."""
+    out = offset.copy()
+    if torque is None or gain <= 0:
+        return out
+    for i in axes:
+        k = float(stiffness[3 + i])
+        if k > 1e-9:
+            out[i] = float(np.clip(out[i] + gain * float(torque[i]) / k, -MAX_ALIGNMENT, MAX_ALIGNMENT))
+    return out
+
+
+class GuidedSearch(LissajousSearch):
+    """Eq. 6's sweep that stops where it feels the opening (3' in the module docstring).
+
+    ``plate`` (set by the policy, fed the centres of pressure) is where the top face is; the
+    tip deeper below it than ``search_dip_depth`` engages: the sweep's own clock stops (the xy
+    target holds at the sweep point where it stopped), the yaw sweep goes on, and the yaw target
+    follows the contact torque about the axis. The engagement ends after ``search_dwell_time``
+    or, from ``ENGAGE_RELEASE_TIME`` on, once the dip has gone; then the sweep goes on from there.
+    """
+
+    def __init__(self, params: PrimitiveParams):
+        super().__init__(params)
+        self.dip, self.dwell, self.gain = params.search_dip_depth, params.search_dwell_time, params.alignment_gain
+        self.plate: PlateEstimate | None = None
+
+    def enter(self, obs):
+        super().enter(obs)
+        self._sweep_t, self._last_t = 0.0, obs.t
+        self._engaged_at: float | None = None
+        self.yaw_offset = np.zeros(3)
+        self.engagements: list[dict] = []
+
+    @property
+    def engaged(self) -> bool:
+        return self._engaged_at is not None
+
+    def depth(self, obs: TaskObservation) -> float:
+        """How far the tip is below the plate felt so far (the entry height before any is felt)."""
+        return self.plate.depth(obs.position) if self.plate is not None else float(self.p0[2] - obs.position[2])
+
+    def update(self, obs: TaskObservation) -> None:
+        """Engage or release on what the tip's height says (called once per tick, before target)."""
+        dipped = self.dwell > 0 and self.depth(obs) > self.dip
+        if not self.engaged:
+            if dipped:
+                self._engaged_at = obs.t
+                self.engagements.append({"t": round(obs.t, 3), "x": float(obs.position[0]), "y": float(obs.position[1]),
+                                         "depth": round(self.depth(obs), 6)})
+        elif obs.t - self._engaged_at >= self.dwell - 1e-9 or \
+                (not dipped and obs.t - self._engaged_at >= ENGAGE_RELEASE_TIME - 1e-9):
+            self.engagements[-1]["released"] = round(obs.t, 3)
+            self._engaged_at = None
+
+    def target(self, obs):
+        self.update(obs)
+        dt, self._last_t = obs.t - self._last_t, obs.t
+        if not self.engaged:
+            self._sweep_t += dt
+        w = 2 * math.pi * self.f1 * self._sweep_t
+        offset = np.array([self.a_x * math.sin(LISSAJOUS_A * w), self.a_y * math.sin(LISSAJOUS_B * w), -self.gamma])
+        if self.engaged:
+            self.yaw_offset = follow_torque(self.yaw_offset, obs.torque, self.k, self.gain, axes=(2,))
+        self.yaw = YAW_AMPLITUDE * math.sin(2 * math.pi * self.f2 * (obs.t - self.t0)) + self.yaw_offset[2]
+        return self.p0 + offset, rot_z(self.yaw), self.k
+
+    def detail(self) -> dict:
+        return {"engagements": self.engagements}
+
+
 class CompliantInsertion(Primitive):
     name = "insertion"
 
@@ -229,6 +324,26 @@ class CompliantInsertion(Primitive):
         return None
 
 
+class AligningInsertion(CompliantInsertion):
+    """Eq. 7 with the orientation target following the contact torque (4' in the module docstring)."""
+
+    def __init__(self, params: PrimitiveParams, task: Task, config: PolicyConfig):
+        super().__init__(params, task, config)
+        self.gain = params.alignment_gain
+
+    def enter(self, obs):
+        super().enter(obs)
+        self.offset = np.zeros(3)
+
+    def target(self, obs):
+        p, r, k = super().target(obs)
+        self.offset = follow_torque(self.offset, obs.torque, k, self.gain)
+        return p, rpy_to_matrix(tuple(self.offset)) @ r, k
+
+    def detail(self) -> dict:
+        return {"alignment_deg": [round(math.degrees(a), 3) for a in self.offset]}
+
+
 class InsertionPolicy:
     """The primitive state machine; ``step(observation, t) -> Command`` at 10 Hz."""
 
@@ -244,10 +359,12 @@ class InsertionPolicy:
         self.reset()
 
     def reset(self) -> None:
-        c = self.config
-        self.primitives = {"alignment": FreeSpaceAlignment(c), "contact": MoveUntilContact(self.params, c),
-                           "search": LissajousSearch(self.params),
-                           "insertion": CompliantInsertion(self.params, self.task, c)}
+        c, p = self.config, self.params
+        # the extension's parameters at 0 are the paper's primitives, eq. 6-7, exactly
+        search = GuidedSearch(p) if p.search_dwell_time > 0 else LissajousSearch(p)
+        insertion = AligningInsertion(p, self.task, c) if p.alignment_gain > 0 else CompliantInsertion(p, self.task, c)
+        self.primitives = {"alignment": FreeSpaceAlignment(c), "contact": MoveUntilContact(p, c),
+                           "search": search, "insertion": insertion}
         self.index = -1
         self.records: list[PrimitiveRecord] = []
         self.done = False
@@ -258,7 +375,13 @@ class InsertionPolicy:
 
     @property
     def active(self) -> str:
-        return "done" if self.done else (self.SEQUENCE[self.index] if self.index >= 0 else "idle")
+        """The active primitive (``engaged``: the guided search stopped where it felt the opening)."""
+        if self.done:
+            return "done"
+        if self.index < 0:
+            return "idle"
+        name = self.SEQUENCE[self.index]
+        return "engaged" if name == "search" and getattr(self.primitives[name], "engaged", False) else name
 
     @property
     def succeeded(self) -> bool:
@@ -278,13 +401,22 @@ class InsertionPolicy:
         prim.enter(tobs)
         if prim.name == "search":         # the search begins where the peg touched the plate
             self.plate = PlateEstimate(tobs.position, max(self.params.search_amplitude_x, self.params.search_amplitude_y))
+            if isinstance(prim, GuidedSearch):
+                prim.plate = self.plate
         if prim.name == "insertion":
             prim.plate, prim.yaw = self.plate, self.primitives["search"].yaw
         self.records.append(PrimitiveRecord(prim.name, tobs.t))
 
+    def _close(self, reason: str, t: float) -> None:
+        rec = self.records[-1]
+        rec.t_exit, rec.reason = t, reason
+        prim = self.primitives[self.SEQUENCE[self.index]]
+        if hasattr(prim, "detail"):
+            rec.detail = prim.detail()
+
     def _finish(self, reason: str, t: float) -> None:
         if self.records and self.records[-1].t_exit is None:
-            self.records[-1].t_exit, self.records[-1].reason = t, reason
+            self._close(reason, t)
         self.done, self.termination = True, reason
 
     def step(self, obs: Observation, t: float) -> Command:
@@ -299,7 +431,7 @@ class InsertionPolicy:
                                                   self._face), tobs.position)
             reason = prim.exit(tobs)
             if reason is not None:
-                self.records[-1].t_exit, self.records[-1].reason = t, reason
+                self._close(reason, t)
                 if reason in ("aligned", "contact", "hole_found"):
                     self._enter(self.index + 1, tobs)
                 else:

@@ -52,7 +52,7 @@ class TrustRegionOptimizer:
                  success_tolerance: int = 3, failure_tolerance: int = 10,
                  initial_centre: PrimitiveParams | None = None, perturbed_dims: float = 5.0):
         self.coords = coords                     # a core.parameterisation.Parameterisation
-        self.dim = len(coords.lo)
+        self.dim = coords.dim
         self.rng = np.random.default_rng(np.random.SeedSequence([int(seed), 0x7B0]))
         self.initial_points, self.candidates = int(initial_points), int(candidates)
         self.length_init, self.length_min, self.length_max = length_init, length_min, length_max
