@@ -13,7 +13,8 @@ from pathlib import Path
 
 import numpy as np
 
-PHASE_COLOURS = {"alignment": "tab:gray", "contact": "tab:blue", "search": "tab:orange", "insertion": "tab:green"}
+PHASE_COLOURS = {"alignment": "tab:gray", "contact": "tab:blue", "search": "tab:orange",
+                 "engaged": "tab:red", "insertion": "tab:green"}     # engaged: the guided search felt the opening
 
 
 def _pyplot():

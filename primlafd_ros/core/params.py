@@ -14,17 +14,19 @@
 | lambda       | insertion_depth               | m      | [0, 0.05]        | insertion (eq. 7) |
 | k_insertion  | insertion_stiffness_{x..yaw}  | N/m, N m/rad | [0, 600] x3, [0, 40] x3 | insertion |
 
-The default preset's extension (beside Table 1; :data:`EXTENSION`): three parameters of the
+The default preset's extension (beside Table 1; :data:`EXTENSION`): four parameters of the
 search that feels for the opening (:class:`~.primitives.GuidedSearch`) and of the insertion that
 lets the contact torque align the peg (:class:`~.primitives.AligningInsertion`). Each is 0 when
-not given, and 0 switches its behaviour off: with all three at 0 the primitives are eq. 4-7
-exactly (the ``paper`` preset never moves them).
+not given; ``search_dwell_time`` = 0 is eq. 6 (the other two search parameters then do nothing)
+and ``alignment_gain`` = 0 is eq. 7: with the extension at 0 the primitives are eq. 4-7 exactly
+(the ``paper`` preset never moves them).
 
 | symbol       | name                          | unit   | range            | primitive        |
 |--------------|-------------------------------|--------|------------------|------------------|
+| d_lead       | search_lead_depth             | m      | [0, 0.001]       | guided search: the edge that touched first leads, this much lower than the tip |
 | d_dip        | search_dip_depth              | m      | [0, 0.0008]      | guided search: the tip this far below the felt plate engages |
-| t_dwell      | search_dwell_time             | s      | [0, 4]           | guided search: longest engagement (0: never engages) |
-| g_align      | alignment_gain                | 1      | [0, 1]           | guided search (engaged) and insertion: torque-following rate |
+| t_dwell      | search_dwell_time             | s      | [0, 4]           | guided search: longest engagement (0: eq. 6, no guided search) |
+| g_align      | alignment_gain                | 1      | [0, 1]           | guided search (engaged) and insertion: yaw follows the torque at this rate |
 """
 from __future__ import annotations
 
@@ -77,13 +79,16 @@ TABLE_1: tuple[ParameterSpec, ...] = tuple([
 ])
 #: the default preset's extension of Table 1 (see the module docstring); 0 = off = the paper's primitives
 EXTENSION: tuple[ParameterSpec, ...] = (
+    ParameterSpec("search_lead_depth", "d_lead", "m", 0.0, 0.001,
+                  "the guided search tilts the peg so that the edge that touched the plate first is this much "
+                  "lower than the tip (0: level, as eq. 6)"),
     ParameterSpec("search_dip_depth", "d_dip", "m", 0.0, 0.0008,
                   "the tip this far below the plate felt so far stops the sweep there (guided search)"),
     ParameterSpec("search_dwell_time", "t_dwell", "s", 0.0, 4.0,
                   "longest the guided search stays where it felt a dip (0: it never stops; eq. 6 alone)"),
     ParameterSpec("alignment_gain", "g_align", "1", 0.0, 1.0,
-                  "fraction of the contact torque's deflection the orientation target follows per tick "
-                  "(0: a fixed orientation, as eq. 6-7)"),
+                  "fraction of the contact torque's yaw deflection the yaw target follows per tick "
+                  "(0: a fixed yaw, as eq. 6-7)"),
 )
 ALL_SPECS: tuple[ParameterSpec, ...] = TABLE_1 + EXTENSION
 SPECS: dict[str, ParameterSpec] = {s.name: s for s in ALL_SPECS}

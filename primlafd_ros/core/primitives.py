@@ -19,16 +19,22 @@ Each primitive is a desired-trajectory generator f, an exit condition h and a st
 The default preset replaces (3) and (4) by primitives that use the wrist's torque while they
 run (their parameters extend Table 1, :data:`.params.EXTENSION`; at 0 they are (3) and (4)):
 
-3'. guided search (:class:`GuidedSearch`): eq. 6's sweep, which *stops where it feels the opening*:
-   when the tip sinks ``search_dip_depth`` below the plate felt so far (:mod:`plate`, fitted to
-   the centres of pressure) an edge of the peg has gone over the opening; the sweep halts there
-   (phase ``engaged``) for up to ``search_dwell_time`` while the yaw sweep goes on and the yaw
-   target follows the contact torque about the axis (``alignment_gain``), and goes on where it
-   stopped if the dip goes away. Exits like eq. 6 ("hole_found": dropped zeta below entry).
+3'. guided search (:class:`GuidedSearch`), a tilted approach that stops where it feels the
+   opening. At entry the centre of pressure says which edge of the end face touched the plate
+   first; the peg is tilted so that this edge leads, ``search_lead_depth`` lower than the tip
+   (the tilt follows from the task's outline). Eq. 6's sweep then drags the leading edge over the
+   plate: where it passes over the opening it drops in, and the tip sinks below the plate felt so
+   far (:mod:`plate`, fitted to the centres of pressure). Deeper than ``search_dip_depth``, the
+   search engages (phase ``engaged``): the sweep halts there, the peg is righted about its tip
+   over ``RIGHTING_TIME`` while pressing, the yaw sweep goes on and the yaw target follows the
+   contact torque about the axis (``alignment_gain``). After ``search_dwell_time``, or once the
+   dip has gone, the sweep goes on from there, tilted again. Exits like eq. 6 ("hole_found":
+   dropped zeta below entry), and only upright (a tilted edge in the opening is not the hole).
 4'. aligning insertion (:class:`AligningInsertion`): eq. 7's trajectory and stiffness, with the
-   orientation target following the contact torque (roll, pitch, yaw), so the walls of the hole
-   turn the peg into line instead of wedging it (measured: half the waterproof failures of the
-   paper's primitives were pegs 2-9 mm in, held off the key by the fixed yaw target).
+   yaw target following the contact torque about the axis, so the walls of the hole turn the peg
+   into line instead of holding it off (measured: 8 of 14 waterproof failures of the paper's
+   primitives on development poses were plugs 2-9 mm in, the key pressed against its slot by the
+   fixed yaw target with 0.2 N m).
 
 The machine runs at 10 Hz: ``step(observation, t) -> Command`` and records why each primitive
 ended (:class:`PrimitiveRecord`). The episode also ends on a time limit, or when a primitive
@@ -213,7 +219,26 @@ class LissajousSearch(Primitive):
 
 
 ENGAGE_RELEASE_TIME = 0.5             # s: an engagement whose dip has gone lasts at least this long
-MAX_ALIGNMENT = math.radians(12.0)    # the torque-following correction, per axis: the yaw error (6 deg) + phi
+RIGHTING_TIME = 1.0                   # s: an engaged guided search rights the tilted peg over this long
+MAX_ALIGNMENT = math.radians(12.0)    # the torque-following correction: the yaw error (6 deg) + phi
+DEFAULT_LEAD = np.array([0.0, -1.0])  # the leading edge's direction when the touch gives no centre of pressure
+
+
+def axis_angle(axis: np.ndarray, angle: float) -> np.ndarray:
+    """Rotation by ``angle`` about the unit ``axis`` (Rodrigues)."""
+    k = np.asarray(axis, dtype=float) / np.linalg.norm(axis)
+    kx = np.array([[0.0, -k[2], k[1]], [k[2], 0.0, -k[0]], [-k[1], k[0], 0.0]])
+    return np.eye(3) + math.sin(angle) * kx + (1.0 - math.cos(angle)) * kx @ kx
+
+
+def lead_tilt(outline: np.ndarray, lead: np.ndarray, lead_depth: float) -> tuple[np.ndarray, float]:
+    """(axis, angle) of the tilt that puts the end face's extreme point in direction ``lead``
+    (a unit xy vector, tip frame) ``lead_depth`` below the tip: the axis is z x lead, so a
+    positive angle lowers that side; the angle is asin(lead_depth / the outline's extent)."""
+    lead = np.asarray(lead, dtype=float) / np.linalg.norm(lead)
+    extent = float(np.max(np.asarray(outline) @ lead))
+    angle = math.asin(min(1.0, lead_depth / extent)) if extent > 0 and lead_depth > 0 else 0.0
+    return np.array([-lead[1], lead[0], 0.0]), angle
 
 
 def follow_torque(offset: np.ndarray, torque: np.ndarray | None, stiffness: np.ndarray, gain: float,
@@ -234,19 +259,23 @@ def follow_torque(offset: np.ndarray, torque: np.ndarray | None, stiffness: np.n
 
 
 class GuidedSearch(LissajousSearch):
-    """Eq. 6's sweep that stops where it feels the opening (3' in the module docstring).
+    """The tilted sweep that stops where it feels the opening (3' in the module docstring).
 
-    ``plate`` (set by the policy, fed the centres of pressure) is where the top face is; the
-    tip deeper below it than ``search_dip_depth`` engages: the sweep's own clock stops (the xy
-    target holds at the sweep point where it stopped), the yaw sweep goes on, and the yaw target
-    follows the contact torque about the axis. The engagement ends after ``search_dwell_time``
-    or, from ``ENGAGE_RELEASE_TIME`` on, once the dip has gone; then the sweep goes on from there.
+    ``outline`` is the peg's end face (tip frame); ``plate`` (set by the policy, fed the
+    centres of pressure) is where the top face is; ``lead`` (set by the policy at entry: the
+    centre of pressure of the first touch, tip frame) which edge leads. The tip deeper below the
+    plate than ``search_dip_depth`` engages: the sweep's own clock stops (the xy target holds at
+    the sweep point where it stopped), the tilt goes to 0 over ``RIGHTING_TIME``, the yaw sweep
+    goes on and the yaw target follows the contact torque about the axis. The engagement ends
+    after ``search_dwell_time`` or, from ``ENGAGE_RELEASE_TIME`` on, once the dip has gone.
     """
 
-    def __init__(self, params: PrimitiveParams):
+    def __init__(self, params: PrimitiveParams, outline: np.ndarray):
         super().__init__(params)
         self.dip, self.dwell, self.gain = params.search_dip_depth, params.search_dwell_time, params.alignment_gain
+        self.lead_depth, self.outline = params.search_lead_depth, np.asarray(outline, dtype=float)
         self.plate: PlateEstimate | None = None
+        self.lead = DEFAULT_LEAD
 
     def enter(self, obs):
         super().enter(obs)
@@ -254,6 +283,18 @@ class GuidedSearch(LissajousSearch):
         self._engaged_at: float | None = None
         self.yaw_offset = np.zeros(3)
         self.engagements: list[dict] = []
+        self.set_lead(self.lead)
+
+    def set_lead(self, lead) -> None:
+        """Which edge leads (an xy direction in the tip frame; ``DEFAULT_LEAD`` if too short)."""
+        lead = np.asarray(lead, dtype=float)[:2]
+        self.lead = lead / np.linalg.norm(lead) if np.linalg.norm(lead) > 1e-3 else DEFAULT_LEAD
+        self.tilt_axis, self.max_tilt = lead_tilt(self.outline, self.lead, self.lead_depth)
+        self.tilt = self.max_tilt
+
+    @property
+    def upright(self) -> bool:
+        return self.tilt <= 1e-9
 
     @property
     def engaged(self) -> bool:
@@ -285,11 +326,18 @@ class GuidedSearch(LissajousSearch):
         offset = np.array([self.a_x * math.sin(LISSAJOUS_A * w), self.a_y * math.sin(LISSAJOUS_B * w), -self.gamma])
         if self.engaged:
             self.yaw_offset = follow_torque(self.yaw_offset, obs.torque, self.k, self.gain, axes=(2,))
+            self.tilt = self.max_tilt * max(0.0, 1.0 - (obs.t - self._engaged_at) / RIGHTING_TIME)
+        else:
+            self.tilt = self.max_tilt
         self.yaw = YAW_AMPLITUDE * math.sin(2 * math.pi * self.f2 * (obs.t - self.t0)) + self.yaw_offset[2]
-        return self.p0 + offset, rot_z(self.yaw), self.k
+        return self.p0 + offset, axis_angle(self.tilt_axis, self.tilt) @ rot_z(self.yaw), self.k
+
+    def exit(self, obs):
+        return super().exit(obs) if self.upright else None
 
     def detail(self) -> dict:
-        return {"engagements": self.engagements}
+        return {"lead": [round(float(v), 4) for v in self.lead], "tilt_deg": round(math.degrees(self.max_tilt), 3),
+                "engagements": self.engagements}
 
 
 class CompliantInsertion(Primitive):
@@ -337,11 +385,13 @@ class AligningInsertion(CompliantInsertion):
 
     def target(self, obs):
         p, r, k = super().target(obs)
-        self.offset = follow_torque(self.offset, obs.torque, k, self.gain)
-        return p, rpy_to_matrix(tuple(self.offset)) @ r, k
+        # yaw alone: following the roll/pitch torque of a peg partly in tilts it further (measured:
+        # the correction ran to its bound on 2 of 3 rj45 jams); the low k_roll/pitch of eq. 7 serves there
+        self.offset = follow_torque(self.offset, obs.torque, k, self.gain, axes=(2,))
+        return p, rot_z(self.offset[2]) @ r, k
 
     def detail(self) -> dict:
-        return {"alignment_deg": [round(math.degrees(a), 3) for a in self.offset]}
+        return {"yaw_alignment_deg": round(math.degrees(self.offset[2]), 3)}
 
 
 class InsertionPolicy:
@@ -361,7 +411,7 @@ class InsertionPolicy:
     def reset(self) -> None:
         c, p = self.config, self.params
         # the extension's parameters at 0 are the paper's primitives, eq. 6-7, exactly
-        search = GuidedSearch(p) if p.search_dwell_time > 0 else LissajousSearch(p)
+        search = GuidedSearch(p, self.task.peg) if p.search_dwell_time > 0 else LissajousSearch(p)
         insertion = AligningInsertion(p, self.task, c) if p.alignment_gain > 0 else CompliantInsertion(p, self.task, c)
         self.primitives = {"alignment": FreeSpaceAlignment(c), "contact": MoveUntilContact(p, c),
                            "search": search, "insertion": insertion}
@@ -403,6 +453,10 @@ class InsertionPolicy:
             self.plate = PlateEstimate(tobs.position, max(self.params.search_amplitude_x, self.params.search_amplitude_y))
             if isinstance(prim, GuidedSearch):
                 prim.plate = self.plate
+                cop = None if tobs.torque is None else center_of_pressure(tobs.position, tobs.rotation, tobs.force,
+                                                                          tobs.torque, self._face)
+                if cop is not None:            # the edge that touched first leads (tip frame)
+                    prim.set_lead((tobs.rotation.T @ (cop - tobs.position))[:2])
         if prim.name == "insertion":
             prim.plate, prim.yaw = self.plate, self.primitives["search"].yaw
         self.records.append(PrimitiveRecord(prim.name, tobs.t))

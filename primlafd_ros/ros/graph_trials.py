@@ -1,5 +1,5 @@
 """``run_trials`` for ``core.bo.Training`` over the node graph: each trial resets
-``mujoco_bridge`` on its seed, sets the 21 parameters on ``primitive_policy`` (SetParameters),
+``mujoco_bridge`` on its seed, sets the parameters (Table 1 and the extension) on ``primitive_policy`` (SetParameters),
 records with ``bag_recorder``, runs ``~/execute``, reads the ground truth, and is scored from its
 bag like an in-process trial.
 
