@@ -270,8 +270,12 @@ class Training:
             h = json.loads(self.history_path.read_text())
         except (OSError, json.JSONDecodeError) as exc:
             raise TrainingError(f"cannot resume from {self.history_path}: {exc}") from None
-        old = TrainingConfig(**h["config"]).identity()
-        if old != self.config.identity() or h["search_space"] != self.space.as_dict():
+        # a history from before the extension of Table 1 ran the paper's primitives on the 21
+        old = TrainingConfig(**{"primitives": "paper", **h["config"]}).identity()
+        space_now = self.space.as_dict()
+        if set(h["search_space"]) == set(TABLE_1_NAMES):
+            space_now = {n: space_now[n] for n in TABLE_1_NAMES}
+        if old != self.config.identity() or h["search_space"] != space_now:
             diff = {k: (old.get(k), v) for k, v in self.config.identity().items() if old.get(k) != v}
             raise TrainingError(f"{self.out} holds a training of another configuration "
                                 f"({diff or 'search space differs'}): use another output directory")
