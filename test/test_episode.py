@@ -95,23 +95,32 @@ def test_evaluating_several_sets_in_worker_processes_keeps_sets_and_seeds_apart(
     assert pooled[0][1]["primitives"] == here.primitives and pooled[0][1]["final_tip_in_hole"] == here.final_tip_in_hole
 
 
-@pytest.mark.parametrize("in_loop", [False, True], ids=["controller_node", "controller_in_loop"])
-def test_ros_graph_episode_matches_in_process(runner, tmp_path, in_loop):
+@pytest.mark.parametrize("task,in_loop,guided", [("round", False, False), ("round", True, False), ("rj45", True, True)],
+                         ids=["controller_node", "controller_in_loop", "rj45_guided_search"])
+def test_ros_graph_episode_matches_in_process(runner, tmp_path, task, in_loop, guided):
+    """The same outcome over the node graph as in-process; also with the default preset's guided
+    search and aligning insertion on rj45 (its start: the Table-1 expert values + the extension's)."""
     pytest.importorskip("rclpy")
     from primlafd_ros.graph import Graph, ros_environment
     from primlafd_ros.ros.client import RosClient
     from primlafd_ros.ros.episode_client import run_episode_graph, start_episode_graph
-    params = PrimitiveParams.load(EXPERT_FILE, key="round")
-    local = runner.run("round", params, 0)
+    params = PrimitiveParams.load(EXPERT_FILE, key=task)
+    if guided:
+        params = params.replace(search_lead_depth=0.0005, search_dip_depth=0.0004, search_dwell_time=2.0,
+                                alignment_gain=0.5)
+    local = runner.run(task, params, 0)
     ros_environment()
     with Graph(log_dir=tmp_path) as graph, RosClient() as client:
-        start_episode_graph(graph, "round", 0, in_loop_controller=in_loop)
+        start_episode_graph(graph, task, 0, in_loop_controller=in_loop)
         assert len(graph.nodes) == (2 if in_loop else 3)
         ros = run_episode_graph(client, params, seed=0, timeout=120)
         assert all(n.alive() for n in graph.nodes), graph.dead()
     assert local.success and ros["success"] and ros["policy_success"], ros
     assert ros["termination"] == local.termination == "seated"
     assert ros["duration_s"] == pytest.approx(local.duration_s, rel=0.10)
+    if guided:                                     # the guided search ran on both paths
+        assert [p["name"] for p in ros["primitives"]] == [p["name"] for p in local.primitives]
+        assert "engagements" in (next(p for p in ros["primitives"] if p["name"] == "search")["detail"] or {})
 
 
 def _cli(*args):
@@ -156,6 +165,9 @@ def test_policy_node_refuses_out_of_range_parameters_and_keeps_running(start_nod
     assert not res[0].successful and "0.02" in res[0].reason       # ROS checks the descriptor range
     res = ros_client.set_parameters("primitive_policy", search_amplitude_x=0.01)
     assert res[0].successful
+    res = ros_client.set_parameters("primitive_policy", search_dwell_time=9.0)       # the extension too
+    assert not res[0].successful and "4" in res[0].reason
+    assert ros_client.set_parameters("primitive_policy", search_dwell_time=2.0)[0].successful
     # nothing else runs: execute refuses with a clear message instead of hanging
     ans = ros_client.call(Trigger, "/primitive_policy/execute")
     assert not ans.success and "impedance_controller" in json.loads(ans.message)["error"]

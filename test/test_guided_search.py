@@ -162,3 +162,53 @@ def test_guided_search_without_a_torque_reading_leads_with_the_default_edge_and_
     policy._enter(2, o)
     prim = policy.primitives["search"]
     np.testing.assert_allclose(prim.lead, [0.0, -1.0])
+
+
+# ---------------------------------------------------------------------- real physics
+#: rj45's demonstration start (COVERAGE 1.75, the task's 10 demonstrations), and the extension's start
+RJ45_START = PrimitiveParams({
+    "contact_displacement": 0.05, "contact_force_threshold": 5.523033298542499, "search_amplitude_x": 0.0080815906484773,
+    "search_amplitude_y": 0.0080815906484773, "search_frequency": 0.06211180124223603,
+    "yaw_frequency": 0.6211180124223603, "search_depth": 0.013404968638371687,
+    "search_exit_depth": 0.002383539262914688, "search_stiffness_x": 600.0, "search_stiffness_y": 600.0,
+    "search_stiffness_z": 400.0, "search_stiffness_roll": 5.0, "search_stiffness_pitch": 5.0,
+    "search_stiffness_yaw": 5.0, "insertion_depth": 0.03451931240914864, "insertion_stiffness_x": 600.0,
+    "insertion_stiffness_y": 600.0, "insertion_stiffness_z": 400.0, "insertion_stiffness_roll": 0.2721780085610588,
+    "insertion_stiffness_pitch": 0.2721780085610588, "insertion_stiffness_yaw": 5.0})
+EXTENSION_START = {"search_lead_depth": 0.0005, "search_dip_depth": 0.0004, "search_dwell_time": 2.0,
+                   "alignment_gain": 0.5}
+
+
+@pytest.fixture(scope="module")
+def runner():
+    from primlafd_ros.episode import EpisodeRunner
+    return EpisodeRunner()
+
+
+def _search(result):
+    return next(p for p in result.primitives if p["name"] == "search")
+
+
+def test_on_a_pose_3_6_mm_off_the_guided_search_finds_the_opening_the_blind_one_only_jams_on(runner, capsys):
+    """Hole-pose seed 9012: the hole 3.6 mm off (3.1, 1.8 mm), tilted 4.6 deg, yaw -1.9 deg. The
+    blind Lissajous search (the same A, B, frequencies, press) drops in at 5.0 s but tilted, and
+    eq. 7 jams; the guided search engages where its leading edge dropped, rights the peg, exits
+    upright and seats. (The time to the search's exit is not shorter for the guided search on
+    every pose: on seed 9010 it is 6.9 s against 5.8 s, both seating; BENCHMARKS.md has the
+    distribution over 40 poses per task.)"""
+    seed = 9012
+    blind = runner.run("rj45", RJ45_START, seed, record=False)
+    guided = runner.run("rj45", RJ45_START.replace(**EXTENSION_START), seed, record=False)
+    pert = runner.sim.hole_perturbation()
+    assert 0.003 <= math.hypot(pert[0], pert[1]) <= 0.004
+    b, g = _search(blind), _search(guided)
+    with capsys.disabled():
+        print(f"\n  seed {seed}: blind search exit {b['reason']} after {b['t_exit'] - b['t_enter']:.1f} s, "
+              f"episode {blind.termination}; guided {g['reason']} after {g['t_exit'] - g['t_enter']:.1f} s "
+              f"({len(g['detail']['engagements'])} engagement(s)), episode {guided.termination}")
+    assert guided.success and guided.termination == "seated"
+    assert not blind.success
+    assert g["reason"] == "hole_found" and g["detail"]["engagements"], g
+    first = g["detail"]["engagements"][0]
+    assert first["depth"] > EXTENSION_START["search_dip_depth"]
+    assert g["t_exit"] >= first["t"] + RIGHTING_TIME - 0.1      # it exits only once righted
