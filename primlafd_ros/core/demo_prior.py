@@ -24,10 +24,14 @@ Then, as medians over the demonstrations (maxima for the search extent):
 | search_frequency (n1/T)        | the slowest sweep that completes one whole Lissajous figure in the time the episode leaves for the search: 1 / (episode time limit - the person's time to touch - their time from entry to the end). A faster sweep passes over the opening before the peg can drop in (measured: one figure per episode takes the printed shapes' demonstration start from 14-17 to 17-19 of 20) |
 | yaw_frequency (n2/T)           | as many yaw oscillations per Lissajous figure as at the middle of the box (n2/n1 = 10) |
 
-The rest — contact_displacement (delta) — has no counterpart (how far the robot's own
-alignment ends above the plate is not in the data): it takes the middle of the optimiser's
-coordinates (:mod:`.parameterisation`). Every value is clipped into Table 1, and the result says
-where each came from.
+The rest has no counterpart: contact_displacement (delta) (how far the robot's own alignment
+ends above the plate is not in the data), and the default preset's extension (the guided
+search's lead and dip depths and dwell, the torque-following gain, :data:`.params.EXTENSION`):
+the person keeps the peg level, slides it over the edge they feel rather than stopping at a dip,
+and turns it by hand, so nothing in the bags says how a robot should tilt, when it should stop
+or how fast it should yield. These take the middle of the optimiser's coordinates
+(:mod:`.parameterisation`), 0 for parameters the configuration does not learn (the paper's
+primitives). Every value is clipped into its range, and the result says where each came from.
 """
 from __future__ import annotations
 
