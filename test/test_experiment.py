@@ -92,7 +92,8 @@ def test_transfer_uses_the_other_tasks_skills_of_the_same_preset(experiment):
                 for t in src:                        # the box holds every source skill
                     skill = yaml.safe_load((out / "runs" / preset / "seed1" / "lfd" / t / "skill.yaml").read_text())
                     for name, (lo, hi) in h["search_space"].items():
-                        assert lo - 1e-9 <= skill["params"][name] <= hi + 1e-9, (t, name)
+                        value = skill["params"].get(name, 0.0)      # absent: the extension off (paper)
+                        assert lo - 1e-9 <= value <= hi + 1e-9, (t, name)
 
 
 def test_rerun_redoes_nothing_and_a_lost_result_reruns_only_its_job(experiment):
