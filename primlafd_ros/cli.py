@@ -238,7 +238,7 @@ class ProgressBar:
 def training_config(args):
     from .core.bo import TrainingConfig
     overrides = {k: getattr(args, k) for k in ("optimizer", "parameterisation", "progress", "initial_design",
-                                               "retest_iterations")
+                                               "retest_iterations", "primitives")
                  if getattr(args, k, None) is not None}
     return TrainingConfig.preset(args.preset, task=args.task, objective=args.objective, iterations=args.iterations,
                                  trials_per_iteration=args.trials, seed=args.seed,
@@ -479,8 +479,12 @@ def _training_arguments(s) -> None:
     s.add_argument("--model", default=None, help="LfD objective model (JSON from 'demos fit')")
     s.add_argument("--demos", default=None, help="directory of demonstration bags (default: record 10 into OUT/demos)")
     s.add_argument("--preset", default="default", choices=["default", "paper"],
-                   help="learning configuration: the product's (trust-region BO started from parameters read off "
-                        "the demonstrations, feasible coordinates, progress-aware LfD) or the paper's (global GP-EI, linear coordinates, eq. 8 as is)")
+                   help="learning configuration: the product's (the guided search and aligning insertion, trust-region "
+                        "BO started from parameters read off the demonstrations, feasible coordinates, progress-aware "
+                        "LfD) or the paper's (eq. 4-7, global GP-EI, linear coordinates, eq. 8 as is)")
+    s.add_argument("--primitives", default=None, choices=["guided", "paper"],
+                   help="override the preset's primitives: guided (Table 1 + the guided search's extension) or the "
+                        "paper's eq. 4-7 (Table 1 alone)")
     s.add_argument("--optimizer", default=None, choices=["trust_region", "gp"], help="override the preset's")
     s.add_argument("--parameterisation", default=None, choices=["feasible", "linear"],
                    help="override the preset's unit-cube coordinates")

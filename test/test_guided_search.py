@@ -212,3 +212,10 @@ def test_on_a_pose_3_6_mm_off_the_guided_search_finds_the_opening_the_blind_one_
     first = g["detail"]["engagements"][0]
     assert first["depth"] > EXTENSION_START["search_dip_depth"]
     assert g["t_exit"] >= first["t"] + RIGHTING_TIME - 0.1      # it exits only once righted
+
+
+def test_the_primitives_are_a_part_of_the_preset_that_can_be_overridden_and_checked():
+    assert TrainingConfig.preset("default", task="rj45", primitives="paper").learned_names == P.TABLE_1_NAMES
+    assert TrainingConfig.preset("paper", task="rj45", primitives="guided").learned_names == P.NAMES
+    with pytest.raises(ValueError, match="unknown primitives 'blind'"):
+        TrainingConfig.preset("default", task="rj45", primitives="blind")

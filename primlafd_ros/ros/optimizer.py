@@ -54,7 +54,8 @@ class OptimizerNode(Node):
                               # the learning configuration: a preset (core.bo.PRESETS), each part
                               # overridable ("" keeps the preset's; progress: "true" / "false")
                               ("preset", "default"), ("optimizer", ""), ("parameterisation", ""),
-                              ("progress", ""), ("initial_design", ""), ("retest_iterations", -1)):
+                              ("progress", ""), ("initial_design", ""), ("retest_iterations", -1),
+                              ("primitives", "")):
             self.declare_parameter(name, default)
         self.pub = self.create_publisher(DiagnosticStatus, "~/progress",
                                          QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL))
@@ -73,7 +74,7 @@ class OptimizerNode(Node):
         task = self.p("task")
         if task:
             library[task]
-        overrides = {k: self.p(k) for k in ("optimizer", "parameterisation", "initial_design") if self.p(k)}
+        overrides = {k: self.p(k) for k in ("optimizer", "parameterisation", "initial_design", "primitives") if self.p(k)}
         if self.p("retest_iterations") >= 0:          # -1 keeps the preset's
             overrides["retest_iterations"] = self.p("retest_iterations")
         if self.p("progress"):
