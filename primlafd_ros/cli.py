@@ -93,7 +93,7 @@ def cmd_episode(args) -> int:
               f"(termination: {out['termination']}), {out['rtf']:.1f}x real time")
         for p in out["primitives"]:
             t_exit = "-" if p["t_exit"] is None else f"{p['t_exit']:.2f}"
-            print(f"  {p['name']:10s} {p['t_enter']:6.2f} -> {t_exit:>6s} s  {p['reason'] or ''}")
+            print(f"  {p['name']:10s} {p['t_enter']:6.2f} -> {t_exit:>6s} s  {p['reason'] or ''}{_felt(p)}")
         tip = [round(v * 1e3, 2) for v in out["final_tip_in_hole"]]
         print(f"  final peg tip in the true hole frame: {tip} mm")
         if out.get("bag"):
@@ -233,6 +233,17 @@ class ProgressBar:
         else:
             self.stream.write(line + "\n")
         self.stream.flush()
+
+
+def _felt(record: dict) -> str:
+    """What a guided primitive felt, for the episode's one-line-per-primitive summary."""
+    d = record.get("detail") or {}
+    if "engagements" in d:
+        at = ", ".join(f"{e['t']:.1f} s ({e['depth'] * 1e3:.1f} mm)" for e in d["engagements"])
+        return f"  [lead tilt {d['tilt_deg']:.1f} deg; engaged {len(d['engagements'])}x{': ' + at if at else ''}]"
+    if "yaw_alignment_deg" in d:
+        return f"  [yaw turned {d['yaw_alignment_deg']:+.1f} deg by the torque]"
+    return ""
 
 
 def training_config(args):
