@@ -1,7 +1,7 @@
 """The box the optimiser searches: the Table-1 ranges, or any sub-box of them given as a file.
 
-A file is YAML ``name: [low, high]`` for any of the 21 parameters (names as in
-:mod:`.params`); parameters it does not list keep their Table-1 range. Bounds must lie inside
+A file is YAML ``name: [low, high]`` for any of the parameters (Table 1's 21 and the default
+preset's extension, names as in :mod:`.params`); parameters it does not list keep their range. Bounds must lie inside
 Table 1 and have low <= high. A zero-width dimension (a transferred box whose skills agree, or a
 value pinned by hand) is widened to ``min_width`` of its Table-1 range around its value, inside
 Table 1, because scikit-optimize refuses empty dimensions.
@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from .params import HIGH, LOW, NAMES, SPECS, ParameterError, PrimitiveParams
+from .params import HIGH, LOW, NAMES, SPECS, TABLE_1_NAMES, ParameterError, PrimitiveParams
 from .yamlio import read_yaml
 
 
@@ -52,7 +52,8 @@ class SearchSpace:
             if a > c:
                 raise ParameterError(f"search space {source}: {name} has min {a:g} > max {c:g}")
             if a < s.low or c > s.high:
-                raise ParameterError(f"search space {source}: {name} [{a:g}, {c:g}] leaves its Table-1 range "
+                where = "Table-1" if name in TABLE_1_NAMES else "declared"
+                raise ParameterError(f"search space {source}: {name} [{a:g}, {c:g}] leaves its {where} range "
                                      f"[{s.low:g}, {s.high:g}] {s.unit}")
             lo[i], hi[i] = a, c
         return cls._widened(lo, hi, source, min_width)
