@@ -55,6 +55,12 @@ class ParameterSpec:
     low: float
     high: float
     description: str
+    table_1: bool = True          # False: the default preset's extension (beside Table 1)
+
+    @property
+    def range_label(self) -> str:
+        """How its range is named in messages: the paper's Table 1, or the extension's declared one."""
+        return "Table-1" if self.table_1 else "declared"
 
 
 def _stiffness(prefix: str, symbol: str, what: str) -> list[ParameterSpec]:
@@ -81,20 +87,21 @@ TABLE_1: tuple[ParameterSpec, ...] = tuple([
 EXTENSION: tuple[ParameterSpec, ...] = (
     ParameterSpec("search_lead_depth", "d_lead", "m", 0.0, 0.001,
                   "the guided search tilts the peg so that the edge that touched the plate first is this much "
-                  "lower than the tip (0: level, as eq. 6)"),
+                  "lower than the tip (0: level, as eq. 6)", table_1=False),
     ParameterSpec("search_dip_depth", "d_dip", "m", 0.0, 0.0008,
-                  "the tip this far below the plate felt so far stops the sweep there (guided search)"),
+                  "the tip this far below the plate felt so far stops the sweep there (guided search)", table_1=False),
     ParameterSpec("search_dwell_time", "t_dwell", "s", 0.0, 4.0,
-                  "longest the guided search stays where it felt a dip (0: it never stops; eq. 6 alone)"),
+                  "longest the guided search stays where it felt a dip (0: it never stops; eq. 6 alone)", table_1=False),
     ParameterSpec("alignment_gain", "g_align", "1", 0.0, 1.0,
                   "fraction of the contact torque's yaw deflection the yaw target follows per tick "
-                  "(0: a fixed yaw, as eq. 6-7)"),
+                  "(0: a fixed yaw, as eq. 6-7)", table_1=False),
 )
 ALL_SPECS: tuple[ParameterSpec, ...] = TABLE_1 + EXTENSION
 SPECS: dict[str, ParameterSpec] = {s.name: s for s in ALL_SPECS}
 NAMES: tuple[str, ...] = tuple(SPECS)                        # Table 1, then the extension (the vector order)
 TABLE_1_NAMES: tuple[str, ...] = tuple(s.name for s in TABLE_1)
 EXTENSION_NAMES: tuple[str, ...] = tuple(s.name for s in EXTENSION)
+assert all(s.table_1 for s in TABLE_1) and not any(s.table_1 for s in EXTENSION)
 LOW = np.array([s.low for s in ALL_SPECS])
 HIGH = np.array([s.high for s in ALL_SPECS])
 assert len(TABLE_1) == 21
@@ -112,13 +119,13 @@ def validate(name: str, value) -> float:
     if not math.isfinite(v):
         raise ParameterError(f"{name} must be finite, got {value!r}")
     if not s.low <= v <= s.high:
-        where = "Table-1" if name in TABLE_1_NAMES else "declared"
-        raise ParameterError(f"{name} = {v:g} {s.unit} is outside its {where} range [{s.low:g}, {s.high:g}] {s.unit}")
+        raise ParameterError(f"{name} = {v:g} {s.unit} is outside its {s.range_label} range "
+                             f"[{s.low:g}, {s.high:g}] {s.unit}")
     return v
 
 
 class PrimitiveParams(Mapping[str, float]):
-    """An immutable, validated set of the 21 Table-1 parameters and the extension's 3 (0 where
+    """An immutable, validated set of the 21 Table-1 parameters and the extension's 4 (0 where
     not given: the paper's primitives); a mapping name -> value."""
 
     __slots__ = ("_v",)
@@ -164,7 +171,7 @@ class PrimitiveParams(Mapping[str, float]):
 
     @classmethod
     def from_vector(cls, v: Iterable[float]) -> "PrimitiveParams":
-        """From the vector in :data:`NAMES` order: all 24, or the 21 of Table 1 (extension 0)."""
+        """From the vector in :data:`NAMES` order: all 25, or the 21 of Table 1 (extension 0)."""
         v = np.asarray(list(v), dtype=float)
         if v.shape not in ((len(NAMES),), (len(TABLE_1_NAMES),)):
             raise ParameterError(f"expected a vector of {len(NAMES)} (or the {len(TABLE_1_NAMES)} of Table 1) "
@@ -197,7 +204,7 @@ class PrimitiveParams(Mapping[str, float]):
 
     # YAML
     def as_dict(self) -> dict[str, float]:
-        """All 24 by name; a set with the extension off writes the 21 of Table 1 alone."""
+        """All 25 by name; a set with the extension off writes the 21 of Table 1 alone."""
         names = NAMES if self.guided else TABLE_1_NAMES
         return {n: float(v) for n, v in zip(names, self._v)}
 

@@ -207,12 +207,19 @@ class LissajousSearch(Primitive):
         self.k = p.search_stiffness
         self.yaw = 0.0
 
+    def sweep(self, tau: float) -> np.ndarray:
+        """Eq. 6's offset from the entry point after ``tau`` s of sweeping (x, y, and -gamma)."""
+        w = 2 * math.pi * self.f1 * tau
+        return np.array([self.a_x * math.sin(LISSAJOUS_A * w), self.a_y * math.sin(LISSAJOUS_B * w), -self.gamma])
+
+    def yaw_sweep(self, tau: float) -> float:
+        """Eq. 6's yaw, phi sin(2 pi n2/T tau)."""
+        return YAW_AMPLITUDE * math.sin(2 * math.pi * self.f2 * tau)
+
     def target(self, obs):
         tau = obs.t - self.t0
-        w = 2 * math.pi * self.f1 * tau
-        offset = np.array([self.a_x * math.sin(LISSAJOUS_A * w), self.a_y * math.sin(LISSAJOUS_B * w), -self.gamma])
-        self.yaw = YAW_AMPLITUDE * math.sin(2 * math.pi * self.f2 * tau)
-        return self.p0 + offset, rot_z(self.yaw), self.k
+        self.yaw = self.yaw_sweep(tau)
+        return self.p0 + self.sweep(tau), rot_z(self.yaw), self.k
 
     def exit(self, obs):
         return "hole_found" if self.p0[2] - obs.position[2] > self.zeta else None
@@ -322,15 +329,13 @@ class GuidedSearch(LissajousSearch):
         dt, self._last_t = obs.t - self._last_t, obs.t
         if not self.engaged:
             self._sweep_t += dt
-        w = 2 * math.pi * self.f1 * self._sweep_t
-        offset = np.array([self.a_x * math.sin(LISSAJOUS_A * w), self.a_y * math.sin(LISSAJOUS_B * w), -self.gamma])
         if self.engaged:
             self.yaw_offset = follow_torque(self.yaw_offset, obs.torque, self.k, self.gain, axes=(2,))
             self.tilt = self.max_tilt * max(0.0, 1.0 - (obs.t - self._engaged_at) / RIGHTING_TIME)
         else:
             self.tilt = self.max_tilt
-        self.yaw = YAW_AMPLITUDE * math.sin(2 * math.pi * self.f2 * (obs.t - self.t0)) + self.yaw_offset[2]
-        return self.p0 + offset, axis_angle(self.tilt_axis, self.tilt) @ rot_z(self.yaw), self.k
+        self.yaw = self.yaw_sweep(obs.t - self.t0) + self.yaw_offset[2]
+        return self.p0 + self.sweep(self._sweep_t), axis_angle(self.tilt_axis, self.tilt) @ rot_z(self.yaw), self.k
 
     def exit(self, obs):
         return super().exit(obs) if self.upright else None

@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from .params import HIGH, LOW, NAMES, SPECS, TABLE_1_NAMES, ParameterError, PrimitiveParams
+from .params import HIGH, LOW, NAMES, SPECS, ParameterError, PrimitiveParams
 from .yamlio import read_yaml
 
 
@@ -52,8 +52,7 @@ class SearchSpace:
             if a > c:
                 raise ParameterError(f"search space {source}: {name} has min {a:g} > max {c:g}")
             if a < s.low or c > s.high:
-                where = "Table-1" if name in TABLE_1_NAMES else "declared"
-                raise ParameterError(f"search space {source}: {name} [{a:g}, {c:g}] leaves its {where} range "
+                raise ParameterError(f"search space {source}: {name} [{a:g}, {c:g}] leaves its {s.range_label} range "
                                      f"[{s.low:g}, {s.high:g}] {s.unit}")
             lo[i], hi[i] = a, c
         return cls._widened(lo, hi, source, min_width)

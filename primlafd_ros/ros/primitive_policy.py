@@ -15,7 +15,7 @@ from __future__ import annotations
 
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
 
-from ..core.params import NAMES, SPECS, TABLE_1_NAMES, ParameterError, PrimitiveParams
+from ..core.params import NAMES, SPECS, ParameterError, PrimitiveParams
 from ..core.primitives import InsertionPolicy, PolicyConfig
 from ..resources import config_path
 from ..sim.scene import sensor_mounting
@@ -40,7 +40,7 @@ class PrimitivePolicyNode(SkillNode):
         defaults = default_params(self.get_parameter("task").value)
         for name in NAMES:
             s = SPECS[name]
-            where = "Table 1" if name in TABLE_1_NAMES else "default preset's extension of Table 1; 0 = eq. 6-7"
+            where = "Table 1" if s.table_1 else "default preset's extension of Table 1; 0 = eq. 6-7"
             self.declare_parameter(name, defaults[name], ParameterDescriptor(
                 description=f"{s.symbol} [{s.unit}]: {s.description} ({where})",
                 floating_point_range=[FloatingPointRange(from_value=s.low, to_value=s.high, step=0.0)]))
