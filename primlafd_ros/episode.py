@@ -14,6 +14,7 @@ import numpy as np
 from .compiled_law import impedance_controller
 from .core.impedance import SupervisedController, Target
 from .core.params import PrimitiveParams
+from .core.safety import WRENCH_FAULT, SafetyLimits
 from .core.transforms import quaternion_from_matrix
 from .core.primitives import K_MAX, Observation, InsertionPolicy, PolicyConfig
 from .sim.arm_model import MujocoArmModel
@@ -21,10 +22,12 @@ from .sim.scene import sensor_mounting
 from .sim.simulator import RobotState, Simulator
 
 
-def make_controller(torque_limit, watchdog_timeout: float = 0.5) -> SupervisedController:
+def make_controller(torque_limit, watchdog_timeout: float = 0.5, limits: SafetyLimits | None = None,
+                    frame=None) -> SupervisedController:
     """The product's controller: eq. 2 with stiffness clamped to k_max (Table-1 maxima), its
-    1 kHz arithmetic compiled where the extension was built (:mod:`.compiled_law`)."""
-    return SupervisedController(impedance_controller(K_MAX, torque_limit), K_MAX, watchdog_timeout)
+    1 kHz arithmetic compiled where the extension was built (:mod:`.compiled_law`), and with
+    ``limits`` and the nominal hole pose ``frame``, the cell's safety limits (:mod:`.core.safety`)."""
+    return SupervisedController(impedance_controller(K_MAX, torque_limit), K_MAX, watchdog_timeout, limits, frame)
 
 
 @dataclass
@@ -67,6 +70,7 @@ class EpisodeResult:
     sim_s: float
     trajectory: Trajectory = field(repr=False, default_factory=Trajectory)
     final_tip_in_hole: list = field(default_factory=list)
+    safety: dict = field(default_factory=dict)   # how often each safety limit acted; the wrench limit's detail
 
     @property
     def rtf(self) -> float:
@@ -83,9 +87,11 @@ class EpisodeResult:
 class EpisodeRunner:
     """Runs episodes on one Simulator, keeping compiled worlds and arm models between them."""
 
-    def __init__(self, sim: Simulator | None = None, config: PolicyConfig | None = None):
+    def __init__(self, sim: Simulator | None = None, config: PolicyConfig | None = None,
+                 limits: SafetyLimits | None = SafetyLimits()):
         self.sim = sim or Simulator()
         self.config = config or PolicyConfig()
+        self.limits = limits       # the cell's safety limits (None: none, for benchmarks of the bare law)
         self._arms: dict[str, MujocoArmModel] = {}
 
     def arm(self, task: str) -> MujocoArmModel:
@@ -103,7 +109,8 @@ class EpisodeRunner:
         sim, cfg = self.sim, self.config
         info = sim.reset(task, seed)
         arm = self.arm(task)
-        controller = make_controller(sim.world.torque_limit)
+        controller = make_controller(sim.world.torque_limit, limits=self.limits,
+                                     frame=info.task.nominal_hole_pose.matrix())
         policy = skill(info, sim.true_hole_pose()) if skill else InsertionPolicy(
             params, info.task, cfg, sensor=sensor_mounting(info.task, sim.description))
         hole = sim.true_hole_pose()
@@ -116,10 +123,11 @@ class EpisodeRunner:
         t_wall = time.perf_counter()
         t0 = state.time
         termination = None
+        ended = None                     # (step, time) the wrench limit ended the episode: backing off
         for k in range(max_steps):
             arm_state = arm.state(state.q, state.qd)
             cmd = None
-            if k % every == 0:
+            if ended is None and k % every == 0:
                 cmd = policy.step(Observation(arm_state.position, arm_state.rotation, state.wrench), state.time)
                 if record:
                     traj.append(state.time, hole, (arm_state.position, arm_state.rotation), state.wrench, policy.active)
@@ -129,19 +137,28 @@ class EpisodeRunner:
                 controller.set_target(Target(cmd.position, cmd.rotation), cmd.stiffness, state.time)
             if on_step is not None:
                 on_step(state, arm_state, cmd, policy.active)
-            tau = controller.command(arm_state, state.time)
+            tau = controller.command(arm_state, state.time, state.wrench)
             if tau is None:
                 termination = f"fault: {controller.fault}"
+                break
+            if controller.limit is not None and ended is None:
+                # the controller backs off and holds; the policy's episode ends with the fault
+                termination, ended = f"fault: {WRENCH_FAULT}", (k, state.time)
+                if hasattr(policy, "abort"):
+                    policy.abort(termination, state.time)
+            if ended is not None and (state.time - ended[1]) >= self.limits.hold_time - 1e-9:
                 break
             state = sim.step(tau)
         else:
             termination = "time_limit"
         wall = time.perf_counter() - t_wall
-        return EpisodeResult(task=task, seed=int(seed), success=sim.success(), duration_s=state.time - t0,
+        end = ended[1] if ended is not None else state.time
+        safety = dict(controller.counts, **({"detail": controller.limit_detail} if ended is not None else {}))
+        return EpisodeResult(task=task, seed=int(seed), success=sim.success() and ended is None, duration_s=end - t0,
                              termination=termination or "time_limit",
                              primitives=[asdict(r) for r in getattr(policy, "records", [])], wall_s=wall,
                              sim_s=state.time - t0,
-                             trajectory=traj, final_tip_in_hole=sim.tip_in_true_hole().tolist())
+                             trajectory=traj, final_tip_in_hole=sim.tip_in_true_hole().tolist(), safety=safety)
 
 
 def run_episode(task: str, params: PrimitiveParams, seed: int, sim: Simulator | None = None,
@@ -157,7 +174,7 @@ def _evaluate_one(job) -> dict:
     return {"seed": seed, "success": r.success, "duration_s": r.duration_s, "termination": r.termination,
             "wall_s": r.wall_s, "sim_s": r.sim_s, "primitives": r.primitives,
             "hole_perturbation": runner.sim.hole_perturbation().tolist(),   # [m m m rad rad rad], ground truth
-            "final_tip_in_hole": r.final_tip_in_hole}
+            "final_tip_in_hole": r.final_tip_in_hole, "safety": r.safety}
 
 
 _RUNNERS: dict = {}

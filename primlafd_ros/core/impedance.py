@@ -17,6 +17,8 @@ from functools import cached_property
 
 import numpy as np
 
+from .safety import WRENCH_FAULT, TargetFilter, wrench_violation
+
 
 @dataclass
 class ArmState:
@@ -130,14 +132,30 @@ class SupervisedController:
     * watchdog: with no target for ``watchdog_timeout`` s (or none yet), hold the pose the arm
       had when the watchdog fired, at ``hold_stiffness``;
     * NaN guard: a non-finite joint state, target or torque latches a fault; from then on
-      :meth:`command` returns ``None`` (stop commanding) until :meth:`reset`.
+      :meth:`command` returns ``None`` (stop commanding) until :meth:`reset`;
+    * safety limits (:mod:`.safety`, with ``limits`` and the nominal hole pose ``frame``): every
+      target is clamped into the workspace box and to the speed limit; an F/T reading over the
+      wrench limit latches ``limit`` (= ``"wrench_limit"``, ``limit_detail`` says by how much):
+      the tool backs off ``backoff`` along its axis and holds there at ``hold_stiffness``, and
+      targets are ignored until one arrives ``hold_time`` after the latch. ``counts`` says how
+      often each limit acted since the controller was made.
     """
 
-    def __init__(self, law: ImpedanceController, hold_stiffness, watchdog_timeout: float = 0.5):
+    def __init__(self, law: ImpedanceController, hold_stiffness, watchdog_timeout: float = 0.5,
+                 limits=None, frame=None):
         self.law = law
         self.hold_stiffness = np.asarray(hold_stiffness, dtype=float)
         self.watchdog_timeout = float(watchdog_timeout)
+        self.limits = limits
+        self.filter = TargetFilter(limits, frame) if limits is not None and frame is not None else None
+        self._wrench_limits = 0
         self.reset()
+
+    @property
+    def counts(self) -> dict:
+        out = {"wrench_limit": self._wrench_limits}
+        out.update(self.filter.counts if self.filter is not None else {"workspace_clamped": 0, "speed_limited": 0})
+        return out
 
     def reset(self) -> None:
         self.target: Target | None = None
@@ -145,6 +163,11 @@ class SupervisedController:
         self.target_time = -np.inf
         self.hold: Target | None = None
         self.fault: str | None = None
+        self.limit: str | None = None
+        self.limit_detail: str | None = None
+        self._limit_at = -np.inf
+        if self.filter is not None:
+            self.filter.forget()
 
     @property
     def holding(self) -> bool:
@@ -155,13 +178,35 @@ class SupervisedController:
         if not (np.all(np.isfinite(target.position)) and np.all(np.isfinite(target.rotation)) and np.all(np.isfinite(k))):
             self.fault = "non-finite target or stiffness"
             return
+        if self.limit is not None:
+            if now - self._limit_at < self.limits.hold_time - 1e-9:
+                return                             # backing off: the policy's targets wait
+            self.limit = self.limit_detail = None
+        if self.filter is not None and target is not self.target:
+            p = self.filter(target.position, now)
+            if p is not target.position:
+                target = Target(p, target.rotation)
         self.target, self.stiffness, self.target_time, self.hold = target, k, float(now), None
 
-    def command(self, state: ArmState, now: float) -> np.ndarray | None:
+    def _back_off(self, state: ArmState, now: float, detail: str) -> None:
+        self.limit, self.limit_detail, self._limit_at = WRENCH_FAULT, detail, float(now)
+        self._wrench_limits += 1
+        self.target = None
+        self.hold = Target(state.position + state.rotation[:, 2] * self.limits.backoff, state.rotation.copy())
+        if self.filter is not None:
+            self.filter.forget()
+
+    def command(self, state: ArmState, now: float, wrench=None) -> np.ndarray | None:
+        """The torques for ``state``; ``wrench`` (the F/T reading, sensor frame) is checked
+        against the wrench limit where there are limits."""
         if self.fault is None and not all_finite(state.q, state.qd):
             self.fault = "non-finite joint state"
         if self.fault is not None:
             return None
+        if wrench is not None and self.limits is not None and self.limit is None:
+            detail = wrench_violation(self.limits, wrench)
+            if detail is not None:
+                self._back_off(state, now, detail)
         if self.target is None or now - self.target_time > self.watchdog_timeout:
             if self.hold is None:
                 self.hold = Target(state.position.copy(), state.rotation.copy())

@@ -405,9 +405,10 @@ class InsertionPolicy:
     SEQUENCE = ("alignment", "contact", "search", "insertion")
 
     def __init__(self, params: PrimitiveParams, task: Task, config: PolicyConfig | None = None, *,
-                 sensor: SensorMounting):
+                 sensor: SensorMounting, hole_pose: np.ndarray | None = None):
         self.params, self.task, self.config = params, task, config or PolicyConfig()
-        self.hole = task.nominal_hole_pose.matrix()      # the robot only knows the nominal pose
+        # the robot knows only the nominal pose, or an estimate of it (a real cell's pose estimator)
+        self.hole = task.nominal_hole_pose.matrix() if hole_pose is None else np.asarray(hole_pose, dtype=float)
         self.sensor = sensor       # the F/T sensor in the TCP frame (the robot's description)
         # the peg's end face, tip frame (a corner touching can read just outside it)
         self._face = Polygon(task.peg).convex_hull.buffer(FACE_MARGIN)
@@ -477,6 +478,11 @@ class InsertionPolicy:
         if self.records and self.records[-1].t_exit is None:
             self._close(reason, t)
         self.done, self.termination = True, reason
+
+    def abort(self, reason: str, t: float) -> None:
+        """End the episode from outside (the controller's safety limit: ``fault: wrench_limit``)."""
+        if not self.done:
+            self._finish(reason, t)
 
     def step(self, obs: Observation, t: float) -> Command:
         tobs = self.to_task(obs, t)

@@ -1,0 +1,94 @@
+"""The cell's safety limits (issue 21): bad limits refused by name, the workspace box and the
+speed limit on targets, the wrench limit's back-off in the controller, and in real physics a
+parameter set that presses harder than the limit on a pose where the peg cannot enter."""
+import math
+
+import numpy as np
+import pytest
+
+from primlafd_ros.core.impedance import ArmState, ImpedanceController, SupervisedController, Target
+from primlafd_ros.core.params import PrimitiveParams
+from primlafd_ros.core.primitives import K_MAX
+from primlafd_ros.core.safety import LimitError, SafetyLimits, TargetFilter, wrench_violation
+from primlafd_ros.episode import EpisodeRunner
+from primlafd_ros.resources import config_path
+
+
+@pytest.mark.parametrize("name,value", [("max_force", 0.0), ("max_torque", -1.0), ("max_speed", math.nan),
+                                        ("workspace_xy", math.inf), ("backoff", "3 mm"), ("hold_time", True)])
+def test_a_limit_that_is_not_a_finite_positive_number_is_refused_by_name(name, value):
+    with pytest.raises(LimitError, match=name):
+        SafetyLimits(**{name: value})
+
+
+def test_unknown_limits_are_refused_naming_them():
+    with pytest.raises(LimitError, match="max_forse"):
+        SafetyLimits.from_mapping({"max_forse": 10.0})
+
+
+def test_wrench_violation_names_force_or_torque():
+    lim = SafetyLimits(max_force=10.0, max_torque=1.0)
+    assert wrench_violation(lim, [3.0, 4.0, 5.0, 0.1, 0.1, 0.1]) is None
+    assert "force 10.7 N > 10 N" in wrench_violation(lim, [5.0, 5.0, 8.0, 0, 0, 0])
+    assert "torque" in wrench_violation(lim, [0, 0, 1.0, 0.0, 0.9, 0.9])
+
+
+def test_targets_are_clamped_into_the_box_and_to_the_speed_limit_and_others_pass_bit_for_bit():
+    frame = np.eye(4)
+    frame[:3, 3] = [0.5, 0.1, 0.2]
+    f = TargetFilter(SafetyLimits(workspace_xy=0.05, workspace_below=0.04, workspace_above=0.1, max_speed=0.1), frame)
+    inside = np.array([0.51, 0.12, 0.25])
+    assert f(inside, 0.0) is inside                                   # untouched
+    assert f.counts == {"workspace_clamped": 0, "speed_limited": 0}
+    out = f(np.array([0.51, 0.12, 0.10]), 10.0)                       # 0.1 m below the top face: clamped to 0.04
+    assert out[2] == pytest.approx(0.16) and f.counts["workspace_clamped"] == 1
+    fast = f(out + np.array([0.02, 0.0, 0.0]), 10.1)                  # 20 mm in 0.1 s = 0.2 m/s > 0.1 m/s
+    assert np.linalg.norm(fast - out) == pytest.approx(0.01) and f.counts["speed_limited"] == 1
+
+
+def _state(position=(0.4, 0.0, 0.3)):
+    return ArmState(q=np.zeros(6), qd=np.zeros(6), position=np.array(position, dtype=float), rotation=np.eye(3),
+                    jacobian=np.eye(6), gravity=np.zeros(6), task_inertia=np.eye(6))
+
+
+def test_the_wrench_limit_backs_off_along_the_tool_axis_holds_and_ignores_targets_for_hold_time():
+    lim = SafetyLimits(max_force=20.0, backoff=0.003, hold_time=0.5)
+    ctl = SupervisedController(ImpedanceController(K_MAX, [100] * 6), K_MAX, limits=lim, frame=np.eye(4))
+    s = _state()
+    ctl.set_target(Target(s.position - [0, 0, 0.01], np.eye(3)), K_MAX, 0.0)
+    assert ctl.command(s, 0.001, wrench=np.array([0, 0, 15.0, 0, 0, 0])) is not None and ctl.limit is None
+    ctl.command(s, 0.002, wrench=np.array([0, 0, 25.0, 0, 0, 0]))
+    assert ctl.limit == "wrench_limit" and "25.0 N > 20 N" in ctl.limit_detail and ctl.counts["wrench_limit"] == 1
+    np.testing.assert_allclose(ctl.hold.position, s.position + [0, 0, 0.003])
+    ctl.set_target(Target(s.position - [0, 0, 0.02], np.eye(3)), K_MAX, 0.3)    # the policy pushing on: ignored
+    assert ctl.target is None and ctl.limit == "wrench_limit"
+    ctl.set_target(Target(s.position, np.eye(3)), K_MAX, 0.6)                   # after hold_time: accepted
+    assert ctl.limit is None and ctl.target is not None
+
+
+# ---------------------------------------------------------------------- real physics
+HOLE_OFF_SEED = 9021          # round: the hole 3.5 mm off in x (asserted below)
+
+
+def test_pressing_harder_than_the_limit_ends_the_trial_backs_off_and_the_next_trial_runs():
+    expert = PrimitiveParams.load(config_path("expert_params.yaml"), key="round")
+    # no sweep (the peg stays where it touched, off the hole), the search ends at once (zeta = 0)
+    # and the insertion presses with up to 600 N/m x 50 mm = 30 N; the contact's impact is ~20 N
+    press = expert.replace(search_amplitude_x=0.0, search_amplitude_y=0.0, search_exit_depth=0.0,
+                           insertion_stiffness_z=600.0, insertion_depth=0.05)
+    runner = EpisodeRunner(limits=SafetyLimits(max_force=25.0))
+    rows = []
+    r = runner.run("round", press, HOLE_OFF_SEED, record=False,
+                   on_step=lambda st, arm, cmd, active: rows.append((st.time, arm.position[2], np.linalg.norm(st.wrench[:3]))))
+    assert max(abs(v) for v in runner.sim.hole_perturbation()[:2]) > 0.003      # the peg cannot enter there
+    assert r.termination == "fault: wrench_limit" and not r.success
+    assert r.safety["wrench_limit"] == 1 and "N > 25 N" in r.safety["detail"]
+    assert [p["name"] for p in r.primitives][-1] == "insertion" and r.primitives[-1]["reason"] == "fault: wrench_limit"
+    t_fault = r.duration_s + rows[0][0]
+    at_fault = [z for t, z, _ in rows if t <= t_fault][-1]
+    z_end, f_end = rows[-1][1], rows[-1][2]
+    assert z_end > at_fault + 0.001            # backed off along the tool axis (3 mm commanded)
+    assert f_end < 1.0                         # and no longer pressing
+    # the next trial on the same runner: normal parameters, a normal pose
+    nxt = runner.run("round", expert, 9022, record=False)
+    assert nxt.success and not nxt.termination.startswith("fault") and nxt.safety["wrench_limit"] == 0
