@@ -268,11 +268,14 @@ def cmd_train(args) -> int:
 
 def _train(args, cfg, space, extra: dict | None = None) -> int:
     progress = ProgressBar() if not args.quiet else None
+    cell = getattr(args, "cell", "sim")
+    if cell != "sim" and not args.ros:
+        raise SystemExit("--cell real trains over the node graph, as a real cell does: add --ros")
     if args.ros:
         from .ros.training_client import train_over_graph
         summary = train_over_graph(cfg, args.out, args.space or "", model=args.model, demos=args.demos,
                                    tasks_file=args.tasks_file or "", progress=progress,
-                                   in_loop_controller=args.in_loop_controller)
+                                   in_loop_controller=args.in_loop_controller, cell=cell)
     else:
         from .training import train_in_process
         summary = train_in_process(cfg, args.out, space, model=args.model, demos=args.demos,
@@ -462,7 +465,7 @@ def cmd_plot(args) -> int:
 
 def cmd_sim_bench(args) -> int:
     from .sim.bench import bare_physics_rate
-    from .sim.perturbation import Perturbation
+    from .core.pose_error import Perturbation
     from .sim.simulator import Simulator
     lib = TaskLibrary.load(args.tasks_file)
     names = lib.names() if args.task == "all" else [args.task]
@@ -518,6 +521,10 @@ def _run_arguments(s) -> None:
     """What ``train`` and ``adapt`` share: where and how the run goes."""
     s.add_argument("--out", required=True, help="run directory; an existing run there is resumed")
     s.add_argument("--ros", action="store_true", help="over the node graph (optimizer node and the rest)")
+    s.add_argument("--cell", choices=("sim", "real"), default="sim",
+                   help="real: train with only what a real cell has: no reset between trials, the pose error "
+                        "on the policy's estimate, its own seated call, a retraction to the start after each "
+                        "trial (with --ros; README 'A real cell')")
     _in_loop_argument(s)
     s.add_argument("--workers", type=int, default=0, help="in-process trial processes (default: one per core)")
     s.add_argument("--quiet", action="store_true", help="no progress bar")

@@ -100,19 +100,22 @@ class EpisodeRunner:
         return self._arms[task]
 
     def run(self, task: str, params: PrimitiveParams | None, seed: int, record: bool = True,
-            on_step=None, skill=None) -> EpisodeResult:
+            on_step=None, skill=None, reset: bool = True, hole_pose=None) -> EpisodeResult:
         """One episode. ``on_step(state, arm_state, command, active)`` is called every 1 ms step
         (``command`` only on the policy's 10 Hz ticks, else None): a hook for recording; if it has
         ``begin(true_hole_pose)``, that is called once after the reset.
         ``skill(task_info, true_hole_pose)`` may supply another skill than the primitive policy
-        with the same ``step`` interface (the simulated demonstrator)."""
+        with the same ``step`` interface (the simulated demonstrator, the real cell's retraction).
+        ``reset=False`` goes on from where the last episode left the world (a real cell: the hole
+        stays, the arm is where it was); ``hole_pose`` is then the estimate the policy is given
+        (4x4, base frame; default the nominal pose)."""
         sim, cfg = self.sim, self.config
-        info = sim.reset(task, seed)
+        info = sim.reset(task, seed) if reset or sim.info is None or sim.info.task.name != task else sim.info
         arm = self.arm(task)
         controller = make_controller(sim.world.torque_limit, limits=self.limits,
                                      frame=info.task.nominal_hole_pose.matrix())
         policy = skill(info, sim.true_hole_pose()) if skill else InsertionPolicy(
-            params, info.task, cfg, sensor=sensor_mounting(info.task, sim.description))
+            params, info.task, cfg, sensor=sensor_mounting(info.task, sim.description), hole_pose=hole_pose)
         hole = sim.true_hole_pose()
         if hasattr(on_step, "begin"):
             on_step.begin(hole)

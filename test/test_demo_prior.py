@@ -70,7 +70,7 @@ def test_real_demonstrations_give_parameters_inside_table_1_that_match_what_the_
     assert shorter.search_frequency == pytest.approx(1 / (10.0 - touch_s - push_s))
     # the search covers where the holes were (seeds 10000+: within +-5 mm of the nominal pose)
     from primlafd_ros.core.demo_prior import COVERAGE
-    from primlafd_ros.sim.perturbation import Perturbation
+    from primlafd_ros.core.pose_error import Perturbation
     from primlafd_ros.core.seeds import DEMONSTRATION_BASE
     offsets = np.array([Perturbation().sample(DEMONSTRATION_BASE + k)[:2] for k in range(3)])
     # one bound for both axes: the largest horizontal offset, |x| or |y|

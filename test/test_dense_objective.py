@@ -10,7 +10,7 @@ from primlafd_ros.core.params import PrimitiveParams
 from primlafd_ros.episode import EpisodeRunner
 from primlafd_ros.ingestion import IngestionConfig, states
 from primlafd_ros.resources import config_path
-from primlafd_ros.sim.perturbation import Perturbation
+from primlafd_ros.core.pose_error import Perturbation
 from primlafd_ros.sim.simulator import Simulator
 
 TASK = "rectangle"

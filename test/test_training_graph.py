@@ -129,8 +129,11 @@ def test_bad_training_requests_are_refused_and_the_optimizer_lives_on(start_node
                           ({"objective": "speed"}, "unknown objective"),
                           ({"search_space": str(tmp_path / "box.yaml")}, "min 0.02 > max 0.01"),
                           ({"search_space": str(tmp_path / "unknown.yaml")}, "unknown parameter(s) search_wobble"),
-                          ({"output_dir": str(tmp_path / "a_file" / "run")}, "not writable")]:
-        good = {"iterations": 3, "task": TASK, "objective": "time", "search_space": "", "output_dir": str(out)}
+                          ({"output_dir": str(tmp_path / "a_file" / "run")}, "not writable"),
+                          ({"cell": "lab"}, "cell must be one of sim, real"),
+                          ({"operator_timeout": -1.0}, "operator_timeout must be")]:
+        good = {"iterations": 3, "task": TASK, "objective": "time", "search_space": "", "output_dir": str(out),
+                "cell": "sim", "operator_timeout": 0.0}
         assert all(r.successful for r in ros_client.set_parameters("optimizer", **{**good, **change}))
         answer = ros_client.call(Trigger, "/optimizer/start_training", timeout=30)
         assert not answer.success and words in answer.message, answer.message
@@ -160,3 +163,59 @@ def test_training_over_the_graph_with_the_controller_in_the_loop(tmp_path):
     ms = np.array([s.sec * 1000 + round(s.nanosec / 1e6) for s in stamps])
     assert len(ms) > 100 and np.all(ms % 10 == 0) and np.median(np.diff(ms)) == 10, "100 Hz joint states"
     assert any(True for _ in BagReader(bags[0]).messages(["/ee_pose"]))
+
+
+def test_real_cell_training_resets_once_starts_each_trial_at_the_start_and_bags_carry_the_estimate(tmp_path):
+    """`train --ros --cell real` (issue 21): the bridge is reset once for the whole run, each trial
+    starts from the start pose (after the retraction of the one before), the policy is given the
+    seeded estimate and its own call is the success; the bags carry the estimate."""
+    from primlafd_ros.bags import BagReader
+    from primlafd_ros.core.pose_error import Perturbation, estimate_from_error
+    from primlafd_ros.core.tasks import TaskLibrary
+    from primlafd_ros.core.transforms import matrix_from_quaternion
+    out = tmp_path / "run"
+    r = subprocess.run([sys.executable, "-m", "primlafd_ros.cli", "train", "--task", "round", "--objective", "time",
+                        "--iterations", "2", "--trials", "2", "--eval-trials", "1", "--time-limit", "8",
+                        "--initial-design", "random", "--ros", "--cell", "real", "--in-loop-controller",
+                        "--out", str(out), "--quiet", "--json"], capture_output=True, text=True, timeout=500)
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert json.loads(r.stdout.strip().splitlines()[-1])["state"] == "finished"
+    h = _history(out)
+    trials = [t for it in h["iterations"] for t in it["trials"]]
+    trials += json.loads((out / "evaluation.json").read_text())["trials"]
+    assert len(trials) == 5
+    nominal = TaskLibrary.load()["round"].nominal_hole_pose.matrix()
+    for t in trials:
+        a = t["audit"]
+        assert a["cell"] == "real" and a["resets"] == 1, a                # never reset after the first
+        assert a["start_error_mm"] < 2.0 and a["start_error_deg"] < 1.0, a  # stated tolerance: 2 mm, 1 deg
+        assert t["success"] == a["policy_success"] and a["judge"] == "policy" and isinstance(a["truth_success"], bool)
+        assert a["retraction"]["termination"] == "returned"
+        delta = Perturbation().sample(t["seed"])
+        np.testing.assert_allclose(a["estimate_error"], delta, atol=1e-6)
+        msgs = [m.decode() for m in BagReader(out / t["bag"]).messages(["/primitive_policy/hole_estimate"])]
+        assert msgs, f"{t['bag']} has no hole estimate"
+        pose = msgs[-1].pose
+        est = estimate_from_error(nominal, delta)
+        np.testing.assert_allclose([pose.position.x, pose.position.y, pose.position.z], est[:3, 3], atol=1e-9)
+        q = pose.orientation
+        np.testing.assert_allclose(matrix_from_quaternion([q.w, q.x, q.y, q.z]), est[:3, :3], atol=1e-9)
+
+
+def test_a_hole_estimate_outside_the_told_error_is_refused_naming_the_axis(start_node, ros_client):
+    from primlafd_ros.core.tasks import TaskLibrary
+    from primlafd_ros.ros.episode_client import pose_vector
+    policy = start_node("primitive_policy", task="round")
+    nominal = TaskLibrary.load()["round"].nominal_hole_pose.matrix()
+    far = nominal.copy()
+    far[:3, 3] += far[:3, :3] @ np.array([0.0, 0.008, 0.0])              # 8 mm off in y
+    [res] = ros_client.set_parameters("primitive_policy", hole_estimate=pose_vector(far))
+    assert not res.successful and "in y" in res.reason and "8.00 mm" in res.reason, res.reason
+    [res] = ros_client.set_parameters("primitive_policy", hole_estimate=[float("nan")] * 7)
+    assert not res.successful and "hole_estimate" in res.reason
+    [res] = ros_client.set_parameters("primitive_policy", max_estimate_translation=0.0)
+    assert not res.successful and "max_estimate_translation" in res.reason
+    near = nominal.copy()
+    near[:3, 3] += near[:3, :3] @ np.array([0.0, -0.004, 0.0])
+    [res] = ros_client.set_parameters("primitive_policy", hole_estimate=pose_vector(near))
+    assert res.successful and policy.alive()

@@ -17,7 +17,7 @@ from primlafd_ros.core import geometry
 from primlafd_ros.core.impedance import ImpedanceController, Target
 from primlafd_ros.core.tasks import TaskError, TaskLibrary
 from primlafd_ros.sim.arm_model import MujocoArmModel
-from primlafd_ros.sim.perturbation import Perturbation
+from primlafd_ros.core.pose_error import Perturbation
 from primlafd_ros.sim.simulator import Simulator, solve_ik
 
 PRINTED = ["round", "triangle", "parallelogram", "rectangle", "hexadecagon", "ellipse"]

@@ -211,6 +211,7 @@ class TrialOutcome:
     states: np.ndarray | None = field(default=None, repr=False)   # 10 Hz states for the objective
     failed_attempts: list = field(default_factory=list)             # [{reason}] of attempts retried
     wall_s: float = 0.0
+    audit: dict = field(default_factory=dict)    # a real cell's trial: who judged it, the ground truth if any, ...
 
 
 #: run_trials(jobs) -> outcomes, one per job, in order
@@ -374,7 +375,8 @@ class Training:
         return {"seed": job.seed, "success": bool(o.success), "duration_s": round(float(o.duration_s), 4),
                 "termination": o.termination, "objective": j, "bag": job.bag,
                 "steps": None if o.states is None else int(len(o.states)),
-                "failed_attempts": list(o.failed_attempts), "wall_s": round(o.wall_s, 3)}
+                "failed_attempts": list(o.failed_attempts), "wall_s": round(o.wall_s, 3),
+                **({"audit": dict(o.audit)} if o.audit else {})}
 
     def _evaluate(self, best: PrimitiveParams, h: dict) -> dict:
         cfg = self.config

@@ -76,11 +76,16 @@ class TargetFilter:
 
     def __init__(self, limits: SafetyLimits, frame: np.ndarray):
         self.limits, self.frame = limits, np.asarray(frame, dtype=float)
-        lo = np.array([-limits.workspace_xy, -limits.workspace_xy, -limits.workspace_below])
-        hi = np.array([limits.workspace_xy, limits.workspace_xy, limits.workspace_above])
-        self.low, self.high = lo, hi
         self.counts = {"workspace_clamped": 0, "speed_limited": 0}
         self.last: tuple[np.ndarray, float] | None = None
+
+    @property
+    def low(self) -> np.ndarray:
+        return np.array([-self.limits.workspace_xy, -self.limits.workspace_xy, -self.limits.workspace_below])
+
+    @property
+    def high(self) -> np.ndarray:
+        return np.array([self.limits.workspace_xy, self.limits.workspace_xy, self.limits.workspace_above])
 
     def forget(self) -> None:
         """A new trial (or a held pose): the next target is not speed-limited against the last."""
@@ -93,8 +98,9 @@ class TargetFilter:
         p = np.asarray(position, dtype=float)
         r, o = self.frame[:3, :3], self.frame[:3, 3]
         local = r.T @ (p - o)
-        if np.any(local < self.low) or np.any(local > self.high):
-            p = r @ np.minimum(np.maximum(local, self.low), self.high) + o
+        low, high = self.low, self.high
+        if np.any(local < low) or np.any(local > high):
+            p = r @ np.minimum(np.maximum(local, low), high) + o
             self.counts["workspace_clamped"] += 1
         if self.last is not None:
             step = p - self.last[0]

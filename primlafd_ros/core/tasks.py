@@ -47,6 +47,11 @@ class Pose:
         return {"xyz": list(self.xyz), "rpy_deg": [math.degrees(a) for a in self.rpy]}
 
 
+#: where a trial starts, relative to the nominal hole frame: above and beside it, yawed (the
+#: simulator's reset puts the arm there; on a real cell the policy's retraction brings it back)
+START_OFFSET = Pose(xyz=(-0.04, 0.03, 0.08), rpy=(0.0, 0.0, math.radians(15.0)))
+
+
 @dataclass(frozen=True)
 class Task:
     name: str

@@ -40,3 +40,9 @@ def matrix_from_quaternion(q) -> np.ndarray:
     return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
                      [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
                      [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
+
+
+def matrix_to_rpy(r: np.ndarray) -> np.ndarray:
+    """(roll, pitch, yaw) with R = Rz(yaw) Ry(pitch) Rx(roll): the inverse of :func:`rpy_to_matrix`
+    (pitch in [-pi/2, pi/2])."""
+    return np.array([math.atan2(r[2, 1], r[2, 2]), math.asin(max(-1.0, min(1.0, -r[2, 0]))), math.atan2(r[1, 0], r[0, 0])])

@@ -22,7 +22,7 @@ from . import node_main
 
 DEFAULT_TOPICS = ["/joint_states", "/ft_sensor/wrench", "/ee_pose", "/impedance_controller/target_pose",
                   "/impedance_controller/target_stiffness", "/primitive_policy/state", "/demonstrator/state",
-                  "/mujoco_bridge/hole_pose", "/clock"]
+                  "/mujoco_bridge/hole_pose", "/primitive_policy/hole_estimate", "/clock"]
 
 
 class BagRecorder(Node):

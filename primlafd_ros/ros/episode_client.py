@@ -8,6 +8,7 @@ import tempfile
 import time
 from pathlib import Path
 
+import numpy as np
 from std_srvs.srv import Trigger
 
 from ..core.params import PrimitiveParams
@@ -32,15 +33,20 @@ def start_episode_graph(graph: Graph, task: str, seed: int, tasks_file: str = ""
 
 
 def run_episode_graph(client: RosClient, params: PrimitiveParams, seed: int | None = None,
-                      timeout: float = 300.0, bag_file: str | None = None) -> dict:
+                      timeout: float = 300.0, bag_file: str | None = None, reset: bool = True,
+                      hole_estimate=None) -> dict:
     """Set the policy's parameters, reset the bridge, (start ``bag_recorder`` on ``bag_file``,
-    relative to its output_dir,) execute, (stop the recorder,) and read the ground truth."""
-    if seed is not None:
+    relative to its output_dir,) execute, (stop the recorder,) and read the ground truth.
+    A real cell (``reset=False``): no reset, the policy is given ``hole_estimate`` (4x4)."""
+    if seed is not None and reset:
         accepted(client.set_parameters("mujoco_bridge", seed=int(seed)), "mujoco_bridge")
-    accepted(client.set_parameters("primitive_policy", **{k: float(v) for k, v in params.items()}), "primitive_policy")
-    reset = client.call(Trigger, "/mujoco_bridge/reset")
-    if not reset.success:
-        raise RuntimeError(reset.message)
+    extra = {} if hole_estimate is None else {"hole_estimate": pose_vector(hole_estimate)}
+    accepted(client.set_parameters("primitive_policy", **{k: float(v) for k, v in params.items()}, **extra),
+             "primitive_policy")
+    if reset:
+        answer = client.call(Trigger, "/mujoco_bridge/reset")
+        if not answer.success:
+            raise RuntimeError(answer.message)
     stats0 = json.loads(client.call(Trigger, "/mujoco_bridge/stats").message)
     if bag_file is not None:
         accepted(client.set_parameters("bag_recorder", file_name=bag_file), "bag_recorder")
@@ -56,7 +62,16 @@ def run_episode_graph(client: RosClient, params: PrimitiveParams, seed: int | No
             "duration_s": result.get("duration_s"), "termination": result.get("termination"),
             "error": result.get("error"), "primitives": result.get("primitives", []),
             "final_tip_in_hole": truth["tip_in_hole"], "wall_s": wall, "sim_s": sim_s,
-            "rtf": sim_s / wall if wall > 0 else None, "misses": stats["misses"] - stats0["misses"], "bag": bag}
+            "rtf": sim_s / wall if wall > 0 else None, "misses": stats["misses"] - stats0["misses"], "bag": bag,
+            "start_error_mm": result.get("start_error_mm"), "start_error_deg": result.get("start_error_deg"),
+            "resets": stats["resets"]}
+
+
+def pose_vector(pose) -> list:
+    """[x, y, z, qw, qx, qy, qz] of a 4x4 pose (the policy's ``hole_estimate``)."""
+    from ..core.transforms import quaternion_from_matrix
+    m = np.asarray(pose, dtype=float)
+    return [float(v) for v in m[:3, 3]] + [float(v) for v in quaternion_from_matrix(m[:3, :3])]
 
 
 def run_skill(client: RosClient, service: str, timeout: float, wait: float = 5.0) -> dict:

@@ -7,6 +7,17 @@ A node that stops answering (a service call times out, or its server leaves the 
 wait) fails the attempt: the reason is kept with the trial, the graph is waited for up to
 ``recovery_timeout`` s and the trial is run again, once. If it fails again or the node does not
 come back, :class:`TrainingError` stops the training; what was recorded so far stays.
+
+``cell="real"`` (issue 21) uses only what a real cell has: the bridge is reset once, before the
+first trial (``hole_error:=false``: the hole in its fixture at the nominal pose) and never again;
+each trial gives the policy the estimate ``core.pose_error.estimate_from_error(nominal,
+delta(seed))`` (the same seeded error as the simulation's, so runs stay comparable); success is
+the policy's own seated call, or the operator's (``judge``: a callable answering True / False, or
+None to let the policy's call stand); after each trial ``/primitive_policy/retract`` takes the peg
+out and back to the start pose, and a retraction that fails stops the training
+(:class:`RetractionFailed`). The bridge's ground truth (``~/evaluate``, simulation only) is read
+only to audit: each trial's ``audit`` keeps the policy's call, the judge's, the truth, the
+estimate's error and the distance of the trial's first pose from the start pose.
 """
 from __future__ import annotations
 
@@ -20,14 +31,24 @@ from std_srvs.srv import Trigger
 from ..core.bo import TrainingError, TrialJob, TrialOutcome
 from ..training import trial_outcome
 from .client import NodeNotAnswering, RosClient
-from .episode_client import run_episode_graph
+from .episode_client import accepted, run_episode_graph
 
 SERVICES = ("/mujoco_bridge/reset", "/primitive_policy/execute", "/bag_recorder/start")
+CELLS = ("sim", "real")
+
+
+class RetractionFailed(TrainingError):
+    """The real cell's retraction could not free the peg or reach the start pose."""
 
 
 class GraphTrials:
     def __init__(self, client: RosClient, run_dir: str | Path, time_limit: float, recovery_timeout: float = 60.0,
-                 log=print):
+                 log=print, cell: str = "sim", nominal=None, judge=None):
+        if cell not in CELLS:
+            raise TrainingError(f"unknown cell {cell!r}: use one of {', '.join(CELLS)}")
+        if cell == "real" and nominal is None:
+            raise TrainingError("a real cell needs the task's nominal hole pose")
+        self.cell, self.nominal, self.judge, self._reset_done = cell, nominal, judge, False
         self.client, self.run_dir = client, Path(run_dir).resolve()
         self.time_limit, self.recovery_timeout, self.log = float(time_limit), float(recovery_timeout), log
         self.recorder_dir = Path(client.get_parameters("bag_recorder", ["output_dir"])["output_dir"]).expanduser().resolve()
@@ -45,19 +66,67 @@ class GraphTrials:
         for _attempt in range(2):
             try:
                 t = time.perf_counter()
+                if self.cell == "real":
+                    return self._real_trial(job, bag, t, failed)
                 # a trial runs at >= ~0.2x real time even on a loaded machine
                 r = run_episode_graph(self.client, job.params, job.seed, timeout=5 * self.time_limit + 30,
                                       bag_file=os.path.relpath(bag, self.recorder_dir))
-                if r["termination"] in ("not_started", "no_observations") or r["duration_s"] is None:
-                    raise NodeNotAnswering(f"the episode did not run: {r.get('error') or r['termination']}")
+                self._check_ran(r)
                 return trial_outcome(bag, r["success"], r["duration_s"], r["termination"], time.perf_counter() - t,
                                      failed)
+            except TrainingError:
+                raise                        # a failed retraction: not to be retried
             except (NodeNotAnswering, RuntimeError) as exc:
                 failed.append({"reason": str(exc), "at": time.strftime("%Y-%m-%dT%H:%M:%S")})
                 self.log(f"trial seed {job.seed} failed: {exc}; waiting up to {self.recovery_timeout:g} s for the graph")
                 self._recover()
         raise TrainingError(f"trial seed {job.seed} ({job.bag}) failed twice: "
                             f"{'; '.join(f['reason'] for f in failed)}")
+
+    @staticmethod
+    def _check_ran(r: dict) -> None:
+        if r["termination"] in ("not_started", "no_observations") or r["duration_s"] is None:
+            raise NodeNotAnswering(f"the episode did not run: {r.get('error') or r['termination']}")
+
+    def _real_trial(self, job: TrialJob, bag: Path, t: float, failed: list) -> TrialOutcome:
+        from ..core.pose_error import Perturbation, estimate_from_error
+        if not self._reset_done:          # once: the cell as it stands, the hole in its fixture
+            accepted(self.client.set_parameters("mujoco_bridge", hole_error=False), "mujoco_bridge")
+            answer = self.client.call(Trigger, "/mujoco_bridge/reset")
+            if not answer.success:
+                raise RuntimeError(answer.message)
+            self._reset_done = True
+        else:
+            self._retract(f"before trial seed {job.seed}")    # a retried attempt starts from the start pose too
+        delta = Perturbation().sample(job.seed)
+        r = run_episode_graph(self.client, job.params, job.seed, timeout=5 * self.time_limit + 30,
+                              bag_file=os.path.relpath(bag, self.recorder_dir), reset=False,
+                              hole_estimate=estimate_from_error(self.nominal, delta))
+        self._check_ran(r)
+        policy = bool(r["policy_success"])
+        verdict = self.judge(job, policy) if self.judge is not None else None
+        success = policy if verdict is None else bool(verdict)
+        audit = {"cell": "real", "policy_success": policy, "judge": "policy" if verdict is None else "operator",
+                 "truth_success": r["success"], "estimate_error": [round(float(v), 6) for v in delta],
+                 "start_error_mm": r.get("start_error_mm"), "start_error_deg": r.get("start_error_deg"),
+                 "resets": r.get("resets")}
+        audit["retraction"] = self._retract(f"after trial seed {job.seed} ({job.bag})")
+        out = trial_outcome(bag, success, r["duration_s"], r["termination"], time.perf_counter() - t, failed)
+        out.audit = audit
+        return out
+
+    def _retract(self, when: str) -> dict:
+        import json
+        answer = self.client.call(Trigger, "/primitive_policy/retract", timeout=5 * 20.0 + 30)
+        result = json.loads(answer.message)
+        if result.get("termination") == "not_started":
+            raise NodeNotAnswering(f"retraction did not run: {result.get('error')}")
+        if not answer.success:
+            steps = ", ".join(f"{p['name']}: {p['reason']}" for p in result.get("primitives", []))
+            raise RetractionFailed(f"retraction {when} failed ({result.get('termination')}: {steps}): the peg did "
+                                   f"not come free or the arm did not reach the start pose; training stopped, "
+                                   f"history.json keeps every finished iteration; free the peg and resume")
+        return {"termination": result["termination"], "duration_s": round(float(result["duration_s"]), 3)}
 
     def _recover(self) -> None:
         if not self.client.wait_for_services(SERVICES, self.recovery_timeout):

@@ -7,6 +7,14 @@ target's frame); publishes ``effort_controller/commands`` for every joint state 
 ``watchdog_timeout`` seconds of the joint states' time it holds the current pose; a non-finite
 state or torque stops it commanding (``~/fault`` says why) until ``~/reset``.
 
+Safety limits (:mod:`..core.safety`; parameters ``max_force``, ``max_torque``, ``workspace_xy``,
+``workspace_below``, ``workspace_above``, ``max_speed``, ``backoff``, ``hold_time``; a value that
+is not a finite number > 0 is refused naming it): every target is clamped into the workspace box
+around the task's nominal hole and to the speed limit; an F/T reading (``ft_sensor/wrench``, or
+the bridge's own with the controller in its loop) over the wrench limit backs the tool off and
+holds, and ``~/safety`` (std_msgs/String, JSON {limit, detail, t}) says so once per event: the
+policy ends its episode on it. ``~/stats`` (Trigger) answers JSON counts of each limit acting.
+
 In the loop (``in_loop=True``, ros2_control style): hosted by ``mujoco_bridge`` with
 ``in_loop_controller:=true`` in the bridge's process, the bridge calls :meth:`control` with each
 state it steps from; no ``joint_states`` subscription and no torque topic, the same targets,
@@ -23,7 +31,13 @@ from std_srvs.srv import Trigger
 
 import numpy as np
 
+import json
+
+from geometry_msgs.msg import WrenchStamped
+from rcl_interfaces.msg import SetParametersResult
+
 from ..core.impedance import Target
+from ..core.safety import LimitError, SafetyLimits
 from ..core.tasks import TaskLibrary
 from ..episode import make_controller
 from ..sim.arm_model import MujocoArmModel
@@ -41,10 +55,14 @@ class ImpedanceControllerNode(Node):
         self.declare_parameter("watchdog_timeout", 0.5)
         self.declare_parameter("ee_pose_decimation", 10)
         self.declare_parameter("base_frame", "base_link")
+        for name, default in SafetyLimits().__dict__.items():
+            self.declare_parameter(name, default)
         task = TaskLibrary.load(self.get_parameter("tasks_file").value or None)[self.get_parameter("task").value]
         self.arm = MujocoArmModel.for_task(task)
         limits = [j["torque_limit"] for j in robot_description()["robot"]["joints"]]
-        self.controller = make_controller(limits, self.get_parameter("watchdog_timeout").value)
+        self.controller = make_controller(limits, self.get_parameter("watchdog_timeout").value,
+                                          limits=self._limits({}), frame=task.nominal_hole_pose.matrix())
+        self.add_on_set_parameters_callback(self._on_set_parameters)
         self.decimation = max(1, int(self.get_parameter("ee_pose_decimation").value))
         self.frame = self.get_parameter("base_frame").value
         qos = QoSProfile(depth=10)
@@ -53,6 +71,9 @@ class ImpedanceControllerNode(Node):
         if not in_loop:
             self.pub_tau = self.create_publisher(Float64MultiArray, "effort_controller/commands", qos)
             self.create_subscription(JointState, "joint_states", self.on_joint_state, qos)
+            self.create_subscription(WrenchStamped, "ft_sensor/wrench", self.on_wrench, qos)
+        self.pub_safety = self.create_publisher(String, "~/safety", qos)
+        self.create_service(Trigger, "~/stats", self.on_stats)
         self.create_subscription(PoseStamped, "~/target_pose", self.on_target_pose, qos)
         self.create_subscription(Float64MultiArray, "~/target_stiffness", self.on_target_stiffness, qos)
         self.create_service(Trigger, "~/reset", self.on_reset)
@@ -60,6 +81,31 @@ class ImpedanceControllerNode(Node):
         self.now = 0.0
         self.count = 0
         self._reported = None
+        self.wrench = None              # the latest F/T reading (over the topic)
+        self._limit_seen = None
+
+    def _limits(self, changed: dict) -> SafetyLimits:
+        """The safety limits from the parameters (with ``changed`` applied); LimitError names a bad one."""
+        values = {n: self.get_parameter(n).value for n in SafetyLimits().__dict__}
+        values.update(changed)
+        return SafetyLimits.from_mapping(values)
+
+    def _on_set_parameters(self, params) -> SetParametersResult:
+        changed = {p.name: p.value for p in params if p.name in SafetyLimits().__dict__}
+        if not changed:
+            return SetParametersResult(successful=True)
+        try:
+            limits = self._limits(changed)
+        except LimitError as exc:
+            return SetParametersResult(successful=False, reason=str(exc))
+        self.controller.limits = limits
+        if self.controller.filter is not None:
+            self.controller.filter.limits = limits
+        return SetParametersResult(successful=True)
+
+    def on_wrench(self, msg: WrenchStamped) -> None:
+        w = msg.wrench
+        self.wrench = np.array([w.force.x, w.force.y, w.force.z, w.torque.x, w.torque.y, w.torque.z])
 
     def on_joint_state(self, msg: JointState) -> None:
         q, qd = np.asarray(msg.position, dtype=float), np.asarray(msg.velocity, dtype=float)
@@ -68,16 +114,24 @@ class ImpedanceControllerNode(Node):
             return
         self.control(q, qd, messages.stamp_to_seconds(msg.header.stamp), answers=msg.header.stamp)
 
-    def control(self, q: np.ndarray, qd: np.ndarray, t: float, answers=None) -> np.ndarray | None:
+    def control(self, q: np.ndarray, qd: np.ndarray, t: float, answers=None, wrench=None) -> np.ndarray | None:
         """One cycle of eq. 2 for the joint state (q, qd) at time t: the torques, or None once
         the controller has stopped commanding. With ``answers`` (the state's stamp) the torques
         are also published, labelled with it (the topic path); ``ee_pose`` every
-        ``ee_pose_decimation`` cycles."""
+        ``ee_pose_decimation`` cycles. ``wrench`` is the F/T reading for the wrench limit (the
+        latest from ``ft_sensor/wrench`` if not given)."""
         if t < self.now:                       # the robot was reset: forget the old trial's target
             self.controller.reset()
         self.now = t
         state = self.arm.state(q, qd)
-        tau = self.controller.command(state, t)
+        tau = self.controller.command(state, t, self.wrench if wrench is None else wrench)
+        if self.controller.limit is not None and self._limit_seen != self.controller.limit_detail:
+            self._limit_seen = self.controller.limit_detail
+            self.get_logger().warning(f"safety limit: {self.controller.limit_detail}; backing off and holding")
+            self.pub_safety.publish(String(data=json.dumps({"limit": self.controller.limit, "t": t,
+                                                            "detail": self.controller.limit_detail})))
+        elif self.controller.limit is None:
+            self._limit_seen = None
         if tau is None:
             self._report(f"stopped commanding: {self.controller.fault}")
             return None
@@ -104,6 +158,12 @@ class ImpedanceControllerNode(Node):
             return
         if self.controller.target is not None:
             self.controller.set_target(self.controller.target, self.stiffness, self.controller.target_time)
+
+    def on_stats(self, request, response):
+        response.success = True
+        response.message = json.dumps({**self.controller.counts, "limit": self.controller.limit,
+                                       "limits": self.controller.limits.__dict__})
+        return response
 
     def on_reset(self, request, response):
         self.controller.reset()

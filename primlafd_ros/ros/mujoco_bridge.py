@@ -25,7 +25,9 @@ Publishes ``joint_states`` (sensor_msgs/JointState), ``ft_sensor/wrench``
   each one).
 
 ``~/reset`` (std_srvs/Trigger) starts a trial with the ``task`` and ``seed`` parameters; an
-unknown task is refused with a message and the current trial goes on. ``~/stats`` (Trigger)
+unknown task is refused with a message and the current trial goes on. ``hole_error:=false``
+puts the hole at its nominal pose (a real cell's fixture: the seeded error then goes to the
+policy's estimate, issue 21); ``~/stats`` counts the ``resets``. ``~/stats`` (Trigger)
 answers JSON counters: steps, misses, rejected commands, sim time; in real-time mode also
 ``stale`` (steps taken with no new torque since the last: missed deadlines), ``overruns``
 (steps begun more than one period after their tick: the loop itself too slow) and the torques'
@@ -73,6 +75,7 @@ class MujocoBridge(Node):
         self.declare_parameter("tasks_file", "")
         self.declare_parameter("ft_frame_id", "ft_sensor")
         self.declare_parameter("in_loop_controller", False)
+        self.declare_parameter("hole_error", True)
         for topic in ("joint_states", "wrench", "clock"):
             self.declare_parameter(f"{topic}_decimation", 0)
         tasks_file = self.get_parameter("tasks_file").value or None
@@ -92,7 +95,7 @@ class MujocoBridge(Node):
         self.create_service(Trigger, "~/reset", self.on_reset)
         self.create_service(Trigger, "~/stats", self.on_stats)
         self.create_service(Trigger, "~/evaluate", self.on_evaluate)
-        self.steps = self.misses = self.rejected = self.stale = self.late = self.overruns = 0
+        self.steps = self.misses = self.rejected = self.stale = self.late = self.overruns = self.resets = 0
         self._published_stamp = None
         self.command_times = deque(maxlen=120_000)   # wall-clock arrival of torques (real-time stats)
         self._fresh = False
@@ -119,7 +122,7 @@ class MujocoBridge(Node):
 
     # ------------------------------------------------------------------ trial and stepping
     def _reset_trial(self, task: str, seed: int) -> str:
-        info = self.sim.reset(task, int(seed))
+        info = self.sim.reset(task, int(seed), hole_error=bool(self.get_parameter("hole_error").value))
         self.command = None
         hole = self.sim.true_hole_pose()      # ground truth, latched: recorded with trials for evaluation
         self.pub_hole.publish(messages.pose_stamped(hole[:3, 3], hole[:3, :3], self.sim.time, "base_link"))
@@ -146,7 +149,7 @@ class MujocoBridge(Node):
     def _control_in_loop(self, st) -> None:
         """The hosted controller's torque for the state just published; None (it stopped
         commanding: its ``~/fault`` says why) puts the brakes on."""
-        self.command = self.in_loop.control(st.q, st.qd, st.time)
+        self.command = self.in_loop.control(st.q, st.qd, st.time, wrench=st.wrench)
         if self.command is not None:
             self._fresh = True
             self.command_times.append(time.monotonic())
@@ -198,6 +201,7 @@ class MujocoBridge(Node):
         try:
             response.message = self._reset_trial(task, seed)
             response.success = True
+            self.resets += 1
         except (TaskError, SimulationError, ValueError) as exc:
             response.success, response.message = False, f"reset refused: {exc}"
             self.get_logger().error(response.message)
@@ -209,7 +213,7 @@ class MujocoBridge(Node):
                  "overruns": self.overruns,
                  "late": self.late, "controller": "in_loop" if self.in_loop is not None else "topic",
                  "time": self.sim.time, "task": self.sim.info.task.name, "seed": self.sim.info.seed,
-                 "brakes": self.command is None}
+                 "brakes": self.command is None, "resets": self.resets}
         if len(self.command_times) > 2:
             period = np.diff(np.asarray(self.command_times))
             stats.update(command_period_p50=float(np.percentile(period, 50)),

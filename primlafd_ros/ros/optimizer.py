@@ -16,6 +16,13 @@ seed, evaluation_trials, initial_points, search_space (YAML file, '' = Table 1),
 objective_model (LfD model JSON) or demos_dir (demonstration bags; default output_dir/demos),
 recovery_timeout (s to wait for a node that stopped answering). The episode time limit is the
 policy's ``time_limit``.
+
+``cell`` (``sim`` | ``real``, issue 21): ``real`` trains with only what a real cell has (no
+reset between trials, the pose error on the policy's estimate, the policy's own seated call,
+a retraction back to the start pose after each trial: ``ros/graph_trials.py``). With
+``operator_timeout`` > 0 each real-cell trial waits that long for an operator's verdict on
+``~/judge`` (std_srvs/SetBool: data = seated); none in time, the policy's call stands. The
+progress event ``awaiting_judgement`` says which trial waits.
 """
 from __future__ import annotations
 
@@ -27,7 +34,7 @@ from pathlib import Path
 from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile
-from std_srvs.srv import Trigger
+from std_srvs.srv import SetBool, Trigger
 
 from ..core.bo import Training, TrainingConfig, TrainingError, ensure_writable
 from ..core.params import ParameterError
@@ -55,14 +62,18 @@ class OptimizerNode(Node):
                               # overridable ("" keeps the preset's; progress: "true" / "false")
                               ("preset", "default"), ("optimizer", ""), ("parameterisation", ""),
                               ("progress", ""), ("initial_design", ""), ("retest_iterations", -1),
-                              ("primitives", "")):
+                              ("primitives", ""), ("cell", "sim"), ("operator_timeout", 0.0)):
             self.declare_parameter(name, default)
         self.pub = self.create_publisher(DiagnosticStatus, "~/progress",
                                          QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL))
         self.create_service(Trigger, "~/start_training", self.on_start)
         self.create_service(Trigger, "~/cancel", self.on_cancel)
+        self.create_service(SetBool, "~/judge", self.on_judge)
         self._thread: threading.Thread | None = None
         self._cancel = threading.Event()
+        self._awaiting: dict | None = None
+        self._verdict = threading.Event()
+        self._verdict_value: bool | None = None
 
     def p(self, name):
         return self.get_parameter(name).value
@@ -86,6 +97,12 @@ class OptimizerNode(Node):
                                     trials_per_iteration=self.p("trials_per_iteration"), seed=self.p("seed"),
                                     evaluation_trials=self.p("evaluation_trials"),
                                     initial_points=self.p("initial_points"), **overrides)
+        from .graph_trials import CELLS
+        if self.p("cell") not in CELLS:
+            raise ValueError(f"cell must be one of {', '.join(CELLS)}, got {self.p('cell')!r}")
+        timeout = self.p("operator_timeout")
+        if not isinstance(timeout, (int, float)) or timeout != timeout or timeout < 0:
+            raise ValueError(f"operator_timeout must be a number of seconds >= 0, got {timeout!r}")
         space = SearchSpace.load(self.p("search_space") or None)
         out = ensure_writable(Path(self.p("output_dir")).expanduser().resolve())
         return cfg, space, out
@@ -107,6 +124,30 @@ class OptimizerNode(Node):
         self._thread.start()
         response.success, response.message = True, json.dumps({"out": str(out), "resumed": resumed})
         return response
+
+    def on_judge(self, request, response):
+        """An operator's verdict on the real-cell trial that awaits one (data = seated)."""
+        if self._awaiting is None:
+            response.success, response.message = False, "no trial is awaiting a judgement"
+            return response
+        self._verdict_value = bool(request.data)
+        self._verdict.set()
+        response.success = True
+        response.message = f"trial seed {self._awaiting['trial_seed']}: {'seated' if request.data else 'not seated'}"
+        return response
+
+    def _judge(self, job, policy_call: bool):
+        """The operator's verdict within ``operator_timeout`` s, or None (the policy's call stands)."""
+        timeout = float(self.p("operator_timeout"))
+        if timeout <= 0:
+            return None
+        self._verdict.clear()
+        self._awaiting = {"trial_seed": job.seed, "bag": job.bag, "policy_success": policy_call}
+        self.publish_progress({"state": "awaiting_judgement", **self._awaiting})
+        try:
+            return self._verdict_value if self._verdict.wait(timeout) else None
+        finally:
+            self._awaiting = None
 
     def on_cancel(self, request, response):
         running = self._thread is not None and self._thread.is_alive()
@@ -130,12 +171,14 @@ class OptimizerNode(Node):
                 cfg = dataclasses.replace(cfg, task=task, episode_time_limit=float(policy["time_limit"]))
                 objective, provenance, initial = make_objective(cfg, out, self.p("objective_model") or None,
                                                                 self.p("demos_dir") or None, record=_no_recording)
-                provenance["mode"] = "ros"
+                provenance.update(mode="ros", cell=self.p("cell"))
+                library = TaskLibrary.load(self.p("tasks_file") or None)
                 trials = GraphTrials(client, out, cfg.episode_time_limit, float(self.p("recovery_timeout")),
-                                     log=self.get_logger().warning)
+                                     log=self.get_logger().warning, cell=self.p("cell"),
+                                     nominal=library[task].nominal_hole_pose.matrix(), judge=self._judge)
                 Training(cfg, objective, trials, out, space, progress=self.publish_progress,
                          should_stop=self._cancel.is_set, provenance=provenance, initial_params=initial,
-                         hole=TaskLibrary.load(self.p("tasks_file") or None)[task].hole).run()
+                         hole=library[task].hole).run()
         except Exception as exc:        # noqa: BLE001 -- any failure ends the training, never the node
             message = f"{type(exc).__name__}: {exc}"
             self.get_logger().error(f"training stopped: {message}")

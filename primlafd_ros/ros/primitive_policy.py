@@ -9,17 +9,39 @@ so ROS itself refuses an out-of-range ``ros2 param set``; each episode uses the 
 start. Subscribes ``ee_pose`` and ``ft_sensor/wrench``; publishes
 ``impedance_controller/target_pose``, ``impedance_controller/target_stiffness`` and ``~/state``
 (the active primitive). If the controller stops sending ``ee_pose`` for ``observation_timeout``
-wall-clock seconds mid-episode, the episode ends with termination ``no_observations``.
+wall-clock seconds mid-episode, the episode ends with termination ``no_observations``; if the
+controller reports a safety limit (``impedance_controller/safety``), with ``fault: wrench_limit``.
+
+A real cell (issue 21): ``hole_estimate`` ([x, y, z, qw, qx, qy, qz], base frame; default the
+task's nominal pose) is the hole pose the policy works from, as a pose estimator would give it;
+one further from the nominal pose than ``max_estimate_translation`` (m) / ``max_estimate_rotation``
+(rad) on any axis is refused, naming the axis. Each episode publishes the estimate it uses on
+``~/hole_estimate`` (PoseStamped, latched: the trial bags carry it) and reports
+``start_error_mm`` / ``start_error_deg`` (its first pose against the start pose: the nominal
+hole frame * ``core.tasks.START_OFFSET``). ``~/retract`` (Trigger) takes the peg out along the
+estimated hole axis and back to the start pose (``core.retraction``); it fails with termination
+``stuck`` if the peg does not come free.
 """
 from __future__ import annotations
 
-from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
+import math
+
+import numpy as np
+from geometry_msgs.msg import PoseStamped
+from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
+from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
+from rclpy.qos import DurabilityPolicy, QoSProfile
+from std_srvs.srv import Trigger
 
 from ..core.params import NAMES, SPECS, ParameterError, PrimitiveParams
+from ..core.pose_error import EstimateError, Perturbation, check_estimate
 from ..core.primitives import InsertionPolicy, PolicyConfig
+from ..core.retraction import Retraction, start_pose
+from ..core.tasks import START_OFFSET
+from ..core.transforms import matrix_from_quaternion, quaternion_from_matrix
 from ..resources import config_path
 from ..sim.scene import sensor_mounting
-from . import node_main
+from . import messages, node_main
 from .skill_node import SkillNode
 
 
@@ -45,11 +67,68 @@ class PrimitivePolicyNode(SkillNode):
                 description=f"{s.symbol} [{s.unit}]: {s.description} ({where})",
                 floating_point_range=[FloatingPointRange(from_value=s.low, to_value=s.high, step=0.0)]))
         self.config = PolicyConfig(time_limit=float(self.get_parameter("time_limit").value))
+        nominal = self.task().nominal_hole_pose.matrix()
+        self.declare_parameter("hole_estimate", [float(v) for v in nominal[:3, 3]] +
+                               [float(v) for v in quaternion_from_matrix(nominal[:3, :3])])
+        self.declare_parameter("max_estimate_translation", Perturbation.max_translation)
+        self.declare_parameter("max_estimate_rotation", Perturbation.max_rotation)
+        self.pub_estimate = self.create_publisher(PoseStamped, "~/hole_estimate",
+                                                  QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL))
+        self.create_service(Trigger, "~/retract", self.on_retract, callback_group=MutuallyExclusiveCallbackGroup())
+        self.estimate = nominal           # what the last episode used (the retraction pulls along its axis)
+        self.add_on_set_parameters_callback(self._check_estimate_parameters)
+
+    def _check_estimate_parameters(self, params) -> SetParametersResult:
+        """``ros2 param set`` of a bad estimate (or bound) is refused, naming what is wrong."""
+        changed = {p.name: p.value for p in params}
+        keys = ("hole_estimate", "max_estimate_translation", "max_estimate_rotation")
+        if not any(k in changed for k in keys):
+            return SetParametersResult(successful=True)
+        values = {k: changed.get(k, self.get_parameter(k).value) for k in keys}
+        try:
+            bounds = [float(values[k]) for k in keys[1:]]
+            if not all(math.isfinite(b) and b > 0 for b in bounds):
+                raise EstimateError(f"max_estimate_translation / max_estimate_rotation must be finite and > 0, got {bounds}")
+            self._estimate_from(values["hole_estimate"], *bounds)
+        except (EstimateError, TypeError, ValueError) as exc:
+            return SetParametersResult(successful=False, reason=str(exc))
+        return SetParametersResult(successful=True)
+
+    def hole_estimate(self) -> np.ndarray:
+        """The estimate from ``hole_estimate``, checked against the error the policy was told."""
+        return self._estimate_from(self.get_parameter("hole_estimate").value,
+                                   float(self.get_parameter("max_estimate_translation").value),
+                                   float(self.get_parameter("max_estimate_rotation").value))
+
+    def _estimate_from(self, vector, max_translation: float, max_rotation: float) -> np.ndarray:
+        v = [float(x) for x in vector]
+        if len(v) != 7 or not all(math.isfinite(x) for x in v) or abs(np.linalg.norm(v[3:]) - 1.0) > 1e-3:
+            raise EstimateError(f"hole_estimate must be [x, y, z, qw, qx, qy, qz] with a unit quaternion, got {v}")
+        est = np.eye(4)
+        est[:3, :3], est[:3, 3] = matrix_from_quaternion(np.array(v[3:]) / np.linalg.norm(v[3:])), v[:3]
+        bounds = Perturbation(max_translation, max_rotation)
+        check_estimate(self.task().nominal_hole_pose.matrix(), est, bounds)
+        return est
 
     def make_skill(self) -> InsertionPolicy:
         params = PrimitiveParams({n: self.get_parameter(n).value for n in NAMES})
         task = self.task()
-        return InsertionPolicy(params, task, self.config, sensor=sensor_mounting(task))
+        self.estimate = self.hole_estimate()
+        self.pub_estimate.publish(messages.pose_stamped(self.estimate[:3, 3], self.estimate[:3, :3], self.now()))
+        return InsertionPolicy(params, task, self.config, sensor=sensor_mounting(task), hole_pose=self.estimate)
+
+    def start(self) -> np.ndarray:
+        return start_pose(self.task().nominal_hole_pose.matrix(), START_OFFSET)
+
+    def episode_extras(self, skill) -> dict:
+        first = getattr(self, "first_pose", None)
+        if first is None or self.t_start is None:
+            return {}
+        dist, angle = Retraction(self.estimate, self.start()).start_error(*first)
+        return {"start_error_mm": round(dist * 1e3, 3), "start_error_deg": round(math.degrees(angle), 3)}
+
+    async def on_retract(self, request, response):
+        return await self.run_skill(lambda: Retraction(self.estimate, self.start()), response)
 
 
 def main(args=None) -> None:

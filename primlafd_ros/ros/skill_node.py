@@ -40,6 +40,7 @@ class SkillNode(Node):
         self.pub_state = self.create_publisher(String, "~/state", qos)
         self.create_subscription(PoseStamped, "ee_pose", self.on_pose, qos)
         self.create_subscription(WrenchStamped, "ft_sensor/wrench", self.on_wrench, qos)
+        self.create_subscription(String, "impedance_controller/safety", self.on_safety, qos)
         # its own callback group: the awaiting service must not block the timers and subscriptions
         self.create_service(Trigger, self.SERVICE, self.on_run, callback_group=MutuallyExclusiveCallbackGroup())
         self.create_timer(1.0 / RATE_HZ, self.on_tick)                                 # node clock
@@ -104,13 +105,18 @@ class SkillNode(Node):
         return response
 
     async def on_run(self, request, response):
+        return await self.run_skill(self.make_skill, response)
+
+    async def run_skill(self, make, response):
+        """Run the skill ``make()`` returns until it ends; answer JSON {success, duration_s,
+        termination, primitives, ...} (or refuse: termination ``not_started`` with the error)."""
         if self.skill is not None:
             return self._refuse(response, "an episode is already running")
         if not await self._wait_for_observations():
             return self._refuse(response, "no ee_pose / ft_sensor/wrench: are impedance_controller "
                                           "and the robot (mujoco_bridge) running?")
         try:
-            self.skill = self.make_skill()
+            self.skill = make()
         except ValueError as exc:
             return self._refuse(response, str(exc))
         self.t_start = None
@@ -120,6 +126,10 @@ class SkillNode(Node):
         response.success, response.message = bool(result["success"]), json.dumps(result)
         return response
 
+    def episode_extras(self, skill) -> dict:
+        """What a subclass adds to an episode's answer (at its end)."""
+        return {}
+
     def now(self) -> float:
         return self.get_clock().now().nanoseconds * 1e-9
 
@@ -127,7 +137,8 @@ class SkillNode(Node):
         if self.skill is None or self.done is None or self.done.done():
             return
         t = self.now()
-        self.t_start = t if self.t_start is None else self.t_start
+        if self.t_start is None:
+            self.t_start, self.first_pose = t, self.pose
         p, r = self.pose
         cmd = self.skill.step(Observation(p, r, messages.wrench_from_msg(self.wrench)), t)
         self.pub_state.publish(String(data=self.skill.active))
@@ -136,6 +147,21 @@ class SkillNode(Node):
             return
         self.pub_k.publish(Float64MultiArray(data=cmd.stiffness.tolist()))
         self.pub_pose.publish(messages.pose_stamped(cmd.position, cmd.rotation, t))
+
+    def on_safety(self, msg: String) -> None:
+        """The controller hit a safety limit (it backs off and holds): the episode ends with the fault."""
+        try:
+            event = json.loads(msg.data)
+            reason, t = f"fault: {event['limit']}", float(event["t"])
+        except (ValueError, KeyError, TypeError):
+            self.get_logger().error(f"impedance_controller/safety not understood: {msg.data!r}")
+            return
+        if self.skill is None or self.done is None or self.done.done() or self.t_start is None or t < self.t_start:
+            return
+        self.get_logger().warning(f"{reason} ({event.get('detail')}): ending the episode")
+        if hasattr(self.skill, "abort"):
+            self.skill.abort(reason, self.now())
+        self._finish(reason, self.now())
 
     def on_watch(self) -> None:
         if self.skill is not None and self.done is not None and not self.done.done():
@@ -148,4 +174,5 @@ class SkillNode(Node):
         self.done.set_result({"success": bool(s.succeeded) and termination == s.termination,
                               "duration_s": t - (self.t_start if self.t_start is not None else t),
                               "termination": termination,
-                              "primitives": [r.__dict__ for r in getattr(s, "records", [])]})
+                              "primitives": [r.__dict__ for r in getattr(s, "records", [])],
+                              **self.episode_extras(s)})

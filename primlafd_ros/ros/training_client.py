@@ -22,7 +22,8 @@ FINAL = ("finished", "cancelled", "failed")
 
 def start_training_graph(graph: Graph, config: TrainingConfig, out: str | Path, space: str = "",
                          model: str | None = None, demos: str | None = None, tasks_file: str = "",
-                         recovery_timeout: float = 60.0, in_loop_controller: bool = False) -> None:
+                         recovery_timeout: float = 60.0, in_loop_controller: bool = False, cell: str = "sim",
+                         operator_timeout: float = 0.0) -> None:
     common = {"task": config.task, "tasks_file": tasks_file}
     out = str(Path(out).expanduser().resolve())
     start_robot(graph, config.task, 0, tasks_file, in_loop_controller=in_loop_controller)
@@ -35,7 +36,8 @@ def start_training_graph(graph: Graph, config: TrainingConfig, out: str | Path, 
                 progress="true" if config.progress else "false", initial_design=config.initial_design,
                 primitives=config.primitives,
                 search_space=space or "", output_dir=out, objective_model=model or "", demos_dir=demos or "",
-                recovery_timeout=float(recovery_timeout), **common)
+                recovery_timeout=float(recovery_timeout), cell=cell, operator_timeout=float(operator_timeout),
+                **common)
 
 
 def follow_training(client: RosClient, graph: Graph | None = None, progress=None, timeout: float = 24 * 3600.0,
@@ -74,7 +76,7 @@ def follow_training(client: RosClient, graph: Graph | None = None, progress=None
 
 def train_over_graph(config: TrainingConfig, out: str | Path, space: str = "", model: str | None = None,
                      demos: str | None = None, tasks_file: str = "", progress=None,
-                     in_loop_controller: bool = False) -> dict:
+                     in_loop_controller: bool = False, cell: str = "sim") -> dict:
     """``primlafd train --ros``: demonstrations over the graph if LfD or the initial design needs
     them, then training."""
     out = Path(out).expanduser().resolve()
@@ -88,6 +90,6 @@ def train_over_graph(config: TrainingConfig, out: str | Path, space: str = "", m
     logs = tempfile.mkdtemp(prefix="train_", dir=out / "logs")    # the nodes' logs stay with the run
     with Graph(log_dir=logs) as graph, RosClient() as client:
         start_training_graph(graph, config, out, space, model, demos, tasks_file,
-                             in_loop_controller=in_loop_controller)
+                             in_loop_controller=in_loop_controller, cell=cell)
         client.wait_for_services(["/optimizer/start_training"], 30)
         return follow_training(client, graph, progress)

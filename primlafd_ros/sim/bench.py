@@ -16,7 +16,7 @@ import numpy as np
 
 from ..core.impedance import ImpedanceController, Target
 from .arm_model import MujocoArmModel
-from .perturbation import Perturbation
+from ..core.pose_error import Perturbation
 from .simulator import Simulator, solve_ik
 
 SLIDE_STIFFNESS = np.array([2000.0, 2000.0, 500.0, 40.0, 40.0, 40.0])

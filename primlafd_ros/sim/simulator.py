@@ -17,11 +17,11 @@ from ..core.impedance import orientation_error
 from ..core.tasks import Pose, Task, TaskLibrary
 from . import compiled_cycle
 from .ft_sensor import ForceTorqueSensor
-from .perturbation import Perturbation
+from ..core.pose_error import Perturbation
+from ..core.tasks import START_OFFSET
 from .scene import SceneInfo, build_scene, robot_description
 
-#: where a trial starts, relative to the nominal hole frame: above and beside it, yawed
-DEFAULT_START_OFFSET = Pose(xyz=(-0.04, 0.03, 0.08), rpy=(0.0, 0.0, math.radians(15.0)))
+DEFAULT_START_OFFSET = START_OFFSET
 
 
 @dataclass(frozen=True)
@@ -116,12 +116,13 @@ class Simulator:
             self._worlds[task_name] = _World(task, self.description)
         return self._worlds[task_name]
 
-    def reset(self, task: str, seed: int) -> TaskInfo:
-        """Start a new trial: arm at its start pose (brakes on), hole at a perturbed pose."""
+    def reset(self, task: str, seed: int, hole_error: bool = True) -> TaskInfo:
+        """Start a new trial: arm at its start pose (brakes on), hole at a perturbed pose (at its
+        nominal pose with ``hole_error=False``: a real cell's fixture, whose error is the estimate's)."""
         w = self.world_for(task)
         m, d = w.model, w.data
         mujoco.mj_resetData(m, d)
-        self._delta = self.perturbation.sample(seed)
+        self._delta = self.perturbation.sample(seed) if hole_error else np.zeros(6)
         self._true_hole = Perturbation.apply(w.task.nominal_hole_pose, self._delta)
         d.mocap_pos[w.hole_mocap] = self._true_hole[:3, 3]
         mujoco.mju_mat2Quat(d.mocap_quat[w.hole_mocap], self._true_hole[:3, :3].ravel())
