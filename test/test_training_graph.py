@@ -219,3 +219,39 @@ def test_a_hole_estimate_outside_the_told_error_is_refused_naming_the_axis(start
     near[:3, 3] += near[:3, :3] @ np.array([0.0, -0.004, 0.0])
     [res] = ros_client.set_parameters("primitive_policy", hole_estimate=pose_vector(near))
     assert res.successful and policy.alive()
+
+
+def test_a_retraction_that_cannot_free_the_peg_stops_real_cell_training_naming_it(start_node, ros_client, tmp_path):
+    """A jam constructed by fault injection (``/mujoco_bridge/jam`` welds the peg to the plate)
+    during the second iteration: the retraction after that trial fails (``stuck``, or the wrench
+    limit when it pulls against the weld), training stops with a message naming the retraction,
+    and history.json keeps the finished iteration."""
+    from std_srvs.srv import Trigger
+    out = tmp_path / "run"
+    start_node("mujoco_bridge", task="round", seed=0, in_loop_controller=True)
+    start_node("primitive_policy", use_sim_time=True, time_limit=6.0, task="round")
+    start_node("bag_recorder", output_dir=str(out), use_sim_time=True)
+    optimizer = start_node("optimizer", task="round", objective="time", iterations=3, trials_per_iteration=2,
+                           evaluation_trials=0, initial_points=2, initial_design="random", output_dir=str(out),
+                           recovery_timeout=20.0, cell="real")
+    follow = subprocess.Popen([sys.executable, "-m", "primlafd_ros.cli", "training", "start", "--follow", "--json"],
+                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        _wait(lambda: len(_history(out)["iterations"]) >= 1, 300, "the first iteration")
+        assert ros_client.call(Trigger, "/mujoco_bridge/jam", timeout=10).success
+        stdout, stderr = follow.communicate(timeout=300)
+    finally:
+        if follow.poll() is None:
+            follow.kill()
+            follow.wait()
+    assert follow.returncode != 0
+    said = stdout + stderr
+    # welded in the hole, the extraction ends "stuck"; welded above it (the jam came mid-approach),
+    # the way home ends at the wrench limit or its time-out, depending on the pose. Either way the
+    # retraction is named, and which of its primitives failed how.
+    assert "RetractionFailed: retraction" in said and "free the peg" in said, said
+    assert any(w in said for w in ("extract: stuck", "return: fault: wrench_limit", "return: return_timeout")), said
+    h = _history(out)
+    assert len(h["iterations"]) == 1 and len(h["iterations"][0]["trials"]) == 2
+    assert all((out / t["bag"]).exists() for t in h["iterations"][0]["trials"])
+    assert optimizer.alive()

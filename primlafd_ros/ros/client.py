@@ -124,6 +124,10 @@ class RosClient:
                 if k == attempts - 1:
                     raise
 
+    def has_service(self, name: str) -> bool:
+        """Whether ``name`` is on the graph now (a simulation-only service on a real cell is not)."""
+        return name in {n for n, _ in self.node.get_service_names_and_types()}
+
     def wait_for_services(self, names, timeout: float) -> bool:
         """True once every service in ``names`` is available, False after ``timeout`` s."""
         def present() -> bool:

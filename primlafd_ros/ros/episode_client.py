@@ -37,7 +37,8 @@ def run_episode_graph(client: RosClient, params: PrimitiveParams, seed: int | No
                       hole_estimate=None) -> dict:
     """Set the policy's parameters, reset the bridge, (start ``bag_recorder`` on ``bag_file``,
     relative to its output_dir,) execute, (stop the recorder,) and read the ground truth.
-    A real cell (``reset=False``): no reset, the policy is given ``hole_estimate`` (4x4)."""
+    A real cell (``reset=False``): no reset, the policy is given ``hole_estimate`` (4x4), and the
+    bridge's ground truth and counters are read only where there is a bridge (else None)."""
     if seed is not None and reset:
         accepted(client.set_parameters("mujoco_bridge", seed=int(seed)), "mujoco_bridge")
     extra = {} if hole_estimate is None else {"hole_estimate": pose_vector(hole_estimate)}
@@ -47,7 +48,8 @@ def run_episode_graph(client: RosClient, params: PrimitiveParams, seed: int | No
         answer = client.call(Trigger, "/mujoco_bridge/reset")
         if not answer.success:
             raise RuntimeError(answer.message)
-    stats0 = json.loads(client.call(Trigger, "/mujoco_bridge/stats").message)
+    sim = reset or client.has_service("/mujoco_bridge/evaluate")
+    stats0 = json.loads(client.call(Trigger, "/mujoco_bridge/stats").message) if sim else None
     if bag_file is not None:
         accepted(client.set_parameters("bag_recorder", file_name=bag_file), "bag_recorder")
         started(client.call(Trigger, "/bag_recorder/start", timeout=30), "bag_recorder")
@@ -55,16 +57,17 @@ def run_episode_graph(client: RosClient, params: PrimitiveParams, seed: int | No
     result = run_skill(client, "/primitive_policy/execute", timeout)
     wall = time.perf_counter() - wall
     bag = json.loads(started(client.call(Trigger, "/bag_recorder/stop"), "bag_recorder")) if bag_file else None
-    truth = json.loads(client.call(Trigger, "/mujoco_bridge/evaluate").message)
-    stats = json.loads(client.call(Trigger, "/mujoco_bridge/stats").message)
-    sim_s = stats["time"] - stats0["time"]
-    return {"success": bool(truth["success"]), "policy_success": bool(result.get("success")),
+    truth = json.loads(client.call(Trigger, "/mujoco_bridge/evaluate").message) if sim else None
+    stats = json.loads(client.call(Trigger, "/mujoco_bridge/stats").message) if sim else None
+    sim_s = stats["time"] - stats0["time"] if sim else None
+    return {"success": bool(truth["success"]) if sim else None, "policy_success": bool(result.get("success")),
             "duration_s": result.get("duration_s"), "termination": result.get("termination"),
             "error": result.get("error"), "primitives": result.get("primitives", []),
-            "final_tip_in_hole": truth["tip_in_hole"], "wall_s": wall, "sim_s": sim_s,
-            "rtf": sim_s / wall if wall > 0 else None, "misses": stats["misses"] - stats0["misses"], "bag": bag,
+            "final_tip_in_hole": truth["tip_in_hole"] if sim else None, "wall_s": wall, "sim_s": sim_s,
+            "rtf": sim_s / wall if sim and wall > 0 else None,
+            "misses": stats["misses"] - stats0["misses"] if sim else None, "bag": bag,
             "start_error_mm": result.get("start_error_mm"), "start_error_deg": result.get("start_error_deg"),
-            "resets": stats["resets"]}
+            "resets": stats["resets"] if sim else None}
 
 
 def pose_vector(pose) -> list:

@@ -34,6 +34,7 @@ from .client import NodeNotAnswering, RosClient
 from .episode_client import accepted, run_episode_graph
 
 SERVICES = ("/mujoco_bridge/reset", "/primitive_policy/execute", "/bag_recorder/start")
+REAL_CELL_SERVICES = ("/primitive_policy/execute", "/primitive_policy/retract", "/bag_recorder/start")
 CELLS = ("sim", "real")
 
 
@@ -91,10 +92,11 @@ class GraphTrials:
     def _real_trial(self, job: TrialJob, bag: Path, t: float, failed: list) -> TrialOutcome:
         from ..core.pose_error import Perturbation, estimate_from_error
         if not self._reset_done:          # once: the cell as it stands, the hole in its fixture
-            accepted(self.client.set_parameters("mujoco_bridge", hole_error=False), "mujoco_bridge")
-            answer = self.client.call(Trigger, "/mujoco_bridge/reset")
-            if not answer.success:
-                raise RuntimeError(answer.message)
+            if self.client.has_service("/mujoco_bridge/reset"):          # simulated; a real cell has none
+                accepted(self.client.set_parameters("mujoco_bridge", hole_error=False), "mujoco_bridge")
+                answer = self.client.call(Trigger, "/mujoco_bridge/reset")
+                if not answer.success:
+                    raise RuntimeError(answer.message)
             self._reset_done = True
         else:
             self._retract(f"before trial seed {job.seed}")    # a retried attempt starts from the start pose too
@@ -129,8 +131,9 @@ class GraphTrials:
         return {"termination": result["termination"], "duration_s": round(float(result["duration_s"]), 3)}
 
     def _recover(self) -> None:
-        if not self.client.wait_for_services(SERVICES, self.recovery_timeout):
-            missing = [s for s in SERVICES if s not in {n for n, _ in self.client.node.get_service_names_and_types()}]
+        services = SERVICES if self.cell == "sim" else REAL_CELL_SERVICES
+        if not self.client.wait_for_services(services, self.recovery_timeout):
+            missing = [s for s in services if s not in {n for n, _ in self.client.node.get_service_names_and_types()}]
             raise TrainingError(f"the graph did not come back within {self.recovery_timeout:g} s "
                                 f"(missing {', '.join(missing)}): training stopped, history.json keeps what was done")
         self._close_open_recording()     # one left open by the failed attempt

@@ -27,7 +27,9 @@ Publishes ``joint_states`` (sensor_msgs/JointState), ``ft_sensor/wrench``
 ``~/reset`` (std_srvs/Trigger) starts a trial with the ``task`` and ``seed`` parameters; an
 unknown task is refused with a message and the current trial goes on. ``hole_error:=false``
 puts the hole at its nominal pose (a real cell's fixture: the seeded error then goes to the
-policy's estimate, issue 21); ``~/stats`` counts the ``resets``. ``~/stats`` (Trigger)
+policy's estimate, issue 21); ``~/stats`` counts the ``resets``. ``~/jam`` (Trigger) is fault
+injection for tests of a real cell's recovery: the peg is welded to the plate where it is, until
+the next reset. ``~/stats`` (Trigger)
 answers JSON counters: steps, misses, rejected commands, sim time; in real-time mode also
 ``stale`` (steps taken with no new torque since the last: missed deadlines), ``overruns``
 (steps begun more than one period after their tick: the loop itself too slow) and the torques'
@@ -95,6 +97,7 @@ class MujocoBridge(Node):
         self.create_service(Trigger, "~/reset", self.on_reset)
         self.create_service(Trigger, "~/stats", self.on_stats)
         self.create_service(Trigger, "~/evaluate", self.on_evaluate)
+        self.create_service(Trigger, "~/jam", self.on_jam)
         self.steps = self.misses = self.rejected = self.stale = self.late = self.overruns = self.resets = 0
         self._published_stamp = None
         self.command_times = deque(maxlen=120_000)   # wall-clock arrival of torques (real-time stats)
@@ -219,6 +222,12 @@ class MujocoBridge(Node):
             stats.update(command_period_p50=float(np.percentile(period, 50)),
                          command_period_p99=float(np.percentile(period, 99)), commands=len(period) + 1)
         response.message = json.dumps(stats)
+        return response
+
+    def on_jam(self, request, response):
+        self.sim.jam()
+        response.success, response.message = True, "peg welded to the plate until the next reset (fault injection)"
+        self.get_logger().warning(response.message)
         return response
 
     def on_evaluate(self, request, response):

@@ -188,18 +188,21 @@ class OptimizerNode(Node):
         """(bridge task, policy {task, time_limit}, controller task). A node that does not answer
         (restarting, say) is waited for up to ``recovery_timeout`` once, as a trial's would be."""
         from .client import NodeNotAnswering
-        from .graph_trials import SERVICES
+        from .graph_trials import REAL_CELL_SERVICES, SERVICES
+        real = self.p("cell") == "real"
         for attempt in range(2):
             try:
-                return (client.get_parameters("mujoco_bridge", ["task"])["task"],
-                        client.get_parameters("primitive_policy", ["task", "time_limit"]),
-                        client.get_parameters("impedance_controller", ["task"])["task"])
+                policy = client.get_parameters("primitive_policy", ["task", "time_limit"])
+                # a real cell has no bridge: its robot driver runs no task
+                bridge = policy["task"] if real and not client.has_service("/mujoco_bridge/reset") else \
+                    client.get_parameters("mujoco_bridge", ["task"])["task"]
+                return bridge, policy, client.get_parameters("impedance_controller", ["task"])["task"]
             except NodeNotAnswering as exc:
                 if attempt:
                     raise
                 timeout = float(self.p("recovery_timeout"))
                 self.get_logger().warning(f"{exc}; waiting up to {timeout:g} s for the graph")
-                client.wait_for_services(SERVICES, timeout)
+                client.wait_for_services(REAL_CELL_SERVICES if real else SERVICES, timeout)
 
     def publish_progress(self, event: dict) -> None:
         state = event.get("state", "")

@@ -157,6 +157,10 @@ def build_scene(task: Task, description: dict | None = None) -> SceneInfo:
       {"".join(plate_geoms)}
     </body>
   </worldbody>
+  <equality>
+    <!-- fault injection (Simulator.jam): welds the peg to the plate where it is; off until asked -->
+    <weld name="jam" body1="hole" body2="peg" active="false"/>
+  </equality>
   <actuator>{"".join(actuators)}</actuator>
   <sensor>
     <force name="ft_force" site="ft_sensor"/>

@@ -138,6 +138,23 @@ class Simulator:
         self.info = TaskInfo(task=w.task, seed=int(seed), joint_names=self.joint_names, start_q=d.qpos.copy())
         return self.info
 
+    def jam(self) -> None:
+        """Fault injection for tests of a real cell's recovery: the peg is welded to the plate
+        where it is now (a jam nothing frees) until the next :meth:`reset`."""
+        w = self._require()
+        m, d = w.model, w.data
+        eq = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_EQUALITY, "jam")
+        b1, b2 = m.eq_obj1id[eq], m.eq_obj2id[eq]
+        r1, r2 = d.xmat[b1].reshape(3, 3), d.xmat[b2].reshape(3, 3)
+        rel_pos = r1.T @ (d.xpos[b2] - d.xpos[b1])          # body2 in body1's frame
+        rel_quat = np.empty(4)
+        mujoco.mju_mat2Quat(rel_quat, (r1.T @ r2).ravel())
+        m.eq_data[eq, 0:3] = 0.0
+        m.eq_data[eq, 3:6] = rel_pos
+        m.eq_data[eq, 6:10] = rel_quat
+        m.eq_data[eq, 10] = 1.0
+        d.eq_active[eq] = 1
+
     def start_q(self, task: str) -> np.ndarray:
         """Joint angles of the start pose (nominal hole frame * start offset), by inverse kinematics."""
         if task not in self._start_q:
