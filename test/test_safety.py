@@ -92,3 +92,18 @@ def test_pressing_harder_than_the_limit_ends_the_trial_backs_off_and_the_next_tr
     # the next trial on the same runner: normal parameters, a normal pose
     nxt = runner.run("round", expert, 9022, record=False)
     assert nxt.success and not nxt.termination.startswith("fault") and nxt.safety["wrench_limit"] == 0
+
+
+# ---------------------------------------------------------------------- over ROS
+def test_the_controller_node_refuses_a_bad_limit_by_name_and_lives_on(start_node, ros_client):
+    pytest.importorskip("rclpy")
+    from std_srvs.srv import Trigger
+    ctl = start_node("impedance_controller", task="round")
+    for name, value in (("max_force", -1.0), ("max_torque", 0.0), ("max_speed", math.nan)):
+        [res] = ros_client.set_parameters("impedance_controller", **{name: value})
+        assert not res.successful and name in res.reason, res.reason
+    [res] = ros_client.set_parameters("impedance_controller", max_force=60.0)
+    assert res.successful
+    import json
+    stats = json.loads(ros_client.call(Trigger, "/impedance_controller/stats", timeout=10).message)
+    assert stats["limits"]["max_force"] == 60.0 and stats["wrench_limit"] == 0 and ctl.alive()

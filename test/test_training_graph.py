@@ -255,3 +255,27 @@ def test_a_retraction_that_cannot_free_the_peg_stops_real_cell_training_naming_i
     assert len(h["iterations"]) == 1 and len(h["iterations"][0]["trials"]) == 2
     assert all((out / t["bag"]).exists() for t in h["iterations"][0]["trials"])
     assert optimizer.alive()
+
+
+def test_an_operator_judges_real_cell_trials_over_judge_and_the_policys_call_is_kept(start_node, ros_client, tmp_path):
+    """``operator_timeout``: each real-cell trial waits for ``/optimizer/judge``; the operator's
+    verdict is the trial's success, the policy's call and the ground truth stay in its audit."""
+    from std_srvs.srv import SetBool, Trigger
+    out = tmp_path / "run"
+    start_node("mujoco_bridge", task="round", seed=0, in_loop_controller=True)
+    start_node("primitive_policy", use_sim_time=True, time_limit=6.0, task="round")
+    start_node("bag_recorder", output_dir=str(out), use_sim_time=True)
+    start_node("optimizer", task="round", objective="time", iterations=1, trials_per_iteration=2, evaluation_trials=0,
+               initial_points=1, initial_design="random", output_dir=str(out), cell="real", operator_timeout=60.0)
+    assert ros_client.call(Trigger, "/optimizer/start_training", timeout=30).success
+    assert not ros_client.call(SetBool, "/optimizer/judge", SetBool.Request(data=True), timeout=10).success
+    judged, end = 0, time.monotonic() + 240
+    while judged < 2 and time.monotonic() < end:
+        if ros_client.call(SetBool, "/optimizer/judge", SetBool.Request(data=judged == 0), timeout=10).success:
+            judged += 1            # the first trial: "seated", the second: "not seated"
+        time.sleep(0.5)
+    assert judged == 2
+    _wait(lambda: len(_history(out)["iterations"]) == 1, 120, "the iteration")
+    trials = _history(out)["iterations"][0]["trials"]
+    assert [t["success"] for t in trials] == [True, False]
+    assert all(t["audit"]["judge"] == "operator" and isinstance(t["audit"]["policy_success"], bool) for t in trials)
