@@ -107,3 +107,29 @@ def test_the_controller_node_refuses_a_bad_limit_by_name_and_lives_on(start_node
     import json
     stats = json.loads(ros_client.call(Trigger, "/impedance_controller/stats", timeout=10).message)
     assert stats["limits"]["max_force"] == 60.0 and stats["wrench_limit"] == 0 and ctl.alive()
+
+
+def test_over_the_graph_the_wrench_limit_ends_the_episode_and_the_next_one_runs(start_node, ros_client):
+    """The controller (in the bridge's loop) hits the limit, says so on ``~/safety``; the policy
+    ends its episode with ``fault: wrench_limit``; the next episode on a new pose runs normally."""
+    pytest.importorskip("rclpy")
+    from std_srvs.srv import Trigger
+    from primlafd_ros.ros.episode_client import run_episode_graph
+    expert = PrimitiveParams.load(config_path("expert_params.yaml"), key="round")
+    press = expert.replace(search_amplitude_x=0.0, search_amplitude_y=0.0, search_exit_depth=0.0,
+                           insertion_stiffness_z=600.0, insertion_depth=0.05)
+    start_node("mujoco_bridge", task="round", seed=0, in_loop_controller=True)
+    policy = start_node("primitive_policy", task="round", use_sim_time=True)
+    ros_client.wait_for_services(["/primitive_policy/execute", "/mujoco_bridge/reset"], 30)
+    [res] = ros_client.set_parameters("impedance_controller", max_force=25.0)
+    assert res.successful
+    r = run_episode_graph(ros_client, press, HOLE_OFF_SEED, timeout=120)
+    assert r["termination"] == "fault: wrench_limit" and not r["policy_success"], r
+    import json
+    stats = json.loads(ros_client.call(Trigger, "/impedance_controller/stats", timeout=10).message)
+    assert stats["wrench_limit"] == 1
+    # the default limit again (25 N is below the seat's ~20-27 N impact: it would end this one too)
+    [res] = ros_client.set_parameters("impedance_controller", max_force=80.0)
+    assert res.successful
+    nxt = run_episode_graph(ros_client, expert, 9022, timeout=120)
+    assert not nxt["termination"].startswith("fault") and nxt["success"] and policy.alive(), nxt

@@ -124,7 +124,12 @@ class ImpedanceControllerNode(Node):
             self.controller.reset()
         self.now = t
         state = self.arm.state(q, qd)
-        tau = self.controller.command(state, t, self.wrench if wrench is None else wrench)
+        wrench = self.wrench if wrench is None else wrench
+        if wrench is None and self.controller.target is not None:
+            # a controller on a cell that publishes no F/T reading cannot keep the wrench limit
+            self.get_logger().warning("no reading on ft_sensor/wrench: the wrench limit is not enforced",
+                                      throttle_duration_sec=10.0)
+        tau = self.controller.command(state, t, wrench)
         if self.controller.limit is not None and self._limit_seen != self.controller.limit_detail:
             self._limit_seen = self.controller.limit_detail
             self.get_logger().warning(f"safety limit: {self.controller.limit_detail}; backing off and holding")
