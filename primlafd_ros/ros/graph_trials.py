@@ -13,9 +13,9 @@ first trial (``hole_error:=false``: the hole in its fixture at the nominal pose)
 each trial gives the policy the estimate ``core.pose_error.estimate_from_error(nominal,
 delta(seed))`` (the same seeded error as the simulation's, so runs stay comparable); success is
 the policy's own seated call, or the operator's (``judge``: a callable answering True / False, or
-None to let the policy's call stand); after each trial ``/primitive_policy/retract`` takes the peg
-out and back to the start pose, and a retraction that fails stops the training
-(:class:`RetractionFailed`). The bridge's ground truth (``~/evaluate``, simulation only) is read
+None to let the policy's call stand); after each trial (and before the first one of a run or a resumed run)
+``/primitive_policy/retract`` takes the peg out and back to the start pose, and a retraction
+that fails stops the training (:class:`RetractionFailed`). The bridge's ground truth (``~/evaluate``, simulation only) is read
 only to audit: each trial's ``audit`` keeps the policy's call, the judge's, the truth, the
 estimate's error and the distance of the trial's first pose from the start pose.
 """
@@ -50,6 +50,7 @@ class GraphTrials:
         if cell == "real" and nominal is None:
             raise TrainingError("a real cell needs the task's nominal hole pose")
         self.cell, self.nominal, self.judge, self._reset_done = cell, nominal, judge, False
+        self._at_start = False            # the arm is where the last retraction left it
         self.client, self.run_dir = client, Path(run_dir).resolve()
         self.time_limit, self.recovery_timeout, self.log = float(time_limit), float(recovery_timeout), log
         self.recorder_dir = Path(client.get_parameters("bag_recorder", ["output_dir"])["output_dir"]).expanduser().resolve()
@@ -98,8 +99,9 @@ class GraphTrials:
                 if not answer.success:
                     raise RuntimeError(answer.message)
             self._reset_done = True
-        else:
-            self._retract(f"before trial seed {job.seed}")    # a retried attempt starts from the start pose too
+        if not self._at_start:            # a resumed run, a retried attempt: start from the start pose
+            self._retract(f"before trial seed {job.seed}")
+        self._at_start = False
         delta = Perturbation().sample(job.seed)
         r = run_episode_graph(self.client, job.params, job.seed, timeout=5 * self.time_limit + 30,
                               bag_file=os.path.relpath(bag, self.recorder_dir), reset=False,
@@ -128,6 +130,7 @@ class GraphTrials:
             raise RetractionFailed(f"retraction {when} failed ({result.get('termination')}: {steps}): the peg did "
                                    f"not come free or the arm did not reach the start pose; training stopped, "
                                    f"history.json keeps every finished iteration; free the peg and resume")
+        self._at_start = True
         return {"termination": result["termination"], "duration_s": round(float(result["duration_s"]), 3)}
 
     def _recover(self) -> None:
