@@ -75,7 +75,7 @@ def cmd_episode(args) -> int:
         sim = Simulator(lib)
         recorder = None
         if args.bag:
-            from .ros.episode_bag import EpisodeBag
+            from .episode_bag import EpisodeBag
             recorder = EpisodeBag(args.bag, sim.joint_names)
         try:
             res = EpisodeRunner(sim).run(args.task, params, args.seed, on_step=recorder)

@@ -7,7 +7,7 @@ operations; the numbers are in BENCHMARKS.md, issue 3). The extension is optiona
 not built (no C compiler at install time), or with ``PRIMLAFD_COMPILED_LAW=0`` in the
 environment, :func:`impedance_controller` returns the numpy law itself. Both paths — the ROS
 controller node and the in-process runner — get their law from here through
-:func:`primlafd_ros.episode.make_controller`.
+:func:`make_controller`.
 """
 from __future__ import annotations
 
@@ -15,7 +15,9 @@ import os
 
 import numpy as np
 
-from .core.impedance import ArmState, ImpedanceController, Target
+from .core.impedance import ArmState, ImpedanceController, SupervisedController, Target
+from .core.primitives import K_MAX
+from .core.safety import SafetyLimits
 
 try:
     from . import _impedance
@@ -49,3 +51,11 @@ def impedance_controller(stiffness_max, torque_limit, damping_ratio: float = 1.0
     """The compiled law where it is available, else the numpy one (same torques)."""
     cls = CompiledImpedanceController if available() else ImpedanceController
     return cls(stiffness_max, torque_limit, damping_ratio)
+
+
+def make_controller(torque_limit, watchdog_timeout: float = 0.5, limits: SafetyLimits | None = None,
+                    frame=None) -> SupervisedController:
+    """The product's controller: eq. 2 with stiffness clamped to k_max (Table-1 maxima), its
+    1 kHz arithmetic compiled where the extension was built (above), and with
+    ``limits`` and the nominal hole pose ``frame``, the cell's safety limits (:mod:`.core.safety`)."""
+    return SupervisedController(impedance_controller(K_MAX, torque_limit), K_MAX, watchdog_timeout, limits, frame)

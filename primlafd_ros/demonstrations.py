@@ -1,6 +1,6 @@
 """Demonstrations recorded in-process: the simulated person (``core.demonstrator``) driven by the
 same runner, controller and simulator as an in-process trial, one MCAP bag each with the
-topics the node graph records (``ros/episode_bag.py``), so ingestion reads both alike. Hole
+topics the node graph records (``episode_bag.py``), so ingestion reads both alike. Hole
 poses use the demonstration seeds (``core.seeds``); a demonstration that fails is dropped. Each
 bag is written as ``NAME.mcap.part`` and renamed when it is complete, so a recording killed
 half-way leaves complete bags only.
@@ -17,7 +17,7 @@ from .core.seeds import DEMONSTRATION_BASE
 def record_demonstrations_in_process(task: str, n: int, out_dir: str | Path, first_seed: int = DEMONSTRATION_BASE,
                                      tasks_file=None, max_attempts: int | None = None, progress=None) -> list[dict]:
     from .episode import worker_runner
-    from .ros.episode_bag import EpisodeBag
+    from .episode_bag import EpisodeBag
     out = Path(out_dir).expanduser().resolve()
     out.mkdir(parents=True, exist_ok=True)
     runner = worker_runner(tasks_file)

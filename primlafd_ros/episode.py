@@ -11,23 +11,15 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
-from .compiled_law import impedance_controller
-from .core.impedance import SupervisedController, Target
+from .compiled_law import make_controller
+from .core.impedance import Target
 from .core.params import PrimitiveParams
 from .core.safety import WRENCH_FAULT, SafetyLimits
 from .core.transforms import quaternion_from_matrix
-from .core.primitives import K_MAX, Observation, InsertionPolicy, PolicyConfig
+from .core.primitives import Observation, InsertionPolicy, PolicyConfig
 from .sim.arm_model import MujocoArmModel
 from .sim.scene import sensor_mounting
 from .sim.simulator import RobotState, Simulator
-
-
-def make_controller(torque_limit, watchdog_timeout: float = 0.5, limits: SafetyLimits | None = None,
-                    frame=None) -> SupervisedController:
-    """The product's controller: eq. 2 with stiffness clamped to k_max (Table-1 maxima), its
-    1 kHz arithmetic compiled where the extension was built (:mod:`.compiled_law`), and with
-    ``limits`` and the nominal hole pose ``frame``, the cell's safety limits (:mod:`.core.safety`)."""
-    return SupervisedController(impedance_controller(K_MAX, torque_limit), K_MAX, watchdog_timeout, limits, frame)
 
 
 @dataclass

@@ -106,7 +106,7 @@ def trial_outcome(bag_path: str | Path, success: bool, duration_s: float, termin
 
 def _run_trial(job) -> TrialOutcome:
     from .episode import worker_runner
-    from .ros.episode_bag import EpisodeBag
+    from .episode_bag import EpisodeBag
     task, tasks_file, time_limit, vector, seed, bag_path = job
     runner = worker_runner(tasks_file, time_limit)
     Path(bag_path).parent.mkdir(parents=True, exist_ok=True)

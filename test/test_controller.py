@@ -6,7 +6,7 @@ import pytest
 
 from primlafd_ros.core.impedance import ArmState, ImpedanceController, SupervisedController, Target
 from primlafd_ros.core.primitives import K_MAX
-from primlafd_ros.episode import make_controller
+from primlafd_ros.compiled_law import make_controller
 from primlafd_ros.sim.arm_model import MujocoArmModel
 from primlafd_ros.core.pose_error import Perturbation
 from primlafd_ros.sim.simulator import Simulator

@@ -39,7 +39,7 @@ from rcl_interfaces.msg import SetParametersResult
 from ..core.impedance import Target
 from ..core.safety import LimitError, SafetyLimits
 from ..core.tasks import TaskLibrary
-from ..episode import make_controller
+from ..compiled_law import make_controller
 from ..sim.arm_model import MujocoArmModel
 from ..sim.scene import robot_description
 from . import messages, node_main

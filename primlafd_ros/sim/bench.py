@@ -84,7 +84,7 @@ def controller_cost(task: str, seconds: float = 2.0, sim: Simulator | None = Non
     """Per-step cost of the controller (arm model + impedance law) next to bare ``mj_step``, on
     the same states: the sliding trajectory's torques are replayed; at each state the controller
     is evaluated (and timed) but the replayed torque is applied, so both see identical physics."""
-    from ..episode import make_controller
+    from ..compiled_law import make_controller
     sim = sim or Simulator(perturbation=Perturbation(0.0, 0.0))
     x0, taus = sliding_torques(sim, task, seconds)
     w = sim.world
@@ -115,14 +115,13 @@ def controller_cost(task: str, seconds: float = 2.0, sim: Simulator | None = Non
             "mj_step_us_mean": round(1e6 * float(t_step.mean()), 1)}
 
 
-def episode_physics_cap(task: str, params, seed: int, runner=None) -> dict:
+def episode_physics_cap(task: str, params, seed: int, runner) -> dict:
     """The most real time an episode could run at on this machine: the episode is run once, the
     physics state before every 1 ms step (qpos, qvel, warm start) and the torque then applied are
     kept, and each step is replayed through ``mj_step`` alone from that state and timed. The
     episode's simulated time over the summed ``mj_step`` time is the real-time factor of a
-    controller, sensor chain and policy that cost nothing."""
-    from ..episode import EpisodeRunner
-    runner = runner or EpisodeRunner()
+    controller, sensor chain and policy that cost nothing. ``runner`` is an
+    :class:`~primlafd_ros.episode.EpisodeRunner` (the composition lives above ``sim/``)."""
     w = runner.sim.world_for(task)
     m, d = w.model, w.data
     before, applied = [], []

@@ -9,8 +9,8 @@ from __future__ import annotations
 
 from std_msgs.msg import Float64MultiArray, String
 
-from ..bags import BagWriter
-from . import messages
+from .bags import BagWriter
+from .ros import messages
 
 
 class EpisodeBag:
