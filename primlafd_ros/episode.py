@@ -92,22 +92,19 @@ class EpisodeRunner:
         return self._arms[task]
 
     def run(self, task: str, params: PrimitiveParams | None, seed: int, record: bool = True,
-            on_step=None, skill=None, reset: bool = True, hole_pose=None) -> EpisodeResult:
+            on_step=None, skill=None) -> EpisodeResult:
         """One episode. ``on_step(state, arm_state, command, active)`` is called every 1 ms step
         (``command`` only on the policy's 10 Hz ticks, else None): a hook for recording; if it has
         ``begin(true_hole_pose)``, that is called once after the reset.
         ``skill(task_info, true_hole_pose)`` may supply another skill than the primitive policy
-        with the same ``step`` interface (the simulated demonstrator, the real cell's retraction).
-        ``reset=False`` goes on from where the last episode left the world (a real cell: the hole
-        stays, the arm is where it was); ``hole_pose`` is then the estimate the policy is given
-        (4x4, base frame; default the nominal pose)."""
+        with the same ``step`` interface (the simulated demonstrator)."""
         sim, cfg = self.sim, self.config
-        info = sim.reset(task, seed) if reset or sim.info is None or sim.info.task.name != task else sim.info
+        info = sim.reset(task, seed)
         arm = self.arm(task)
         controller = make_controller(sim.world.torque_limit, limits=self.limits,
                                      frame=info.task.nominal_hole_pose.matrix())
         policy = skill(info, sim.true_hole_pose()) if skill else InsertionPolicy(
-            params, info.task, cfg, sensor=sensor_mounting(info.task, sim.description), hole_pose=hole_pose)
+            params, info.task, cfg, sensor=sensor_mounting(info.task, sim.description))
         hole = sim.true_hole_pose()
         if hasattr(on_step, "begin"):
             on_step.begin(hole)
@@ -118,7 +115,7 @@ class EpisodeRunner:
         t_wall = time.perf_counter()
         t0 = state.time
         termination = None
-        ended = None                     # (step, time) the wrench limit ended the episode: backing off
+        ended = None                     # when the wrench limit ended the episode (then backing off)
         for k in range(max_steps):
             arm_state = arm.state(state.q, state.qd)
             cmd = None
@@ -138,16 +135,16 @@ class EpisodeRunner:
                 break
             if controller.limit is not None and ended is None:
                 # the controller backs off and holds; the policy's episode ends with the fault
-                termination, ended = f"fault: {WRENCH_FAULT}", (k, state.time)
+                termination, ended = f"fault: {WRENCH_FAULT}", state.time
                 if hasattr(policy, "abort"):
                     policy.abort(termination, state.time)
-            if ended is not None and (state.time - ended[1]) >= self.limits.hold_time - 1e-9:
+            if ended is not None and state.time - ended >= self.limits.hold_time - 1e-9:
                 break
             state = sim.step(tau)
         else:
             termination = "time_limit"
         wall = time.perf_counter() - t_wall
-        end = ended[1] if ended is not None else state.time
+        end = ended if ended is not None else state.time
         safety = dict(controller.counts, **({"detail": controller.limit_detail} if ended is not None else {}))
         return EpisodeResult(task=task, seed=int(seed), success=sim.success() and ended is None, duration_s=end - t0,
                              termination=termination or "time_limit",

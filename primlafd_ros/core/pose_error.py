@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .tasks import Pose
-from .transforms import rpy_to_matrix
+from .transforms import matrix_to_rpy, rpy_to_matrix
 
 
 @dataclass(frozen=True)
@@ -31,12 +31,17 @@ class Perturbation:
         return np.concatenate([t, r])
 
     @staticmethod
-    def apply(nominal: Pose, delta: np.ndarray) -> np.ndarray:
-        """True hole pose as a 4x4 matrix: T_true = T_nominal * T_delta."""
+    def matrix(delta: np.ndarray) -> np.ndarray:
+        """T_delta (4x4) of [dx, dy, dz, droll, dpitch, dyaw]."""
         d = np.eye(4)
         d[:3, :3] = rpy_to_matrix(delta[3:])
         d[:3, 3] = delta[:3]
-        return nominal.matrix() @ d
+        return d
+
+    @staticmethod
+    def apply(nominal: Pose, delta: np.ndarray) -> np.ndarray:
+        """True hole pose as a 4x4 matrix: T_true = T_nominal * T_delta."""
+        return nominal.matrix() @ Perturbation.matrix(delta)
 
 
 class EstimateError(ValueError):
@@ -45,15 +50,11 @@ class EstimateError(ValueError):
 
 def estimate_from_error(fixture: np.ndarray, delta: np.ndarray) -> np.ndarray:
     """The estimated hole pose (4x4) of a fixture at ``fixture`` with the pose error ``delta``."""
-    d = np.eye(4)
-    d[:3, :3] = rpy_to_matrix(delta[3:])
-    d[:3, 3] = delta[:3]
-    return np.asarray(fixture, dtype=float) @ np.linalg.inv(d)
+    return np.asarray(fixture, dtype=float) @ np.linalg.inv(Perturbation.matrix(delta))
 
 
 def estimate_error(nominal: np.ndarray, estimate: np.ndarray) -> np.ndarray:
     """[dx, dy, dz, droll, dpitch, dyaw] of the nominal pose seen from the estimate (= delta)."""
-    from .transforms import matrix_to_rpy
     rel = np.linalg.inv(np.asarray(estimate, dtype=float)) @ np.asarray(nominal, dtype=float)
     return np.concatenate([rel[:3, 3], matrix_to_rpy(rel[:3, :3])])
 

@@ -20,7 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .impedance import orientation_error
-from .primitives import K_MAX, Command, Observation, PrimitiveRecord, _interpolate
+from .primitives import K_MAX, Command, Observation, PrimitiveRecord, _interpolate, axis_angle
 
 
 @dataclass(frozen=True)
@@ -40,19 +40,18 @@ def _rotation_towards(r0: np.ndarray, r1: np.ndarray, frac: float) -> np.ndarray
     """R0 turned ``frac`` of the way to R1 (about the axis of R1 R0^T)."""
     v = -orientation_error(r0, r1)      # log(R1 R0^T)
     angle = float(np.linalg.norm(v))
-    if angle < 1e-12:
-        return r1.copy()
-    k = v / angle
-    kx = np.array([[0.0, -k[2], k[1]], [k[2], 0.0, -k[0]], [-k[1], k[0], 0.0]])
-    a = frac * angle
-    return (np.eye(3) + math.sin(a) * kx + (1 - math.cos(a)) * kx @ kx) @ r0
+    return r1.copy() if angle < 1e-12 else axis_angle(v, frac * angle) @ r0
+
+
+def pose_distance(position: np.ndarray, rotation: np.ndarray, pose: np.ndarray) -> tuple[float, float]:
+    """(m, rad) between a TCP pose and ``pose`` (4x4)."""
+    return (float(np.linalg.norm(np.asarray(position) - pose[:3, 3])),
+            float(np.linalg.norm(orientation_error(rotation, pose[:3, :3]))))
 
 
 class Retraction:
     """Extract along the hole axis, then return to ``start`` (4x4, base frame). ``hole`` is the
     estimated hole pose (4x4, base frame) the last episode used."""
-
-    SEQUENCE = ("extract", "return")
 
     def __init__(self, hole: np.ndarray, start: np.ndarray, config: RetractionConfig | None = None):
         self.hole, self.start = np.asarray(hole, dtype=float), np.asarray(start, dtype=float)
@@ -67,11 +66,6 @@ class Retraction:
     @property
     def succeeded(self) -> bool:
         return self.termination == "returned"
-
-    def start_error(self, position: np.ndarray, rotation: np.ndarray) -> tuple[float, float]:
-        """(m, rad) between a TCP pose and the start pose."""
-        return (float(np.linalg.norm(np.asarray(position) - self.start[:3, 3])),
-                float(np.linalg.norm(orientation_error(rotation, self.start[:3, :3]))))
 
     def _enter(self, phase: str, obs: Observation, t: float) -> None:
         self.phase, self.t0 = phase, t
@@ -102,7 +96,7 @@ class Retraction:
             elif t - self.t0 > self.c.extract_timeout:
                 self._end("stuck", t)
         if self.phase == "return" and not self.done:
-            dist, angle = self.start_error(obs.position, obs.rotation)
+            dist, angle = pose_distance(obs.position, obs.rotation, self.start)
             travel = float(np.linalg.norm(self.start[:3, 3] - self.p0)) / self.c.speed
             if dist < self.c.tolerance and angle < self.c.angle_tolerance:
                 self._end("returned", t)

@@ -59,13 +59,13 @@ class SafetyLimits:
 
 def wrench_violation(limits: SafetyLimits, wrench) -> str | None:
     """What of the F/T reading ``wrench`` (fx fy fz tx ty tz) exceeds the limits, or None."""
-    w = wrench.tolist() if isinstance(wrench, np.ndarray) else list(wrench)
-    f = math.sqrt(w[0] * w[0] + w[1] * w[1] + w[2] * w[2])
-    if f > limits.max_force:
-        return f"force {f:.1f} N > {limits.max_force:g} N"
-    t = math.sqrt(w[3] * w[3] + w[4] * w[4] + w[5] * w[5]) if len(w) >= 6 else 0.0
-    if t > limits.max_torque:
-        return f"torque {t:.2f} N m > {limits.max_torque:g} N m"
+    w = wrench.tolist() if isinstance(wrench, np.ndarray) else list(wrench)   # 1 kHz: plain floats
+    f2 = w[0] * w[0] + w[1] * w[1] + w[2] * w[2]
+    if f2 > limits.max_force * limits.max_force:
+        return f"force {math.sqrt(f2):.1f} N > {limits.max_force:g} N"
+    t2 = w[3] * w[3] + w[4] * w[4] + w[5] * w[5] if len(w) >= 6 else 0.0
+    if t2 > limits.max_torque * limits.max_torque:
+        return f"torque {math.sqrt(t2):.2f} N m > {limits.max_torque:g} N m"
     return None
 
 

@@ -8,12 +8,12 @@ import tempfile
 import time
 from pathlib import Path
 
-import numpy as np
 from std_srvs.srv import Trigger
 
 from ..core.params import PrimitiveParams
 from ..graph import Graph
 from .client import NodeNotAnswering, RosClient
+from .messages import pose_vector
 
 
 def start_robot(graph: Graph, task: str, seed: int, tasks_file: str = "", lockstep: bool = True,
@@ -69,12 +69,6 @@ def run_episode_graph(client: RosClient, params: PrimitiveParams, seed: int | No
             "start_error_mm": result.get("start_error_mm"), "start_error_deg": result.get("start_error_deg"),
             "resets": stats["resets"] if sim else None}
 
-
-def pose_vector(pose) -> list:
-    """[x, y, z, qw, qx, qy, qz] of a 4x4 pose (the policy's ``hole_estimate``)."""
-    from ..core.transforms import quaternion_from_matrix
-    m = np.asarray(pose, dtype=float)
-    return [float(v) for v in m[:3, 3]] + [float(v) for v in quaternion_from_matrix(m[:3, :3])]
 
 
 def run_skill(client: RosClient, service: str, timeout: float, wait: float = 5.0) -> dict:

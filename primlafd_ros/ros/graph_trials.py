@@ -21,6 +21,7 @@ estimate's error and the distance of the trial's first pose from the start pose.
 """
 from __future__ import annotations
 
+import json
 import os
 import time
 from pathlib import Path
@@ -120,7 +121,6 @@ class GraphTrials:
         return out
 
     def _retract(self, when: str) -> dict:
-        import json
         answer = self.client.call(Trigger, "/primitive_policy/retract", timeout=5 * 20.0 + 30)
         result = json.loads(answer.message)
         if result.get("termination") == "not_started":

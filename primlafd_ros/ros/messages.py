@@ -96,6 +96,22 @@ def pose_from_msg(msg: PoseStamped) -> tuple[np.ndarray, np.ndarray]:
     return pos, matrix_from_quaternion(quat)
 
 
+def pose_vector(pose) -> list:
+    """[x, y, z, qw, qx, qy, qz] of a 4x4 pose (a pose as a ROS double-array parameter)."""
+    m = np.asarray(pose, dtype=float)
+    return [float(v) for v in m[:3, 3]] + [float(v) for v in quaternion_from_matrix(m[:3, :3])]
+
+
+def pose_from_vector(vector, what: str) -> np.ndarray:
+    """The 4x4 pose of [x, y, z, qw, qx, qy, qz]; ValueError naming ``what`` if it is not one."""
+    v = [float(x) for x in vector]
+    if len(v) != 7 or not all(np.isfinite(v)) or abs(np.linalg.norm(v[3:]) - 1.0) > 1e-3:
+        raise ValueError(f"{what} must be [x, y, z, qw, qx, qy, qz] with a unit quaternion, got {v}")
+    m = np.eye(4)
+    m[:3, :3], m[:3, 3] = matrix_from_quaternion(np.array(v[3:]) / np.linalg.norm(v[3:])), v[:3]
+    return m
+
+
 def wrench_from_msg(msg: WrenchStamped) -> np.ndarray:
     f, t = msg.wrench.force, msg.wrench.torque
     return np.array([f.x, f.y, f.z, t.x, t.y, t.z])

@@ -36,9 +36,8 @@ from std_srvs.srv import Trigger
 from ..core.params import NAMES, SPECS, ParameterError, PrimitiveParams
 from ..core.pose_error import EstimateError, Perturbation, check_estimate
 from ..core.primitives import InsertionPolicy, PolicyConfig
-from ..core.retraction import Retraction, start_pose
+from ..core.retraction import Retraction, pose_distance, start_pose
 from ..core.tasks import START_OFFSET
-from ..core.transforms import matrix_from_quaternion, quaternion_from_matrix
 from ..resources import config_path
 from ..sim.scene import sensor_mounting
 from . import messages, node_main
@@ -68,8 +67,7 @@ class PrimitivePolicyNode(SkillNode):
                 floating_point_range=[FloatingPointRange(from_value=s.low, to_value=s.high, step=0.0)]))
         self.config = PolicyConfig(time_limit=float(self.get_parameter("time_limit").value))
         nominal = self.task().nominal_hole_pose.matrix()
-        self.declare_parameter("hole_estimate", [float(v) for v in nominal[:3, 3]] +
-                               [float(v) for v in quaternion_from_matrix(nominal[:3, :3])])
+        self.declare_parameter("hole_estimate", messages.pose_vector(nominal))
         self.declare_parameter("max_estimate_translation", Perturbation.max_translation)
         self.declare_parameter("max_estimate_rotation", Perturbation.max_rotation)
         self.pub_estimate = self.create_publisher(PoseStamped, "~/hole_estimate",
@@ -101,11 +99,7 @@ class PrimitivePolicyNode(SkillNode):
                                    float(self.get_parameter("max_estimate_rotation").value))
 
     def _estimate_from(self, vector, max_translation: float, max_rotation: float) -> np.ndarray:
-        v = [float(x) for x in vector]
-        if len(v) != 7 or not all(math.isfinite(x) for x in v) or abs(np.linalg.norm(v[3:]) - 1.0) > 1e-3:
-            raise EstimateError(f"hole_estimate must be [x, y, z, qw, qx, qy, qz] with a unit quaternion, got {v}")
-        est = np.eye(4)
-        est[:3, :3], est[:3, 3] = matrix_from_quaternion(np.array(v[3:]) / np.linalg.norm(v[3:])), v[:3]
+        est = messages.pose_from_vector(vector, "hole_estimate")
         bounds = Perturbation(max_translation, max_rotation)
         check_estimate(self.task().nominal_hole_pose.matrix(), est, bounds)
         return est
@@ -124,7 +118,7 @@ class PrimitivePolicyNode(SkillNode):
         first = getattr(self, "first_pose", None)
         if first is None or self.t_start is None:
             return {}
-        dist, angle = Retraction(self.estimate, self.start()).start_error(*first)
+        dist, angle = pose_distance(*first, self.start())
         return {"start_error_mm": round(dist * 1e3, 3), "start_error_deg": round(math.degrees(angle), 3)}
 
     async def on_retract(self, request, response):

@@ -18,6 +18,7 @@ from ..core.tasks import Pose, Task, TaskLibrary
 from . import compiled_cycle
 from .ft_sensor import ForceTorqueSensor
 from ..core.pose_error import Perturbation
+from ..core.retraction import start_pose
 from ..core.tasks import START_OFFSET
 from .scene import SceneInfo, build_scene, robot_description
 
@@ -159,7 +160,7 @@ class Simulator:
         """Joint angles of the start pose (nominal hole frame * start offset), by inverse kinematics."""
         if task not in self._start_q:
             w = self.world_for(task)
-            target = w.task.nominal_hole_pose.matrix() @ self.start_offset.matrix()
+            target = start_pose(w.task.nominal_hole_pose.matrix(), self.start_offset)
             self._start_q[task] = solve_ik(w.model, w.tip_site, target)
         return self._start_q[task].copy()
 
