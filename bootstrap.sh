@@ -9,7 +9,7 @@ PY=${PYTHON:-python3}
 "$PY" -c 'import sys; sys.exit(sys.version_info < (3, 10))' || { echo "bootstrap: need Python >= 3.10 ($PY)"; exit 1; }
 [ -x .venv/bin/python ] || "$PY" -m venv .venv
 # pinned versions that work together (constraints.txt); ROS 2 Jazzy rclpy + Fast DDS from PyPI
-.venv/bin/python -m pip install --quiet --disable-pip-version-check -c constraints.txt ".[ros,test]"
+.venv/bin/python -m pip install --quiet --disable-pip-version-check -c constraints.txt ".[ros,test,ray]"
 # the compiled impedance law also next to the sources, for what runs from the checkout (the tests,
 # the nodes they start); optional like in the install: without a C compiler the numpy law serves
 .venv/bin/python setup.py --quiet build_ext --inplace >/dev/null 2>&1 \

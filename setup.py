@@ -67,6 +67,8 @@ setup(
         # come from there instead (colcon build, see README)
         "ros": ["ros-jazzy-rclpy[fastrtps]", "ros-jazzy-common-interfaces", "ros-jazzy-std-srvs"],
         "test": ["pytest>=8", "rosbags>=0.10"],
+        # --engine ray: the experiment's jobs and the in-process trials as Ray tasks on a cluster
+        "ray": ["ray==2.60.0"],
     },
     # the impedance law's 1 kHz arithmetic (primlafd_ros.compiled_law) and the simulated cell's
     # 1 kHz MuJoCo calls (primlafd_ros.sim.compiled_cycle) in C; optional: without a C compiler

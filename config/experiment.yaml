@@ -4,7 +4,7 @@
 tasks: all            # or a list of task names (config/tasks.yaml)
 presets: [paper, default]
 methods: [time, lfd, nosim, full]
-seeds: [0]            # run seeds (0-99); several give a mean and spread per cell
+seeds: [0, 1, 2]      # run seeds (0-99); several give a mean, a spread and an interval per cell
 iterations: 40
 trials_per_iteration: 2
 evaluation_trials: 20

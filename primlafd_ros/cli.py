@@ -127,7 +127,25 @@ def parse_seeds(text: str) -> list[int]:
     return out
 
 
+def _engine_arguments(s, default="local") -> None:
+    """Where the in-process work runs (primlafd_ros.engine)."""
+    s.add_argument("--engine", choices=("local", "ray"), default=default,
+                   help="local: processes on this machine; ray: Ray tasks (a Ray of its own on 127.0.0.1, "
+                        "or the cluster at --address)" + ("" if default else " (default: the config's engine)"))
+    s.add_argument("--address", default=None, metavar="HOST:PORT",
+                   help="with --engine ray: the head node of a running Ray cluster")
+
+
+def _open_engine(args):
+    """The engine ``--engine`` names, or None: today's local path (in this process with one worker)."""
+    if args.engine == "local" and not args.address:
+        return None
+    from .engine import open_engine
+    return open_engine(args.engine, args.address, args.workers or 0)
+
+
 def cmd_evaluate(args) -> int:
+    import contextlib
     import os
     from .episode import evaluate
     lib = TaskLibrary.load(args.tasks_file)
@@ -136,19 +154,24 @@ def cmd_evaluate(args) -> int:
         lib[n]
     seeds = parse_seeds(args.seeds)
     workers = args.workers or os.cpu_count() or 1
-    for n in names:
-        params = load_params(args.params, n)
-        rows = evaluate(n, params, seeds, workers, args.tasks_file)
-        ok = [r for r in rows if r["success"]]
-        out = {"task": n, "params": args.params, "seeds": args.seeds, "successes": len(ok), "trials": len(rows),
-               "success_rate": len(ok) / len(rows),
-               "mean_duration_s": round(sum(r["duration_s"] for r in ok) / len(ok), 2) if ok else None,
-               "failures": {str(r["seed"]): r["termination"] for r in rows if not r["success"]},
-               "rtf_median": round(sorted(r["sim_s"] / r["wall_s"] for r in rows)[len(rows) // 2], 1)}
-        print(json.dumps(out) if args.json else
-              f"{n:14s} {out['successes']:3d}/{out['trials']}  mean time {out['mean_duration_s']} s  "
-              f"failures {out['failures'] or '-'}")
+    params = {n: load_params(args.params, n) for n in names}     # a bad file: an error before any work
+    engine = _open_engine(args)
+    with engine or contextlib.nullcontext():
+        for n in names:
+            _print_evaluation(args, n, evaluate(n, params[n], seeds, workers, args.tasks_file, engine))
     return 0
+
+
+def _print_evaluation(args, n: str, rows: list) -> None:
+    ok = [r for r in rows if r["success"]]
+    out = {"task": n, "params": args.params, "seeds": args.seeds, "successes": len(ok), "trials": len(rows),
+           "success_rate": len(ok) / len(rows),
+           "mean_duration_s": round(sum(r["duration_s"] for r in ok) / len(ok), 2) if ok else None,
+           "failures": {str(r["seed"]): r["termination"] for r in rows if not r["success"]},
+           "rtf_median": round(sorted(r["sim_s"] / r["wall_s"] for r in rows)[len(rows) // 2], 1)}
+    print(json.dumps(out) if args.json else
+          f"{n:14s} {out['successes']:3d}/{out['trials']}  mean time {out['mean_duration_s']} s  "
+          f"failures {out['failures'] or '-'}")
 
 
 def cmd_demos_record(args) -> int:
@@ -271,16 +294,21 @@ def _train(args, cfg, space, extra: dict | None = None) -> int:
     cell = getattr(args, "cell", "sim")
     if cell != "sim" and not args.ros:
         raise SystemExit("--cell real trains over the node graph, as a real cell does: add --ros")
+    if args.ros and (args.engine != "local" or args.address):
+        raise SystemExit("--engine is for in-process trials; over the node graph the trials run on the graph")
     if args.ros:
         from .ros.training_client import train_over_graph
         summary = train_over_graph(cfg, args.out, args.space or "", model=args.model, demos=args.demos,
                                    tasks_file=args.tasks_file or "", progress=progress,
                                    in_loop_controller=args.in_loop_controller, cell=cell)
     else:
+        import contextlib
         from .training import train_in_process
-        summary = train_in_process(cfg, args.out, space, model=args.model, demos=args.demos,
-                                   workers=args.workers or os.cpu_count() or 1, tasks_file=args.tasks_file,
-                                   progress=progress)
+        engine = _open_engine(args)
+        with engine or contextlib.nullcontext():
+            summary = train_in_process(cfg, args.out, space, model=args.model, demos=args.demos,
+                                       workers=args.workers or os.cpu_count() or 1, tasks_file=args.tasks_file,
+                                       progress=progress, engine=engine)
     plots = []
     if summary["iteration"]:
         from .plots import plot_run
@@ -444,7 +472,8 @@ def cmd_adapt(args) -> int:
 
 def cmd_experiment(args) -> int:
     from .experiment import ExperimentConfig, run_experiment
-    cfg = ExperimentConfig.load(args.config, workers=args.workers, tasks_file=args.tasks_file)
+    cfg = ExperimentConfig.load(args.config, workers=args.workers, tasks_file=args.tasks_file,
+                                engine=args.engine, address=args.address)
     log = (lambda *_: None) if args.json else (lambda line: print(line, flush=True))
     summary = run_experiment(cfg, args.out, log=log)
     if args.json:
@@ -527,6 +556,7 @@ def _run_arguments(s) -> None:
                         "trial (with --ros; README 'A real cell')")
     _in_loop_argument(s)
     s.add_argument("--workers", type=int, default=0, help="in-process trial processes (default: one per core)")
+    _engine_arguments(s)
     s.add_argument("--quiet", action="store_true", help="no progress bar")
     s.add_argument("--json", action="store_true")
 
@@ -555,6 +585,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--params", default="expert", help="expert | mid | a parameter YAML file")
     s.add_argument("--seeds", default="0-19")
     s.add_argument("--workers", type=int, default=0, help="processes (default: one per core)")
+    _engine_arguments(s)
     s.add_argument("--json", action="store_true")
     s.set_defaults(func=cmd_evaluate)
 
@@ -631,6 +662,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="experiment YAML (default: config/experiment.yaml; config/experiment_quick.yaml is minutes)")
     s.add_argument("--out", required=True, help="output directory (rerun the same command to resume)")
     s.add_argument("--workers", type=int, default=None, help="parallel processes (default: the config's; 0 = one per core)")
+    _engine_arguments(s, default=None)
     s.add_argument("--json", action="store_true")
     s.set_defaults(func=cmd_experiment)
 

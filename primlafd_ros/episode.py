@@ -182,25 +182,28 @@ def worker_runner(tasks_file=None, time_limit: float | None = None) -> EpisodeRu
     return _RUNNERS[key]
 
 
-def evaluate(task: str, params: PrimitiveParams, seeds, workers: int = 1, tasks_file=None) -> list[dict]:
-    """Run one episode per seed (in ``workers`` processes); the results in seed order."""
-    return evaluate_sets(task, [params], seeds, workers, tasks_file)[0]
+def evaluate(task: str, params: PrimitiveParams, seeds, workers: int = 1, tasks_file=None, engine=None) -> list[dict]:
+    """Run one episode per seed (in ``workers`` processes, or on ``engine``); the results in seed order."""
+    return evaluate_sets(task, [params], seeds, workers, tasks_file, engine)[0]
 
 
-def evaluate_sets(task: str, param_sets, seeds, workers: int = 1, tasks_file=None) -> list[list[dict]]:
+def evaluate_sets(task: str, param_sets, seeds, workers: int = 1, tasks_file=None, engine=None) -> list[list[dict]]:
     """:func:`evaluate` for several parameter sets on the same seeds, in one pool of workers
     (one list of per-seed results per set, in the order given)."""
     seeds = [int(s) for s in seeds]
-    rows = evaluate_jobs([(task, p, s) for p in param_sets for s in seeds], workers, tasks_file)
+    rows = evaluate_jobs([(task, p, s) for p in param_sets for s in seeds], workers, tasks_file, engine)
     n = len(seeds)
     return [rows[i * n:(i + 1) * n] for i in range(len(param_sets))]
 
 
-def evaluate_jobs(jobs, workers: int = 1, tasks_file=None) -> list[dict]:
-    """One episode per ``(task, params, seed)``, in ``workers`` spawned processes; results in order."""
+def evaluate_jobs(jobs, workers: int = 1, tasks_file=None, engine=None) -> list[dict]:
+    """One episode per ``(task, params, seed)``, in ``workers`` spawned processes (or on the
+    :mod:`~primlafd_ros.engine` given); results in order."""
     jobs = [(task, p.vector(), int(seed), tasks_file) for task, p, seed in jobs]
+    if engine is not None:
+        return engine.map(_evaluate_one, jobs)
     if workers <= 1:
         return [_evaluate_one(j) for j in jobs]
-    import multiprocessing as mp
-    with mp.get_context("spawn").Pool(workers) as pool:
-        return pool.map(_evaluate_one, jobs, chunksize=1)
+    from .engine import LocalEngine
+    with LocalEngine(workers) as local:
+        return local.map(_evaluate_one, jobs)

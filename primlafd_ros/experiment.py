@@ -14,9 +14,12 @@
    own ``history.json``.
 
 Every job is one ``train_in_process`` run (the objects the ROS nodes wrap) in its own directory
-``OUT/runs/<preset>/seed<s>/<method>/<task>``; jobs run in parallel processes (one per core) as
-soon as what they need is there. A job is finished when its ``result.json`` exists, so a rerun
-after an interruption redoes nothing finished (and an interrupted run resumes from its history).
+``OUT/runs/<preset>/seed<s>/<method>/<task>``; jobs run on an engine (:mod:`primlafd_ros.engine`:
+local processes, one per core, or Ray tasks on a cluster) as soon as what they need is there. A
+job is finished when its ``result.json`` exists, so a rerun after an interruption redoes nothing
+finished (and an interrupted run, or a Ray task retried after its worker died, resumes from its
+history). With several run seeds, REPORT.md judges each claim over tasks x seeds (paired sign
+test, bootstrap intervals: :mod:`primlafd_ros.core.significance`).
 """
 from __future__ import annotations
 
@@ -33,6 +36,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .core.significance import t_interval
 from .core.yamlio import read_yaml
 
 LEARNING = ("time", "lfd")
@@ -57,8 +61,10 @@ class ExperimentConfig:
     evaluation_trials: int = 20
     demonstrations: int = 10
     L: int = 3
-    workers: int = 0                        # 0: one process per core
+    workers: int = 0                        # 0: one process per core (local), every CPU (ray)
     tasks_file: str | None = None
+    engine: str = "local"                   # local | ray (primlafd_ros.engine)
+    address: str | None = None              # ray: HOST:PORT of a running cluster; none: Ray on this machine
 
     @classmethod
     def load(cls, path: str | Path, **overrides) -> "ExperimentConfig":
@@ -112,6 +118,11 @@ class ExperimentConfig:
                 raise ExperimentError(f"{name} must be a positive integer, got {v!r}")
         if isinstance(self.workers, bool) or not isinstance(self.workers, int) or self.workers < 0:
             raise ExperimentError(f"workers must be an integer >= 0 (0: one per core), got {self.workers!r}")
+        from .engine import ENGINES
+        if self.engine not in ENGINES:
+            raise ExperimentError(f"unknown engine {self.engine!r}; use {' or '.join(ENGINES)}")
+        if self.address is not None and self.engine != "ray":
+            raise ExperimentError(f"address {self.address!r} is for engine: ray")
         for s in self.seeds:
             for p in self.presets:           # every field a run will get is checked before any work
                 TrainingConfig.preset(p, task=tasks[0], seed=s, iterations=self.iterations,
@@ -124,6 +135,14 @@ class ExperimentConfig:
     def as_dict(self) -> dict:
         d = asdict(self)
         return {k: list(v) if isinstance(v, tuple) else v for k, v in d.items()}
+
+    def identity(self) -> dict:
+        """What a resumed experiment must share with the one it continues: not where it runs."""
+        return {k: v for k, v in self.as_dict().items() if k not in RUN_WHERE}
+
+
+#: how and where the jobs run: a rerun may change these (same results, same files)
+RUN_WHERE = ("workers", "engine", "address")
 
 
 @dataclass(frozen=True)
@@ -146,12 +165,11 @@ def plan(cfg: ExperimentConfig) -> list[Job]:
     """Every job of the experiment, each after the jobs it needs."""
     jobs = [Job("demos", t) for t in cfg.tasks]
     needs_demos = {t: (f"demos/{t}",) for t in cfg.tasks}
-    for preset in cfg.presets:
-        for seed in cfg.seeds:
+    for seed in cfg.seeds:            # seed by seed: an interrupted experiment holds whole seeds first
+        for preset in cfg.presets:
             for m in (m for m in ("lfd", "time") if m in cfg.methods):
                 jobs += [Job("learn", t, preset, m, seed, needs_demos[t]) for t in cfg.tasks]
-    for preset in cfg.presets:
-        for seed in cfg.seeds:
+        for preset in cfg.presets:
             for m in (m for m in TRANSFER if m in cfg.methods):
                 for t in cfg.tasks:
                     lib = tuple(Job("learn", o, preset, "lfd", seed).key for o in cfg.tasks if o != t)
@@ -164,6 +182,7 @@ def run_job(job: Job, cfg: ExperimentConfig, out: str) -> dict:
     out_dir = Path(out)
     job_dir = out_dir / job.key
     t0 = time.perf_counter()
+    _note_attempt(job_dir)
     from .core.bo import TrainingConfig
     from .core.tasks import TaskLibrary
     from .training import train_in_process
@@ -201,6 +220,22 @@ def run_job(job: Job, cfg: ExperimentConfig, out: str) -> dict:
     return result
 
 
+def _note_attempt(job_dir: Path) -> None:
+    """``worker.json``: which process on which host runs the job, and how many times it was started
+    (a retry after a lost worker counts up; the run resumes from its history)."""
+    import socket
+    job_dir.mkdir(parents=True, exist_ok=True)
+    p = job_dir / "worker.json"
+    try:
+        attempt = int(json.loads(p.read_text()).get("attempt", 0)) + 1
+    except (OSError, ValueError, AttributeError):
+        attempt = 1
+    tmp = job_dir / "worker.json.tmp"
+    tmp.write_text(json.dumps({"pid": os.getpid(), "host": socket.gethostname(), "attempt": attempt,
+                               "started": time.strftime("%Y-%m-%d %H:%M:%S")}))
+    tmp.replace(p)
+
+
 def _run_job_safely(job: Job, cfg: ExperimentConfig, out: str) -> dict:
     try:
         return run_job(job, cfg, out)
@@ -212,37 +247,45 @@ def is_done(out: Path, job: Job) -> bool:
     return (out / job.key / RESULT_FILE).is_file()
 
 
-def run_experiment(cfg: ExperimentConfig, out: str | Path, log=print) -> dict:
-    """Run (or resume) the whole experiment; then write every output. Returns a summary."""
+def run_experiment(cfg: ExperimentConfig, out: str | Path, log=print, engine=None) -> dict:
+    """Run (or resume) the whole experiment on ``engine`` (default: the one ``cfg`` names); then
+    write every output. Returns a summary."""
     out = Path(out).expanduser().resolve()
-    out.mkdir(parents=True, exist_ok=True)
     cfg_file = out / "experiment.json"
     if cfg_file.exists():
         old = json.loads(cfg_file.read_text())
-        same = {k: v for k, v in old.items() if k != "workers"} == {k: v for k, v in cfg.as_dict().items() if k != "workers"}
-        if not same:
-            diff = {k: (old.get(k), v) for k, v in cfg.as_dict().items() if old.get(k) != v and k != "workers"}
+        old = {k: v for k, v in old.items() if k not in RUN_WHERE}
+        if old != cfg.identity():
+            diff = {k: (old.get(k), v) for k, v in cfg.identity().items() if old.get(k) != v}
             raise ExperimentError(f"{out} holds an experiment with another configuration {diff}; "
                                   "use a new --out directory")
-    else:
-        cfg_file.write_text(json.dumps(cfg.as_dict(), indent=1))
     jobs = plan(cfg)
     done = {j.key for j in jobs if is_done(out, j)}
     todo = [j for j in jobs if j.key not in done]
-    workers = cfg.workers or os.cpu_count() or 1
-    log(f"experiment: {len(jobs)} jobs, {len(done)} already finished, {len(todo)} to run on {workers} process(es); "
-        f"output {out}")
+    own = None
+    if engine is None and todo:          # an engine that cannot start: one error, nothing written
+        from .engine import open_engine
+        engine = own = open_engine(cfg.engine, cfg.address, cfg.workers)
+    out.mkdir(parents=True, exist_ok=True)
+    if not cfg_file.exists():
+        cfg_file.write_text(json.dumps(cfg.identity(), indent=1))
+    where = engine.describe() if engine is not None else "-"
+    log(f"experiment: {len(jobs)} jobs, {len(done)} already finished, {len(todo)} to run on {where}; output {out}")
     t0 = time.perf_counter()
     failed: dict[str, str] = {}
     timing = _load_timing(out)
     finished_before = len(done)
     try:
         if todo:
-            _schedule(todo, done, failed, cfg, out, workers, log, t0)
+            _schedule(engine, todo, done, failed, cfg, out, log, t0)
     finally:                 # the wall time of an interrupted session counts too
         wall = time.perf_counter() - t0
+        if own is not None:
+            own.close()
         timing["sessions"].append({"jobs_run": len(done) - finished_before, "wall_s": round(wall, 1),
-                                   "workers": workers, "date": time.strftime("%Y-%m-%d %H:%M:%S")})
+                                   "workers": engine.slots if engine else cfg.workers or os.cpu_count() or 1,
+                                   "engine": engine.name if engine else cfg.engine,
+                                   "date": time.strftime("%Y-%m-%d %H:%M:%S")})
         (out / "timing.json").write_text(json.dumps(timing, indent=1))
     outputs = write_outputs(cfg, out) if not failed else []
     if failed:
@@ -258,36 +301,30 @@ def _load_timing(out: Path) -> dict:
     return json.loads(p.read_text()) if p.exists() else {"sessions": []}
 
 
-def _schedule(todo, done, failed, cfg, out, workers, log, t0) -> None:
-    import multiprocessing as mp
-    from concurrent.futures import ProcessPoolExecutor
+def _schedule(engine, todo, done, failed, cfg, out, log, t0) -> None:
     pending = list(todo)
     running = {}
-    pool = ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn"))
     try:
-        _drive(pool, pending, running, done, failed, cfg, out, workers, log, t0)
+        _drive(engine, pending, running, done, failed, cfg, out, log, t0)
     except BaseException:
         # Ctrl-C or a crash here: stop the workers now (their runs resume from their histories)
-        for proc in list(getattr(pool, "_processes", {}).values()):
-            proc.terminate()
-        pool.shutdown(wait=False, cancel_futures=True)
+        engine.close(cancel=True)
         log(f"experiment: stopped with {len(running)} job(s) running; rerun the same command to resume")
         raise
-    pool.shutdown()
 
 
-def _drive(pool, pending, running, done, failed, cfg, out, workers, log, t0) -> None:
+def _drive(engine, pending, running, done, failed, cfg, out, log, t0) -> None:
     from concurrent.futures import FIRST_COMPLETED, wait
     n_total, n_done = len(pending), 0
     while pending or running:
         for j in list(pending):
-            if len(running) >= workers:
+            if len(running) >= engine.slots:
                 break
             if any(d in failed for d in j.deps):
                 failed[j.key] = "needs " + ", ".join(d for d in j.deps if d in failed)
                 pending.remove(j)
             elif all(d in done for d in j.deps):
-                running[pool.submit(_run_job_safely, j, cfg, str(out))] = j
+                running[engine.submit(_run_job_safely, j, cfg, str(out))] = j
                 pending.remove(j)
         if not running:
             for j in pending:
@@ -296,7 +333,11 @@ def _drive(pool, pending, running, done, failed, cfg, out, workers, log, t0) -> 
         finished, _ = wait(running, return_when=FIRST_COMPLETED)
         for f in finished:
             j = running.pop(f)
-            r = f.result()
+            try:
+                r = f.result()
+            except Exception as exc:           # the worker was lost more often than the engine retries
+                r = {"job": j.key, "error": f"{type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''}",
+                     "traceback": traceback.format_exc()}
             n_done += 1
             el = time.perf_counter() - t0
             if "error" in r:
@@ -415,20 +456,40 @@ def _fmt_rate(c: Cell) -> str:
     return f"{100 * m:.0f} %" + (f" ± {100 * s:.0f}" if len(c.rates) > 1 else "")
 
 
+def _firsts_counted(c: Cell) -> list:
+    return [f if f is not None else c.limit + 1 for f in c.firsts]
+
+
+def _r(x, nd):
+    return "" if x is None else round(x, nd)
+
+
+def _fmt_interval(c: Cell) -> str:
+    flo, fhi = t_interval(_firsts_counted(c))
+    rlo, rhi = t_interval(c.rates)
+    f = "-" if flo is None else f"{max(1.0, flo):.0f}-{min(c.limit + 1.0, fhi):.0f}"
+    r = "-" if rlo is None else f"{100 * max(0.0, rlo):.0f}-{100 * min(1.0, rhi):.0f} %"
+    return f"{f} / {r}"
+
+
 def write_table(cfg: ExperimentConfig, cs: dict, out: Path) -> tuple[str, str]:
     with open(out / "table.csv", "w", newline="") as f:
         w = csv.writer(f)
         w.writerow(["preset", "method", "task", "seeds", "first_success_per_seed", "first_success_mean",
                     "first_success_std", "runs_without_success", "success_rate_per_seed", "success_rate_mean",
-                    "success_rate_std"])
+                    "success_rate_std", "first_success_ci95_low", "first_success_ci95_high",
+                    "success_rate_ci95_low", "success_rate_ci95_high"])
         for (p, m, t), c in cs.items():
             fm, fs = _mean_std(c.firsts)
             rm, rsd = _mean_std(c.rates)
+            flo, fhi = t_interval(_firsts_counted(c))
+            rlo, rhi = t_interval(c.rates)
             w.writerow([p, LABELS[m], t, " ".join(map(str, cfg.seeds)),
                         " ".join("*" if x is None else str(x) for x in c.firsts),
-                        "" if fm is None else round(fm, 2), "" if fs is None else round(fs, 2), c.never,
+                        _r(fm, 2), _r(fs, 2), c.never,
                         " ".join("" if x is None else f"{x:.2f}" for x in c.rates),
-                        "" if rm is None else round(rm, 4), "" if rsd is None else round(rsd, 4)])
+                        _r(rm, 4), _r(rsd, 4), _r(flo, 2), _r(fhi, 2),
+                        _r(None if rlo is None else max(0.0, rlo), 4), _r(None if rhi is None else min(1.0, rhi), 4)])
     lines = [f"# Prim-LAfD experiment: {len(cfg.tasks)} tasks, {cfg.iterations} iterations x "
              f"{cfg.trials_per_iteration} trials, skill evaluated on {cfg.evaluation_trials} fresh poses, "
              f"run seed(s) {', '.join(map(str, cfg.seeds))}", "",
@@ -447,6 +508,14 @@ def write_table(cfg: ExperimentConfig, cs: dict, out: Path) -> tuple[str, str]:
             rates = [r for c in cc for r in c.rates if r is not None]
             med.append(f"{statistics.median(firsts):.0f} / {100 * statistics.median(rates):.0f} %" if rates else "-")
         lines += ["| **median** | " + " | ".join(med) + " |", ""]
+        if len(cfg.seeds) > 1:
+            lines += [f"95 % interval over the {len(cfg.seeds)} seeds (Student t, {len(cfg.seeds) - 1} degrees of "
+                      "freedom; success clipped to 0-100 %): iterations to the first success (none counted as "
+                      f"{cfg.iterations + 1}) / success rate", "",
+                      "| task | " + " | ".join(LABELS[m] for m in cfg.methods) + " |", "|---|" + "---:|" * len(cfg.methods)]
+            for t in cfg.tasks:
+                lines.append(f"| {t} | " + " | ".join(_fmt_interval(cs[(p, m, t)]) for m in cfg.methods) + " |")
+            lines.append("")
     lines.append(f"(median over tasks and seeds; a run with no success counts as {cfg.iterations + 1} iterations)")
     md = "\n".join(lines) + "\n"
     (out / "table.md").write_text(md)
@@ -563,61 +632,110 @@ def write_traces(cfg: ExperimentConfig, out: Path) -> list[str]:
 
 # ---------------------------------------------------------------------------------------------- report
 COMPARABLE = 0.10       # "comparable success": within 10 percentage points
+HOLDS, NOT_SHOWN, FAILS = "HOLDS", "NOT SHOWN", "DOES NOT HOLD"
+
+
+def paired(cfg: ExperimentConfig, cs: dict, preset: str, a: str, b: str) -> dict:
+    """Method ``a`` against ``b`` on every (task, seed) pair of one preset: for each metric the
+    per-pair differences (positive: ``a`` better), the sign test, the mean difference and its
+    bootstrap 95 % interval. Iterations to the first success: a run with none counts as
+    iterations + 1; success rate: of the learned skill's evaluation trials."""
+    from .core.significance import bootstrap_interval, sign_test
+    firsts, rates = [], []
+    for t in cfg.tasks:
+        ca, cb = cs[(preset, a, t)], cs[(preset, b, t)]
+        never = cfg.iterations + 1
+        for fa, fb in zip(ca.firsts, cb.firsts):
+            firsts.append((fb if fb is not None else never) - (fa if fa is not None else never))
+        for ra, rb in zip(ca.rates, cb.rates):
+            if ra is not None and rb is not None:
+                rates.append(ra - rb)
+    out = {}
+    for name, d in (("first_success", firsts), ("success_rate", rates)):
+        if d:
+            out[name] = {"diffs": d, "test": sign_test(d), "mean": float(np.mean(d)),
+                         "interval": bootstrap_interval(d)}
+    return out
+
+
+def _metric_text(name: str, m: dict) -> str:
+    unit, scale = ("iterations fewer", 1) if name == "first_success" else ("points of success", 100)
+    lo, hi = m["interval"]
+    return (f"{'first success' if name == 'first_success' else 'success rate'}: {m['test'].describe()}; "
+            f"mean {scale * m['mean']:+.1f} {unit} (95 % bootstrap {scale * lo:+.1f} .. {scale * hi:+.1f})")
+
+
+def _beats(cfg, cs, preset, a, b, metrics, claim, need_all: bool) -> dict:
+    """``a`` beats ``b``: HOLDS when the sign test (p < 0.05) favours ``a`` on every metric
+    (``need_all``) or on at least one; DOES NOT HOLD when one favours ``b``; else NOT SHOWN."""
+    pr = paired(cfg, cs, preset, a, b)
+    v = {m: pr[m]["test"].verdict() for m in metrics if m in pr}
+    if any(x == "worse" for x in v.values()):
+        holds = FAILS
+    elif v and (all(x == "better" for x in v.values()) if need_all else any(x == "better" for x in v.values())):
+        holds = HOLDS
+    else:
+        holds = NOT_SHOWN
+    rule = (f"paired sign test over tasks x seeds ({len(cfg.tasks)} x {len(cfg.seeds)} pairs), p < 0.05: "
+            f"{LABELS[a]} significantly better in {'both metrics' if need_all else 'at least one metric'} "
+            f"and significantly worse in none; significantly worse in one: does not hold; else not shown")
+    return {"claim": claim, "rule": rule, "verdict": holds, "holds": holds == HOLDS,
+            "evidence": "; ".join(_metric_text(m, pr[m]) for m in metrics if m in pr)}
 
 
 def claims(cfg: ExperimentConfig, cs: dict, preset: str) -> list[dict]:
-    """The paper's claims (§4), each judged on this run's table for one preset."""
+    """The paper's claims (§4), each judged over tasks x run seeds of one preset by a stated rule."""
+    from .core.significance import bootstrap_interval
     T = list(cfg.tasks)
     c = lambda m, t: cs[(preset, m, t)]  # noqa: E731
     res = []
     has = set(cfg.methods)
-    n = len(T)
+    n, runs = len(T), len(T) * len(cfg.seeds)
     if {"time", "lfd"} <= has:
-        both = [t for t in T if c("lfd", t).first_for_ranking <= c("time", t).first_for_ranking
-                and (c("lfd", t).rate_mean or 0) >= (c("time", t).rate_mean or 0)
-                and (c("lfd", t).first_for_ranking, c("lfd", t).rate_mean) != (c("time", t).first_for_ranking, c("time", t).rate_mean)]
-        res.append({"claim": "LfD beats Time on almost all tasks in both metrics",
-                    "rule": "LfD needs no more iterations and reaches no lower success, not tied on both; "
-                            f"'almost all': at least {math.ceil(0.75 * n)} of {n}",
-                    "holds": len(both) >= math.ceil(0.75 * n),
-                    "evidence": f"{len(both)} of {n}: {', '.join(both) or 'none'}"})
+        res.append(_beats(cfg, cs, preset, "lfd", "time", ("first_success", "success_rate"),
+                          "LfD beats Time on almost all tasks in both metrics", need_all=True))
         never = [t for t in T if c("time", t).never == len(c("time", t).firsts)]
+        some = [t for t in T if 0 < c("time", t).never < len(c("time", t).firsts)]
         res.append({"claim": "Time finds no success within the iterations on some tasks (paper: parallelogram, RJ45)",
-                    "rule": "at least one task where no Time run succeeded during training",
-                    "holds": bool(never), "evidence": f"Time never succeeded on: {', '.join(never) or 'none'}"})
-        lfd_all = [t for t in T if c("lfd", t).never == 0]
+                    "rule": "at least one task on which no Time run of any seed succeeded during training",
+                    "verdict": HOLDS if never else FAILS, "holds": bool(never),
+                    "evidence": f"Time never succeeded on: {', '.join(never) or 'none'}"
+                                + (f"; on some seeds only: {', '.join(some)}" if some else "")})
+        failed = [(t, s) for t in T for s, f in zip(cfg.seeds, c("lfd", t).firsts) if f is None]
         res.append({"claim": "LfD reaches a successful trial on all tasks",
-                    "rule": "every LfD run has a first success",
-                    "holds": len(lfd_all) == n,
-                    "evidence": f"{len(lfd_all)} of {n}" + (f"; not on {', '.join(sorted(set(T) - set(lfd_all)))}"
-                                                            if len(lfd_all) < n else "")})
+                    "rule": "every LfD run (every task, every seed) has a successful training trial",
+                    "verdict": HOLDS if not failed else FAILS, "holds": not failed,
+                    "evidence": f"{runs - len(failed)} of {runs} runs"
+                                + (f"; none on {', '.join(f'{t} (seed {s})' for t, s in failed)}" if failed else "")})
     if {"full", "lfd"} <= has:
-        fewer = [t for t in T if c("full", t).first_for_ranking < c("lfd", t).first_for_ranking]
-        comp = [t for t in T if (c("full", t).rate_mean or 0) >= (c("lfd", t).rate_mean or 0) - COMPARABLE]
-        ok = [t for t in fewer if t in comp]
+        pr = paired(cfg, cs, preset, "full", "lfd")
+        fewer = pr["first_success"]["test"].verdict()
+        lo, hi = pr["success_rate"]["interval"] if "success_rate" in pr else (-math.inf, -math.inf)
+        holds = (FAILS if fewer == "worse" or hi < -COMPARABLE else
+                 HOLDS if fewer == "better" and lo > -COMPARABLE else NOT_SHOWN)
         res.append({"claim": "Full needs fewer iterations than LfD at comparable or better success",
-                    "rule": f"per task: fewer iterations and success no more than {100 * COMPARABLE:.0f} points "
-                            "below LfD; holds on a majority of tasks",
-                    "holds": len(ok) > n / 2,
-                    "evidence": f"{len(ok)} of {n} ({', '.join(ok) or 'none'}); fewer iterations on {len(fewer)}, "
-                                f"comparable success on {len(comp)}"})
-        firsts = [f if f is not None else math.inf for t in T for f in c("full", t).firsts]
-        found = [f for f in firsts if f != math.inf]
-        med = statistics.median(firsts)
+                    "rule": "iterations: paired sign test over tasks x seeds favours Full (p < 0.05); success: the "
+                            f"bootstrap 95 % interval of the mean difference Full - LfD lies above -{100 * COMPARABLE:.0f} "
+                            "points. Does not hold: LfD significantly fewer, or the interval lies below "
+                            f"-{100 * COMPARABLE:.0f}",
+                    "verdict": holds, "holds": holds == HOLDS,
+                    "evidence": "; ".join(_metric_text(m, pr[m]) for m in ("first_success", "success_rate") if m in pr)})
+        firsts = [f if f is not None else cfg.iterations + 1 for t in T for f in c("full", t).firsts]
+        med = float(np.median(firsts))
+        mlo, mhi = bootstrap_interval(firsts, np.median)
+        holds = HOLDS if mhi <= 10 else FAILS if mlo > 10 else NOT_SHOWN
+        found = [f for f in firsts if f <= cfg.iterations]
         res.append({"claim": "Full adapts in as few as 15 iterations on average (target here: median <= 10)",
-                    "rule": "median over tasks and seeds of Full's iterations to the first success <= 10 "
-                            "(a run with none counts as never)",
-                    "holds": med <= 10,
-                    "evidence": ("median: never" if med == math.inf else f"median {med:.1f}")
-                                + (f", mean {statistics.fmean(found):.1f} over the {len(found)} of {len(firsts)} "
-                                   "runs that succeeded" if found else ", no run succeeded")})
+                    "rule": "median over tasks x seeds of Full's iterations to the first success (none: "
+                            f"{cfg.iterations + 1}); holds when its bootstrap 95 % interval lies at or below 10, "
+                            "does not hold when it lies above",
+                    "verdict": holds, "holds": holds == HOLDS,
+                    "evidence": f"median {med:.1f} (95 % bootstrap {mlo:.1f} .. {mhi:.1f}) over {len(firsts)} runs"
+                                + (f", mean {statistics.fmean(found):.1f} over the {len(found)} that succeeded"
+                                   if found else ", no run succeeded")})
     if {"full", "nosim"} <= has:
-        beats = [t for t in T if c("full", t).first_for_ranking <= c("nosim", t).first_for_ranking
-                 and (c("full", t).rate_mean or 0) >= (c("nosim", t).rate_mean or 0)
-                 and (c("full", t).first_for_ranking, c("full", t).rate_mean) != (c("nosim", t).first_for_ranking, c("nosim", t).rate_mean)]
-        res.append({"claim": "Full beats NoSim on all tasks",
-                    "rule": "per task: Full no worse in both metrics and better in one",
-                    "holds": len(beats) == n, "evidence": f"{len(beats)} of {n}: {', '.join(beats) or 'none'}"})
+        res.append(_beats(cfg, cs, preset, "full", "nosim", ("first_success", "success_rate"),
+                          "Full beats NoSim on all tasks", need_all=False))
     return res
 
 
@@ -633,8 +751,8 @@ def _share(t: dict) -> str:
 def write_report(cfg: ExperimentConfig, cs: dict, rows: list[RunRow], out: Path) -> str:
     timing = _load_timing(out)
     wall = sum(s["wall_s"] for s in timing["sessions"])
-    sessions = ", ".join(f"{s['jobs_run']} jobs in {s['wall_s']:.0f} s on {s['workers']} processes"
-                         for s in timing["sessions"])
+    sessions = ", ".join(f"{s['jobs_run']} jobs in {s['wall_s']:.0f} s on {s['workers']} "
+                         f"{'Ray CPUs' if s.get('engine') == 'ray' else 'processes'}" for s in timing["sessions"])
     lines = ["# Prim-LAfD experiment: does each claim of the paper hold here?", "",
              f"Configuration: {json.dumps(cfg.as_dict())}", "",
              f"Wall time: {wall:.0f} s over {len(timing['sessions'])} session(s) "
@@ -646,8 +764,7 @@ def write_report(cfg: ExperimentConfig, cs: dict, rows: list[RunRow], out: Path)
     for p in cfg.presets:
         lines += [f"## preset `{p}`", ""]
         for r in claims(cfg, cs, p):
-            verdict = "HOLDS" if r["holds"] else "DOES NOT HOLD"
-            lines += [f"- **{r['claim']}** — {verdict} here. {r['evidence']}. (rule: {r['rule']})"]
+            lines += [f"- **{r['claim']}** — {r['verdict']} here. {r['evidence']}. (rule: {r['rule']})"]
         lines += ["", "How the trials ended (what a failing method gets wrong):", "",
                   "| method | training trials | the learned skills' evaluation trials |", "|---|---|---|"]
         for m in cfg.methods:

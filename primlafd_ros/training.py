@@ -120,40 +120,42 @@ def _run_trial(job) -> TrialOutcome:
 
 
 class InProcessTrials:
-    """``run_trials(jobs)`` for :class:`core.bo.Training`: episodes in ``workers`` processes."""
+    """``run_trials(jobs)`` for :class:`core.bo.Training`: episodes in this process (``workers`` = 1),
+    in ``workers`` local processes, or on the ``engine`` given (:mod:`primlafd_ros.engine`)."""
 
-    def __init__(self, task: str, run_dir: str | Path, time_limit: float, tasks_file=None, workers: int = 1):
+    def __init__(self, task: str, run_dir: str | Path, time_limit: float, tasks_file=None, workers: int = 1,
+                 engine=None):
         self.task, self.run_dir, self.time_limit = task, Path(run_dir), float(time_limit)
         self.tasks_file, self.workers = tasks_file, max(1, int(workers))
-        self._pool = None
+        self.engine, self._own = engine, None
 
     def __call__(self, jobs: Sequence[TrialJob]) -> list[TrialOutcome]:
         work = [(self.task, self.tasks_file, self.time_limit, j.params.vector(), j.seed, str(self.run_dir / j.bag))
                 for j in jobs]
-        if self.workers == 1 or len(work) == 1:
-            return [_run_trial(w) for w in work]
-        if self._pool is None:
-            import multiprocessing as mp
-            self._pool = mp.get_context("spawn").Pool(self.workers)
-        return self._pool.map(_run_trial, work, chunksize=1)
+        engine = self.engine
+        if engine is None:
+            if self.workers == 1 or len(work) == 1:
+                return [_run_trial(w) for w in work]
+            if self._own is None:
+                from .engine import LocalEngine
+                self._own = LocalEngine(self.workers)
+            engine = self._own
+        return engine.map(_run_trial, work)
 
-    def close(self) -> None:
-        if self._pool is not None:
-            self._pool.close()
-            self._pool.join()
-            self._pool = None
+    def close(self, cancel: bool = False) -> None:
+        if self._own is not None:                 # an engine given by the caller is the caller's to close
+            self._own.close(cancel)
+            self._own = None
 
     def __enter__(self):
         return self
 
-    def __exit__(self, *exc):
-        if exc[0] is not None and self._pool is not None:
-            self._pool.terminate()
-        self.close()
+    def __exit__(self, exc_type, *_):
+        self.close(cancel=exc_type is not None)
 
 
 def train_in_process(config: TrainingConfig, out_dir: str | Path, space=None, model=None, demos=None,
-                     workers: int = 1, tasks_file=None, progress=None) -> dict:
+                     workers: int = 1, tasks_file=None, progress=None, engine=None) -> dict:
     from .core.bo import Training, ensure_writable
     from .core.tasks import TaskLibrary
     task = TaskLibrary.load(tasks_file)[config.task]    # unknown task: a clear error before any work
@@ -161,7 +163,7 @@ def train_in_process(config: TrainingConfig, out_dir: str | Path, space=None, mo
     t = time.perf_counter()
     objective, provenance, initial = make_objective(config, out, model, demos, tasks_file=tasks_file)
     provenance["mode"] = "in-process"
-    with InProcessTrials(config.task, out, config.episode_time_limit, tasks_file, workers) as trials:
+    with InProcessTrials(config.task, out, config.episode_time_limit, tasks_file, workers, engine) as trials:
         summary = Training(config, objective, trials, out, space, progress, provenance=provenance,
                            initial_params=initial, hole=task.hole).run()
     summary["setup_s"] = round(time.perf_counter() - t - summary["wall_s"], 1)

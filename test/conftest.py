@@ -59,3 +59,13 @@ def ros_client():
         yield client
     finally:
         client.close()
+
+
+@pytest.fixture(scope="module")
+def ray_cluster():
+    """A Ray cluster on 127.0.0.1 started by the test: a head and a second node process (one CPU
+    each), their workers importing this checkout; stopped by PID at teardown, pass or fail."""
+    from primlafd_ros.engine import LoopbackRayCluster
+    cluster = LoopbackRayCluster(nodes=2, cpus_per_node=1, env={"PYTHONPATH": str(REPO)})
+    with cluster:
+        yield cluster

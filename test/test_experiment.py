@@ -126,6 +126,8 @@ def test_another_configuration_in_the_same_directory_is_refused(experiment, tmp_
     ({"L": 2}, "L = 2"),
     ({"iterations": 0}, "iterations"),
     ({"seeds": [100]}, "run seed"),
+    ({"engine": "spark"}, "unknown engine 'spark'"),
+    ({"address": "127.0.0.1:6379"}, "is for engine: ray"),
 ])
 def test_bad_configuration_is_a_clear_error(tmp_path, change, message, capsys):
     p = _write(tmp_path, {**TINY, **change})
@@ -204,3 +206,85 @@ def test_an_interrupted_experiment_stops_its_workers_and_resumes(tmp_path):
     assert summary["failed"] == {} and summary["ran"] < summary["jobs"]
     assert first.stat().st_mtime_ns == kept                      # a finished job is not redone
     assert (out / "REPORT.md").exists()
+
+
+# ---------------------------------------------------------------------------------------------- Ray
+def test_the_quick_experiment_on_a_ray_cluster_gives_the_pool_s_table(experiment, ray_cluster, tmp_path):
+    """The same jobs as Ray tasks on a head and a second node process: the same table, every job
+    in a process other than the driver's, on both nodes' workers."""
+    import dataclasses
+    import os
+    cfg, out, _, _ = experiment
+    on_ray = dataclasses.replace(cfg, engine="ray", address=ray_cluster.address, workers=0)
+    summary = run_experiment(on_ray, tmp_path / "ray", log=lambda *_: None)
+    assert summary["failed"] == {} and summary["ran"] == len(plan(cfg))
+    assert (tmp_path / "ray" / "table.md").read_text() == (out / "table.md").read_text()
+    assert (tmp_path / "ray" / "table.csv").read_text() == (out / "table.csv").read_text()
+    pids = {json.loads((tmp_path / "ray" / j.key / "result.json").read_text())["pid"] for j in plan(cfg)}
+    assert os.getpid() not in pids and len(pids) >= 2, pids          # two nodes: at least two workers
+    timing = json.loads((tmp_path / "ray" / "timing.json").read_text())
+    assert timing["sessions"][-1]["engine"] == "ray" and timing["sessions"][-1]["workers"] == 2
+
+
+def test_a_ray_worker_killed_mid_job_is_retried_and_resumes_with_each_trial_once(ray_cluster, tmp_path):
+    import dataclasses
+    import os
+    import signal
+    import threading
+    import time
+    from primlafd_ros.core.seeds import evaluation_seeds, training_seed
+    from primlafd_ros.engine import open_engine
+    small = {**TINY, "tasks": ["triangle"], "presets": ["default"], "methods": ["lfd"], "iterations": 4}
+    cfg = dataclasses.replace(ExperimentConfig.load(_write(tmp_path, small)), engine="ray",
+                              address=ray_cluster.address)
+    out = tmp_path / "out"
+    job = out / "runs/default/seed1/lfd/triangle"
+    result = {}
+    engine = open_engine("ray", ray_cluster.address)
+    runner = threading.Thread(target=lambda: result.update(run_experiment(cfg, out, log=lambda *_: None,
+                                                                          engine=engine)))
+    runner.start()
+    killed = None
+    try:
+        deadline = time.monotonic() + 240
+        while time.monotonic() < deadline and runner.is_alive():
+            try:
+                h = json.loads((job / "history.json").read_text())
+                worker = json.loads((job / "worker.json").read_text())
+            except (OSError, ValueError):
+                time.sleep(0.05)
+                continue
+            if 1 <= len(h["iterations"]) < cfg.iterations:     # mid-job: some iterations recorded
+                os.kill(worker["pid"], signal.SIGKILL)
+                killed = (worker["pid"], len(h["iterations"]))
+                break
+            time.sleep(0.05)
+    finally:
+        runner.join(timeout=300)
+        engine.close(cancel=runner.is_alive())
+    assert killed, "the job was never caught mid-run"
+    assert not runner.is_alive() and result["failed"] == {}, result
+    worker = json.loads((job / "worker.json").read_text())
+    assert worker["attempt"] == 2 and worker["pid"] != killed[0]      # retried in a new worker
+    h = json.loads((job / "history.json").read_text())
+    assert [it["iteration"] for it in h["iterations"]] == [1, 2, 3, 4]
+    seeds = [t["seed"] for it in h["iterations"] for t in it["trials"]]
+    assert seeds == [training_seed(1, i, t, 2) for i in range(1, 5) for t in range(2)]     # each once
+    assert h["status"] == "finished" and h["evaluation"]["trials"] == 2
+    assert json.loads((job / "evaluation.json").read_text())["seeds"] == evaluation_seeds(1, 2)
+    assert sorted(p.name for p in (job / "bags").glob("*.mcap")) == sorted(
+        [f"iter_{i:03d}_trial_{t}.mcap" for i in range(1, 5) for t in (1, 2)] + ["eval_01.mcap", "eval_02.mcap"])
+    assert (job / "result.json").exists()
+
+
+def test_ray_not_reachable_is_one_clear_line_and_nothing_starts(tmp_path, capsys):
+    from primlafd_ros.engine import free_port
+    address = f"127.0.0.1:{free_port()}"
+    p = _write(tmp_path, {**TINY, "engine": "ray", "address": address})
+    assert main(["experiment", "--config", str(p), "--out", str(tmp_path / "o")]) == 2
+    for command in (["train", "--task", "round", "--out", str(tmp_path / "t")],
+                    ["evaluate", "--task", "round", "--seeds", "0-1"]):
+        assert main(command + ["--engine", "ray", "--address", address]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 3 and all(f"no Ray cluster answers at {address}" in line for line in err), err
+    assert not (tmp_path / "o").exists() and not (tmp_path / "t").exists()

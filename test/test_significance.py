@@ -1,0 +1,58 @@
+"""The statistics behind REPORT.md: intervals, the paired sign test, the bootstrap, and the
+verdicts the experiment's claims get from them (on made-up tables whose answer is known)."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from primlafd_ros.core.significance import bootstrap_interval, sign_test, t_interval
+from primlafd_ros.experiment import FAILS, HOLDS, NOT_SHOWN, Cell, ExperimentConfig, claims
+
+
+def test_t_interval_is_the_textbook_one():
+    lo, hi = t_interval([0.8, 0.9, 0.85])
+    # mean 0.85, sd 0.05, t(0.975, 2) = 4.303
+    assert (lo, hi) == pytest.approx((0.85 - 4.303 * 0.05 / 3 ** 0.5, 0.85 + 4.303 * 0.05 / 3 ** 0.5), abs=1e-3)
+    assert t_interval([0.5]) == (None, None) and t_interval([0.5, None]) == (None, None)
+
+
+def test_sign_test_exact_p_and_ties():
+    t = sign_test([1, 1, 1, 1, 1, 1, 0, -1])
+    assert (t.better, t.worse, t.ties) == (6, 1, 1)
+    assert t.p == pytest.approx(2 * 8 / 128)           # P(X >= 6 | 7, 0.5), two-sided = 16/128
+    assert t.verdict() == "no difference shown"
+    assert sign_test([1] * 10).verdict() == "better" and sign_test([-1] * 10).verdict() == "worse"
+    assert sign_test([0, 0, 0]).p == 1.0
+
+
+def test_bootstrap_is_reproducible_and_covers_the_statistic():
+    v = np.arange(20.0)
+    assert bootstrap_interval(v) == bootstrap_interval(v)
+    lo, hi = bootstrap_interval(v)
+    assert lo < v.mean() < hi and hi - lo < 10
+    with pytest.raises(ValueError):
+        bootstrap_interval([])
+
+
+def _cells(cfg, lfd, time):
+    """(firsts, rates) per task per seed for LfD and Time; Full/NoSim copies of LfD."""
+    cs = {}
+    for t in cfg.tasks:
+        for m, (f, r) in (("lfd", lfd), ("time", time), ("full", lfd), ("nosim", lfd)):
+            cs[("default", m, t)] = Cell("default", m, t, [f] * len(cfg.seeds), [r] * len(cfg.seeds), cfg.iterations)
+    return cs
+
+
+@pytest.mark.parametrize("lfd,time,verdict", [
+    ((2, 0.9), (10, 0.5), HOLDS),             # better in both metrics on all 24 pairs
+    ((2, 0.5), (10, 0.5), NOT_SHOWN),         # fewer iterations, success tied: 'both metrics' not shown
+    ((10, 0.5), (2, 0.9), FAILS),             # worse
+    ((None, 0.0), (None, 0.0), NOT_SHOWN),    # all tied
+])
+def test_claim_verdicts_follow_the_stated_rule(lfd, time, verdict):
+    cfg = ExperimentConfig(tasks=("round", "triangle", "parallelogram", "rectangle", "hexadecagon", "ellipse",
+                                  "rj45", "waterproof"), presets=("default",), seeds=(0, 1, 2)).validated()
+    got = {c["claim"]: c for c in claims(cfg, _cells(cfg, lfd, time), "default")}
+    c = got["LfD beats Time on almost all tasks in both metrics"]
+    assert c["verdict"] == verdict, c
+    assert "sign test" in c["rule"] and "(8 x 3 pairs)" in c["rule"]
