@@ -17,6 +17,7 @@ from launch_ros.actions import Node
 ARGUMENTS = {
     "task": ("round", "task of config/tasks.yaml (or of tasks_file)"),
     "tasks_file": ("", "task library YAML; '' = the package's"),
+    "robot": ("", "robot description file (DH YAML or URDF); '' = the FANUC LR Mate 200iD"),
     "objective": ("lfd", "lfd | time"),
     "iterations": ("40", "BO iterations"),
     "trials_per_iteration": ("2", "trials per iteration, each on a fresh hole pose"),
@@ -35,13 +36,14 @@ ARGUMENTS = {
 def generate_launch_description():
     arg = {name: LaunchConfiguration(name) for name in ARGUMENTS}
     common = {"task": arg["task"], "tasks_file": arg["tasks_file"]}
+    arm = {**common, "robot": arg["robot"]}
     nodes = [
         Node(package="primlafd_ros", executable="mujoco_bridge",
-             parameters=[{**common, "in_loop_controller": arg["in_loop_controller"]}]),
-        Node(package="primlafd_ros", executable="impedance_controller", parameters=[common],
+             parameters=[{**arm, "in_loop_controller": arg["in_loop_controller"]}]),
+        Node(package="primlafd_ros", executable="impedance_controller", parameters=[arm],
              condition=UnlessCondition(arg["in_loop_controller"])),
         Node(package="primlafd_ros", executable="primitive_policy",
-             parameters=[{**common, "use_sim_time": True, "time_limit": arg["time_limit"]}]),
+             parameters=[{**arm, "use_sim_time": True, "time_limit": arg["time_limit"]}]),
         Node(package="primlafd_ros", executable="bag_recorder",
              parameters=[{"output_dir": arg["out"], "use_sim_time": True}]),
         Node(package="primlafd_ros", executable="optimizer",

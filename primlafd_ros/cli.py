@@ -62,7 +62,7 @@ def cmd_episode(args) -> int:
     if args.ros:
         from .ros.episode_client import run_episode_ros
         r = run_episode_ros(args.task, params, args.seed, tasks_file=args.tasks_file or "", bag=args.bag,
-                            in_loop_controller=args.in_loop_controller)
+                            in_loop_controller=args.in_loop_controller, robot=args.robot or "")
         out = {k: r[k] for k in ("task", "seed", "success", "duration_s", "termination", "rtf", "wall_s",
                                  "policy_success", "misses", "primitives", "final_tip_in_hole")}
         out["mode"] = "ros"
@@ -71,8 +71,9 @@ def cmd_episode(args) -> int:
             out["bag"] = r["bag"]
     else:
         from .episode import EpisodeRunner
+        from .sim.scene import robot_description
         from .sim.simulator import Simulator
-        sim = Simulator(lib)
+        sim = Simulator(lib, description=robot_description(args.robot))
         recorder = None
         if args.bag:
             from .episode_bag import EpisodeBag
@@ -158,7 +159,7 @@ def cmd_evaluate(args) -> int:
     engine = _open_engine(args)
     with engine or contextlib.nullcontext():
         for n in names:
-            _print_evaluation(args, n, evaluate(n, params[n], seeds, workers, args.tasks_file, engine))
+            _print_evaluation(args, n, evaluate(n, params[n], seeds, workers, args.tasks_file, engine, args.robot))
     return 0
 
 
@@ -184,11 +185,12 @@ def cmd_demos_record(args) -> int:
     if args.in_process:
         from .demonstrations import record_demonstrations_in_process
         rows = record_demonstrations_in_process(args.task, args.n, args.out, args.first_seed, args.tasks_file,
-                                                progress=None if args.json else (lambda r: print(json.dumps(r))))
+                                                progress=None if args.json else (lambda r: print(json.dumps(r))),
+                                                robot=args.robot)
     else:
         from .ros.demo_recording import record_demonstrations
         rows = record_demonstrations(args.task, args.n, args.out, args.first_seed, args.tasks_file or "",
-                                     progress=(lambda s: None) if args.json else print)
+                                     progress=(lambda s: None) if args.json else print, robot=args.robot or "")
     from .ingestion import load_trajectory
     lengths = [len(load_trajectory(r["bag"])) for r in rows]
     summary = {"task": args.task, "demonstrations": len(rows), "out": str(args.out),
@@ -300,7 +302,7 @@ def _train(args, cfg, space, extra: dict | None = None) -> int:
         from .ros.training_client import train_over_graph
         summary = train_over_graph(cfg, args.out, args.space or "", model=args.model, demos=args.demos,
                                    tasks_file=args.tasks_file or "", progress=progress,
-                                   in_loop_controller=args.in_loop_controller, cell=cell)
+                                   in_loop_controller=args.in_loop_controller, cell=cell, robot=args.robot or "")
     else:
         import contextlib
         from .training import train_in_process
@@ -308,7 +310,7 @@ def _train(args, cfg, space, extra: dict | None = None) -> int:
         with engine or contextlib.nullcontext():
             summary = train_in_process(cfg, args.out, space, model=args.model, demos=args.demos,
                                        workers=args.workers or os.cpu_count() or 1, tasks_file=args.tasks_file,
-                                       progress=progress, engine=engine)
+                                       progress=progress, engine=engine, robot=args.robot)
     plots = []
     if summary["iteration"]:
         from .plots import plot_run
@@ -357,7 +359,7 @@ def cmd_graph(args) -> int:
     signal.signal(signal.SIGINT, _interrupted)
     with Graph(log_dir=logs, env=env) as graph:
         start_training_graph(graph, cfg, out, args.space or "", args.model, args.demos, args.tasks_file or "",
-                             in_loop_controller=args.in_loop_controller)
+                             in_loop_controller=args.in_loop_controller, robot=args.robot or "")
         print(f"graph for task {cfg.task}: {', '.join(f'{n.name} (pid {n.pid})' for n in graph.nodes)}\n"
               f"  logs in {logs}; runs in {out}\n"
               f"  in another shell:\n"
@@ -473,7 +475,7 @@ def cmd_adapt(args) -> int:
 def cmd_experiment(args) -> int:
     from .experiment import ExperimentConfig, run_experiment
     cfg = ExperimentConfig.load(args.config, workers=args.workers, tasks_file=args.tasks_file,
-                                engine=args.engine, address=args.address)
+                                engine=args.engine, address=args.address, robot=args.robot)
     log = (lambda *_: None) if args.json else (lambda line: print(line, flush=True))
     summary = run_experiment(cfg, args.out, log=log)
     if args.json:
@@ -500,7 +502,8 @@ def cmd_sim_bench(args) -> int:
     names = lib.names() if args.task == "all" else [args.task]
     for n in names:
         lib[n]  # unknown task: a clear error before any work
-    sim = Simulator(lib, perturbation=Perturbation(0.0, 0.0))
+    from .sim.scene import robot_description
+    sim = Simulator(lib, perturbation=Perturbation(0.0, 0.0), description=robot_description(args.robot))
     for n in names:
         r = bare_physics_rate(n, seconds=args.seconds, repeats=args.repeats, sim=sim)
         print(json.dumps(r) if args.json else
@@ -564,6 +567,9 @@ def _run_arguments(s) -> None:
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="primlafd", description=__doc__.strip() + " Prim-LAfD insertion skills.")
     p.add_argument("--tasks-file", default=None, help="task library YAML (default: config/tasks.yaml)")
+    p.add_argument("--robot", default=None, metavar="FILE",
+                   help="robot description: the project's DH YAML or a URDF (default: sim_assets/lrmate200id.yaml, "
+                        "the FANUC LR Mate 200iD; sim_assets/ur5e.yaml and ur5e.urdf ship too)")
     sub = p.add_subparsers(dest="command", required=True)
 
     s = sub.add_parser("tasks", help="list the task library")
@@ -683,6 +689,9 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
     try:
+        if getattr(args, "robot", None):          # a bad description: one line before any work
+            from .sim.scene import robot_description
+            robot_description(args.robot)
         return args.func(args)
     except USER_ERRORS as exc:
         print(f"primlafd: error: {exc}", file=sys.stderr)

@@ -15,12 +15,13 @@ from .core.seeds import DEMONSTRATION_BASE
 
 
 def record_demonstrations_in_process(task: str, n: int, out_dir: str | Path, first_seed: int = DEMONSTRATION_BASE,
-                                     tasks_file=None, max_attempts: int | None = None, progress=None) -> list[dict]:
+                                     tasks_file=None, max_attempts: int | None = None, progress=None,
+                                     robot=None) -> list[dict]:
     from .episode import worker_runner
     from .episode_bag import EpisodeBag
     out = Path(out_dir).expanduser().resolve()
     out.mkdir(parents=True, exist_ok=True)
-    runner = worker_runner(tasks_file)
+    runner = worker_runner(tasks_file, robot=robot)
     for stale in out.glob("*.mcap.part"):          # left by a recording that was killed
         stale.unlink()
     done, attempt = [], 0

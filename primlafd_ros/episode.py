@@ -87,8 +87,10 @@ class EpisodeRunner:
         self._arms: dict[str, MujocoArmModel] = {}
 
     def arm(self, task: str) -> MujocoArmModel:
+        """The controller's model of the arm: from the robot description and the tool, as on a
+        real cell (the same numbers as the simulated scene's arm, bit for bit: test_robot.py)."""
         if task not in self._arms:
-            self._arms[task] = MujocoArmModel(self.sim.world_for(task).model)
+            self._arms[task] = MujocoArmModel.for_task(self.sim.world_for(task).task, self.sim.description)
         return self._arms[task]
 
     def run(self, task: str, params: PrimitiveParams | None, seed: int, record: bool = True,
@@ -160,8 +162,8 @@ def run_episode(task: str, params: PrimitiveParams, seed: int, sim: Simulator | 
 
 
 def _evaluate_one(job) -> dict:
-    task, params_vector, seed, tasks_file = job
-    runner = worker_runner(tasks_file)
+    task, params_vector, seed, tasks_file, robot = job
+    runner = worker_runner(tasks_file, robot=robot)
     r = runner.run(task, PrimitiveParams.from_vector(params_vector), seed, record=False)
     return {"seed": seed, "success": r.success, "duration_s": r.duration_s, "termination": r.termination,
             "wall_s": r.wall_s, "sim_s": r.sim_s, "primitives": r.primitives,
@@ -172,34 +174,39 @@ def _evaluate_one(job) -> dict:
 _RUNNERS: dict = {}
 
 
-def worker_runner(tasks_file=None, time_limit: float | None = None) -> EpisodeRunner:
-    """One runner per (task library, episode time limit) in this process, kept between jobs."""
-    key = (tasks_file, time_limit)
+def worker_runner(tasks_file=None, time_limit: float | None = None, robot=None) -> EpisodeRunner:
+    """One runner per (task library, episode time limit, robot description file) in this process,
+    kept between jobs."""
+    key = (tasks_file, time_limit, robot)
     if key not in _RUNNERS:
         from .core.tasks import TaskLibrary
+        from .sim.scene import robot_description
         config = PolicyConfig() if time_limit is None else PolicyConfig(time_limit=float(time_limit))
-        _RUNNERS[key] = EpisodeRunner(Simulator(TaskLibrary.load(tasks_file)), config)
+        _RUNNERS[key] = EpisodeRunner(Simulator(TaskLibrary.load(tasks_file), description=robot_description(robot)),
+                                      config)
     return _RUNNERS[key]
 
 
-def evaluate(task: str, params: PrimitiveParams, seeds, workers: int = 1, tasks_file=None, engine=None) -> list[dict]:
+def evaluate(task: str, params: PrimitiveParams, seeds, workers: int = 1, tasks_file=None, engine=None,
+             robot=None) -> list[dict]:
     """Run one episode per seed (in ``workers`` processes, or on ``engine``); the results in seed order."""
-    return evaluate_sets(task, [params], seeds, workers, tasks_file, engine)[0]
+    return evaluate_sets(task, [params], seeds, workers, tasks_file, engine, robot)[0]
 
 
-def evaluate_sets(task: str, param_sets, seeds, workers: int = 1, tasks_file=None, engine=None) -> list[list[dict]]:
+def evaluate_sets(task: str, param_sets, seeds, workers: int = 1, tasks_file=None, engine=None,
+                  robot=None) -> list[list[dict]]:
     """:func:`evaluate` for several parameter sets on the same seeds, in one pool of workers
     (one list of per-seed results per set, in the order given)."""
     seeds = [int(s) for s in seeds]
-    rows = evaluate_jobs([(task, p, s) for p in param_sets for s in seeds], workers, tasks_file, engine)
+    rows = evaluate_jobs([(task, p, s) for p in param_sets for s in seeds], workers, tasks_file, engine, robot)
     n = len(seeds)
     return [rows[i * n:(i + 1) * n] for i in range(len(param_sets))]
 
 
-def evaluate_jobs(jobs, workers: int = 1, tasks_file=None, engine=None) -> list[dict]:
+def evaluate_jobs(jobs, workers: int = 1, tasks_file=None, engine=None, robot=None) -> list[dict]:
     """One episode per ``(task, params, seed)``, in ``workers`` spawned processes (or on the
     :mod:`~primlafd_ros.engine` given); results in order."""
-    jobs = [(task, p.vector(), int(seed), tasks_file) for task, p, seed in jobs]
+    jobs = [(task, p.vector(), int(seed), tasks_file, robot) for task, p, seed in jobs]
     if engine is not None:
         return engine.map(_evaluate_one, jobs)
     if workers <= 1:

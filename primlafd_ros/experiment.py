@@ -31,7 +31,7 @@ import statistics
 import time
 import traceback
 from collections import Counter
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
 
 import numpy as np
@@ -63,6 +63,7 @@ class ExperimentConfig:
     L: int = 3
     workers: int = 0                        # 0: one process per core (local), every CPU (ray)
     tasks_file: str | None = None
+    robot: str | None = None                # robot description file (DH YAML or URDF); none: the FANUC
     engine: str = "local"                   # local | ray (primlafd_ros.engine)
     address: str | None = None              # ray: HOST:PORT of a running cluster; none: Ray on this machine
 
@@ -83,9 +84,11 @@ class ExperimentConfig:
             if k in d:
                 v = d[k]
                 d[k] = tuple(v) if isinstance(v, (list, tuple)) else (v,)
-        if d.get("tasks_file") is not None:
-            tf = Path(d["tasks_file"])
-            d["tasks_file"] = str(tf if tf.is_absolute() else (Path(path).parent / tf).resolve())
+        for key in ("tasks_file", "robot"):      # the config's relative to the config file, the caller's to cwd
+            if d.get(key) is not None:
+                f = Path(d[key]).expanduser()
+                d[key] = str(f.resolve() if f.is_absolute() or overrides.get(key) is not None
+                             else (Path(path).parent / f).resolve())
         try:
             return cls(**d).validated()
         except TypeError as exc:
@@ -143,6 +146,8 @@ class ExperimentConfig:
 
 #: how and where the jobs run: a rerun may change these (same results, same files)
 RUN_WHERE = ("workers", "engine", "address")
+#: configuration keys newer than some experiment directories (absent there: the default)
+ADDED_KEYS = ("robot",)
 
 
 @dataclass(frozen=True)
@@ -190,7 +195,8 @@ def run_job(job: Job, cfg: ExperimentConfig, out: str) -> dict:
         from .demonstrations import record_demonstrations_in_process
         have = sorted(job_dir.glob("*.mcap"))
         if len(have) < cfg.demonstrations:
-            record_demonstrations_in_process(job.task, cfg.demonstrations, job_dir, tasks_file=cfg.tasks_file)
+            record_demonstrations_in_process(job.task, cfg.demonstrations, job_dir, tasks_file=cfg.tasks_file,
+                                             robot=cfg.robot)
         result = {"demonstrations": len(sorted(job_dir.glob("*.mcap")))}
     else:
         space, extra = None, {}
@@ -206,7 +212,7 @@ def run_job(job: Job, cfg: ExperimentConfig, out: str) -> dict:
                                    iterations=cfg.iterations, trials_per_iteration=cfg.trials_per_iteration,
                                    evaluation_trials=cfg.evaluation_trials)
         s = train_in_process(tc, job_dir, space=space, demos=str(out_dir / "demos" / job.task), workers=1,
-                             tasks_file=cfg.tasks_file)
+                             tasks_file=cfg.tasks_file, robot=cfg.robot)
         if s["state"] != "finished":
             raise RuntimeError(f"{job.key}: training ended {s['state']!r}")
         result = {k: s.get(k) for k in ("first_success_iteration", "eval_success_rate", "successes", "trials")}
@@ -254,7 +260,9 @@ def run_experiment(cfg: ExperimentConfig, out: str | Path, log=print, engine=Non
     cfg_file = out / "experiment.json"
     if cfg_file.exists():
         old = json.loads(cfg_file.read_text())
-        old = {k: v for k, v in old.items() if k not in RUN_WHERE}
+        # keys added since it was written (robot) hold their defaults there
+        old = {**{f.name: f.default for f in fields(ExperimentConfig) if f.name in ADDED_KEYS},
+               **{k: v for k, v in old.items() if k not in RUN_WHERE}}
         if old != cfg.identity():
             diff = {k: (old.get(k), v) for k, v in cfg.identity().items() if old.get(k) != v}
             raise ExperimentError(f"{out} holds an experiment with another configuration {diff}; "

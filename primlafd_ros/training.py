@@ -20,7 +20,7 @@ N_DEMONSTRATIONS = 10
 
 
 def make_objective(config: TrainingConfig, out_dir: str | Path, model: str | None = None,
-                   demos: str | None = None, record=None, tasks_file=None):
+                   demos: str | None = None, record=None, tasks_file=None, robot=None):
     """(objective, provenance, initial_params) of a run. The demonstrations (``demos``, or, when
     neither they nor a ``model`` are given, 10 recorded by ``record(task, n, dir)`` into
     OUT/demos) serve the LfD objective and the demonstration-informed initial design; the
@@ -41,7 +41,8 @@ def make_objective(config: TrainingConfig, out_dir: str | Path, model: str | Non
             if len(have) < N_DEMONSTRATIONS:
                 if record is None:
                     from .demonstrations import record_demonstrations_in_process
-                    record_demonstrations_in_process(config.task, N_DEMONSTRATIONS, demos, tasks_file=tasks_file)
+                    record_demonstrations_in_process(config.task, N_DEMONSTRATIONS, demos, tasks_file=tasks_file,
+                                                     robot=robot)
                 elif not have:
                     record(config.task, N_DEMONSTRATIONS, demos)
                 else:
@@ -107,8 +108,8 @@ def trial_outcome(bag_path: str | Path, success: bool, duration_s: float, termin
 def _run_trial(job) -> TrialOutcome:
     from .episode import worker_runner
     from .episode_bag import EpisodeBag
-    task, tasks_file, time_limit, vector, seed, bag_path = job
-    runner = worker_runner(tasks_file, time_limit)
+    task, tasks_file, time_limit, vector, seed, bag_path, robot = job
+    runner = worker_runner(tasks_file, time_limit, robot)
     Path(bag_path).parent.mkdir(parents=True, exist_ok=True)
     bag = EpisodeBag(bag_path, runner.sim.joint_names, full_rate=False)
     t = time.perf_counter()
@@ -124,14 +125,14 @@ class InProcessTrials:
     in ``workers`` local processes, or on the ``engine`` given (:mod:`primlafd_ros.engine`)."""
 
     def __init__(self, task: str, run_dir: str | Path, time_limit: float, tasks_file=None, workers: int = 1,
-                 engine=None):
+                 engine=None, robot=None):
         self.task, self.run_dir, self.time_limit = task, Path(run_dir), float(time_limit)
-        self.tasks_file, self.workers = tasks_file, max(1, int(workers))
+        self.tasks_file, self.workers, self.robot = tasks_file, max(1, int(workers)), robot
         self.engine, self._own = engine, None
 
     def __call__(self, jobs: Sequence[TrialJob]) -> list[TrialOutcome]:
-        work = [(self.task, self.tasks_file, self.time_limit, j.params.vector(), j.seed, str(self.run_dir / j.bag))
-                for j in jobs]
+        work = [(self.task, self.tasks_file, self.time_limit, j.params.vector(), j.seed, str(self.run_dir / j.bag),
+                 self.robot) for j in jobs]
         engine = self.engine
         if engine is None:
             if self.workers == 1 or len(work) == 1:
@@ -155,15 +156,17 @@ class InProcessTrials:
 
 
 def train_in_process(config: TrainingConfig, out_dir: str | Path, space=None, model=None, demos=None,
-                     workers: int = 1, tasks_file=None, progress=None, engine=None) -> dict:
+                     workers: int = 1, tasks_file=None, progress=None, engine=None, robot=None) -> dict:
     from .core.bo import Training, ensure_writable
     from .core.tasks import TaskLibrary
     task = TaskLibrary.load(tasks_file)[config.task]    # unknown task: a clear error before any work
     out = ensure_writable(Path(out_dir).expanduser())
     t = time.perf_counter()
-    objective, provenance, initial = make_objective(config, out, model, demos, tasks_file=tasks_file)
+    objective, provenance, initial = make_objective(config, out, model, demos, tasks_file=tasks_file, robot=robot)
     provenance["mode"] = "in-process"
-    with InProcessTrials(config.task, out, config.episode_time_limit, tasks_file, workers, engine) as trials:
+    from .sim.scene import robot_description
+    provenance["robot"] = robot_description(robot).source
+    with InProcessTrials(config.task, out, config.episode_time_limit, tasks_file, workers, engine, robot) as trials:
         summary = Training(config, objective, trials, out, space, progress, provenance=provenance,
                            initial_params=initial, hole=task.hole).run()
     summary["setup_s"] = round(time.perf_counter() - t - summary["wall_s"], 1)

@@ -1,5 +1,6 @@
-# FANUC LR Mate 200iD (7 kg payload, 717 mm reach) with an ATI Mini45 wrist F/T sensor, a small
-# parallel gripper and the task's peg. Read by primlafd_ros.sim.robot, which writes the MJCF.
+# FANUC LR Mate 200iD (7 kg payload, 717 mm reach), the package's default arm. The tool it carries
+# (ATI Mini45 wrist F/T sensor, a small parallel gripper, the task's peg) and the control rate are
+# in tool.yaml. Read by primlafd_ros.core.robot_description; sim/scene.py writes the MJCF.
 #
 # Kinematics: standard DH (T_i = Rz(q_i + theta_offset) Tz(d) Tx(a) Rx(alpha)), FANUC's published
 # link lengths. Masses are plausible splits of the arm's 25 kg; inertias follow from the capsule
@@ -17,19 +18,3 @@ robot:
     - {a: 0.000, alpha: 0,   d: 0.080, theta_offset: 0,   mass: 0.3, radius: 0.025, armature: 0.02, damping: 0.1, torque_limit: 9.4,   range: [-360, 360]}
   joint_names: [joint_1, joint_2, joint_3, joint_4, joint_5, joint_6]
   base_height: 0.0           # robot base frame = world frame
-
-ft_sensor:                   # ATI Mini45: 45 mm diameter, 15.7 mm tall, 92 g
-  frame_id: ft_sensor
-  radius: 0.0225
-  height: 0.0157
-  mass: 0.092
-  cutoff_hz: 50.0            # 2nd-order Butterworth low-pass on the 1 kHz signal
-
-gripper:                     # a compact electric parallel gripper holding the peg
-  size: [0.060, 0.040, 0.070]   # x, y, z (m), along the flange axis
-  mass: 0.60
-  finger_length: 0.020       # the peg's top this far up into the fingers
-  peg_density: 1250          # PLA, kg/m^3
-
-control:
-  timestep: 0.001            # 1 kHz, as the paper's torque stream

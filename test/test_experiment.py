@@ -288,3 +288,25 @@ def test_ray_not_reachable_is_one_clear_line_and_nothing_starts(tmp_path, capsys
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 3 and all(f"no Ray cluster answers at {address}" in line for line in err), err
     assert not (tmp_path / "o").exists() and not (tmp_path / "t").exists()
+
+
+def test_train_and_evaluate_run_their_trials_as_ray_tasks_with_the_same_results(experiment, ray_cluster, tmp_path,
+                                                                                 capsys):
+    """``train --engine ray`` and ``evaluate --engine ray``: each trial a Ray task on the cluster,
+    the same history and the same episodes as in this process."""
+    _, out, _, _ = experiment
+    demos = str(out / "demos" / "triangle")                  # the experiment's, recorded once
+    common = ["train", "--task", "triangle", "--objective", "time", "--iterations", "2", "--trials", "2",
+              "--eval-trials", "2", "--seed", "1", "--demos", demos, "--quiet", "--json"]
+    assert main(common + ["--workers", "1", "--out", str(tmp_path / "here")]) == 0
+    assert main(common + ["--engine", "ray", "--address", ray_cluster.address, "--out", str(tmp_path / "ray")]) == 0
+    here, there = (json.loads((tmp_path / d / "history.json").read_text()) for d in ("here", "ray"))
+    strip = lambda h: [[(t["seed"], t["success"], t["duration_s"], t["objective"]) for t in it["trials"]]  # noqa: E731
+                       for it in h["iterations"]]
+    assert strip(here) == strip(there) and here["evaluation"] == there["evaluation"]
+    capsys.readouterr()
+    for extra in ([], ["--engine", "ray", "--address", ray_cluster.address]):
+        assert main(["evaluate", "--task", "triangle", "--seeds", "3-4", "--json"] + extra) == 0
+    a, b = (json.loads(line) for line in capsys.readouterr().out.strip().splitlines())
+    assert {k: a[k] for k in ("successes", "mean_duration_s", "failures")} == \
+           {k: b[k] for k in ("successes", "mean_duration_s", "failures")}

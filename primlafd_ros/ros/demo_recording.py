@@ -18,15 +18,16 @@ DEMO_SEED_BASE = 10_000
 
 
 def record_demonstrations(task: str, n: int, out_dir: str | Path, first_seed: int = DEMO_SEED_BASE,
-                          tasks_file: str = "", max_attempts: int | None = None, progress=print) -> list[dict]:
+                          tasks_file: str = "", max_attempts: int | None = None, progress=print,
+                          robot: str = "") -> list[dict]:
     out = Path(out_dir).expanduser().resolve()
     out.mkdir(parents=True, exist_ok=True)
     (out / "logs").mkdir(exist_ok=True)
     logs = tempfile.mkdtemp(prefix="demos_", dir=out / "logs")    # the nodes' logs stay with the bags
     done, attempt = [], 0
-    common = {"task": task, "tasks_file": tasks_file}
+    common = {"task": task, "tasks_file": tasks_file, "robot": robot}
     with Graph(log_dir=logs) as g, RosClient() as c:
-        start_robot(g, task, first_seed, tasks_file)
+        start_robot(g, task, first_seed, tasks_file, robot=robot)
         g.start("demonstrator", use_sim_time=True, **common)
         g.start("bag_recorder", output_dir=str(out), use_sim_time=True)
         try:

@@ -17,19 +17,20 @@ from .messages import pose_vector
 
 
 def start_robot(graph: Graph, task: str, seed: int, tasks_file: str = "", lockstep: bool = True,
-                in_loop_controller: bool = False) -> None:
-    """The simulated robot and its impedance controller: two processes over DDS (one torque per
-    joint state), or one with the controller in the bridge's loop (``in_loop_controller``)."""
-    common = {"task": task, "tasks_file": tasks_file}
+                in_loop_controller: bool = False, robot: str = "") -> None:
+    """The simulated robot (``robot``: its description file, "" the FANUC) and its impedance
+    controller: two processes over DDS (one torque per joint state), or one with the controller in
+    the bridge's loop (``in_loop_controller``)."""
+    common = {"task": task, "tasks_file": tasks_file, "robot": robot}
     graph.start("mujoco_bridge", seed=seed, lockstep=lockstep, in_loop_controller=in_loop_controller, **common)
     if not in_loop_controller:
         graph.start("impedance_controller", **common)
 
 
 def start_episode_graph(graph: Graph, task: str, seed: int, tasks_file: str = "", lockstep: bool = True,
-                        in_loop_controller: bool = False):
-    start_robot(graph, task, seed, tasks_file, lockstep, in_loop_controller)
-    graph.start("primitive_policy", use_sim_time=True, task=task, tasks_file=tasks_file)
+                        in_loop_controller: bool = False, robot: str = ""):
+    start_robot(graph, task, seed, tasks_file, lockstep, in_loop_controller, robot)
+    graph.start("primitive_policy", use_sim_time=True, task=task, tasks_file=tasks_file, robot=robot)
 
 
 def run_episode_graph(client: RosClient, params: PrimitiveParams, seed: int | None = None,
@@ -95,12 +96,13 @@ def accepted(results, node: str) -> None:
 
 
 def run_episode_ros(task: str, params: PrimitiveParams, seed: int, tasks_file: str = "",
-                    log_dir: str | None = None, bag: str | None = None, in_loop_controller: bool = False) -> dict:
+                    log_dir: str | None = None, bag: str | None = None, in_loop_controller: bool = False,
+                    robot: str = "") -> dict:
     """Start the three nodes (two with ``in_loop_controller``; and ``bag_recorder`` for
     ``bag``), run one episode, stop them."""
     log_dir = log_dir or tempfile.mkdtemp(prefix="primlafd_graph_")
     with Graph(log_dir=log_dir) as graph, RosClient() as client:
-        start_episode_graph(graph, task, seed, tasks_file, in_loop_controller=in_loop_controller)
+        start_episode_graph(graph, task, seed, tasks_file, in_loop_controller=in_loop_controller, robot=robot)
         if bag:
             bag_path = Path(bag).expanduser().resolve()
             graph.start("bag_recorder", output_dir=str(bag_path.parent), use_sim_time=True)

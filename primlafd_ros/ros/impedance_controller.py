@@ -41,7 +41,7 @@ from ..core.safety import LimitError, SafetyLimits
 from ..core.tasks import TaskLibrary
 from ..compiled_law import make_controller
 from ..sim.arm_model import MujocoArmModel
-from ..sim.scene import robot_description
+from ..sim.scene import robot_description, robot_from_parameters
 from . import messages, node_main
 
 
@@ -55,11 +55,18 @@ class ImpedanceControllerNode(Node):
         self.declare_parameter("watchdog_timeout", 0.5)
         self.declare_parameter("ee_pose_decimation", 10)
         self.declare_parameter("base_frame", "base_link")
+        # the arm: a robot description file (DH YAML or URDF), or the URDF itself as
+        # robot_state_publisher takes it (robot_description wins); default the FANUC
+        self.declare_parameter("robot", "")
+        self.declare_parameter("robot_description", "")
         for name, default in SafetyLimits().__dict__.items():
             self.declare_parameter(name, default)
         task = TaskLibrary.load(self.get_parameter("tasks_file").value or None)[self.get_parameter("task").value]
-        self.arm = MujocoArmModel.for_task(task)
-        limits = [j["torque_limit"] for j in robot_description()["robot"]["joints"]]
+        self.robot = robot_from_parameters(self.get_parameter("robot").value,
+                                           self.get_parameter("robot_description").value)
+        self.arm = MujocoArmModel.for_task(task, self.robot)
+        self._order = {}                  # joint_states' name order -> the description's order
+        limits = self.robot.torque_limits
         self.controller = make_controller(limits, self.get_parameter("watchdog_timeout").value,
                                           limits=self._limits({}), frame=task.nominal_hole_pose.matrix())
         self.add_on_set_parameters_callback(self._on_set_parameters)
@@ -110,8 +117,20 @@ class ImpedanceControllerNode(Node):
     def on_joint_state(self, msg: JointState) -> None:
         q, qd = np.asarray(msg.position, dtype=float), np.asarray(msg.velocity, dtype=float)
         if q.shape != (self.arm.model.nq,) or qd.shape != q.shape:
-            self._report(f"joint_states has {q.size} positions / {qd.size} velocities, expected {self.arm.model.nq}")
+            self._report(f"joint_states has {q.size} positions / {qd.size} velocities, the robot description "
+                         f"{self.robot.source} has {self.arm.model.nq} joints {list(self.robot.joint_names)}")
             return
+        if msg.name:                     # a driver may list the joints in any order: map them by name
+            names = tuple(msg.name)
+            order = self._order.get(names)
+            if order is None:
+                try:
+                    self.robot.check_joint_names(names)
+                except ValueError as exc:
+                    self._report(str(exc))
+                    return
+                order = self._order[names] = np.array([names.index(n) for n in self.robot.joint_names])
+            q, qd = q[order], qd[order]
         self.control(q, qd, messages.stamp_to_seconds(msg.header.stamp), answers=msg.header.stamp)
 
     def control(self, q: np.ndarray, qd: np.ndarray, t: float, answers=None, wrench=None) -> np.ndarray | None:

@@ -58,6 +58,7 @@ from std_srvs.srv import Trigger
 
 from ..core.tasks import TaskError, TaskLibrary
 from ..core.transforms import quaternion_from_matrix
+from ..sim.scene import robot_description
 from ..sim.simulator import SimulationError, Simulator
 from . import messages, node_main
 
@@ -78,10 +79,12 @@ class MujocoBridge(Node):
         self.declare_parameter("ft_frame_id", "ft_sensor")
         self.declare_parameter("in_loop_controller", False)
         self.declare_parameter("hole_error", True)
+        self.declare_parameter("robot", "")           # robot description file (DH YAML or URDF); "": the FANUC
         for topic in ("joint_states", "wrench", "clock"):
             self.declare_parameter(f"{topic}_decimation", 0)
         tasks_file = self.get_parameter("tasks_file").value or None
-        self.sim = Simulator(TaskLibrary.load(tasks_file))
+        self.sim = Simulator(TaskLibrary.load(tasks_file),
+                             description=robot_description(self.get_parameter("robot").value or None))
         qos = QoSProfile(depth=10)
         self.pub_joints = self.create_publisher(JointState, "joint_states", qos)
         self.pub_wrench = self.create_publisher(WrenchStamped, "ft_sensor/wrench", qos)

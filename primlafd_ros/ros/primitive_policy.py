@@ -39,7 +39,7 @@ from ..core.primitives import InsertionPolicy, PolicyConfig
 from ..core.retraction import Retraction, pose_distance, start_pose
 from ..core.tasks import START_OFFSET
 from ..resources import config_path
-from ..sim.scene import sensor_mounting
+from ..sim.scene import robot_description, sensor_mounting
 from . import messages, node_main
 from .skill_node import SkillNode
 
@@ -109,7 +109,8 @@ class PrimitivePolicyNode(SkillNode):
         task = self.task()
         self.estimate = self.hole_estimate()
         self.pub_estimate.publish(messages.pose_stamped(self.estimate[:3, 3], self.estimate[:3, :3], self.now()))
-        return InsertionPolicy(params, task, self.config, sensor=sensor_mounting(task), hole_pose=self.estimate)
+        return InsertionPolicy(params, task, self.config, hole_pose=self.estimate, sensor=sensor_mounting(
+            task, robot_description(self.get_parameter("robot").value or None)))
 
     def start(self) -> np.ndarray:
         return start_pose(self.task().nominal_hole_pose.matrix(), START_OFFSET)

@@ -32,6 +32,7 @@ class SkillNode(Node):
         super().__init__(name, **kwargs)
         self.declare_parameter("task", "round")
         self.declare_parameter("tasks_file", "")
+        self.declare_parameter("robot", "")      # robot description file: the tool the skill works through
         self.declare_parameter("observation_timeout", 2.0)
         self.library = TaskLibrary.load(self.get_parameter("tasks_file").value or None)
         qos = QoSProfile(depth=10)

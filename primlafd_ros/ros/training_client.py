@@ -23,11 +23,12 @@ FINAL = ("finished", "cancelled", "failed")
 def start_training_graph(graph: Graph, config: TrainingConfig, out: str | Path, space: str = "",
                          model: str | None = None, demos: str | None = None, tasks_file: str = "",
                          recovery_timeout: float = 60.0, in_loop_controller: bool = False, cell: str = "sim",
-                         operator_timeout: float = 0.0) -> None:
+                         operator_timeout: float = 0.0, robot: str = "") -> None:
     common = {"task": config.task, "tasks_file": tasks_file}
     out = str(Path(out).expanduser().resolve())
-    start_robot(graph, config.task, 0, tasks_file, in_loop_controller=in_loop_controller)
-    graph.start("primitive_policy", use_sim_time=True, time_limit=float(config.episode_time_limit), **common)
+    start_robot(graph, config.task, 0, tasks_file, in_loop_controller=in_loop_controller, robot=robot)
+    graph.start("primitive_policy", use_sim_time=True, time_limit=float(config.episode_time_limit), robot=robot,
+                **common)
     graph.start("bag_recorder", output_dir=out, use_sim_time=True)
     graph.start("optimizer", objective=config.objective, iterations=config.iterations,
                 trials_per_iteration=config.trials_per_iteration, seed=config.seed,
@@ -76,7 +77,7 @@ def follow_training(client: RosClient, graph: Graph | None = None, progress=None
 
 def train_over_graph(config: TrainingConfig, out: str | Path, space: str = "", model: str | None = None,
                      demos: str | None = None, tasks_file: str = "", progress=None,
-                     in_loop_controller: bool = False, cell: str = "sim") -> dict:
+                     in_loop_controller: bool = False, cell: str = "sim", robot: str = "") -> dict:
     """``primlafd train --ros``: demonstrations over the graph if LfD or the initial design needs
     them, then training."""
     out = Path(out).expanduser().resolve()
@@ -85,11 +86,11 @@ def train_over_graph(config: TrainingConfig, out: str | Path, space: str = "", m
         from ..training import N_DEMONSTRATIONS
         from .demo_recording import record_demonstrations
         record_demonstrations(config.task, N_DEMONSTRATIONS, out / "demos", tasks_file=tasks_file,
-                              progress=lambda row: None)
+                              progress=lambda row: None, robot=robot)
     (out / "logs").mkdir(parents=True, exist_ok=True)
     logs = tempfile.mkdtemp(prefix="train_", dir=out / "logs")    # the nodes' logs stay with the run
     with Graph(log_dir=logs) as graph, RosClient() as client:
         start_training_graph(graph, config, out, space, model, demos, tasks_file,
-                             in_loop_controller=in_loop_controller, cell=cell)
+                             in_loop_controller=in_loop_controller, cell=cell, robot=robot)
         client.wait_for_services(["/optimizer/start_training"], 30)
         return follow_training(client, graph, progress)

@@ -21,10 +21,12 @@ from . import compiled_cycle
 
 class MujocoArmModel:
     @classmethod
-    def for_task(cls, task) -> "MujocoArmModel":
-        """The arm holding this task's peg (the TCP is the peg tip)."""
-        from .scene import build_scene
-        return cls(mujoco.MjModel.from_xml_string(build_scene(task).xml))
+    def for_task(cls, task, description=None) -> "MujocoArmModel":
+        """The arm of ``description`` (default: the FANUC) holding this task's peg, the TCP at the
+        peg tip: built from the robot description and the tool alone (``scene.build_arm``), as a
+        real cell's controller must, not from the simulated scene."""
+        from .scene import build_arm
+        return cls(mujoco.MjModel.from_xml_string(build_arm(task, description)))
 
     def __init__(self, model: mujoco.MjModel, tcp_site: str = "peg_tip", inertia_tolerance: float = 2e-3):
         self.model = model

@@ -1,5 +1,7 @@
-"""MJCF of the insertion world: the arm from its DH table, the F/T sensor, gripper, peg, and the
-hole plate generated from the task's hole outline.
+"""MJCF of the insertion world: the arm from its robot description (a DH table or a URDF,
+:mod:`core.robot_description`), the F/T sensor, gripper, peg, and the hole plate generated from
+the task's hole outline. :func:`build_arm` is the same arm and tool without the world: the
+controller's own model of the robot (a real cell has no scene).
 
 MuJoCo collides convex hulls only, so the plate's top face (a square minus the hole) is split
 into convex pieces and each is extruded to a prism; a floor box closes the blind hole at the
@@ -15,14 +17,13 @@ from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
-import yaml
 from shapely.geometry import Polygon
 
 from ..core import geometry
+from ..core.robot_description import RobotDescription, load_robot
 from ..core.sensor_mounting import SensorMounting
 from ..core.tasks import Task
 from ..core.transforms import quaternion_from_matrix
-from ..resources import asset_path
 
 PLATE_MARGIN = 0.025   # plate extends this far beyond the hole on every side (m)
 FLOOR_THICKNESS = 0.005
@@ -34,8 +35,18 @@ CONTACT = 'condim="4" friction="0.3 0.005 0.0001" solref="0.01 1" solimp="0.9 0.
 
 
 @lru_cache(maxsize=None)
-def robot_description(path: str | None = None) -> dict:
-    return yaml.safe_load(Path(path or asset_path("lrmate200id.yaml")).read_text())
+def robot_description(path: str | None = None) -> RobotDescription:
+    """The robot in ``path`` (DH YAML or URDF; default the FANUC), read once per path."""
+    return load_robot(str(Path(path).expanduser().resolve()) if path else None)
+
+
+def robot_from_parameters(robot: str = "", urdf: str = "") -> RobotDescription:
+    """A node's robot: the ``robot_description`` parameter's URDF text if given (as
+    robot_state_publisher takes it), else the ``robot`` file, else the FANUC."""
+    if urdf.strip():
+        from ..core.robot_description import from_urdf, tool_sections
+        return from_urdf(urdf, "the robot_description parameter", tool_sections(None, "robot_description"))
+    return robot_description(robot or None)
 
 
 #: the sensor's axes in the TCP frame: the peg hangs from the flange turned half a turn about x,
@@ -43,11 +54,11 @@ def robot_description(path: str | None = None) -> dict:
 SENSOR_AXES_IN_TCP = np.diag([1.0, -1.0, -1.0])
 
 
-def sensor_mounting(task: Task, description: dict | None = None) -> SensorMounting:
+def sensor_mounting(task: Task, description: RobotDescription | None = None) -> SensorMounting:
     """The F/T sensor in the TCP (peg tip) frame: its axes (:data:`SENSOR_AXES_IN_TCP`) and its
     origin, the gripper's height plus the peg's length above the tip along the tool axis. The
     scene hangs the peg from the sensor by this very transform."""
-    g = (description or robot_description())["gripper"]
+    g = (description or robot_description()).gripper
     return SensorMounting(SENSOR_AXES_IN_TCP, np.array([0.0, 0.0, float(g["size"][2]) + task.peg_length]))
 
 
@@ -82,14 +93,12 @@ class SceneInfo:
     peg_pieces: tuple              # convex outlines of the peg (tip frame, m)
 
 
-def build_scene(task: Task, description: dict | None = None) -> SceneInfo:
-    d = description or robot_description()
-    r, s, g = d["robot"], d["ft_sensor"], d["gripper"]
-    # ------------------------------------------------------------------ arm (DH chain)
-    bodies_open, bodies_close = [], []
-    actuators = []
+def _dh_arm(d: RobotDescription) -> tuple[list, list, list, np.ndarray, np.ndarray]:
+    """The arm's bodies from its DH rows (the project's YAML), exactly as the scene always wrote them."""
+    bodies_open, bodies_close, actuators = [], [], []
     prev_pos, prev_q = np.zeros(3), np.array([1.0, 0.0, 0.0, 0.0])   # link 1 sits at the base frame
-    for i, (j, name) in enumerate(zip(r["joints"], r["joint_names"])):
+    for i, link in enumerate(d.links):
+        j, name = link.dh, link.name
         off = math.radians(j["theta_offset"])
         child = np.array([j["a"] * math.cos(off), j["a"] * math.sin(off), j["d"]])
         child_q = _quat_mul(_quat_rz(off), _quat_rx(math.radians(j["alpha"])))
@@ -100,11 +109,51 @@ def build_scene(task: Task, description: dict | None = None) -> SceneInfo:
                 f'<geom name="link{i + 1}" type="sphere" size="{j["radius"]}" mass="{j["mass"]}"/>')
         bodies_open.append(
             f'<body name="link{i + 1}" pos="{_fmt(prev_pos)}" quat="{_fmt(prev_q)}">'
-            f'<joint name="{name}" axis="0 0 1" range="{lo} {hi}" armature="{j["armature"]}" damping="{j["damping"]}"/>'
+            + _inertial(link) +
+            f'<joint name="{name}" axis="0 0 1" range="{lo} {hi}" armature="{j.get("armature", 0)}" damping="{j.get("damping", 0)}"/>'
             f'{geom}')
         bodies_close.append("</body>")
         actuators.append(f'<motor name="{name}_motor" joint="{name}" ctrlrange="{-j["torque_limit"]} {j["torque_limit"]}" ctrllimited="true"/>')
         prev_pos, prev_q = child, child_q
+    return bodies_open, bodies_close, actuators, prev_pos, prev_q
+
+
+def _inertial(link) -> str:
+    """The link's inertial element where the description gives one (else the geoms' mass serves)."""
+    if link.com is None:
+        return ""
+    i = link.inertia
+    return (f'<inertial pos="{_fmt(link.com)}" mass="{link.mass:.9g}" '
+            f'fullinertia="{_fmt([i[0, 0], i[1, 1], i[2, 2], i[0, 1], i[0, 2], i[1, 2]])}"/>')
+
+
+def _chain_arm(d: RobotDescription) -> tuple[list, list, list, np.ndarray, np.ndarray]:
+    """The arm's bodies from its links' joint frames (a URDF): one body per moving link at its
+    joint frame, the inertial as given, a massless capsule to the next joint to draw it."""
+    bodies_open, bodies_close, actuators = [], [], []
+    nxt = [link.origin for link in d.links[1:]] + [d.flange]
+    for i, (link, to) in enumerate(zip(d.links, nxt)):
+        span = to[:3, 3]
+        geom = (f'<geom name="link{i + 1}" type="capsule" fromto="0 0 0 {_fmt(span)}" size="{link.radius}" mass="0"/>'
+                if np.linalg.norm(span) > 1e-6 else
+                f'<geom name="link{i + 1}" type="sphere" size="{link.radius}" mass="0"/>')
+        bodies_open.append(
+            f'<body name="link{i + 1}" pos="{_fmt(link.origin[:3, 3])}" '
+            f'quat="{_fmt(quaternion_from_matrix(link.origin[:3, :3]))}">'
+            + _inertial(link) +
+            f'<joint name="{link.name}" axis="{_fmt(link.axis)}" range="{math.degrees(link.lower):.9g} '
+            f'{math.degrees(link.upper):.9g}" armature="{link.armature:.9g}" damping="{link.damping:.9g}"/>{geom}')
+        bodies_close.append("</body>")
+        actuators.append(f'<motor name="{link.name}_motor" joint="{link.name}" ctrlrange="{-link.effort:.9g} '
+                         f'{link.effort:.9g}" ctrllimited="true"/>')
+    return bodies_open, bodies_close, actuators, d.flange[:3, 3].copy(), quaternion_from_matrix(d.flange[:3, :3])
+
+
+def _arm_and_tool(task: Task, d: RobotDescription) -> tuple[str, str, list, list, tuple]:
+    """The arm's bodies with the flange, sensor, gripper and peg inside (and their closing tags),
+    the assets, the actuators and the peg's convex pieces."""
+    s, g = d.ft_sensor, d.gripper
+    bodies_open, bodies_close, actuators, prev_pos, prev_q = (_dh_arm if d.kind == "dh" else _chain_arm)(d)
     # ------------------------------------------------------------------ flange, sensor, tool, peg
     peg_pieces = [task.peg] if geometry.is_convex(task.peg) else geometry.convex_decomposition(Polygon(task.peg))
     peg_top = task.peg_length + g["finger_length"]
@@ -130,6 +179,27 @@ def build_scene(task: Task, description: dict | None = None) -> SceneInfo:
         f'<site name="peg_tip"/>'
         + "".join(peg_geoms) +
         '</body></body></body>')
+    return "".join(bodies_open) + flange, "".join(bodies_close), assets, actuators, tuple(peg_pieces)
+
+
+def build_arm(task: Task, description: RobotDescription | None = None) -> str:
+    """MJCF of the arm holding this task's peg and nothing else: the controller's model of the
+    robot (TCP = peg tip), built from the robot description and the tool alone."""
+    d = description or robot_description()
+    arm, close, assets, actuators, _ = _arm_and_tool(task, d)
+    return f"""<mujoco model="arm_{d.name}_{task.name}">
+  <compiler angle="degree" autolimits="true"/>
+  {OPTION.format(dt=d.control["timestep"])}
+  <default><geom contype="0" conaffinity="0"/></default>
+  <asset>{"".join(assets)}</asset>
+  <worldbody>{arm}{close}</worldbody>
+  <actuator>{"".join(actuators)}</actuator>
+</mujoco>"""
+
+
+def build_scene(task: Task, description: RobotDescription | None = None) -> SceneInfo:
+    d = description or robot_description()
+    arm, close, assets, actuators, peg_pieces = _arm_and_tool(task, d)
     # ------------------------------------------------------------------ plate
     region = geometry.plate_region(task.hole, PLATE_MARGIN)
     plate_pieces = geometry.convex_decomposition(region)
@@ -144,14 +214,14 @@ def build_scene(task: Task, description: dict | None = None) -> SceneInfo:
     hole = task.nominal_hole_pose
     xml = f"""<mujoco model="primlafd_{task.name}">
   <compiler angle="degree" autolimits="true"/>
-  {OPTION.format(dt=d["control"]["timestep"])}
+  {OPTION.format(dt=d.control["timestep"])}
   <visual><global offwidth="1280" offheight="960"/></visual>
   <default><geom contype="0" conaffinity="0" rgba="0.95 0.8 0.1 1"/></default>
   <asset>{"".join(assets)}</asset>
   <worldbody>
     <light pos="0.4 0 1.5" dir="0 0 -1"/>
     <geom name="base" type="cylinder" size="0.09 0.02" pos="0 0 0.02" rgba="0.3 0.3 0.3 1"/>
-    {"".join(bodies_open)}{flange}{"".join(bodies_close)}
+    {arm}{close}
     <body name="hole" mocap="true" pos="{_fmt(hole.xyz)}">
       <site name="hole"/>
       {"".join(plate_geoms)}

@@ -20,6 +20,7 @@ from .ft_sensor import ForceTorqueSensor
 from ..core.pose_error import Perturbation
 from ..core.retraction import start_pose
 from ..core.tasks import START_OFFSET
+from ..core.robot_description import RobotDescription
 from .scene import SceneInfo, build_scene, robot_description
 
 DEFAULT_START_OFFSET = START_OFFSET
@@ -57,7 +58,7 @@ class SimulationError(RuntimeError):
 class _World:
     """One compiled task: model, data and the ids used every step."""
 
-    def __init__(self, task: Task, description: dict):
+    def __init__(self, task: Task, description: RobotDescription):
         self.task = task
         self.scene: SceneInfo = build_scene(task, description)
         self.model = mujoco.MjModel.from_xml_string(self.scene.xml)
@@ -94,15 +95,15 @@ class Simulator:
     """The insertion cell: a FANUC LR Mate 200iD with an ATI Mini45, a peg, a hole plate."""
 
     def __init__(self, library: TaskLibrary | None = None, perturbation: Perturbation | None = None,
-                 start_offset: Pose = DEFAULT_START_OFFSET, description: dict | None = None):
+                 start_offset: Pose = DEFAULT_START_OFFSET, description: RobotDescription | None = None):
         self.library = library or TaskLibrary.load()
         self.perturbation = perturbation or Perturbation()
         self.start_offset = start_offset
         self.description = description or robot_description()
-        self.joint_names = tuple(self.description["robot"]["joint_names"])
+        self.joint_names = self.description.joint_names
         d = self.description
-        self.dt = float(d["control"]["timestep"])
-        self._cutoff = float(d["ft_sensor"]["cutoff_hz"])
+        self.dt = float(d.control["timestep"])
+        self._cutoff = float(d.ft_sensor["cutoff_hz"])
         self._worlds: dict[str, _World] = {}
         self._start_q: dict[str, np.ndarray] = {}
         self.world: _World | None = None
@@ -161,7 +162,12 @@ class Simulator:
         if task not in self._start_q:
             w = self.world_for(task)
             target = start_pose(w.task.nominal_hole_pose.matrix(), self.start_offset)
-            self._start_q[task] = solve_ik(w.model, w.tip_site, target)
+            try:
+                self._start_q[task] = solve_ik(w.model, w.tip_site, target, q0=self.description.home)
+            except SimulationError as exc:
+                raise SimulationError(f"task {task}: the start pose above its nominal hole (at "
+                                      f"{np.round(target[:3, 3], 4).tolist()} m) is out of reach of the robot "
+                                      f"{self.description.name} ({self.description.source}): {exc}") from None
         return self._start_q[task].copy()
 
     # ------------------------------------------------------------------ stepping
