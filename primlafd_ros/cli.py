@@ -116,6 +116,47 @@ def cmd_tasks(args) -> int:
     return 0
 
 
+def cmd_robot(args) -> int:
+    """The arm model of ``--robot`` at a task's start pose: what to check before trusting a new arm."""
+    import math
+
+    import numpy as np
+    from .sim.arm_model import MujocoArmModel
+    from .sim.scene import robot_description
+    from .sim.simulator import Simulator
+    robot = robot_description(args.robot)
+    lib = TaskLibrary.load(args.tasks_file)
+    task = lib[args.task]
+    q = Simulator(lib, description=robot).start_q(args.task)       # names the robot if out of reach
+    s = MujocoArmModel.for_task(task, robot).state(q, np.zeros(len(q)))
+    sv = np.linalg.svd(s.jacobian, compute_uv=False)
+    out = {"robot": robot.name, "source": robot.source, "kind": robot.kind, "task": task.name,
+           "joints": [{"name": link.name, "lower_deg": round(math.degrees(link.lower), 2),
+                       "upper_deg": round(math.degrees(link.upper), 2), "effort": link.effort,
+                       "mass": link.mass} for link in robot.links],
+           "tool": {"ft_sensor_mass": robot.ft_sensor["mass"], "gripper_mass": robot.gripper["mass"],
+                    "control_timestep": robot.control["timestep"]},
+           "start_q_deg": np.round(np.degrees(q), 3).tolist(),
+           "tcp_position": np.round(s.position, 6).tolist(),
+           "tcp_z_axis": np.round(s.rotation[:, 2], 6).tolist(),
+           "jacobian_condition": round(float(sv[0] / sv[-1]), 2),
+           "gravity_torques": np.round(s.gravity, 4).tolist(),
+           "gravity_share_of_limit": np.round(np.abs(s.gravity) / robot.torque_limits, 3).tolist(),
+           "task_inertia_diagonal": np.round(np.diag(s.task_inertia), 4).tolist()}
+    if args.json:
+        print(json.dumps(out))
+        return 0
+    print(f"{robot.name} ({robot.kind}, {robot.source}) holding the {task.name} peg at its start pose")
+    for j, qd in zip(out["joints"], out["start_q_deg"]):
+        print(f"  {j['name']:22s} q {qd:9.3f} deg  range [{j['lower_deg']:8.2f}, {j['upper_deg']:8.2f}]  "
+              f"effort {j['effort']:6.1f} N m  link mass {j['mass']:.3f} kg")
+    print(f"  TCP (peg tip) {out['tcp_position']} m, tool axis {out['tcp_z_axis']}")
+    print(f"  Jacobian condition number {out['jacobian_condition']}")
+    print(f"  gravity torques {out['gravity_torques']} N m ({out['gravity_share_of_limit']} of the limits)")
+    print(f"  task-space inertia diagonal {out['task_inertia_diagonal']} (kg, kg m^2)")
+    return 0
+
+
 def parse_seeds(text: str) -> list[int]:
     """``0-19`` or ``0,3,7`` or ``5``."""
     out = []
@@ -575,6 +616,11 @@ def build_parser() -> argparse.ArgumentParser:
     s = sub.add_parser("tasks", help="list the task library")
     s.add_argument("--json", action="store_true")
     s.set_defaults(func=cmd_tasks)
+
+    s = sub.add_parser("robot", help="the arm model of --robot at a task's start pose (check a new arm with it)")
+    s.add_argument("--task", default="round")
+    s.add_argument("--json", action="store_true")
+    s.set_defaults(func=cmd_robot)
 
     s = sub.add_parser("episode", help="run one insertion episode in simulation")
     s.add_argument("--task", default="round")

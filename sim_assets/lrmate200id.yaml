@@ -17,4 +17,5 @@ robot:
     - {a: 0.000, alpha: -90, d: 0.000, theta_offset: 0,   mass: 1.0, radius: 0.030, armature: 0.05, damping: 0.2, torque_limit: 16.6,  range: [-125, 125]}
     - {a: 0.000, alpha: 0,   d: 0.080, theta_offset: 0,   mass: 0.3, radius: 0.025, armature: 0.02, damping: 0.1, torque_limit: 9.4,   range: [-360, 360]}
   joint_names: [joint_1, joint_2, joint_3, joint_4, joint_5, joint_6]
+  home_deg: [0, 20, 20, 0, 60, 0]   # where the inverse kinematics starts (the start pose above the hole)
   base_height: 0.0           # robot base frame = world frame

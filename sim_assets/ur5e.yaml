@@ -29,4 +29,5 @@ robot:
     - {a: 0.0,     alpha: 0,   d: 0.0996, theta_offset: 0, mass: 0.365, radius: 0.032, armature: 0, damping: 0, torque_limit: 28.0,  range: [-360, 360],
        com: [0.0, 0.0, -0.001159],     inertia: [0.00018694, 0.00018908, 0.00025756, 0.00000006, -0.00000017, -0.00000092]}
   joint_names: [shoulder_pan_joint, shoulder_lift_joint, elbow_joint, wrist_1_joint, wrist_2_joint, wrist_3_joint]
-  home_deg: [0, -100, -100, -70, 90, 0]    # where the inverse kinematics starts: elbow up, tool down
+  # no home_deg: the inverse kinematics starts from q = 0, as for the URDF (which has no place for
+  # one), so both descriptions start every trial from the same joint angles

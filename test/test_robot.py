@@ -145,3 +145,16 @@ def test_the_controller_names_joint_states_that_do_not_fit_its_robot(start_node,
     assert "joint states name 6 joint(s)" in faults[0] and "shoulder_pan_joint" in faults[0], faults
     assert "7 positions" in faults[-1] and "6 joints" in faults[-1], faults
     assert controller.alive(), controller.log()
+
+
+def test_primlafd_robot_prints_the_arm_model_at_the_start_pose():
+    from primlafd_ros.core.retraction import start_pose
+    from primlafd_ros.core.tasks import START_OFFSET
+    r = _cli("--robot", str(UR5E_URDF), "robot", "--task", "rj45", "--json")
+    assert r.returncode == 0, r.stderr
+    out = json.loads(r.stdout)
+    want = start_pose(TaskLibrary.load()["rj45"].nominal_hole_pose.matrix(), START_OFFSET)
+    assert out["robot"] == "ur5e" and out["kind"] == "urdf" and len(out["joints"]) == 6
+    assert np.allclose(out["tcp_position"], want[:3, 3], atol=1e-4)
+    assert all(-180 < q <= 180 for q in out["start_q_deg"])
+    assert 1 < out["jacobian_condition"] < 100 and max(out["gravity_share_of_limit"]) < 1

@@ -66,7 +66,7 @@ class RobotDescription:
     ft_sensor: dict
     gripper: dict
     control: dict
-    home: np.ndarray               # joint angles (rad) the inverse kinematics starts from
+    home: np.ndarray               # joint angles (rad) the inverse kinematics starts from (home_deg; else 0)
 
     @property
     def joint_names(self) -> tuple:
@@ -90,8 +90,6 @@ TOOL_FILE = "tool.yaml"
 _TOOL_KEYS = ("ft_sensor", "gripper", "control")
 _DH_KEYS = {"a", "alpha", "d", "theta_offset", "mass", "radius", "armature", "damping", "torque_limit", "range",
             "com", "inertia"}
-#: the joint angles the FANUC's inverse kinematics has always started from (deg)
-_DEFAULT_HOME_DEG = (0, 20, 20, 0, 60, 0)
 
 
 def _asset(name: str) -> Path:
@@ -198,8 +196,7 @@ def _from_dh(r: dict, source: str, tool: dict) -> RobotDescription:
                           radius=float(j.get("radius", 0.03)), dh=dict(j)))
         origin = child
     desc = RobotDescription(name=str(r.get("name", Path(source).stem)), source=source, kind="dh", links=tuple(links),
-                            flange=origin, home=np.radians(_DEFAULT_HOME_DEG[:len(links)]) if len(links) == 6
-                            else np.zeros(len(links)), **tool)
+                            flange=origin, home=np.zeros(len(links)), **tool)
     return _with_home(desc, r.get("home_deg"), source)
 
 
@@ -305,7 +302,5 @@ def from_urdf(text: str, source: str, tool: dict, tip_link: str | None = None) -
                         com=io[:3, 3].copy(), inertia=io[:3, :3] @ tensor @ io[:3, :3].T))
     if not out:
         raise RobotDescriptionError(f"robot description {source}: no revolute joint from the root to {tip_link!r}")
-    n_links = len(out)
     return RobotDescription(name=root.get("name", Path(source).stem), source=source, kind="urdf", links=tuple(out),
-                            flange=pending, home=np.radians(_DEFAULT_HOME_DEG) if n_links == 6 else np.zeros(n_links),
-                            **tool)
+                            flange=pending, home=np.zeros(len(out)), **tool)

@@ -283,7 +283,10 @@ def solve_ik(model: mujoco.MjModel, site: int, target: np.ndarray, q0: np.ndarra
         d.qpos[:] = np.clip(d.qpos + dq, lo, hi)
     else:
         raise SimulationError(f"start pose out of reach (residual {np.linalg.norm(err):.3g})")
-    return d.qpos.copy()
+    q = d.qpos.copy()
+    # a joint beyond half a turn turned back by a full one where its range allows (the same pose)
+    q = np.where((q > np.pi) & (q - 2 * np.pi >= lo), q - 2 * np.pi, q)
+    return np.where((q < -np.pi) & (q + 2 * np.pi <= hi), q + 2 * np.pi, q)
 
 
 __all__ = ["Simulator", "TaskInfo", "RobotState", "SimulationError", "solve_ik"]
