@@ -386,12 +386,16 @@ def cmd_graph(args) -> int:
     import time
     from pathlib import Path
     from .graph import Graph, ros_environment
-    from .ros.training_client import start_training_graph
+    from .ros.training_client import ensure_demonstrations, start_training_graph
     lib = TaskLibrary.load(args.tasks_file)
     lib[args.task]
     cfg = training_config(args)
     env = ros_environment()
     out = Path(args.out).expanduser().resolve()
+    # what `train` does: the demonstrations the objective or the initial design needs, recorded
+    # over the graph (the simulated person and bag_recorder) before the training graph starts
+    ensure_demonstrations(cfg, out, args.model, args.demos, args.tasks_file or "", args.robot or "",
+                          announce=lambda text: print(text + " ...", flush=True))
     (out / "logs").mkdir(parents=True, exist_ok=True)
     logs = tempfile.mkdtemp(prefix="graph_", dir=out / "logs")     # the nodes' logs stay with the run
     # SIGTERM and SIGINT stop the graph, also when SIGINT arrives ignored from the parent (a

@@ -29,8 +29,9 @@ def _ignore_sigint():
 def test_graph_starts_the_training_nodes_and_ctrl_c_stops_them_all(tmp_path, ros_client, inherited_sigint):
     """Also when started with SIGINT ignored (a script's background job): like `ros2 launch`, the
     graph answers SIGINT itself."""
+    # a random initial design: Time then needs no demonstrations, so none are recorded first
     proc = subprocess.Popen([sys.executable, "-m", "primlafd_ros.cli", "graph", "--task", "rectangle",
-                             "--objective", "time", "--out", str(tmp_path / "runs")],
+                             "--objective", "time", "--initial-design", "random", "--out", str(tmp_path / "runs")],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=REPO,
                             preexec_fn=_ignore_sigint if inherited_sigint == "ignored" else None)
     try:
@@ -58,6 +59,61 @@ def test_graph_starts_the_training_nodes_and_ctrl_c_stops_them_all(tmp_path, ros
     for pid in nodes:
         with pytest.raises(ProcessLookupError):
             os.kill(pid, 0)
+
+
+def _stop(proc) -> int | None:
+    """SIGINT (as Ctrl-C); what does not stop in 60 s is killed, with the nodes it started."""
+    if proc.poll() is None:
+        proc.send_signal(signal.SIGINT)
+    try:
+        return proc.wait(60)
+    except subprocess.TimeoutExpired:
+        for pid in _children(proc.pid):
+            os.kill(pid, signal.SIGKILL)
+        proc.kill()
+        proc.wait()
+        return None
+
+
+def test_the_readme_graph_example_records_its_demonstrations_and_trains(tmp_path):
+    """README: `primlafd graph --task round --objective time --out runs/round_graph`, then
+    `primlafd training start --follow` and `primlafd training cancel` in another shell. The
+    default preset starts from the demonstrations: the graph records them first, as `train` does."""
+    import json
+    out = tmp_path / "runs" / "round_graph"
+    cli = [sys.executable, "-m", "primlafd_ros.cli"]
+    graph = subprocess.Popen(cli + ["graph", "--task", "round", "--objective", "time", "--out", str(out)],
+                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=REPO)
+    follow = None
+    try:
+        first = graph.stdout.readline()
+        assert first.startswith("recording 10 demonstrations of round over the graph"), first + graph.stderr.read()
+        line = graph.stdout.readline()
+        assert line.startswith("graph for task round"), line + graph.stderr.read()
+        assert len(sorted((out / "demos").glob("*.mcap"))) == 10
+        follow = subprocess.Popen(cli + ["training", "start", "--follow", "--json"], stdout=subprocess.PIPE,
+                                  stderr=subprocess.PIPE, text=True, cwd=REPO)
+        events = []
+        deadline = time.monotonic() + 240
+        while time.monotonic() < deadline:
+            line = follow.stdout.readline()
+            if not line:
+                break
+            events.append(json.loads(line))
+            if events[-1].get("state") == "training":      # under way: it stops after the current iteration
+                break
+        assert events and events[-1]["state"] == "training", (events, follow.stderr.read() if follow.poll() else "")
+        cancel = subprocess.run(cli + ["training", "cancel"], capture_output=True, text=True, cwd=REPO, timeout=60)
+        assert cancel.returncode == 0, cancel.stdout + cancel.stderr
+        rest, _ = follow.communicate(timeout=240)
+        assert json.loads(rest.strip().splitlines()[-1])["state"] == "cancelled", rest
+        history = json.loads((out / "history.json").read_text())
+        assert history["iterations"] and history["provenance"]["n_demonstrations"] == 10
+    finally:
+        if follow is not None and follow.poll() is None:
+            follow.kill()
+            follow.wait()
+        assert _stop(graph) == 0, "the graph did not stop on SIGINT within 60 s"
 
 
 def test_launch_file_starts_the_packaged_executables():

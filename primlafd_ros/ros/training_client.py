@@ -75,18 +75,30 @@ def follow_training(client: RosClient, graph: Graph | None = None, progress=None
         client.node.destroy_subscription(sub)
 
 
+def ensure_demonstrations(config: TrainingConfig, out: Path, model: str | None = None, demos: str | None = None,
+                          tasks_file: str = "", robot: str = "", progress=None, announce=None) -> bool:
+    """Record the training's demonstrations over the graph into OUT/demos, as ``train`` does
+    in-process, where the LfD objective or the initial design needs them and none are given or
+    there (``announce(text)`` first). True if it recorded."""
+    needs = (config.objective == "lfd" and not model) or config.initial_design == "demonstrations"
+    if not needs or demos or sorted((Path(out) / "demos").glob("*.mcap")):
+        return False
+    from ..training import N_DEMONSTRATIONS
+    from .demo_recording import record_demonstrations
+    if announce:
+        announce(f"recording {N_DEMONSTRATIONS} demonstrations of {config.task} over the graph into {out}/demos")
+    record_demonstrations(config.task, N_DEMONSTRATIONS, Path(out) / "demos", tasks_file=tasks_file,
+                          progress=progress or (lambda row: None), robot=robot)
+    return True
+
+
 def train_over_graph(config: TrainingConfig, out: str | Path, space: str = "", model: str | None = None,
                      demos: str | None = None, tasks_file: str = "", progress=None,
                      in_loop_controller: bool = False, cell: str = "sim", robot: str = "") -> dict:
     """``primlafd train --ros``: demonstrations over the graph if LfD or the initial design needs
     them, then training."""
     out = Path(out).expanduser().resolve()
-    needs = (config.objective == "lfd" and not model) or config.initial_design == "demonstrations"
-    if needs and not demos and not sorted((out / "demos").glob("*.mcap")):
-        from ..training import N_DEMONSTRATIONS
-        from .demo_recording import record_demonstrations
-        record_demonstrations(config.task, N_DEMONSTRATIONS, out / "demos", tasks_file=tasks_file,
-                              progress=lambda row: None, robot=robot)
+    ensure_demonstrations(config, out, model, demos, tasks_file, robot)
     (out / "logs").mkdir(parents=True, exist_ok=True)
     logs = tempfile.mkdtemp(prefix="train_", dir=out / "logs")    # the nodes' logs stay with the run
     with Graph(log_dir=logs) as graph, RosClient() as client:
