@@ -133,10 +133,14 @@ def test_the_controller_names_joint_states_that_do_not_fit_its_robot(start_node,
     from sensor_msgs.msg import JointState
     from std_msgs.msg import String
     controller = start_node("impedance_controller", task="round", robot=str(UR5E_URDF))
+    from rclpy.qos import DurabilityPolicy, QoSProfile
     faults = []
-    ros_client.node.create_subscription(String, "/impedance_controller/fault", lambda m: faults.append(m.data), 10)
+    # the controller reports a fault once (and keeps the last one latched): subscribe as latched
+    sub = ros_client.node.create_subscription(String, "/impedance_controller/fault", lambda m: faults.append(m.data),
+                                              QoSProfile(depth=10, durability=DurabilityPolicy.TRANSIENT_LOCAL))
     pub = ros_client.node.create_publisher(JointState, "joint_states", 10)
-    ros_client.spin_until(lambda: pub.get_subscription_count() > 0, 30, "the controller's subscription")
+    ros_client.spin_until(lambda: pub.get_subscription_count() > 0 and sub.get_publisher_count() > 0, 30,
+                          "the controller's joint_states subscription and fault publisher")
     for names in ([f"joint_{i}" for i in range(1, 7)], [f"j{i}" for i in range(7)]):
         n = len(names)
         msg = JointState(name=names, position=[0.0] * n, velocity=[0.0] * n, effort=[0.0] * n)

@@ -15,7 +15,8 @@ from primlafd_ros.resources import config_path
 
 
 @pytest.mark.parametrize("name,value", [("max_force", 0.0), ("max_torque", -1.0), ("max_speed", math.nan),
-                                        ("workspace_xy", math.inf), ("backoff", "3 mm"), ("hold_time", True)])
+                                        ("workspace_xy", math.inf), ("backoff", "3 mm"), ("hold_time", True),
+                                        ("transient_time", 0.0), ("transient_factor", 0.5)])
 def test_a_limit_that_is_not_a_finite_positive_number_is_refused_by_name(name, value):
     with pytest.raises(LimitError, match=name):
         SafetyLimits(**{name: value})
@@ -57,13 +58,24 @@ def test_the_wrench_limit_backs_off_along_the_tool_axis_holds_and_ignores_target
     s = _state()
     ctl.set_target(Target(s.position - [0, 0, 0.01], np.eye(3)), K_MAX, 0.0)
     assert ctl.command(s, 0.001, wrench=np.array([0, 0, 15.0, 0, 0, 0])) is not None and ctl.limit is None
-    ctl.command(s, 0.002, wrench=np.array([0, 0, 25.0, 0, 0, 0]))
-    assert ctl.limit == "wrench_limit" and "25.0 N > 20 N" in ctl.limit_detail and ctl.counts["wrench_limit"] == 1
+    # a transient (an impact) may exceed the quasi-static limit for transient_time (50 ms) ...
+    for k in range(2, 51):
+        ctl.command(s, k * 1e-3, wrench=np.array([0, 0, 30.0, 0, 0, 0]))
+    assert ctl.limit is None
+    ctl.command(s, 0.051, wrench=np.array([0, 0, 10.0, 0, 0, 0]))          # ... and then it is over
+    for k in range(52, 103):                                                 # a press: 50 ms over the limit
+        ctl.command(s, k * 1e-3, wrench=np.array([0, 0, 25.0, 0, 0, 0]))
+        assert (ctl.limit is None) == (k < 102), k
+    assert ctl.limit == "wrench_limit" and "25.0 N > 20 N for 50 ms" in ctl.limit_detail, ctl.limit_detail
+    assert ctl.counts["wrench_limit"] == 1
     np.testing.assert_allclose(ctl.hold.position, s.position + [0, 0, 0.003])
-    ctl.set_target(Target(s.position - [0, 0, 0.02], np.eye(3)), K_MAX, 0.3)    # the policy pushing on: ignored
+    ctl.set_target(Target(s.position - [0, 0, 0.02], np.eye(3)), K_MAX, 0.4)    # the policy pushing on: ignored
     assert ctl.target is None and ctl.limit == "wrench_limit"
-    ctl.set_target(Target(s.position, np.eye(3)), K_MAX, 0.6)                   # after hold_time: accepted
+    ctl.set_target(Target(s.position, np.eye(3)), K_MAX, 0.65)                  # after hold_time: accepted
     assert ctl.limit is None and ctl.target is not None
+    ctl.command(s, 0.651, wrench=np.array([0, 0, 37.0, 0, 0, 0]))            # over 1.8 x 20 N: at once
+    assert ctl.limit == "wrench_limit" and "37.0 N > 36 N (transient limit)" in ctl.limit_detail
+    assert ctl.counts["wrench_limit"] == 2
 
 
 # ---------------------------------------------------------------------- real physics

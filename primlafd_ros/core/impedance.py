@@ -166,6 +166,7 @@ class SupervisedController:
         self.limit: str | None = None
         self.limit_detail: str | None = None
         self._limit_at = -np.inf
+        self._over_since: float | None = None      # since when the reading exceeds the quasi-static limit
         if self.filter is not None:
             self.filter.forget()
 
@@ -190,6 +191,7 @@ class SupervisedController:
 
     def _back_off(self, state: ArmState, now: float, detail: str) -> None:
         self.limit, self.limit_detail, self._limit_at = WRENCH_FAULT, detail, float(now)
+        self._over_since = None
         self._wrench_limits += 1
         self.target = None
         self.hold = Target(state.position + state.rotation[:, 2] * self.limits.backoff, state.rotation.copy())
@@ -205,8 +207,16 @@ class SupervisedController:
             return None
         if wrench is not None and self.limits is not None and self.limit is None:
             detail = wrench_violation(self.limits, wrench)
-            if detail is not None:
-                self._back_off(state, now, detail)
+            if detail is None:
+                self._over_since = None
+            else:                       # over the quasi-static limit: a press, or an impact's transient?
+                if self._over_since is None:
+                    self._over_since = float(now)
+                hard = wrench_violation(self.limits, wrench, self.limits.transient_factor)
+                if hard is not None:
+                    self._back_off(state, now, hard + " (transient limit)")
+                elif now - self._over_since >= self.limits.transient_time - 1e-9:
+                    self._back_off(state, now, f"{detail} for {1e3 * (now - self._over_since):.0f} ms")
         if self.target is None or now - self.target_time > self.watchdog_timeout:
             if self.hold is None:
                 self.hold = Target(state.position.copy(), state.rotation.copy())

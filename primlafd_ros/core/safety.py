@@ -1,20 +1,27 @@
 """Safety limits of a cell: what the controller enforces whatever the policy asks for.
 
 * a **wrench limit** on the F/T reading (force and torque norms, in the sensor's frame, about its
-  origin: what the sensor itself takes). Exceeded, the controller backs the tool off along its
-  axis by ``backoff`` and holds there; the episode ends with ``fault: wrench_limit``
-  (:data:`WRENCH_FAULT`) and scores as a failure;
+  origin: what the sensor itself takes), as ISO/TS 15066 separates contact: ``max_force`` /
+  ``max_torque`` are quasi-static limits, exceeded for longer than ``transient_time``; a
+  transient (an impact: the peg landing on the seat is a 10-20 ms spike through the sensor's
+  50 Hz filter) may reach ``transient_factor`` times them. Either exceeded, the controller backs
+  the tool off along its axis by ``backoff`` and holds there; the episode ends with ``fault:
+  wrench_limit`` (:data:`WRENCH_FAULT`) and scores as a failure;
 * a **workspace box** around the nominal hole (its frame: z up from the plate's top face):
   targets outside are clamped into it, and counted;
 * a **Cartesian speed limit** on targets: a target further from the last one than
   ``max_speed`` allows for the time between them is brought closer, and counted.
 
 The defaults protect an ATI Mini45 (SI-145-5 calibration: 145 N in x/y, 290 N in z, 5 N m) and
-3D-printed pegs: 80 N is 55 % of the sensor's x/y range, 2.5 N m half its torque range; 0.25 m/s
-is the reduced speed of ISO 10218-1 for collaborative operation. A first choice of 40 N ended 3
-of 12 episodes of the default preset's demonstration start (development poses) at the impact of
-the peg on the hole's seat (41-54 N peaks in the simulation's rigid contact; BENCHMARKS.md). The same limits act in-process and over the graph (the controller
-enforces them in both), so learning in simulation sees what a real cell would allow.
+3D-printed pegs: 80 N is 55 % of the sensor's x/y range, 2.5 N m half its torque range; the
+transient factor 1.8 keeps the transient limits (144 N, 4.5 N m) inside the sensor's calibrated
+range (145 N, 5 N m); 0.25 m/s is the reduced speed of ISO 10218-1 for collaborative operation.
+A first choice of 40 N ended 3 of 12 episodes of the default preset's demonstration start
+(development poses) at the impact of the peg on the hole's seat (41-54 N peaks in the
+simulation's rigid contact; BENCHMARKS.md); over the graph, where the policy's targets arrive a
+few steps later, the same impact on rj45 reached 83 N for a few ms: a transient, not a press.
+The same limits act in-process and over the graph (the controller enforces them in both), so
+learning in simulation sees what a real cell would allow.
 """
 from __future__ import annotations
 
@@ -40,6 +47,8 @@ class SafetyLimits:
     max_speed: float = 0.25          # m/s, of the commanded target
     backoff: float = 0.003           # m, along the tool's axis away from the tip, after a wrench limit
     hold_time: float = 0.5           # s, the back-off holds at least this long before new targets count
+    transient_time: float = 0.05     # s, how long a reading may exceed max_force / max_torque (an impact)
+    transient_factor: float = 1.8    # a transient may reach this many times max_force / max_torque
 
     def __post_init__(self):
         for f in fields(self):
@@ -47,6 +56,9 @@ class SafetyLimits:
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v <= 0:
                 raise LimitError(f"safety limit {f.name} must be a finite number > 0, got {v!r}")
             object.__setattr__(self, f.name, float(v))
+        if self.transient_factor < 1.0:
+            raise LimitError(f"safety limit transient_factor must be >= 1 (a transient may exceed the quasi-static "
+                             f"limits, not stay below them), got {self.transient_factor!r}")
 
     @classmethod
     def from_mapping(cls, values: dict) -> "SafetyLimits":
@@ -57,15 +69,17 @@ class SafetyLimits:
         return cls(**values)
 
 
-def wrench_violation(limits: SafetyLimits, wrench) -> str | None:
-    """What of the F/T reading ``wrench`` (fx fy fz tx ty tz) exceeds the limits, or None."""
+def wrench_violation(limits: SafetyLimits, wrench, factor: float = 1.0) -> str | None:
+    """What of the F/T reading ``wrench`` (fx fy fz tx ty tz) exceeds ``factor`` times the
+    limits, or None."""
     w = wrench.tolist() if isinstance(wrench, np.ndarray) else list(wrench)   # 1 kHz: plain floats
-    f2 = w[0] * w[0] + w[1] * w[1] + w[2] * w[2]
-    if f2 > limits.max_force * limits.max_force:
-        return f"force {math.sqrt(f2):.1f} N > {limits.max_force:g} N"
+    f2, fmax = w[0] * w[0] + w[1] * w[1] + w[2] * w[2], factor * limits.max_force
+    if f2 > fmax * fmax:
+        return f"force {math.sqrt(f2):.1f} N > {fmax:g} N"
     t2 = w[3] * w[3] + w[4] * w[4] + w[5] * w[5] if len(w) >= 6 else 0.0
-    if t2 > limits.max_torque * limits.max_torque:
-        return f"torque {math.sqrt(t2):.2f} N m > {limits.max_torque:g} N m"
+    tmax = factor * limits.max_torque
+    if t2 > tmax * tmax:
+        return f"torque {math.sqrt(t2):.2f} N m > {tmax:g} N m"
     return None
 
 
