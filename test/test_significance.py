@@ -56,3 +56,25 @@ def test_claim_verdicts_follow_the_stated_rule(lfd, time, verdict):
     c = got["LfD beats Time on almost all tasks in both metrics"]
     assert c["verdict"] == verdict, c
     assert "sign test" in c["rule"] and "(8 x 3 pairs)" in c["rule"]
+
+
+def test_the_table_gives_each_cell_its_mean_sd_and_95_percent_interval_over_seeds(tmp_path):
+    import csv
+    from primlafd_ros.experiment import write_table
+    cfg = ExperimentConfig(tasks=("round", "triangle"), presets=("default",), seeds=(0, 1, 2), L=1).validated()
+    cs = _cells(cfg, (2, 0.9), (10, 0.5))
+    cs[("default", "lfd", "round")] = Cell("default", "lfd", "round", [1, 3, None], [0.8, 0.9, 1.0], cfg.iterations)
+    md, path = write_table(cfg, cs, tmp_path)
+    text = open(md).read()
+    assert "95 % interval over the 3 seeds" in text
+    # mean ± sd over the seeds with a success (★: how many without), then the interval row
+    assert "| round | 10.0 ± 0.0 / 50 % ± 0 | 2.0 ± 1.4 (1★) / 90 % ± 10 |" in text
+    assert "| round | 10-10 / 50-50 % | 1-41 / 65-100 % |" in text
+    row = next(r for r in csv.DictReader(open(path)) if (r["method"], r["task"]) == ("LfD", "round"))
+    lo, hi = t_interval([1, 3, 41])                          # none counted as iterations + 1
+    assert float(row["first_success_ci95_low"]) == pytest.approx(lo, abs=0.01)
+    assert float(row["first_success_ci95_high"]) == pytest.approx(hi, abs=0.01)
+    rlo, rhi = t_interval([0.8, 0.9, 1.0])
+    assert float(row["success_rate_ci95_low"]) == pytest.approx(rlo, abs=1e-4)
+    assert float(row["success_rate_ci95_high"]) == pytest.approx(min(1.0, rhi), abs=1e-4)
+    assert row["first_success_per_seed"] == "1 3 *" and row["runs_without_success"] == "1"

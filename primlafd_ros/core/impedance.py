@@ -120,6 +120,22 @@ class ImpedanceController:
         return np.minimum(tau, self.torque_limit, out=tau)
 
 
+#: teach mode's default damping, base frame [N s/m x3, N m s/rad x3]: light, so a hand guides the
+#: arm with little effort (5 N moves it at 0.1 m/s) and it comes to rest within ~2 s of being let go
+TEACH_DAMPING = (50.0, 50.0, 50.0, 1.0, 1.0, 1.0)
+
+
+def teach_torques(state: ArmState, anchor: Target, stiffness, damping, torque_limit) -> np.ndarray:
+    """Teach mode (kinesthetic teaching): tau = J^T (-K (x - x_anchor) - D xdot) + g(q) in the
+    base frame, with K small or 0 (gravity compensation alone) and D a light, fixed damping (not
+    eq. 2's critical damping, which vanishes with K): the arm floats and a hand moves it."""
+    k, d = np.asarray(stiffness, dtype=float), np.asarray(damping, dtype=float)
+    err = np.concatenate((state.position - anchor.position, orientation_error(state.rotation, anchor.rotation)))
+    tau = state.jacobian.T @ (-k * err - d * (state.jacobian @ state.qd)) + state.gravity
+    np.maximum(tau, -torque_limit, out=tau)
+    return np.minimum(tau, torque_limit, out=tau)
+
+
 def all_finite(*vectors: np.ndarray) -> bool:
     """No element of these 1-D arrays is NaN or +-Inf (their sum as Python floats, which is also
     what an overflow would turn infinite; ~4x cheaper than numpy's reductions on 6-vectors)."""
@@ -138,7 +154,11 @@ class SupervisedController:
       wrench limit latches ``limit`` (= ``"wrench_limit"``, ``limit_detail`` says by how much):
       the tool backs off ``backoff`` along its axis and holds there at ``hold_stiffness``, and
       targets are ignored until one arrives ``hold_time`` after the latch. ``counts`` says how
-      often each limit acted since the controller was made.
+      often each limit acted since the controller was made;
+    * teach mode (:meth:`teach`): gravity compensation with ``teach_stiffness`` (default 0) about
+      the pose teaching began at and ``teach_damping`` (:func:`teach_torques`); the policy's
+      targets are ignored while it lasts; leaving it (or a wrench limit during it) holds the
+      pose the arm is at. The NaN guard and the wrench limit act as always.
     """
 
     def __init__(self, law: ImpedanceController, hold_stiffness, watchdog_timeout: float = 0.5,
@@ -149,6 +169,8 @@ class SupervisedController:
         self.limits = limits
         self.filter = TargetFilter(limits, frame) if limits is not None and frame is not None else None
         self._wrench_limits = 0
+        self.teach_stiffness = np.zeros(6)
+        self.teach_damping = np.array(TEACH_DAMPING)
         self.reset()
 
     @property
@@ -167,6 +189,15 @@ class SupervisedController:
         self.limit_detail: str | None = None
         self._limit_at = -np.inf
         self._over_since: float | None = None      # since when the reading exceeds the quasi-static limit
+        self.teaching = False
+        self._anchor: Target | None = None
+        if self.filter is not None:
+            self.filter.forget()
+
+    def teach(self, on: bool) -> None:
+        """Enter (True) or leave (False) teach mode; leaving holds the pose the arm is at."""
+        self.teaching, self._anchor = bool(on), None
+        self.target, self.hold = None, None          # no policy target survives; a new hold next cycle
         if self.filter is not None:
             self.filter.forget()
 
@@ -179,6 +210,8 @@ class SupervisedController:
         if not (np.all(np.isfinite(target.position)) and np.all(np.isfinite(target.rotation)) and np.all(np.isfinite(k))):
             self.fault = "non-finite target or stiffness"
             return
+        if self.teaching:
+            return                                 # a hand guides the arm: the policy's targets wait
         if self.limit is not None:
             if now - self._limit_at < self.limits.hold_time - 1e-9:
                 return                             # backing off: the policy's targets wait
@@ -192,6 +225,7 @@ class SupervisedController:
     def _back_off(self, state: ArmState, now: float, detail: str) -> None:
         self.limit, self.limit_detail, self._limit_at = WRENCH_FAULT, detail, float(now)
         self._over_since = None
+        self.teaching = False                      # a hand pressing too hard: teaching ends, the arm holds
         self._wrench_limits += 1
         self.target = None
         self.hold = Target(state.position + state.rotation[:, 2] * self.limits.backoff, state.rotation.copy())
@@ -217,6 +251,11 @@ class SupervisedController:
                     self._back_off(state, now, hard + " (transient limit)")
                 elif now - self._over_since >= self.limits.transient_time - 1e-9:
                     self._back_off(state, now, f"{detail} for {1e3 * (now - self._over_since):.0f} ms")
+        if self.teaching:
+            if self._anchor is None:
+                self._anchor = Target(state.position.copy(), state.rotation.copy())
+            tau = teach_torques(state, self._anchor, self.teach_stiffness, self.teach_damping, self.law.torque_limit)
+            return tau if all_finite(tau) else self._nan_torque()
         if self.target is None or now - self.target_time > self.watchdog_timeout:
             if self.hold is None:
                 self.hold = Target(state.position.copy(), state.rotation.copy())
@@ -224,6 +263,9 @@ class SupervisedController:
         else:
             tau = self.law.update(state, self.target, self.stiffness)
         if not all_finite(tau):
-            self.fault = "non-finite torque"
-            return None
+            return self._nan_torque()
         return tau
+
+    def _nan_torque(self) -> None:
+        self.fault = "non-finite torque"
+        return None

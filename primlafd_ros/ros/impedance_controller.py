@@ -27,7 +27,7 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, String
-from std_srvs.srv import Trigger
+from std_srvs.srv import SetBool, Trigger
 
 import numpy as np
 
@@ -37,6 +37,7 @@ from geometry_msgs.msg import WrenchStamped
 from rcl_interfaces.msg import SetParametersResult
 
 from ..core.impedance import Target
+from ..core.impedance import TEACH_DAMPING
 from ..core.safety import LimitError, SafetyLimits
 from ..core.tasks import TaskLibrary
 from ..compiled_law import make_controller
@@ -61,6 +62,10 @@ class ImpedanceControllerNode(Node):
         self.declare_parameter("robot_description", "")
         for name, default in SafetyLimits().__dict__.items():
             self.declare_parameter(name, default)
+        # teach mode (~/teach): stiffness about the pose teaching began at (0: gravity compensation
+        # alone) and the damping a hand works against, base frame [x y z roll pitch yaw]
+        self.declare_parameter("teach_stiffness", [0.0] * 6)
+        self.declare_parameter("teach_damping", list(TEACH_DAMPING))
         task = TaskLibrary.load(self.get_parameter("tasks_file").value or None)[self.get_parameter("task").value]
         self.robot = robot_from_parameters(self.get_parameter("robot").value,
                                            self.get_parameter("robot_description").value)
@@ -84,6 +89,7 @@ class ImpedanceControllerNode(Node):
         self.create_subscription(PoseStamped, "~/target_pose", self.on_target_pose, qos)
         self.create_subscription(Float64MultiArray, "~/target_stiffness", self.on_target_stiffness, qos)
         self.create_service(Trigger, "~/reset", self.on_reset)
+        self.create_service(SetBool, "~/teach", self.on_teach)
         self.stiffness = self.controller.hold_stiffness.copy()
         self.now = 0.0
         self.count = 0
@@ -188,6 +194,28 @@ class ImpedanceControllerNode(Node):
         response.message = json.dumps({**self.controller.counts, "limit": self.controller.limit,
                                        "limits": self.controller.limits.__dict__})
         return response
+
+    def on_teach(self, request, response):
+        """Enter (data: true) or leave teach mode: a hand guides the arm; leaving holds the pose."""
+        try:
+            k = self._teach_gains("teach_stiffness")
+            d = self._teach_gains("teach_damping")
+        except ValueError as exc:
+            response.success, response.message = False, str(exc)
+            return response
+        self.controller.teach_stiffness, self.controller.teach_damping = k, d
+        self.controller.teach(request.data)
+        response.success = True
+        response.message = ("teach mode: gravity compensation, a hand guides the arm" if request.data else
+                            "teach mode left: holding the pose the arm is at")
+        self.get_logger().info(response.message)
+        return response
+
+    def _teach_gains(self, name: str) -> np.ndarray:
+        v = np.asarray(self.get_parameter(name).value, dtype=float)
+        if v.shape != (6,) or not np.all(np.isfinite(v)) or np.any(v < 0):
+            raise ValueError(f"{name} must be 6 finite numbers >= 0 [x y z roll pitch yaw], got {v.tolist()}")
+        return v
 
     def on_reset(self, request, response):
         self.controller.reset()

@@ -101,6 +101,8 @@ class MujocoBridge(Node):
         self.create_service(Trigger, "~/stats", self.on_stats)
         self.create_service(Trigger, "~/evaluate", self.on_evaluate)
         self.create_service(Trigger, "~/jam", self.on_jam)
+        # the simulated person's hand on the tool (kinesthetic teaching): a wrench in the base frame
+        self.create_subscription(WrenchStamped, "~/hand_wrench", self.on_hand, qos)
         self.steps = self.misses = self.rejected = self.stale = self.late = self.overruns = self.resets = 0
         self._published_stamp = None
         self.command_times = deque(maxlen=120_000)   # wall-clock arrival of torques (real-time stats)
@@ -226,6 +228,13 @@ class MujocoBridge(Node):
                          command_period_p99=float(np.percentile(period, 99)), commands=len(period) + 1)
         response.message = json.dumps(stats)
         return response
+
+    def on_hand(self, msg: WrenchStamped) -> None:
+        f, t = msg.wrench.force, msg.wrench.torque
+        try:
+            self.sim.apply_hand((f.x, f.y, f.z), (t.x, t.y, t.z))
+        except SimulationError as exc:            # no trial yet, or not finite: refused, the cell goes on
+            self.get_logger().error(f"hand_wrench refused: {exc}", throttle_duration_sec=5.0)
 
     def on_jam(self, request, response):
         self.sim.jam()

@@ -69,6 +69,7 @@ class _World:
         self.sensor_site = name(mujoco.mjtObj.mjOBJ_SITE, "ft_sensor")
         self.hole_mocap = m.body_mocapid[name(mujoco.mjtObj.mjOBJ_BODY, "hole")]
         tool = name(mujoco.mjtObj.mjOBJ_BODY, "tool")
+        self.tool_body = tool
         self.tool_mass = float(m.body_subtreemass[tool])
         self.torque_limit = m.actuator_ctrlrange[:, 1].copy()
         self.torque_min = -self.torque_limit
@@ -139,6 +140,17 @@ class Simulator:
         self._sensor.reset(w.ft_reading, w.sensor_rotation)
         self.info = TaskInfo(task=w.task, seed=int(seed), joint_names=self.joint_names, start_q=d.qpos.copy())
         return self.info
+
+    def apply_hand(self, force, torque=(0.0, 0.0, 0.0)) -> None:
+        """A hand on the gripper (kinesthetic teaching): ``force`` (N) and ``torque`` (N m), base
+        frame, on the tool below the F/T sensor, which therefore feels it as a real sensor would.
+        It stays until changed or the next :meth:`reset`."""
+        w = self._require()
+        f, t = np.asarray(force, dtype=float), np.asarray(torque, dtype=float)
+        if f.shape != (3,) or t.shape != (3,) or not (np.all(np.isfinite(f)) and np.all(np.isfinite(t))):
+            raise SimulationError(f"a hand's force and torque must be 3 finite numbers each, got {force!r}, {torque!r}")
+        w.data.xfrc_applied[w.tool_body, :3] = f
+        w.data.xfrc_applied[w.tool_body, 3:] = t
 
     def jam(self) -> None:
         """Fault injection for tests of a real cell's recovery: the peg is welded to the plate
