@@ -219,12 +219,17 @@ class LoopbackRayCluster:
     """A Ray cluster of ``nodes`` node processes on 127.0.0.1 (a head and ``nodes - 1`` more, each
     ``cpus_per_node`` CPUs), for tests and benchmarks: ``ray start --block`` processes that this
     object started and stops by PID (each takes its gcs/raylet/worker processes with it).
-    ``env`` is added to the nodes' environment (e.g. ``PYTHONPATH`` of a checkout)."""
+    ``env`` is added to the nodes' environment (e.g. ``PYTHONPATH`` of a checkout). The cluster
+    authenticates with a token of its own (Ray's token mode, ``RAY_AUTH_TOKEN``), whatever a
+    ``~/.ray/auth_token`` left by another Ray says; a driver joins it with :attr:`driver_env` in
+    its environment."""
 
     def __init__(self, nodes: int = 2, cpus_per_node: int = 1, env: dict | None = None,
                  object_store_bytes: int = 100_000_000, start_timeout: float = 90.0):
         self.nodes, self.cpus_per_node = int(nodes), int(cpus_per_node)
-        self.env = {**os.environ, "RAY_USAGE_STATS_ENABLED": "0", **(env or {})}
+        import secrets
+        self.driver_env = {"RAY_AUTH_MODE": "token", "RAY_AUTH_TOKEN": secrets.token_hex(32)}
+        self.env = {**os.environ, "RAY_USAGE_STATS_ENABLED": "0", **self.driver_env, **(env or {})}
         self.env.pop(LOOPBACK_DRIVER_ENV, None)          # the driver's switch stops `ray start` of a node
         self.object_store_bytes, self.start_timeout = int(object_store_bytes), float(start_timeout)
         self.procs, self.address, self.temp_dir = [], None, None
@@ -272,8 +277,11 @@ class LoopbackRayCluster:
         import time
         deadline = time.monotonic() + self.start_timeout
         while time.monotonic() < deadline:
-            if any(p.poll() is not None for p in self.procs):
-                raise EngineError(f"a Ray node process exited while starting; logs in {self.temp_dir}")
+            dead = [k for k, p in enumerate(self.procs) if p.poll() is not None]
+            if dead:
+                log = os.path.join(self.temp_dir, f"node{dead[0]}.log")
+                tail = " | ".join(open(log).read().strip().splitlines()[-3:]) if os.path.exists(log) else ""
+                raise EngineError(f"Ray node {dead[0]} exited while starting: {tail}")
             if ready():
                 return
             time.sleep(0.5)

@@ -67,5 +67,14 @@ def ray_cluster():
     each), their workers importing this checkout; stopped by PID at teardown, pass or fail."""
     from primlafd_ros.engine import LoopbackRayCluster
     cluster = LoopbackRayCluster(nodes=2, cpus_per_node=1, env={"PYTHONPATH": str(REPO)})
-    with cluster:
-        yield cluster
+    saved = {k: os.environ.get(k) for k in cluster.driver_env}
+    os.environ.update(cluster.driver_env)              # this process is the cluster's driver
+    try:
+        with cluster:
+            yield cluster
+    finally:
+        for k, v in saved.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
