@@ -116,6 +116,7 @@ class RayEngine:
             kwargs.update(include_dashboard=False, num_cpus=workers or os.cpu_count() or 1,
                           runtime_env={"env_vars": {"PYTHONPATH": path}})
         self._owns = not ray.is_initialized()
+        self._remote, self._refs = {}, {}
         try:
             if self._owns:
                 ray.init(address=address, **kwargs)
@@ -127,7 +128,6 @@ class RayEngine:
             self.close()
             raise EngineError(f"the Ray cluster{f' at {address}' if address else ''} has no CPU to run a job on")
         self.slots = min(workers, cpus) if workers else cpus
-        self._remote, self._refs = {}, {}
 
     def submit(self, fn, *args) -> Future:
         ray = self._ray
