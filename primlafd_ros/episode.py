@@ -94,12 +94,14 @@ class EpisodeRunner:
         return self._arms[task]
 
     def run(self, task: str, params: PrimitiveParams | None, seed: int, record: bool = True,
-            on_step=None, skill=None) -> EpisodeResult:
+            on_step=None, skill=None, hand=None) -> EpisodeResult:
         """One episode. ``on_step(state, arm_state, command, active)`` is called every 1 ms step
         (``command`` only on the policy's 10 Hz ticks, else None): a hook for recording; if it has
         ``begin(true_hole_pose)``, that is called once after the reset.
         ``skill(task_info, true_hole_pose)`` may supply another skill than the primitive policy
-        with the same ``step`` interface (the simulated demonstrator)."""
+        with the same ``step`` interface (the simulated demonstrator). With ``hand`` (a
+        :class:`~.core.demonstrator.HandModel`) the skill's commands are where a hand pulls the
+        tool, with the controller in teach mode (kinesthetic teaching), not controller targets."""
         sim, cfg = self.sim, self.config
         info = sim.reset(task, seed)
         arm = self.arm(task)
@@ -118,17 +120,29 @@ class EpisodeRunner:
         t0 = state.time
         termination = None
         ended = None                     # when the wrench limit ended the episode (then backing off)
+        if hand is not None:
+            controller.teach(True)
+        pulling, felt = None, state.wrench
         for k in range(max_steps):
             arm_state = arm.state(state.q, state.qd)
             cmd = None
             if ended is None and k % every == 0:
-                cmd = policy.step(Observation(arm_state.position, arm_state.rotation, state.wrench), state.time)
+                seen = felt if hand is not None else state.wrench
+                cmd = policy.step(Observation(arm_state.position, arm_state.rotation, seen), state.time)
                 if record:
                     traj.append(state.time, hole, (arm_state.position, arm_state.rotation), state.wrench, policy.active)
                 if policy.done:
                     termination = policy.termination
                     break
-                controller.set_target(Target(cmd.position, cmd.rotation), cmd.stiffness, state.time)
+                if hand is None:
+                    controller.set_target(Target(cmd.position, cmd.rotation), cmd.stiffness, state.time)
+                else:
+                    pulling = cmd
+            if pulling is not None:          # the hand pulls every step, toward the person's latest aim
+                force, torque = hand.wrench(pulling, arm_state.position, arm_state.rotation,
+                                            arm_state.jacobian @ state.qd)
+                sim.apply_hand(force, torque)
+                felt = hand.felt(arm_state.rotation, force)
             if on_step is not None:
                 on_step(state, arm_state, cmd, policy.active)
             tau = controller.command(arm_state, state.time, state.wrench)

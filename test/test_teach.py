@@ -100,3 +100,25 @@ def test_teach_mode_over_the_graph_a_hand_on_the_bridge_moves_the_arm(start_node
     hand.publish(WrenchStamped())                                 # let go
     assert ros_client.call(SetBool, "/impedance_controller/teach", SetBool.Request(data=False)).success
     assert controller.alive(), controller.log()
+
+
+def test_the_simulated_person_as_a_hand_in_teach_mode_demonstrates_round():
+    """Kinesthetic teaching in simulation: the demonstrator's aims become a hand's pull on the tool
+    (HandModel), the controller only compensates gravity; the person feels the reaction. Every
+    demonstration seats, as the direct ones do, and the F/T sensor feels the hand."""
+    from primlafd_ros.core.demonstrator import Demonstrator, HandModel
+    from primlafd_ros.core.seeds import DEMONSTRATION_BASE
+    from primlafd_ros.episode import EpisodeRunner
+    runner = EpisodeRunner()
+    peaks = []
+    for k in range(3):
+        def skill(info, hole, k=k):
+            return Demonstrator(info.task, hole, k)
+        forces = []
+        r = runner.run("round", None, DEMONSTRATION_BASE + k, skill=skill, hand=HandModel(), record=False,
+                       on_step=lambda st, arm, cmd, active: forces.append(np.linalg.norm(st.wrench[:3])))
+        direct = runner.run("round", None, DEMONSTRATION_BASE + k, skill=skill, record=False)
+        assert r.success and r.termination == "inserted", r.termination
+        assert direct.success and r.duration_s == pytest.approx(direct.duration_s, rel=0.3)
+        peaks.append(max(forces))
+    assert min(peaks) > 2.0, f"the sensor feels the hand and the contact: {peaks}"

@@ -37,6 +37,33 @@ class HumanModel:
     stiffness: tuple = (600.0, 600.0, 400.0, 5.0, 5.0, 5.0)   # how firmly the person guides
 
 
+@dataclass(frozen=True)
+class HandModel:
+    """The person's hand on the gripper in teach mode: their arm pulls the tool toward where they
+    want it like a spring (the demonstrator's ``stiffness``) with a damper (a hand's grip,
+    N s/m and N m s/rad); the controller only compensates gravity. The person feels the reaction:
+    at rest, the contact's force."""
+    damping: float = 100.0
+    angular_damping: float = 0.5
+
+    def wrench(self, command: Command, position, rotation, twist) -> tuple[np.ndarray, np.ndarray]:
+        """(force, torque) in the base frame the hand puts on the tool (``twist``: the TCP's
+        [linear; angular] velocity)."""
+        from .impedance import orientation_error
+        k = np.asarray(command.stiffness, dtype=float)
+        v = np.asarray(twist, dtype=float)
+        force = k[:3] * (command.position - position) - self.damping * v[:3]
+        torque = -k[3:] * orientation_error(rotation, command.rotation) - self.angular_damping * v[3:]
+        return force, torque
+
+    @staticmethod
+    def felt(rotation, force) -> np.ndarray:
+        """What the person feels as the contact wrench, in the F/T sensor's frame as the
+        demonstrator reads it (the sensor itself reads the hand too): the reaction to their push."""
+        sensor = np.asarray(rotation) @ np.diag([1.0, -1.0, -1.0])
+        return np.r_[sensor.T @ -np.asarray(force, dtype=float), 0.0, 0.0, 0.0]
+
+
 def minimum_jerk(s: float) -> float:
     """Position fraction of a minimum-jerk move at time fraction s (10 s^3 - 15 s^4 + 6 s^5)."""
     s = min(1.0, max(0.0, s))
