@@ -518,7 +518,12 @@ def cmd_adapt(args) -> int:
 
 
 def cmd_experiment(args) -> int:
+    import signal
     from .experiment import ExperimentConfig, run_experiment
+    # SIGTERM (a scheduler, `kill`) and a SIGINT that arrives ignored (a script's background job)
+    # stop it as Ctrl-C does: workers stopped, timing.json written, resumable
+    signal.signal(signal.SIGTERM, _interrupted)
+    signal.signal(signal.SIGINT, _interrupted)
     cfg = ExperimentConfig.load(args.config, workers=args.workers, tasks_file=args.tasks_file,
                                 engine=args.engine, address=args.address, robot=args.robot)
     log = (lambda *_: None) if args.json else (lambda line: print(line, flush=True))
