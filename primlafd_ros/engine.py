@@ -45,7 +45,22 @@ def open_engine(name: str = "local", address: str | None = None, workers: int = 
     return RayEngine(address, workers)
 
 
-class LocalEngine:
+class _Engine:
+    """What both engines share: ``map`` on top of ``submit``, and closing as a context manager
+    (an exception inside cancels what runs)."""
+
+    def map(self, fn, items) -> list:
+        """``[fn(x) for x in items]``, in parallel, in order."""
+        return _ordered(self, fn, items)
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, exc_type, *_):
+        self.close(cancel=exc_type is not None)
+
+
+class LocalEngine(_Engine):
     """Spawned processes on this machine (``spawn``: no state of the caller is inherited)."""
 
     name = "local"
@@ -60,10 +75,6 @@ class LocalEngine:
             from concurrent.futures import ProcessPoolExecutor
             self._pool = ProcessPoolExecutor(max_workers=self.slots, mp_context=mp.get_context("spawn"))
         return self._pool.submit(fn, *args)
-
-    def map(self, fn, items) -> list:
-        """``[fn(x) for x in items]``, in parallel, in order."""
-        return _ordered(self, fn, items)
 
     def close(self, cancel: bool = False) -> None:
         """Wait for what runs (or, with ``cancel``, stop the worker processes now)."""
@@ -80,14 +91,9 @@ class LocalEngine:
     def describe(self) -> str:
         return f"{self.slots} local process(es)"
 
-    def __enter__(self):
-        return self
-
-    def __exit__(self, exc_type, *_):
-        self.close(cancel=exc_type is not None)
 
 
-class RayEngine:
+class RayEngine(_Engine):
     """Each job a Ray task of one CPU; a dead worker's task is retried ``retries`` times."""
 
     name = "ray"
@@ -141,9 +147,6 @@ class RayEngine:
         future.add_done_callback(lambda f: self._refs.pop(f, None))
         return future
 
-    def map(self, fn, items) -> list:
-        return _ordered(self, fn, items)
-
     def close(self, cancel: bool = False) -> None:
         ray = self._ray
         if cancel:
@@ -160,11 +163,6 @@ class RayEngine:
     def describe(self) -> str:
         return f"Ray {'at ' + self.address if self.address else 'on this machine'} ({self.slots} CPU)"
 
-    def __enter__(self):
-        return self
-
-    def __exit__(self, exc_type, *_):
-        self.close(cancel=exc_type is not None)
 
 
 #: Ray's switch for "this machine's IP is 127.0.0.1" (named for Windows/macOS, read on Linux too):

@@ -135,8 +135,11 @@ class ImpedanceControllerNode(Node):
                 except ValueError as exc:
                     self._report(str(exc))
                     return
-                order = self._order[names] = np.array([names.index(n) for n in self.robot.joint_names])
-            q, qd = q[order], qd[order]
+                order = np.array([names.index(n) for n in self.robot.joint_names])
+                # the description's own order (every driver of ours): nothing to do at 1 kHz
+                order = self._order[names] = None if np.array_equal(order, np.arange(len(names))) else order
+            if order is not None:
+                q, qd = q[order], qd[order]
         self.control(q, qd, messages.stamp_to_seconds(msg.header.stamp), answers=msg.header.stamp)
 
     def control(self, q: np.ndarray, qd: np.ndarray, t: float, answers=None, wrench=None) -> np.ndarray | None:
