@@ -232,6 +232,7 @@ class BagReader:
     def __init__(self, path: str | Path, allow_truncated: bool = False):
         self.path = Path(path)
         self.truncated = False
+        self.unread_bytes = 0
         if not self.path.is_file():
             raise BagError(f"bag {self.path} does not exist")
         try:
@@ -253,13 +254,18 @@ class BagReader:
                                f"killed?); {n} complete messages can be read with allow_truncated=True")
 
     def _stream(self) -> Iterator[BagMessage]:
-        """Records in file order, up to the first damaged one."""
+        """Records in file order, up to the first damaged one (``unread_bytes``: what lies after
+        the last record read whole)."""
         with open(self.path, "rb") as f:
+            size = os.fstat(f.fileno()).st_size
+            good = 0
             try:
                 for schema, channel, message in NonSeekingReader(f).iter_messages(log_time_order=False):
+                    good = f.tell()
                     yield BagMessage(channel.topic, schema.name if schema else "", message.log_time, message.data)
             except Exception:  # noqa: BLE001 - any damaged record is the truncation point
-                return            # everything before it was yielded
+                pass              # everything before it was yielded
+            self.unread_bytes = size - good
 
     def messages(self, topics=None) -> Iterator[BagMessage]:
         wanted = set(topics) if topics else None

@@ -4,6 +4,9 @@ topics the node graph records (``episode_bag.py``), so ingestion reads both alik
 poses use the demonstration seeds (``core.seeds``); a demonstration that fails is dropped. Each
 bag is written as ``NAME.mcap.part`` and renamed when it is complete, so a recording killed
 half-way leaves complete bags only.
+``hand=True``: kinesthetic teaching, the person's hand (``core.demonstrator.HandModel``) pulls
+the teaching handle with the controller in teach mode, and each bag holds only the stock topics
+(``EpisodeBag(stock=True)``) for ``demos capture``.
 Over the node graph the same is done by ``ros/demo_recording.py``."""
 from __future__ import annotations
 
@@ -16,7 +19,8 @@ from .core.seeds import DEMONSTRATION_BASE
 
 def record_demonstrations_in_process(task: str, n: int, out_dir: str | Path, first_seed: int = DEMONSTRATION_BASE,
                                      tasks_file=None, max_attempts: int | None = None, progress=None,
-                                     robot=None) -> list[dict]:
+                                     robot=None, hand: bool = False) -> list[dict]:
+    from .core.demonstrator import HandModel
     from .episode import worker_runner
     from .episode_bag import EpisodeBag
     out = Path(out_dir).expanduser().resolve()
@@ -27,11 +31,11 @@ def record_demonstrations_in_process(task: str, n: int, out_dir: str | Path, fir
     done, attempt = [], 0
     while len(done) < n and attempt < (max_attempts or 2 * n):
         seed, person = first_seed + attempt, attempt
-        path = out / f"{task}_demo_{len(done):02d}.mcap"
+        path = out / f"{task}_{'teach' if hand else 'demo'}_{len(done):02d}.mcap"
         part = path.with_name(path.name + ".part")
-        bag = EpisodeBag(part, runner.sim.joint_names, full_rate=False)
+        bag = EpisodeBag(part, runner.sim.joint_names, full_rate=False, stock=hand)
         try:
-            r = runner.run(task, None, seed, record=False, on_step=bag,
+            r = runner.run(task, None, seed, record=False, on_step=bag, hand=HandModel() if hand else None,
                            skill=lambda info, hole, person=person: Demonstrator(info.task, hole, person))
         finally:
             info = bag.close()

@@ -122,13 +122,11 @@ class EpisodeRunner:
         ended = None                     # when the wrench limit ended the episode (then backing off)
         if hand is not None:
             controller.teach(True)
-        pulling, felt = None, state.wrench
         for k in range(max_steps):
             arm_state = arm.state(state.q, state.qd)
             cmd = None
             if ended is None and k % every == 0:
-                seen = felt if hand is not None else state.wrench
-                cmd = policy.step(Observation(arm_state.position, arm_state.rotation, seen), state.time)
+                cmd = policy.step(Observation(arm_state.position, arm_state.rotation, state.wrench), state.time)
                 if record:
                     traj.append(state.time, hole, (arm_state.position, arm_state.rotation), state.wrench, policy.active)
                 if policy.done:
@@ -136,13 +134,8 @@ class EpisodeRunner:
                     break
                 if hand is None:
                     controller.set_target(Target(cmd.position, cmd.rotation), cmd.stiffness, state.time)
-                else:
-                    pulling = cmd
-            if pulling is not None:          # the hand pulls every step, toward the person's latest aim
-                force, torque = hand.wrench(pulling, arm_state.position, arm_state.rotation,
-                                            arm_state.jacobian @ state.qd)
-                sim.apply_hand(force, torque)
-                felt = hand.felt(arm_state.rotation, force)
+                else:                        # the hand pulls every step, toward the person's latest aim
+                    sim.hold_hand(cmd, hand)
             if on_step is not None:
                 on_step(state, arm_state, cmd, policy.active)
             tau = controller.command(arm_state, state.time, state.wrench)

@@ -76,11 +76,15 @@ class NodeProcess:
     """One node as its own process, logging to a file."""
 
     def __init__(self, name: str, params: dict | None = None, log_dir: str | Path | None = None,
-                 env: dict | None = None, cwd: str | Path | None = None):
-        self.name = name
+                 env: dict | None = None, cwd: str | Path | None = None, node_name: str = ""):
+        """``name``: the executable; ``node_name``: the node's name if not its own (a second
+        ``bag_recorder`` beside the first)."""
+        self.name = node_name or name
         env = env or ros_environment()
         args = [executable(name, env=env), *ros_args(params or {})]
-        self.log_path = Path(log_dir) / f"{name}.log" if log_dir else None
+        if node_name:
+            args += ["-r", f"__node:={node_name}"]
+        self.log_path = Path(log_dir) / f"{self.name}.log" if log_dir else None
         # appended: a node restarted under the same name (after a crash) keeps its predecessor's log
         self._log = open(self.log_path, "a") if self.log_path else subprocess.DEVNULL
         self.proc = subprocess.Popen(args, stdout=self._log, stderr=subprocess.STDOUT, env=env, cwd=cwd)
@@ -116,8 +120,8 @@ class Graph:
         self.log_dir, self.env, self.cwd = log_dir, env or ros_environment(), cwd
         self.nodes: list[NodeProcess] = []
 
-    def start(self, name: str, **params) -> NodeProcess:
-        p = NodeProcess(name, params, self.log_dir, self.env, self.cwd)
+    def start(self, name: str, node_name: str = "", **params) -> NodeProcess:
+        p = NodeProcess(name, params, self.log_dir, self.env, self.cwd, node_name=node_name)
         self.nodes.append(p)
         return p
 

@@ -34,6 +34,13 @@ def _run(sim, arm, ctl, seconds: float, hand=(0.0, 0.0, 0.0)):
     return np.array(out)
 
 
+def _run_held(sim, arm, ctl, seconds: float) -> None:
+    """Step the cell for ``seconds`` with whatever hand holds the tool (``Simulator.hold_hand``)."""
+    for _ in range(int(round(seconds / sim.dt))):
+        st = sim.state()
+        sim.step(ctl.command(arm.state(st.q, st.qd), st.time, st.wrench))
+
+
 def test_teach_mode_floats_follows_a_hand_comes_to_rest_and_holds_when_left(cell):
     sim, arm, ctl = cell
     sim.reset("round", 0)
@@ -64,15 +71,25 @@ def test_a_hand_pressing_past_the_wrench_limit_ends_teaching_and_the_arm_holds(c
     ctl.reset()
     _run(sim, arm, ctl, 0.2)
     ctl.teach(True)
-    _run(sim, arm, ctl, 0.3, hand=(0.0, 0.0, 120.0))             # 120 N: past 80 N for longer than 50 ms
+    # the handle is above the F/T sensor: a hand pushing in the air is no contact. A hand pulling
+    # the peg 40 mm below the plate at 3000 N/m presses it onto the plate: the contact passes
+    # 80 N for longer than 50 ms
+    from primlafd_ros.core.primitives import Command
+    hole = sim.info.task.nominal_hole_pose.matrix()
+    sim.hold_hand(Command(position=hole[:3, 3] - [0.0, 0.0, 0.04], rotation=hole[:3, :3],
+                          stiffness=np.array([2000.0, 2000.0, 3000.0, 20.0, 20.0, 20.0])))
+    _run_held(sim, arm, ctl, 0.5)
     assert ctl.limit == "wrench_limit" and not ctl.teaching, ctl.limit_detail
     assert "force" in ctl.limit_detail
 
 
 def test_a_bad_hand_is_refused_by_name(cell):
     sim, _, _ = cell
+    from primlafd_ros.core.primitives import Command
     with pytest.raises(SimulationError, match="hand"):
         sim.apply_hand((1.0, float("nan"), 0.0))
+    with pytest.raises(SimulationError, match="hand's aim"):
+        sim.hold_hand(Command(position=np.zeros(3), rotation=np.eye(3), stiffness=np.r_[-1.0, np.ones(5)]))
 
 
 def test_teach_mode_over_the_graph_a_hand_on_the_bridge_moves_the_arm(start_node, ros_client):
@@ -104,8 +121,8 @@ def test_teach_mode_over_the_graph_a_hand_on_the_bridge_moves_the_arm(start_node
 
 def test_the_simulated_person_as_a_hand_in_teach_mode_demonstrates_round():
     """Kinesthetic teaching in simulation: the demonstrator's aims become a hand's pull on the tool
-    (HandModel), the controller only compensates gravity; the person feels the reaction. Every
-    demonstration seats, as the direct ones do, and the F/T sensor feels the hand."""
+    (HandModel) on the handle above the F/T sensor, the controller only compensates gravity. Every
+    demonstration seats, as the direct ones do, and the sensor feels the contact."""
     from primlafd_ros.core.demonstrator import Demonstrator, HandModel
     from primlafd_ros.core.seeds import DEMONSTRATION_BASE
     from primlafd_ros.episode import EpisodeRunner
@@ -121,4 +138,4 @@ def test_the_simulated_person_as_a_hand_in_teach_mode_demonstrates_round():
         assert r.success and r.termination == "inserted", r.termination
         assert direct.success and r.duration_s == pytest.approx(direct.duration_s, rel=0.3)
         peaks.append(max(forces))
-    assert min(peaks) > 2.0, f"the sensor feels the hand and the contact: {peaks}"
+    assert min(peaks) > 2.0, f"the sensor feels the contact: {peaks}"

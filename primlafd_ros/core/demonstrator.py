@@ -39,10 +39,11 @@ class HumanModel:
 
 @dataclass(frozen=True)
 class HandModel:
-    """The person's hand on the gripper in teach mode: their arm pulls the tool toward where they
-    want it like a spring (the demonstrator's ``stiffness``) with a damper (a hand's grip,
-    N s/m and N m s/rad); the controller only compensates gravity. The person feels the reaction:
-    at rest, the contact's force."""
+    """The person's hand on the teaching handle in teach mode: their arm pulls the tool toward
+    where they want it like a spring (the demonstrator's ``stiffness``) with a damper (a hand's
+    grip, N s/m and N m s/rad); the controller only compensates gravity. The handle is above the
+    F/T sensor (``Simulator.apply_hand``), so the sensor reads the contact, which is what the
+    person feels through the tool."""
     damping: float = 100.0
     angular_damping: float = 0.5
 
@@ -55,13 +56,6 @@ class HandModel:
         force = k[:3] * (command.position - position) - self.damping * v[:3]
         torque = -k[3:] * orientation_error(rotation, command.rotation) - self.angular_damping * v[3:]
         return force, torque
-
-    @staticmethod
-    def felt(rotation, force) -> np.ndarray:
-        """What the person feels as the contact wrench, in the F/T sensor's frame as the
-        demonstrator reads it (the sensor itself reads the hand too): the reaction to their push."""
-        sensor = np.asarray(rotation) @ np.diag([1.0, -1.0, -1.0])
-        return np.r_[sensor.T @ -np.asarray(force, dtype=float), 0.0, 0.0, 0.0]
 
 
 def minimum_jerk(s: float) -> float:

@@ -46,3 +46,14 @@ def matrix_to_rpy(r: np.ndarray) -> np.ndarray:
     """(roll, pitch, yaw) with R = Rz(yaw) Ry(pitch) Rx(roll): the inverse of :func:`rpy_to_matrix`
     (pitch in [-pi/2, pi/2])."""
     return np.array([math.atan2(r[2, 1], r[2, 2]), math.asin(max(-1.0, min(1.0, -r[2, 0]))), math.atan2(r[1, 0], r[0, 0])])
+
+
+def rotation_from_vector(v) -> np.ndarray:
+    """exp of an axis-angle vector (Rodrigues): the inverse of ``impedance.orientation_error``'s log."""
+    v = np.asarray(v, dtype=float)
+    angle = float(np.linalg.norm(v))
+    k = np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
+    if angle < 1e-12:
+        return np.eye(3) + k
+    k /= angle
+    return np.eye(3) + math.sin(angle) * k + (1.0 - math.cos(angle)) * (k @ k)

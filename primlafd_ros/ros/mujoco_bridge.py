@@ -56,6 +56,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import Trigger
 
+from ..core.primitives import Command
 from ..core.tasks import TaskError, TaskLibrary
 from ..core.transforms import quaternion_from_matrix
 from ..sim.scene import robot_description
@@ -101,8 +102,12 @@ class MujocoBridge(Node):
         self.create_service(Trigger, "~/stats", self.on_stats)
         self.create_service(Trigger, "~/evaluate", self.on_evaluate)
         self.create_service(Trigger, "~/jam", self.on_jam)
-        # the simulated person's hand on the tool (kinesthetic teaching): a wrench in the base frame
+        # the simulated person's hand on the teaching handle (kinesthetic teaching): a fixed wrench
+        # in the base frame, or a spring toward an aim (pose + the person's stiffness) every step
         self.create_subscription(WrenchStamped, "~/hand_wrench", self.on_hand, qos)
+        self.create_subscription(PoseStamped, "~/hand_target", self.on_hand_target, qos)
+        self.create_subscription(Float64MultiArray, "~/hand_stiffness", self.on_hand_stiffness, qos)
+        self.hand_stiffness = None
         self.steps = self.misses = self.rejected = self.stale = self.late = self.overruns = self.resets = 0
         self._published_stamp = None
         self.command_times = deque(maxlen=120_000)   # wall-clock arrival of torques (real-time stats)
@@ -132,6 +137,7 @@ class MujocoBridge(Node):
     def _reset_trial(self, task: str, seed: int) -> str:
         info = self.sim.reset(task, int(seed), hole_error=bool(self.get_parameter("hole_error").value))
         self.command = None
+        self.hand_stiffness = None             # the reset let go of the hand
         hole = self.sim.true_hole_pose()      # ground truth, latched: recorded with trials for evaluation
         self.pub_hole.publish(messages.pose_stamped(hole[:3, 3], hole[:3, :3], self.sim.time, "base_link"))
         self.publish_state()
@@ -235,6 +241,27 @@ class MujocoBridge(Node):
             self.sim.apply_hand((f.x, f.y, f.z), (t.x, t.y, t.z))
         except SimulationError as exc:            # no trial yet, or not finite: refused, the cell goes on
             self.get_logger().error(f"hand_wrench refused: {exc}", throttle_duration_sec=5.0)
+
+    def on_hand_stiffness(self, msg: Float64MultiArray) -> None:
+        """The person's grip for the next ``~/hand_target``s: 6 values >= 0; all 0 lets go."""
+        k = np.asarray(msg.data, dtype=float)
+        if k.shape != (6,) or not np.all(np.isfinite(k)) or np.any(k < 0):
+            self.get_logger().error(f"hand_stiffness refused: needs 6 finite values >= 0, got {list(msg.data)}",
+                                    throttle_duration_sec=5.0)
+            return
+        self.hand_stiffness = k
+        if not k.any():
+            self.sim.release_hand()
+
+    def on_hand_target(self, msg: PoseStamped) -> None:
+        """Where the person pulls the tool (the simulated person's hand: ``HandModel``)."""
+        if self.hand_stiffness is None or not self.hand_stiffness.any():
+            return
+        try:
+            position, rotation = messages.pose_from_msg(msg)
+            self.sim.hold_hand(Command(position=position, rotation=rotation, stiffness=self.hand_stiffness))
+        except (ValueError, SimulationError) as exc:
+            self.get_logger().error(f"hand_target refused: {exc}", throttle_duration_sec=5.0)
 
     def on_jam(self, request, response):
         self.sim.jam()

@@ -70,6 +70,7 @@ class _World:
         self.hole_mocap = m.body_mocapid[name(mujoco.mjtObj.mjOBJ_BODY, "hole")]
         tool = name(mujoco.mjtObj.mjOBJ_BODY, "tool")
         self.tool_body = tool
+        self.handle_body = name(mujoco.mjtObj.mjOBJ_BODY, "flange")     # where a teaching handle is held
         self.tool_mass = float(m.body_subtreemass[tool])
         self.torque_limit = m.actuator_ctrlrange[:, 1].copy()
         self.torque_min = -self.torque_limit
@@ -111,6 +112,7 @@ class Simulator:
         self.info: TaskInfo | None = None
         self._true_hole = np.eye(4)
         self._delta = np.zeros(6)
+        self._hand = None                 # (aim, HandModel) while the simulated person's hand pulls
 
     # ------------------------------------------------------------------ trial
     def world_for(self, task_name: str) -> _World:
@@ -124,7 +126,8 @@ class Simulator:
         nominal pose with ``hole_error=False``: a real cell's fixture, whose error is the estimate's)."""
         w = self.world_for(task)
         m, d = w.model, w.data
-        mujoco.mj_resetData(m, d)
+        mujoco.mj_resetData(m, d)          # also lets go of any hand (xfrc_applied = 0)
+        self._hand = None
         self._delta = self.perturbation.sample(seed) if hole_error else np.zeros(6)
         self._true_hole = Perturbation.apply(w.task.nominal_hole_pose, self._delta)
         d.mocap_pos[w.hole_mocap] = self._true_hole[:3, 3]
@@ -142,15 +145,48 @@ class Simulator:
         return self.info
 
     def apply_hand(self, force, torque=(0.0, 0.0, 0.0)) -> None:
-        """A hand on the gripper (kinesthetic teaching): ``force`` (N) and ``torque`` (N m), base
-        frame, on the tool below the F/T sensor, which therefore feels it as a real sensor would.
-        It stays until changed or the next :meth:`reset`."""
+        """A hand on the teaching handle (kinesthetic teaching): ``force`` (N) and ``torque``
+        (N m) about the TCP, base frame. The handle sits on the flange, above the F/T sensor, as
+        teaching handles are mounted, so the sensor reads the contact alone. It stays until
+        changed, :meth:`release_hand` or the next :meth:`reset`; it replaces a :meth:`hold_hand`."""
         w = self._require()
         f, t = np.asarray(force, dtype=float), np.asarray(torque, dtype=float)
         if f.shape != (3,) or t.shape != (3,) or not (np.all(np.isfinite(f)) and np.all(np.isfinite(t))):
             raise SimulationError(f"a hand's force and torque must be 3 finite numbers each, got {force!r}, {torque!r}")
-        w.data.xfrc_applied[w.tool_body, :3] = f
-        w.data.xfrc_applied[w.tool_body, 3:] = t
+        self._hand = None
+        self._put_hand(w, f, t)
+
+    def hold_hand(self, aim, hand=None) -> None:
+        """The simulated person's hand pulls the tool toward ``aim`` (a
+        :class:`~..core.primitives.Command`: pose and the person's stiffness) every step, with the
+        damping of ``hand`` (:class:`~..core.demonstrator.HandModel`), until :meth:`release_hand`."""
+        from ..core.demonstrator import HandModel
+        self._require()
+        values = np.r_[np.ravel(aim.position), np.ravel(aim.rotation), np.ravel(aim.stiffness)]
+        if values.shape != (18,) or not np.all(np.isfinite(values)) or np.any(np.asarray(aim.stiffness) < 0):
+            raise SimulationError("a hand's aim needs a finite position, rotation and 6 stiffnesses >= 0")
+        self._hand = (aim, hand or HandModel())
+
+    def release_hand(self) -> None:
+        """The person lets go."""
+        w = self._require()
+        self._hand = None
+        w.data.xfrc_applied[w.handle_body] = 0.0
+
+    def _put_hand(self, w: _World, force: np.ndarray, torque: np.ndarray) -> None:
+        d = w.data
+        arm = d.site_xpos[w.tip_site] - d.xipos[w.handle_body]      # a wrench about the TCP, applied at the handle
+        d.xfrc_applied[w.handle_body, :3] = force
+        d.xfrc_applied[w.handle_body, 3:] = torque + np.cross(arm, force)
+
+    def _pull_hand(self, w: _World) -> None:
+        aim, hand = self._hand
+        d = w.data
+        velocity = np.empty(6)
+        mujoco.mj_objectVelocity(w.model, d, mujoco.mjtObj.mjOBJ_SITE, w.tip_site, velocity, 0)
+        force, torque = hand.wrench(aim, d.site_xpos[w.tip_site], d.site_xmat[w.tip_site].reshape(3, 3),
+                                    np.r_[velocity[3:], velocity[:3]])
+        self._put_hand(w, force, torque)
 
     def jam(self) -> None:
         """Fault injection for tests of a real cell's recovery: the peg is welded to the plate
@@ -189,6 +225,8 @@ class Simulator:
         ``None`` keeps the brakes on: the arm holds its pose and time advances.
         """
         w = self._require()
+        if self._hand is not None:
+            self._pull_hand(w)
         if torques is None:
             self._brake()
         else:
