@@ -147,10 +147,11 @@ def capture(bags, task: str, out_dir, description=None, library: TaskLibrary | N
     mounting = sensor_mounting(t, description)
     nominal = t.nominal_hole_pose.matrix()
     out = Path(out_dir).expanduser().resolve()
-    result, found = Captured(), 0
+    result = Captured()
     bags = [Path(b) for b in bags]
     if not bags:
         raise CaptureError("no teaching recordings given")
+    recordings = []            # every bag is read and cut before anything is written
     for path in bags:
         reader = BagReader(path, allow_truncated=True)
         ticks, q = _joint_samples(reader, path, description.joint_names, "/joint_states")
@@ -163,24 +164,32 @@ def capture(bags, task: str, out_dir, description=None, library: TaskLibrary | N
         rot = np.array([s.rotation.copy() for s in states])
         w6 = np.array([[m.wrench.force.x, m.wrench.force.y, m.wrench.force.z,
                         m.wrench.torque.x, m.wrench.torque.y, m.wrench.torque.z] for m in wrench])
+        if not np.all(np.isfinite(w6)):
+            raise CaptureError(f"bag {path}: its {cfg.wrench_topic} is not all finite")
         force_base = np.einsum("nij,nj->ni", rot, np.array([mounting.force(w) for w in w6]))
         torque_base = np.einsum("nij,nj->ni", rot, np.array([mounting.torque(w) for w in w6]))
-        target_pos, target_rot = equivalent_targets(pos, rot, force_base, torque_base, k)
         in_nominal = (pos - nominal[:3, 3]) @ nominal[:3, :3]
         cuts = segments(in_nominal, force_base @ nominal[:3, 2], t.depth)
-        span = (ticks[-1] - ticks[0]) * 1e-9
+        span = ticks_s(ticks, len(ticks) - 1)
         if reader.truncated:
-            lost = reader.unread_bytes
-            result.warnings.append(f"bag {path} is truncated: {span:.1f} s of recording read, the last "
-                                   f"{lost} of {path.stat().st_size} bytes could not be read")
-        if not cuts:
+            lost = (f"bag {path} is truncated: {span:.1f} s of recording read, the last {reader.unread_bytes} of "
+                    f"{path.stat().st_size} bytes could not be read; {len(cuts)} complete demonstration(s) captured")
+            if not cuts or _moving_after(pos, cuts[-1][1]):
+                start = ticks_s(ticks, cuts[-1][1]) if cuts else 0.0
+                lost += f", the one under way when it breaks off ({start:.1f}-{span:.1f} s) is lost"
+            result.warnings.append(lost)
+        elif not cuts:
             deepest = _deepest_drop(in_nominal, force_base @ nominal[:3, 2])
             raise CaptureError(f"bag {path}: the peg never comes to rest in the hole ({deepest}; in the hole = at "
                                f"least {t.depth / 2 * 1e3:g} mm, half the depth of {task}, below where it touched, "
                                f"still for {REST_TIME:g} s)")
-        if reader.truncated and cuts[-1][1] < len(ticks) - 1 and _moving_after(pos, cuts[-1][1]):
-            result.warnings.append(f"bag {path}: the recording breaks off {span - ticks_s(ticks, cuts[-1][1]):.1f} s "
-                                   "after its last complete demonstration (that part is lost)")
+        target_pos, target_rot = equivalent_targets(pos, rot, force_base, torque_base, k)
+        recordings.append((path, ticks, q, pos, rot, wrench, target_pos, target_rot, cuts))
+    if not any(r[-1] for r in recordings):
+        raise CaptureError(f"no complete demonstration in {', '.join(str(b) for b in bags)}: "
+                           + "; ".join(result.warnings))
+    found = 0
+    for path, ticks, q, pos, rot, wrench, target_pos, target_rot, cuts in recordings:
         for first, last in cuts:
             hole_pose = _seated_hole(pos[last], rot[last], t.depth) if hole == "seated" else nominal
             name = out / f"{task}_demo_{found:02d}.mcap"
@@ -199,7 +208,7 @@ def capture(bags, task: str, out_dir, description=None, library: TaskLibrary | N
 
 
 def ticks_s(ticks, i: int) -> float:
-    return (ticks[i] - ticks[0]) * 1e-9
+    return float(ticks[i] - ticks[0]) * 1e-9
 
 
 def _moving_after(pos, last: int) -> bool:

@@ -223,15 +223,28 @@ def cmd_demos_record(args) -> int:
     if args.n <= 0:
         raise ValueError(f"-n must be positive, got {args.n}")
     t = time.perf_counter()
+    if args.direct_out and not args.hand:
+        raise ValueError("--direct-out records the hand's demonstrations the direct way too: it needs --hand")
     if args.in_process:
+        if args.direct_out:
+            raise ValueError("--direct-out is for recording over the node graph (a second recorder)")
         from .demonstrations import record_demonstrations_in_process
         rows = record_demonstrations_in_process(args.task, args.n, args.out, args.first_seed, args.tasks_file,
                                                 progress=None if args.json else (lambda r: print(json.dumps(r))),
-                                                robot=args.robot)
+                                                robot=args.robot, hand=args.hand)
     else:
         from .ros.demo_recording import record_demonstrations
         rows = record_demonstrations(args.task, args.n, args.out, args.first_seed, args.tasks_file or "",
-                                     progress=(lambda s: None) if args.json else print, robot=args.robot or "")
+                                     progress=(lambda s: None) if args.json else print, robot=args.robot or "",
+                                     hand=args.hand, direct_dir=args.direct_out)
+    if args.hand:
+        summary = {"task": args.task, "recordings": len(rows), "out": str(args.out), "topics": "stock",
+                   "mode": "in-process" if args.in_process else "ros", "wall_s": round(time.perf_counter() - t, 1)}
+        print(json.dumps(summary) if args.json else
+              f"{len(rows)} teaching recordings of {args.task} in {args.out} (joint states, wrench, clock only): "
+              f"turn them into demonstrations with 'primlafd demos capture --task {args.task} --bag "
+              f"{args.out}/*.mcap --out DIR', {summary['wall_s']} s")
+        return 0
     from .ingestion import load_trajectory
     lengths = [len(load_trajectory(r["bag"])) for r in rows]
     summary = {"task": args.task, "demonstrations": len(rows), "out": str(args.out),
@@ -240,6 +253,28 @@ def cmd_demos_record(args) -> int:
     print(json.dumps(summary) if args.json else
           f"{len(rows)} demonstrations of {args.task} in {args.out}: {summary['mean_steps']:.1f} steps at 10 Hz "
           f"on average (the paper's: 43.5), {summary['wall_s']} s")
+    return 0
+
+
+def cmd_demos_capture(args) -> int:
+    import time
+    from .capture import capture
+    from .ingestion import IngestionConfig
+    from .sim.scene import robot_description
+    t = time.perf_counter()
+    stiffness = [float(v) for v in args.stiffness.split(",")] if args.stiffness else None
+    result = capture(args.bag, args.task, args.out, description=robot_description(args.robot),
+                     library=TaskLibrary.load(args.tasks_file), hole=args.hole,
+                     config=IngestionConfig.load(args.config), progress=None if args.json else
+                     (lambda r: print(f"{r['bag']}: {r['steps']} steps from {r['source']} at {r['from_s']} s")),
+                     **({"stiffness": stiffness} if stiffness else {}))
+    for w in result.warnings:
+        print(f"primlafd: warning: {w}", file=sys.stderr)
+    out = {"task": args.task, "demonstrations": len(result.demonstrations), "out": str(args.out),
+           "recordings": len(args.bag), "warnings": result.warnings, "wall_s": round(time.perf_counter() - t, 2),
+           "bags": result.demonstrations}
+    print(json.dumps(out) if args.json else f"{len(result.demonstrations)} demonstrations of {args.task} captured "
+          f"from {len(args.bag)} recording(s) into {args.out} in {out['wall_s']} s")
     return 0
 
 
@@ -659,8 +694,25 @@ def build_parser() -> argparse.ArgumentParser:
     d.add_argument("--first-seed", type=int, default=10_000, help="hole-pose seeds of the demonstrations")
     d.add_argument("--in-process", action="store_true",
                    help="drive the simulated person in-process (same person, controller and bag topics; ~10x faster)")
+    d.add_argument("--hand", action="store_true",
+                   help="kinesthetic teaching: the person's hand pulls the teaching handle with the controller in "
+                        "teach mode; the bags hold only /joint_states, /ft_sensor/wrench, /clock (for 'demos capture')")
+    d.add_argument("--direct-out", default=None, metavar="DIR",
+                   help="with --hand over the graph: also record the same demonstrations the direct way into DIR")
     d.add_argument("--json", action="store_true")
     d.set_defaults(func=cmd_demos_record)
+    d = dsub.add_parser("capture", help="demonstration bags from kinesthetic teaching recordings (joint states + wrench)")
+    d.add_argument("--bag", nargs="+", required=True, metavar="RAW.mcap",
+                   help="teaching recordings: /joint_states and /ft_sensor/wrench (one or more demonstrations each)")
+    d.add_argument("--task", default="round", help="the task taught (its depth and nominal hole pose)")
+    d.add_argument("--out", required=True, help="directory for the demonstration bags")
+    d.add_argument("--hole", choices=("seated", "nominal"), default="seated",
+                   help="the hole's pose: where the peg came to rest seated (default), or the fixture's nominal pose")
+    d.add_argument("--stiffness", default=None, metavar="KX,KY,KZ,KR,KP,KW",
+                   help="the stiffness the hand is read as, for the equivalent targets (default 600,600,400,5,5,5)")
+    d.add_argument("--config", default=None, help="ingestion config (default config/demonstrations.yaml)")
+    d.add_argument("--json", action="store_true")
+    d.set_defaults(func=cmd_demos_capture)
     d = dsub.add_parser("fit", help="fit the LfD objective's GMM to a directory of demonstration bags")
     d.add_argument("--demos", required=True)
     d.add_argument("--out", required=True, help="model file (JSON)")

@@ -1,0 +1,194 @@
+"""Kinesthetic demonstrations captured from stock recordings (issue 24): the simulated person
+pulls the teaching handle with the controller in teach mode, a recorder keeps only
+/joint_states, /ft_sensor/wrench and /clock, and ``demos capture`` turns that into
+demonstration bags that ingestion, ``demos fit`` and the demonstration start read unchanged.
+Real physics, real bags, the real GMM."""
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from primlafd_ros.bags import BagReader, BagWriter
+from primlafd_ros.capture import CaptureError, capture
+from primlafd_ros.core.demonstrator import Demonstrator, HandModel
+from primlafd_ros.core.objectives import LfdObjective
+from primlafd_ros.core.params import PrimitiveParams
+from primlafd_ros.core.seeds import DEMONSTRATION_BASE
+from primlafd_ros.episode import EpisodeRunner
+from primlafd_ros.episode_bag import EpisodeBag
+from primlafd_ros.ingestion import load_demonstrations, load_trajectory
+from primlafd_ros.resources import config_path
+
+REPO = Path(__file__).resolve().parent.parent
+STOCK = {"/joint_states", "/ft_sensor/wrench", "/clock"}
+# relative: held-out log p(xi), captured vs direct GMM of the same 5 demonstrations. Measured:
+# 1-13 % (in-process 5 and 10 demonstrations, over the graph 5); two GMMs of 5 *different*
+# people each, both direct, differ by 28 % on the same held-out demonstrations
+TOLERANCE = 0.20
+
+
+def _cli(*args, timeout=300):
+    return subprocess.run([sys.executable, "-m", "primlafd_ros.cli", *map(str, args)], capture_output=True,
+                          text=True, timeout=timeout, cwd=REPO, env=os.environ.copy())
+
+
+class _Both:
+    """One episode written twice: as a stock recorder would (raw) and the direct way."""
+
+    def __init__(self, raw: EpisodeBag, direct: EpisodeBag):
+        self.bags = (raw, direct)
+
+    def begin(self, hole):
+        for b in self.bags:
+            b.begin(hole)
+
+    def __call__(self, *step):
+        for b in self.bags:
+            b(*step)
+
+
+@pytest.fixture(scope="module")
+def taught(tmp_path_factory):
+    """4 round demonstrations by hand in teach mode, in-process, each recorded raw and direct."""
+    out = tmp_path_factory.mktemp("taught")
+    runner = EpisodeRunner()
+    raw, direct = [], []
+    (out / "raw").mkdir(), (out / "direct").mkdir()
+    for k in range(4):
+        bags = (EpisodeBag(out / "raw" / f"round_teach_{k}.mcap", runner.sim.joint_names, stock=True),
+                EpisodeBag(out / "direct" / f"round_demo_{k:02d}.mcap", runner.sim.joint_names, full_rate=False))
+        r = runner.run("round", None, DEMONSTRATION_BASE + k, skill=lambda info, hole, k=k:
+                       Demonstrator(info.task, hole, k), hand=HandModel(), record=False, on_step=_Both(*bags))
+        for b in bags:
+            b.close()
+        assert r.success, r.termination
+        raw.append(bags[0].writer.path)
+        direct.append(bags[1].writer.path)
+    return out, raw, direct, runner
+
+
+def test_captured_demonstrations_match_the_direct_recording_of_the_same_teaching(taught, tmp_path):
+    out, raw, direct, _ = taught
+    assert set(BagReader(raw[0]).topics()) == STOCK
+    result = capture(raw, "round", tmp_path / "demos")
+    assert len(result.demonstrations) == 4 and not result.warnings
+    for d, c in zip(direct, sorted((tmp_path / "demos").glob("*.mcap"))):
+        a, b = load_trajectory(d, signals=True), load_trajectory(c, signals=True)
+        assert abs(len(a) - len(b)) <= 2, (len(a), len(b))
+        # the hole from the seated peg: within the clearance of the true one
+        assert np.linalg.norm(a.hole_pose[:3, 3] - b.hole_pose[:3, 3]) < 5e-4
+        assert np.linalg.norm(a.position[-1] - b.position[-1]) < 5e-4
+        assert np.linalg.norm(a.position[0] - b.position[0]) < 1e-3
+        assert b.force[:, 2].max() == pytest.approx(a.force[:, 2].max(), abs=0.5)
+    # the demonstration start reads them unchanged; the equivalent targets give what the hand's aims gave
+    from primlafd_ros.training import TrainingConfig, demonstration_params
+    p_direct = demonstration_params(TrainingConfig(task="round"), out / "direct", tmp_path)
+    p_captured = demonstration_params(TrainingConfig(task="round"), tmp_path / "demos", tmp_path)
+    for name in ("contact_force_threshold", "search_amplitude_x", "search_depth", "insertion_stiffness_z"):
+        assert getattr(p_captured, name) == pytest.approx(getattr(p_direct, name), rel=0.1), name
+    assert load_demonstrations(tmp_path / "demos")[0].shape[1] == 4
+
+
+def test_one_recording_holding_two_demonstrations_gives_two(taught, tmp_path):
+    """A recording across a reset (the TCP jumps): each demonstration cut from its first motion."""
+    _, raw, _, _ = taught
+    joined = tmp_path / "two.mcap"
+    with BagWriter(joined) as w:
+        shift = 0
+        for path in raw[:2]:
+            r = BagReader(path)
+            types = r.topics()
+            last = 0
+            for m in r.messages():
+                w.write(m.topic, m.data, m.log_time_ns + shift, type_name=types[m.topic])
+                last = m.log_time_ns
+            shift += last + 1_000_000_000         # and a second of nothing
+    result = capture([joined], "round", tmp_path / "demos")
+    single = capture(raw[:2], "round", tmp_path / "single")
+    assert [d["steps"] for d in result.demonstrations] == [d["steps"] for d in single.demonstrations]
+    assert result.demonstrations[1]["from_s"] > 5.0
+
+
+def test_bad_recordings_get_one_line_naming_them(taught, tmp_path):
+    _, raw, direct, runner = taught
+    r = _cli("demos", "capture", "--bag", direct[0], "--out", tmp_path / "x")
+    assert r.returncode != 0 and "has no /joint_states" in r.stderr and str(direct[0]) in r.stderr, r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1
+    r = _cli("--robot", REPO / "sim_assets" / "ur5e.yaml", "demos", "capture", "--bag", raw[0], "--out", tmp_path / "x")
+    assert r.returncode != 0 and "joint_1" in r.stderr and "shoulder_pan_joint" in r.stderr, r.stderr
+    # a person who never gets the peg in: they give up before the hole (2.5 s)
+    never = tmp_path / "never.mcap"
+    bag = EpisodeBag(never, runner.sim.joint_names, stock=True)
+    runner.run("round", None, DEMONSTRATION_BASE + 30, skill=lambda info, hole: Demonstrator(info.task, hole, 30,
+               time_limit=2.5), hand=HandModel(), record=False, on_step=bag)
+    bag.close()
+    r = _cli("demos", "capture", "--bag", never, "--out", tmp_path / "x")
+    assert r.returncode != 0 and "never comes to rest in the hole" in r.stderr and "never.mcap" in r.stderr, r.stderr
+    assert not (tmp_path / "x").exists(), "nothing written"
+
+
+def test_a_truncated_recording_gives_what_it_holds_and_says_what_was_lost(taught, tmp_path):
+    _, raw, _, _ = taught
+    data = Path(raw[1]).read_bytes()
+    cut = tmp_path / "cut.mcap"
+    cut.write_bytes(data[:int(len(data) * 0.8)])               # the recorder killed near the end
+    r = _cli("demos", "capture", "--bag", raw[0], cut, "--out", tmp_path / "demos", "--json")
+    assert r.returncode == 0, r.stderr
+    out = json.loads(r.stdout)
+    assert out["demonstrations"] == 1 and len(out["warnings"]) == 1
+    assert "cut.mcap is truncated" in r.stderr and "is lost" in r.stderr and "bytes could not be read" in r.stderr
+    r = _cli("demos", "capture", "--bag", cut, "--out", tmp_path / "none")
+    assert r.returncode != 0 and "no complete demonstration" in r.stderr and "truncated" in r.stderr
+
+
+def _stuck_failures():
+    """Failed round trials by construction (a search that can never exit, eq. 6 with zeta > gamma)."""
+    expert = PrimitiveParams.load(config_path("expert_params.yaml"), key="round")
+    stuck = expert.replace(search_depth=0.004, search_exit_depth=0.008,
+                           search_amplitude_x=0.0005, search_amplitude_y=0.0005)
+    runner = EpisodeRunner()
+    return [runner.run("round", stuck, s) for s in (3, 4)]
+
+
+def test_teaching_over_the_graph_captured_fits_the_gmm_the_direct_recording_fits(tmp_path):
+    """Separate processes: bridge, controller (teach mode), demonstrator (hand mode), a stock
+    recorder and a direct one. The GMM fitted from the captured demonstrations scores held-out
+    demonstrations within ``TOLERANCE`` (mean log p(xi), relative) of the GMM fitted from the same
+    demonstrations recorded the direct way, and failed trials below both."""
+    raw, direct = tmp_path / "raw", tmp_path / "direct"
+    r = _cli("demos", "record", "--hand", "-n", 5, "--out", raw, "--direct-out", direct, "--json", timeout=400)
+    assert r.returncode == 0, r.stdout + r.stderr
+    bags = sorted(raw.glob("*.mcap"))
+    assert len(bags) == 5 and all(set(BagReader(b).topics()) == STOCK for b in bags)
+    r = _cli("demos", "capture", "--bag", *bags, "--out", tmp_path / "demos", "--json")
+    assert r.returncode == 0, r.stderr
+    assert json.loads(r.stdout)["demonstrations"] == 5
+    captured = LfdObjective().fit(load_demonstrations(tmp_path / "demos"))
+    recorded = LfdObjective().fit(load_demonstrations(direct))
+    # held out: other people (in-process, the direct way), and failed trials
+    runner = EpisodeRunner()
+    from primlafd_ros.ingestion import IngestionConfig, states
+    cols = IngestionConfig.load().state
+
+    def st(result):
+        t = result.trajectory
+        return states(np.array(t.position), t.rotations(), cols)
+    held = [runner.run("round", None, DEMONSTRATION_BASE + 40 + i,
+                       skill=lambda info, hole, i=i: Demonstrator(info.task, hole, 40 + i)) for i in range(5)]
+    assert all(h.success for h in held)
+    failed = _stuck_failures()
+    assert not any(f.success for f in failed)
+    for model in (captured, recorded):                 # the paper's J (eq. 8 + the success bonus)
+        assert min(model.score(st(h), True) for h in held) > max(model.score(st(f), False) for f in failed)
+    # the likelihood alone, log p(xi), of the held-out demonstrations under either GMM
+    j_captured = np.mean([captured.log_likelihood(st(h)) for h in held])
+    j_recorded = np.mean([recorded.log_likelihood(st(h)) for h in held])
+    print("held-out log p: captured", j_captured, "recorded", j_recorded, "failed J",
+          [captured.score(st(f), False) for f in failed], [recorded.score(st(f), False) for f in failed])
+    assert j_captured == pytest.approx(j_recorded, rel=TOLERANCE), (j_captured, j_recorded)
