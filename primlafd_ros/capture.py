@@ -102,18 +102,26 @@ def _wrenches(reader: BagReader, ticks, topic: str):
 
 def segments(position, force_z, depth: float) -> list[tuple[int, int]]:
     """(first, last) tick of each demonstration: from the tick before the first motion to the
-    ``REST_TIME`` at rest in the hole. ``position`` (n, 3) in any frame whose z is the hole's
-    axis (m), ``force_z`` (n,) the contact force along it (pressing > 0)."""
+    ``REST_TIME`` at rest in the hole. After one, the next begins with the first motion after
+    the peg was taken out and held still for ``REST_TIME`` (or after a jump: a reset).
+    ``position`` (n, 3) in any frame whose z is the hole's axis (m), ``force_z`` (n,) the
+    contact force along it (pressing > 0)."""
     step = np.r_[0.0, np.linalg.norm(np.diff(position, axis=0), axis=1)]
     speed = step * RATE_HZ
-    rest_ticks = int(round(REST_TIME * RATE_HZ))
-    out, start, touch_z, seated = [], None, None, False
+    n_rest = int(round(REST_TIME * RATE_HZ))
+
+    def still(i: int) -> bool:
+        return i >= n_rest and bool(np.all(speed[i - n_rest + 1:i + 1] < REST_SPEED))
+    out, start, touch_z, after, out_z = [], None, None, None, 0.0
     for i in range(1, len(position)):
         if step[i] > JUMP:                               # not a hand: whatever was under way ends
-            start, touch_z, seated = None, None, False
+            start, touch_z, after = None, None, None
             continue
-        if seated:                                       # until the peg is taken out of the hole
-            seated = position[i, 2] < out_z
+        if after == "seated":                            # until the peg is out of the hole ...
+            after = "seated" if position[i, 2] < out_z else "out"
+            continue
+        if after == "out":                               # ... and held still
+            after = None if still(i) else "out"
             continue
         if start is None:
             if speed[i] > MOTION_SPEED:
@@ -121,10 +129,9 @@ def segments(position, force_z, depth: float) -> list[tuple[int, int]]:
             continue
         if touch_z is None and force_z[i] > TOUCH_FORCE:
             touch_z = position[i, 2]
-        if touch_z is not None and i - start >= rest_ticks and position[i, 2] < touch_z - depth / 2 \
-                and np.all(speed[i - rest_ticks + 1:i + 1] < REST_SPEED):
+        if touch_z is not None and i - start >= n_rest and position[i, 2] < touch_z - depth / 2 and still(i):
             out.append((start, i))
-            start, seated, out_z = None, True, touch_z
+            start, after, out_z = None, "seated", touch_z
     return out
 
 

@@ -24,6 +24,13 @@ Publishes ``joint_states`` (sensor_msgs/JointState), ``ft_sensor/wrench``
   controller in the loop. Over the topic every joint state is published (the controller answers
   each one).
 
+The simulated person's hand (kinesthetic teaching, with the controller in teach mode): on the
+teaching handle, above the F/T sensor (which therefore reads only the contact). ``~/hand_wrench``
+(WrenchStamped, base frame, torque about the TCP) holds a fixed wrench; ``~/hand_target``
+(PoseStamped) with ``~/hand_stiffness`` (Float64MultiArray, 6 values >= 0; all 0 lets go) pulls
+the tool toward that aim as a spring with a hand's damping (``core.demonstrator.HandModel``),
+recomputed every step; a reset lets go.
+
 ``~/reset`` (std_srvs/Trigger) starts a trial with the ``task`` and ``seed`` parameters; an
 unknown task is refused with a message and the current trial goes on. ``hole_error:=false``
 puts the hole at its nominal pose (a real cell's fixture: the seeded error then goes to the
