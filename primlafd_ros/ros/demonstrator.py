@@ -47,6 +47,8 @@ class DemonstratorNode(SkillNode):
         if not self.get_parameter("hand").value:
             self.pub_pose, self.pub_k = self.targets
             return await self.run_skill(self.make_skill, response)
+        if self.skill is not None:        # before touching teach mode: that episode's hand is on the arm
+            return self._refuse(response, "an episode is already running")
         problem = await self._teach(True)
         if problem:
             return self._refuse(response, problem)
