@@ -176,7 +176,8 @@ def capture(bags, task: str, out_dir, description=None, library: TaskLibrary | N
         force_base = np.einsum("nij,nj->ni", rot, np.array([mounting.force(w) for w in w6]))
         torque_base = np.einsum("nij,nj->ni", rot, np.array([mounting.torque(w) for w in w6]))
         in_nominal = (pos - nominal[:3, 3]) @ nominal[:3, :3]
-        cuts = segments(in_nominal, force_base @ nominal[:3, 2], t.depth)
+        pressing = force_base @ nominal[:3, 2]
+        cuts = segments(in_nominal, pressing, t.depth)
         span = ticks_s(ticks, len(ticks) - 1)
         if reader.truncated:
             lost = (f"bag {path} is truncated: {span:.1f} s of recording read, the last {reader.unread_bytes} of "
@@ -186,7 +187,7 @@ def capture(bags, task: str, out_dir, description=None, library: TaskLibrary | N
                 lost += f", the one under way when it breaks off ({start:.1f}-{span:.1f} s) is lost"
             result.warnings.append(lost)
         elif not cuts:
-            deepest = _deepest_drop(in_nominal, force_base @ nominal[:3, 2])
+            deepest = _deepest_drop(in_nominal, pressing)
             raise CaptureError(f"bag {path}: the peg never comes to rest in the hole ({deepest}; in the hole = at "
                                f"least {t.depth / 2 * 1e3:g} mm, half the depth of {task}, below where it touched, "
                                f"still for {REST_TIME:g} s)")

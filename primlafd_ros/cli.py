@@ -258,16 +258,16 @@ def cmd_demos_record(args) -> int:
 
 def cmd_demos_capture(args) -> int:
     import time
-    from .capture import capture
+    from .capture import KINESTHETIC_STIFFNESS, capture
     from .ingestion import IngestionConfig
     from .sim.scene import robot_description
     t = time.perf_counter()
-    stiffness = [float(v) for v in args.stiffness.split(",")] if args.stiffness else None
+    stiffness = [float(v) for v in args.stiffness.split(",")] if args.stiffness else KINESTHETIC_STIFFNESS
     result = capture(args.bag, args.task, args.out, description=robot_description(args.robot),
                      library=TaskLibrary.load(args.tasks_file), hole=args.hole,
                      config=IngestionConfig.load(args.config), progress=None if args.json else
                      (lambda r: print(f"{r['bag']}: {r['steps']} steps from {r['source']} at {r['from_s']} s")),
-                     **({"stiffness": stiffness} if stiffness else {}))
+                     stiffness=stiffness)
     for w in result.warnings:
         print(f"primlafd: warning: {w}", file=sys.stderr)
     out = {"task": args.task, "demonstrations": len(result.demonstrations), "out": str(args.out),

@@ -92,7 +92,6 @@ class LocalEngine(_Engine):
         return f"{self.slots} local process(es)"
 
 
-
 class RayEngine(_Engine):
     """Each job a Ray task of one CPU; a dead worker's task is retried ``retries`` times."""
 
@@ -162,7 +161,6 @@ class RayEngine(_Engine):
 
     def describe(self) -> str:
         return f"Ray {'at ' + self.address if self.address else 'on this machine'} ({self.slots} CPU)"
-
 
 
 #: Ray's switch for "this machine's IP is 127.0.0.1" (named for Windows/macOS, read on Linux too):

@@ -16,6 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .impedance import orientation_error
 from .primitives import K_MAX, Command, Observation, rot_z
 from .tasks import Task
 
@@ -50,7 +51,6 @@ class HandModel:
     def wrench(self, command: Command, position, rotation, twist) -> tuple[np.ndarray, np.ndarray]:
         """(force, torque) in the base frame the hand puts on the tool (``twist``: the TCP's
         [linear; angular] velocity)."""
-        from .impedance import orientation_error
         k = np.asarray(command.stiffness, dtype=float)
         v = np.asarray(twist, dtype=float)
         force = k[:3] * (command.position - position) - self.damping * v[:3]

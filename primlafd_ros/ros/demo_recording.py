@@ -36,28 +36,25 @@ def record_demonstrations(task: str, n: int, out_dir: str | Path, first_seed: in
     with Graph(log_dir=logs) as g, RosClient() as c:
         start_robot(g, task, first_seed, tasks_file, robot=robot)
         g.start("demonstrator", use_sim_time=True, hand=hand, **common)
+        g.start("bag_recorder", output_dir=str(out), use_sim_time=True, **({"topics": STOCK_TOPICS} if hand else {}))
         recorders = ["bag_recorder"]
-        if hand:
-            g.start("bag_recorder", output_dir=str(out), use_sim_time=True, topics=STOCK_TOPICS)
-            if direct_dir:
-                direct = Path(direct_dir).expanduser().resolve()
-                direct.mkdir(parents=True, exist_ok=True)
-                g.start("bag_recorder", node_name="direct_recorder", output_dir=str(direct), use_sim_time=True)
-                recorders.append("direct_recorder")
-        else:
-            g.start("bag_recorder", output_dir=str(out), use_sim_time=True)
+        if hand and direct_dir:
+            direct = Path(direct_dir).expanduser().resolve()
+            direct.mkdir(parents=True, exist_ok=True)
+            g.start("bag_recorder", node_name="direct_recorder", output_dir=str(direct), use_sim_time=True)
+            recorders.append("direct_recorder")
         try:
             while len(done) < n and attempt < (max_attempts or 2 * n):
                 seed = first_seed + attempt
-                name = f"{task}_{'teach' if hand else 'demo'}_{len(done):02d}.mcap"
+                names = {"bag_recorder": f"{task}_{'teach' if hand else 'demo'}_{len(done):02d}.mcap",
+                         "direct_recorder": f"{task}_demo_{len(done):02d}.mcap"}
                 accepted(c.set_parameters("mujoco_bridge", seed=seed), "mujoco_bridge")
                 started(c.call(Trigger, "/mujoco_bridge/reset", timeout=30), "mujoco_bridge")
                 truth = json.loads(c.call(Trigger, "/mujoco_bridge/evaluate").message)
                 accepted(c.set_parameters("demonstrator", seed=attempt, hole_xyz=[float(v) for v in truth["hole_xyz"]],
                                      hole_quaternion=[float(v) for v in truth["hole_quaternion"]]), "demonstrator")
                 for rec in recorders:
-                    accepted(c.set_parameters(rec, file_name=name if rec == "bag_recorder" else
-                                              f"{task}_demo_{len(done):02d}.mcap"), rec)
+                    accepted(c.set_parameters(rec, file_name=names[rec]), rec)
                     started(c.call(Trigger, f"/{rec}/start", timeout=30), rec)
                 t = time.perf_counter()
                 result = run_skill(c, "/demonstrator/demonstrate", timeout=120)

@@ -13,6 +13,7 @@ from dataclasses import dataclass, field
 import mujoco
 import numpy as np
 
+from ..core.demonstrator import HandModel
 from ..core.impedance import orientation_error
 from ..core.tasks import Pose, Task, TaskLibrary
 from . import compiled_cycle
@@ -160,7 +161,6 @@ class Simulator:
         """The simulated person's hand pulls the tool toward ``aim`` (a
         :class:`~..core.primitives.Command`: pose and the person's stiffness) every step, with the
         damping of ``hand`` (:class:`~..core.demonstrator.HandModel`), until :meth:`release_hand`."""
-        from ..core.demonstrator import HandModel
         self._require()
         values = np.r_[np.ravel(aim.position), np.ravel(aim.rotation), np.ravel(aim.stiffness)]
         if values.shape != (18,) or not np.all(np.isfinite(values)) or np.any(np.asarray(aim.stiffness) < 0):
