@@ -27,10 +27,17 @@ from primlafd_ros.resources import config_path
 
 REPO = Path(__file__).resolve().parent.parent
 STOCK = {"/joint_states", "/ft_sensor/wrench", "/clock"}
-# relative: held-out log p(xi), captured vs direct GMM of the same 5 demonstrations. Measured:
-# 1-13 % (in-process 5 and 10 demonstrations, over the graph 5); two GMMs of 5 *different*
-# people each, both direct, differ by 28 % on the same held-out demonstrations
-TOLERANCE = 0.20
+# relative: held-out log p(xi) of the GMM fitted from the captured demonstrations vs the GMM of
+# the same demonstrations recorded the direct way, each averaged over EM_STARTS fits (EM's
+# random_state 0..EM_STARTS-1). One fit is no measure: on the same 5 demonstrations single fits
+# range -383..-695 with EM's start alone (sd 65-86; 25 components on ~275 transitions), which
+# is what failed CI at 20 % with one fit. Measured, 20 starts: captured -564, direct -503 (12 %;
+# the hole from the seated peg, 0.1 mm off the true one, is about half of it); two groups of 5
+# people, both direct in-process, differ by 11 %; the same 5 people in-process vs over the graph
+# by 9 %; captured with the nominal hole instead (the fixture off within its tolerance) by 108 %.
+# 25 %: another group of people plus the graph's timing; the 40-start mean's EM noise is ~4 %.
+TOLERANCE = 0.25
+EM_STARTS = 40
 
 
 def _cli(*args, timeout=300):
@@ -159,8 +166,9 @@ def _stuck_failures():
 def test_teaching_over_the_graph_captured_fits_the_gmm_the_direct_recording_fits(tmp_path):
     """Separate processes: bridge, controller (teach mode), demonstrator (hand mode), a stock
     recorder and a direct one. The GMM fitted from the captured demonstrations scores held-out
-    demonstrations within ``TOLERANCE`` (mean log p(xi), relative) of the GMM fitted from the same
-    demonstrations recorded the direct way, and failed trials below both."""
+    demonstrations within ``TOLERANCE`` (mean log p(xi), relative, averaged over ``EM_STARTS`` fits)
+    of the GMM fitted from the same demonstrations recorded the direct way, and failed trials below
+    both."""
     raw, direct = tmp_path / "raw", tmp_path / "direct"
     r = _cli("demos", "record", "--hand", "-n", 5, "--out", raw, "--direct-out", direct, "--json", timeout=400)
     assert r.returncode == 0, r.stdout + r.stderr
@@ -169,8 +177,11 @@ def test_teaching_over_the_graph_captured_fits_the_gmm_the_direct_recording_fits
     r = _cli("demos", "capture", "--bag", *bags, "--out", tmp_path / "demos", "--json")
     assert r.returncode == 0, r.stderr
     assert json.loads(r.stdout)["demonstrations"] == 5
-    captured = LfdObjective().fit(load_demonstrations(tmp_path / "demos"))
-    recorded = LfdObjective().fit(load_demonstrations(direct))
+    demos = {"captured": load_demonstrations(tmp_path / "demos"), "recorded": load_demonstrations(direct)}
+    for d, c in zip(sorted(direct.glob("*.mcap")), sorted((tmp_path / "demos").glob("*.mcap"))):
+        a, b = load_trajectory(d), load_trajectory(c)
+        assert np.linalg.norm(a.position[0] - b.position[0]) < 1e-3        # cut at the first motion
+        assert np.linalg.norm(a.position[-1] - b.position[-1]) < 5e-4      # the hole from the seated peg
     # held out: other people (in-process, the direct way), and failed trials
     runner = EpisodeRunner()
     from primlafd_ros.ingestion import IngestionConfig, states
@@ -179,16 +190,19 @@ def test_teaching_over_the_graph_captured_fits_the_gmm_the_direct_recording_fits
     def st(result):
         t = result.trajectory
         return states(np.array(t.position), t.rotations(), cols)
-    held = [runner.run("round", None, DEMONSTRATION_BASE + 40 + i,
-                       skill=lambda info, hole, i=i: Demonstrator(info.task, hole, 40 + i)) for i in range(5)]
-    assert all(h.success for h in held)
-    failed = _stuck_failures()
-    assert not any(f.success for f in failed)
-    for model in (captured, recorded):                 # the paper's J (eq. 8 + the success bonus)
-        assert min(model.score(st(h), True) for h in held) > max(model.score(st(f), False) for f in failed)
-    # the likelihood alone, log p(xi), of the held-out demonstrations under either GMM
-    j_captured = np.mean([captured.log_likelihood(st(h)) for h in held])
-    j_recorded = np.mean([recorded.log_likelihood(st(h)) for h in held])
-    print("held-out log p: captured", j_captured, "recorded", j_recorded, "failed J",
-          [captured.score(st(f), False) for f in failed], [recorded.score(st(f), False) for f in failed])
-    assert j_captured == pytest.approx(j_recorded, rel=TOLERANCE), (j_captured, j_recorded)
+    people = [runner.run("round", None, DEMONSTRATION_BASE + 40 + i,
+                         skill=lambda info, hole, i=i: Demonstrator(info.task, hole, 40 + i)) for i in range(5)]
+    stuck = _stuck_failures()
+    assert all(p.success for p in people) and not any(f.success for f in stuck)
+    held, failed = [st(p) for p in people], [st(f) for f in stuck]
+    held_out = {k: [] for k in demos}
+    for start in range(EM_STARTS):
+        for k, d in demos.items():
+            model = LfdObjective(random_state=start).fit(d)
+            # the paper's J (eq. 8 + the success bonus): failures below held-out successes
+            assert min(model.score(h, True) for h in held) > max(model.score(f, False) for f in failed), (k, start)
+            held_out[k].append(np.mean([model.log_likelihood(h) for h in held]))   # log p(xi) alone
+    j = {k: float(np.mean(v)) for k, v in held_out.items()}
+    print("held-out log p over", EM_STARTS, "EM starts:", {k: (round(j[k], 1), round(float(np.std(v)), 1))
+                                                          for k, v in held_out.items()})
+    assert j["captured"] == pytest.approx(j["recorded"], rel=TOLERANCE), j
