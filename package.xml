@@ -26,7 +26,7 @@
   <exec_depend>python3-shapely</exec_depend>
   <exec_depend>python3-sklearn</exec_depend>
   <!-- not in rosdep: installed with pip (see README) -->
-  <!-- mujoco, scikit-optimize, mcap -->
+  <!-- mujoco, scikit-optimize, mcap, mcap-ros2-support -->
 
   <test_depend>python3-pytest</test_depend>
 

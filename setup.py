@@ -57,7 +57,9 @@ setup(
         "scikit-learn>=1.4",
         "scikit-optimize>=0.10.2",
         "shapely>=2.1",
-        "mcap>=1.2",
+        "mcap>=1.6",
+        # a bag's types that are not installed (tf2_msgs/TFMessage) decode from its own schema
+        "mcap-ros2-support>=0.5",
         "PyYAML>=6",
         "mujoco>=4.0,<4.1",
         "matplotlib>=3.8",

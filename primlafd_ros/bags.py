@@ -163,21 +163,24 @@ class BagWriter:
         self.count = 0
         self.closed = False
 
-    def add_topic(self, topic: str, type_name: str) -> int:
+    def add_topic(self, topic: str, type_name: str, schema_text: str | None = None) -> int:
+        """``schema_text``: the type's ros2msg schema where its definition is not installed here
+        (e.g. copied from another bag's schema record)."""
         if topic in self._channels:
             if self._types[topic] != type_name:
                 raise BagError(f"topic {topic} is already {self._types[topic]}, not {type_name}")
             return self._channels[topic]
         schema = self._writer.register_schema(name=type_name, encoding="ros2msg",
-                                              data=ros2msg_schema(type_name).encode())
+                                              data=(schema_text or ros2msg_schema(type_name)).encode())
         ch = self._writer.register_channel(topic=topic, message_encoding="cdr", schema_id=schema,
                                            metadata={"offered_qos_profiles": ""})
         self._channels[topic], self._types[topic] = ch, type_name
         return ch
 
     def write(self, topic: str, msg, log_time_ns: int, type_name: str | None = None,
-              publish_time_ns: int | None = None) -> None:
-        """``msg`` is a message object or CDR bytes (then ``type_name`` is required)."""
+              publish_time_ns: int | None = None, schema_text: str | None = None) -> None:
+        """``msg`` is a message object or CDR bytes (then ``type_name`` is required, and
+        ``schema_text`` where the type is not installed here)."""
         if isinstance(msg, (bytes, bytearray, memoryview)):
             if type_name is None and topic not in self._types:
                 raise BagError(f"serialized message on new topic {topic}: give its type_name")
@@ -185,7 +188,7 @@ class BagWriter:
         else:
             type_name = type_name or type_name_of(msg)
             data = serialize(msg)
-        ch = self.add_topic(topic, type_name or self._types[topic])
+        ch = self.add_topic(topic, type_name or self._types[topic], schema_text)
         self._writer.add_message(channel_id=ch, log_time=int(log_time_ns), data=data,
                                  publish_time=int(publish_time_ns if publish_time_ns is not None else log_time_ns),
                                  sequence=self._sequence)
@@ -220,10 +223,36 @@ class BagMessage:
     type_name: str
     log_time_ns: int
     data: bytes
+    schema: object = None       # the bag's own schema record (mcap), for types not installed here
 
     def decode(self):
+        """The message: an rclpy message where its type is installed, else decoded from the bag's
+        own ros2msg schema (a ``SimpleNamespace`` with the same field names), as a rosbag2 player
+        without the type's package would need to. ``tf2_msgs/msg/TFMessage`` is one such here."""
+        try:
+            cls = message_class(self.type_name)
+        except BagError:
+            if self.schema is None or self.schema.encoding != "ros2msg":
+                raise
+            return _dynamic_decoder(self.schema)(self.data)
         from rclpy.serialization import deserialize_message
-        return deserialize_message(self.data, message_class(self.type_name))
+        return deserialize_message(self.data, cls)
+
+
+_DECODERS = None
+
+
+def _dynamic_decoder(schema):
+    """A CDR decoder built from the bag's ros2msg schema text (``mcap-ros2-support``)."""
+    global _DECODERS
+    if _DECODERS is None:
+        from mcap_ros2.decoder import DecoderFactory
+        _DECODERS = DecoderFactory()
+    try:
+        return _DECODERS.decoder_for("cdr", schema)
+    except Exception as exc:  # noqa: BLE001 - a schema that does not parse is the bag's fault
+        raise BagError(f"message type {schema.name}: not installed, and the bag's schema for it does not "
+                       f"parse ({exc})") from None
 
 
 class BagReader:
@@ -262,7 +291,8 @@ class BagReader:
             try:
                 for schema, channel, message in NonSeekingReader(f).iter_messages(log_time_order=False):
                     good = f.tell()
-                    yield BagMessage(channel.topic, schema.name if schema else "", message.log_time, message.data)
+                    yield BagMessage(channel.topic, schema.name if schema else "", message.log_time, message.data,
+                                     schema)
             except Exception:  # noqa: BLE001 - any damaged record is the truncation point
                 pass              # everything before it was yielded
             self.unread_bytes = size - good
@@ -276,7 +306,7 @@ class BagReader:
         with open(self.path, "rb") as f:
             for schema, channel, message in make_reader(f).iter_messages(topics=list(wanted) if wanted else None,
                                                                          log_time_order=True):
-                yield BagMessage(channel.topic, schema.name if schema else "", message.log_time, message.data)
+                yield BagMessage(channel.topic, schema.name if schema else "", message.log_time, message.data, schema)
 
     def topics(self) -> dict[str, str]:
         if self.truncated:

@@ -14,8 +14,11 @@ a bag (the same reader ``bag_player`` replays it with), and
   ``JUMP`` in one tick (a reset, or messages lost) ends any demonstration under way,
 * takes the hole's pose from where the peg came to rest seated (``hole="seated"``, default: a
   seated peg is the hole's pose, at its depth; the fixture may have been placed anywhere within
-  its tolerance), or from the fixture's configured pose (``hole="nominal"``: the task's nominal
-  hole pose, where the robot was told the fixture is),
+  its tolerance), from the fixture's configured pose (``hole="nominal"``: the task's nominal
+  hole pose, where the robot was told the fixture is), or from the bag's ``/tf`` /
+  ``/tf_static`` (``hole="tf"``: the frame ``hole_frame`` in ``base_frame`` when the peg came to
+  rest; the frame's origin at the hole's mouth, z along its axis out of the plate, as the
+  tasks' hole poses),
 * writes one demonstration bag per demonstration with the topics ingestion reads
   (``/ee_pose``, the hole pose topic, ``/ft_sensor/wrench`` and ``/joint_states`` at 10 Hz), so
   ``demos fit`` and ``train --demos`` read them unchanged;
@@ -37,6 +40,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .bag_tf import TransformTree
 from .bags import BagError, BagReader, BagWriter
 from .core.tasks import TaskLibrary
 from .ingestion import IngestionConfig
@@ -135,14 +139,17 @@ def segments(position, force_z, depth: float) -> list[tuple[int, int]]:
     return out
 
 
+HOLE_SOURCES = ("seated", "nominal", "tf")
+
+
 def capture(bags, task: str, out_dir, description=None, library: TaskLibrary | None = None,
             hole: str = "seated", config: IngestionConfig | None = None, progress=None,
-            stiffness=KINESTHETIC_STIFFNESS) -> Captured:
+            stiffness=KINESTHETIC_STIFFNESS, hole_frame: str = "hole", base_frame: str = "base_link") -> Captured:
     """Demonstration bags in ``out_dir`` from the teaching recordings ``bags`` of ``task``."""
     from .sim.arm_model import MujocoArmModel
     from .sim.scene import robot_description, sensor_mounting
-    if hole not in ("seated", "nominal"):
-        raise ValueError(f"hole must be 'seated' or 'nominal', got {hole!r}")
+    if hole not in HOLE_SOURCES:
+        raise ValueError(f"hole must be one of {', '.join(HOLE_SOURCES)}, got {hole!r}")
     k = np.asarray(stiffness, dtype=float)
     if k.shape != (6,) or not np.all(np.isfinite(k)) or not np.all(k > 0):
         raise ValueError(f"stiffness needs 6 finite values > 0 [x y z roll pitch yaw], got {np.ravel(k).tolist()}")
@@ -191,15 +198,19 @@ def capture(bags, task: str, out_dir, description=None, library: TaskLibrary | N
             raise CaptureError(f"bag {path}: the peg never comes to rest in the hole ({deepest}; in the hole = at "
                                f"least {t.depth / 2 * 1e3:g} mm, half the depth of {task}, below where it touched, "
                                f"still for {REST_TIME:g} s)")
+        if hole == "tf":
+            tree = TransformTree.from_bag(reader, path)
+            holes = [tree.lookup(base_frame, hole_frame, int(ticks[last])) for _, last in cuts]
+        else:
+            holes = [_seated_hole(pos[last], rot[last], t.depth) if hole == "seated" else nominal for _, last in cuts]
         target_pos, target_rot = equivalent_targets(pos, rot, force_base, torque_base, k)
-        recordings.append((path, ticks, q, pos, rot, wrench, target_pos, target_rot, cuts))
+        recordings.append((path, ticks, q, pos, rot, wrench, target_pos, target_rot, list(zip(cuts, holes))))
     if not any(r[-1] for r in recordings):
         raise CaptureError(f"no complete demonstration in {', '.join(str(b) for b in bags)}: "
                            + "; ".join(result.warnings))
     found = 0
     for path, ticks, q, pos, rot, wrench, target_pos, target_rot, cuts in recordings:
-        for first, last in cuts:
-            hole_pose = _seated_hole(pos[last], rot[last], t.depth) if hole == "seated" else nominal
+        for (first, last), hole_pose in cuts:
             name = out / f"{task}_demo_{found:02d}.mcap"
             out.mkdir(parents=True, exist_ok=True)
             cut = slice(first, last + 1)

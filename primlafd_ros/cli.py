@@ -267,7 +267,7 @@ def cmd_demos_capture(args) -> int:
                      library=TaskLibrary.load(args.tasks_file), hole=args.hole,
                      config=IngestionConfig.load(args.config), progress=None if args.json else
                      (lambda r: print(f"{r['bag']}: {r['steps']} steps from {r['source']} at {r['from_s']} s")),
-                     stiffness=stiffness)
+                     stiffness=stiffness, hole_frame=args.hole_frame, base_frame=args.base_frame)
     for w in result.warnings:
         print(f"primlafd: warning: {w}", file=sys.stderr)
     out = {"task": args.task, "demonstrations": len(result.demonstrations), "out": str(args.out),
@@ -706,8 +706,12 @@ def build_parser() -> argparse.ArgumentParser:
                    help="teaching recordings: /joint_states and /ft_sensor/wrench (one or more demonstrations each)")
     d.add_argument("--task", default="round", help="the task taught (its depth and nominal hole pose)")
     d.add_argument("--out", required=True, help="directory for the demonstration bags")
-    d.add_argument("--hole", choices=("seated", "nominal"), default="seated",
-                   help="the hole's pose: where the peg came to rest seated (default), or the fixture's nominal pose")
+    d.add_argument("--hole", choices=("seated", "nominal", "tf"), default="seated",
+                   help="the hole's pose: where the peg came to rest seated (default), the fixture's nominal pose, "
+                        "or the frame --hole-frame in the bag's /tf or /tf_static")
+    d.add_argument("--hole-frame", default="hole", help="with --hole tf: the fixture's hole frame (default hole)")
+    d.add_argument("--base-frame", default="base_link",
+                   help="with --hole tf: the robot's base frame, the arm model's (default base_link)")
     d.add_argument("--stiffness", default=None, metavar="KX,KY,KZ,KR,KP,KW",
                    help="the stiffness the hand is read as, for the equivalent targets (default 600,600,400,5,5,5)")
     d.add_argument("--config", default=None, help="ingestion config (default config/demonstrations.yaml)")

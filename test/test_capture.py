@@ -30,13 +30,13 @@ STOCK = {"/joint_states", "/ft_sensor/wrench", "/clock"}
 # relative: held-out log p(xi) of the GMM fitted from the captured demonstrations vs the GMM of
 # the same demonstrations recorded the direct way, each averaged over EM_STARTS fits (EM's
 # random_state 0..EM_STARTS-1). One fit is no measure: on the same 5 demonstrations single fits
-# range -383..-695 with EM's start alone (sd 65-86; 25 components on ~275 transitions), which
-# is what failed CI at 20 % with one fit. Measured, 20 starts: captured -564, direct -503 (12 %;
-# the hole from the seated peg, 0.1 mm off the true one, is about half of it); two groups of 5
-# people, both direct in-process, differ by 11 %; the same 5 people in-process vs over the graph
-# by 9 %; captured with the nominal hole instead (the fixture off within its tolerance) by 108 %.
-# 25 %: another group of people plus the graph's timing; the 40-start mean's EM noise is ~4 %.
-TOLERANCE = 0.25
+# range -383..-695 with EM's start alone (sd 50-86; 25 components on ~275 transitions), which
+# is what failed CI with one fit. Measured over the graph, 40 starts (s.e. ~10 each): captured
+# -496 / -501, direct -480 / -542 in two runs (-3 %, +8 %); captured with the nominal hole
+# instead (the fixture off within its tolerance) -1021 / -1002; two groups of 5 people, both
+# direct, differ by 11 %. (Before bag_recorder kept its subscriptions, the direct recorder lost
+# the first 0.3-0.5 s of the first demonstration, and captured and direct differed by 12-45 %.)
+TOLERANCE = 0.20
 EM_STARTS = 40
 
 
@@ -152,6 +152,64 @@ def test_a_truncated_recording_gives_what_it_holds_and_says_what_was_lost(taught
     assert "cut.mcap is truncated" in r.stderr and "is lost" in r.stderr and "bytes could not be read" in r.stderr
     r = _cli("demos", "capture", "--bag", cut, "--out", tmp_path / "none")
     assert r.returncode != 0 and "no complete demonstration" in r.stderr and "truncated" in r.stderr
+
+
+def _tf_bag(source: Path, out: Path, transforms) -> Path:
+    """``source`` copied with one /tf_static message holding ``transforms`` [(parent, child, 4x4)],
+    encoded from tf2_msgs' schema text (tf2_msgs is not installed here, as on a bare cell PC)."""
+    from mcap_ros2._dynamic import serialize_dynamic
+    from primlafd_ros.bags import ros2msg_schema
+    from primlafd_ros.core.transforms import quaternion_from_matrix
+    schema = ("geometry_msgs/TransformStamped[] transforms\n" + "=" * 80 + "\nMSG: geometry_msgs/TransformStamped\n"
+              + ros2msg_schema("geometry_msgs/msg/TransformStamped"))
+    encode = serialize_dynamic("tf2_msgs/msg/TFMessage", schema)["tf2_msgs/msg/TFMessage"]
+
+    def stamped(parent, child, m):
+        w, x, y, z = quaternion_from_matrix(m[:3, :3])
+        return {"header": {"stamp": {"sec": 0, "nanosec": 0}, "frame_id": parent}, "child_frame_id": child,
+                "transform": {"translation": dict(zip("xyz", map(float, m[:3, 3]))),
+                              "rotation": {"x": float(x), "y": float(y), "z": float(z), "w": float(w)}}}
+    data = encode({"transforms": [stamped(*t) for t in transforms]})
+    reader = BagReader(source)
+    types = reader.topics()
+    with BagWriter(out) as w:
+        for i, m in enumerate(reader.messages()):
+            if i == 0:
+                w.write("/tf_static", data, m.log_time_ns, type_name="tf2_msgs/msg/TFMessage", schema_text=schema)
+            w.write(m.topic, m.data, m.log_time_ns, type_name=types[m.topic])
+    return out
+
+
+def test_the_hole_from_the_bags_tf_static(taught, tmp_path):
+    """A cell that publishes the fixture's frame: ``--hole tf`` composes base_link -> table -> hole
+    from the bag's /tf_static, decoded from the bag's own schema; the captured demonstration is
+    then the direct one in the true hole's frame, to the arm model's precision."""
+    from primlafd_ros.core.transforms import rpy_to_matrix
+    _, raw, direct, _ = taught
+    truth = load_trajectory(direct[0], signals=True)
+    table = np.eye(4)
+    table[:3, :3], table[:3, 3] = rpy_to_matrix([0.0, 0.0, 0.5]), [0.35, -0.12, 0.04]
+    bag = _tf_bag(raw[0], tmp_path / "with_tf.mcap",
+                  [("base_link", "table", table), ("table", "hole", np.linalg.inv(table) @ truth.hole_pose)])
+    # the bytes are a real TFMessage: rosbags' own Jazzy definitions read them alike
+    from rosbags.typesys import Stores, get_typestore
+    m = next(BagReader(bag).messages(["/tf_static"]))
+    theirs = get_typestore(Stores.ROS2_JAZZY).deserialize_cdr(m.data, "tf2_msgs/msg/TFMessage")
+    ours = m.decode()
+    assert [t.child_frame_id for t in theirs.transforms] == [t.child_frame_id for t in ours.transforms] == ["table", "hole"]
+    assert theirs.transforms[1].transform.translation.z == ours.transforms[1].transform.translation.z
+    r = _cli("demos", "capture", "--bag", bag, "--hole", "tf", "--out", tmp_path / "demos", "--json")
+    assert r.returncode == 0, r.stderr
+    got = load_trajectory(sorted((tmp_path / "demos").glob("*.mcap"))[0], signals=True)
+    assert np.abs(got.hole_pose - truth.hole_pose).max() < 1e-9
+    n = min(len(got), len(truth))
+    assert np.abs(got.position[-n:] - truth.position[-n:]).max() < 1e-5, "the direct trajectory, by FK"
+    # a frame that is not there, and a bag with no transforms: one line naming what was missing
+    r = _cli("demos", "capture", "--bag", bag, "--hole", "tf", "--hole-frame", "socket", "--out", tmp_path / "x")
+    assert r.returncode != 0 and "no frame 'socket'" in r.stderr and "hole, table" in r.stderr, r.stderr
+    r = _cli("demos", "capture", "--bag", raw[0], "--hole", "tf", "--out", tmp_path / "x")
+    assert r.returncode != 0 and "has no /tf or /tf_static" in r.stderr and str(raw[0]) in r.stderr, r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1 and not (tmp_path / "x").exists()
 
 
 def _stuck_failures():

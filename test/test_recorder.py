@@ -46,6 +46,38 @@ def test_recorder_start_stop_and_refusals(start_node, ros_client, tmp_path):
     assert not ros_client.call(Trigger, "/bag_recorder/stop").success
 
 
+def test_a_recording_holds_what_is_published_the_moment_start_answers(start_node, ros_client, tmp_path):
+    """The recorder's subscriptions live between recordings: one message published right after
+    ``~/start`` answers is in the file (a subscription made at start misses it until DDS matches
+    it on the publisher's side); a latched topic's last message opens every recording; nothing
+    published while idle is recorded."""
+    from rclpy.qos import DurabilityPolicy, QoSProfile
+    from std_msgs.msg import String
+    node = ros_client.node
+    pub = node.create_publisher(String, "/marker", 10)
+    latched = node.create_publisher(String, "/latched_marker",
+                                    QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL))
+    latched.publish(String(data="hole A"))
+    start_node("bag_recorder", output_dir=str(tmp_path), topics=["/marker", "/latched_marker"])
+    ros_client.spin_until(lambda: pub.get_subscription_count() >= 1 and latched.get_subscription_count() >= 1,
+                          30, "the idle recorder subscribing")
+    pub.publish(String(data="while idle"))
+    _wait_for_messages(ros_client, 0.3)
+    got = []
+    for k, name in enumerate(("first.mcap", "second.mcap")):
+        ros_client.set_parameters("bag_recorder", file_name=name)
+        assert ros_client.call(Trigger, "/bag_recorder/start", timeout=30).success
+        pub.publish(String(data=f"at start {k}"))
+        if k == 0:
+            latched.publish(String(data="hole B"))
+        _wait_for_messages(ros_client, 0.3)
+        assert ros_client.call(Trigger, "/bag_recorder/stop").success
+        got.append([(m.topic, m.decode().data) for m in BagReader(tmp_path / name).messages()])
+    assert got[0][0] == ("/latched_marker", "hole A")
+    assert sorted(got[0][1:]) == [("/latched_marker", "hole B"), ("/marker", "at start 0")]
+    assert got[1] == [("/latched_marker", "hole B"), ("/marker", "at start 1")]
+
+
 @pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGKILL])
 def test_recorder_file_survives_signals(start_node, ros_client, tmp_path, sig):
     start_node("mujoco_bridge", task="round", lockstep=False)

@@ -2,8 +2,16 @@
 cost no deserialisation.
 
 ``~/start`` (Trigger) opens ``output_dir/file_name`` (a name with a timestamp when
-``file_name`` is empty) and subscribes to ``topics`` as they appear; ``~/stop`` closes the file
-and answers with its path and message count. The file is complete after ``~/stop`` and after
+``file_name`` is empty); ``~/stop`` closes the file and answers with its path and message count.
+The node subscribes to ``topics`` as they appear and keeps its subscriptions between recordings:
+a subscription created at ``~/start`` would miss the first messages until DDS matches it on the
+publisher's side (measured: a demonstration's first 0.5 s lost under load), while one that lives
+on records from the instant ``~/start`` answers. While idle nothing takes their messages (they
+sit on a second node that the executor spins only while recording; DDS keeps the last
+``depth``): an idle recorder costs what an unsubscribed one does, not the ~0.9 core of taking
+3 kHz of messages in Python. ``~/start`` drops what queued while idle, except a latched topic's
+last message (a hole pose published at a reset), which opens the recording as a new latched
+subscription would have received it. The file is complete after ``~/stop`` and after
 SIGINT/SIGTERM; its content up to the last flush (every ``flush_period`` s) survives a kill -9.
 A ``file_name`` that would land outside ``output_dir`` is refused.
 """
@@ -36,7 +44,13 @@ class BagRecorder(Node):
         self.create_service(Trigger, "~/stop", self.on_stop)
         self.create_timer(0.2, self.subscribe_new_topics)
         self.writer: BagWriter | None = None
+        # the subscriptions' own node: spun only while recording (no remapping: one name per process)
+        self.taps = Node(f"{self.get_name()}_taps", context=self.context, use_global_arguments=False,
+                         start_parameter_services=False)
         self.subs = {}
+        self.types: dict[str, str] = {}
+        self.latched: dict[str, bytes | None] = {}     # latched topic -> its last message, kept while idle
+        self.recording: set[str] = set()               # the topics of the file being written
 
     def _target(self) -> Path:
         out = Path(self.get_parameter("output_dir").value).expanduser().resolve()
@@ -60,13 +74,21 @@ class BagRecorder(Node):
             response.success, response.message = False, f"not recording: {exc}"
             self.get_logger().error(response.message)
             return response
-        self.subscribe_new_topics()
+        self.recording = set(self.get_parameter("topics").value)
+        now = self.get_clock().now().nanoseconds
+        for topic in sorted(self.subs):
+            last = _drain(self.subs[topic])              # queued while idle: before this recording
+            if topic in self.latched and last is not None:
+                self.latched[topic] = last
+            if topic in self.recording:
+                self.writer.add_topic(topic, self.types[topic])
+                if self.latched.get(topic) is not None:
+                    self.writer.write(topic, self.latched[topic], now)
+        self.executor.add_node(self.taps)
         response.success, response.message = True, str(path)
         return response
 
     def subscribe_new_topics(self) -> None:
-        if self.writer is None:
-            return
         wanted = set(self.get_parameter("topics").value)
         for topic, types in self.get_topic_names_and_types():
             if topic in wanted and topic not in self.subs and types:
@@ -74,22 +96,27 @@ class BagRecorder(Node):
                 if not publishers:          # known only from subscribers so far: wait for a publisher
                     continue
                 type_name = types[0]
-                self.writer.add_topic(topic, type_name)
                 # latched publishers (a hole pose, a fault) are heard only with a latched subscription
                 latched = any(i.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL for i in publishers)
                 qos = QoSProfile(depth=100, durability=DurabilityPolicy.TRANSIENT_LOCAL if latched
                                  else DurabilityPolicy.VOLATILE)
-                self.subs[topic] = self.create_subscription(
+                self.types[topic] = type_name
+                if latched:
+                    self.latched[topic] = None
+                if self.writer is not None and topic in self.recording:
+                    self.writer.add_topic(topic, type_name)
+                self.subs[topic] = self.taps.create_subscription(
                     _msg_class(type_name), topic, lambda data, t=topic: self.on_message(t, data), qos, raw=True)
 
     def on_message(self, topic: str, data: bytes) -> None:
-        if self.writer is not None:
+        if topic in self.latched:
+            self.latched[topic] = data
+        if self.writer is not None and topic in self.recording:
             self.writer.write(topic, data, self.get_clock().now().nanoseconds)
 
     def _close(self) -> dict:
-        for sub in self.subs.values():
-            self.destroy_subscription(sub)
-        self.subs = {}
+        if self.executor is not None:
+            self.executor.remove_node(self.taps)
         info = {"path": str(self.writer.path), "messages": self.writer.count}
         self.writer.close()
         self.writer = None
@@ -105,7 +132,17 @@ class BagRecorder(Node):
     def destroy_node(self):
         if self.writer is not None:    # SIGINT / SIGTERM: finish the file
             self._close()
+        self.taps.destroy_node()
         super().destroy_node()
+
+
+def _drain(sub):
+    """Take and drop what queued on ``sub``; the last message taken (raw), or None."""
+    last = None
+    with sub.handle:
+        while (taken := sub.handle.take_message(sub.msg_type, sub.raw)) is not None:
+            last = taken[0]
+    return last
 
 
 def _msg_class(type_name: str):
