@@ -425,9 +425,14 @@ class Cell:
         return sum(f is None for f in self.firsts)
 
     @property
+    def counted_firsts(self) -> list:
+        """Iterations to the first success per seed, a run without one counted as iterations + 1."""
+        return [f if f is not None else self.limit + 1 for f in self.firsts]
+
+    @property
     def first_for_ranking(self) -> float:
-        """Mean iterations to the first success, a run without one counted as iterations + 1."""
-        return statistics.fmean(f if f is not None else self.limit + 1 for f in self.firsts)
+        """Mean of :attr:`counted_firsts`."""
+        return statistics.fmean(self.counted_firsts)
 
     @property
     def rate_mean(self):
@@ -464,16 +469,12 @@ def _fmt_rate(c: Cell) -> str:
     return f"{100 * m:.0f} %" + (f" ± {100 * s:.0f}" if len(c.rates) > 1 else "")
 
 
-def _firsts_counted(c: Cell) -> list:
-    return [f if f is not None else c.limit + 1 for f in c.firsts]
-
-
 def _r(x, nd):
     return "" if x is None else round(x, nd)
 
 
 def _fmt_interval(c: Cell) -> str:
-    flo, fhi = t_interval(_firsts_counted(c))
+    flo, fhi = t_interval(c.counted_firsts)
     rlo, rhi = t_interval(c.rates)
     f = "-" if flo is None else f"{max(1.0, flo):.0f}-{min(c.limit + 1.0, fhi):.0f}"
     r = "-" if rlo is None else f"{100 * max(0.0, rlo):.0f}-{100 * min(1.0, rhi):.0f} %"
@@ -490,7 +491,7 @@ def write_table(cfg: ExperimentConfig, cs: dict, out: Path) -> tuple[str, str]:
         for (p, m, t), c in cs.items():
             fm, fs = _mean_std(c.firsts)
             rm, rsd = _mean_std(c.rates)
-            flo, fhi = t_interval(_firsts_counted(c))
+            flo, fhi = t_interval(c.counted_firsts)
             rlo, rhi = t_interval(c.rates)
             w.writerow([p, LABELS[m], t, " ".join(map(str, cfg.seeds)),
                         " ".join("*" if x is None else str(x) for x in c.firsts),
@@ -512,7 +513,7 @@ def write_table(cfg: ExperimentConfig, cs: dict, out: Path) -> tuple[str, str]:
         med = []
         for m in cfg.methods:
             cc = [cs[(p, m, t)] for t in cfg.tasks]
-            firsts = [f if f is not None else cfg.iterations + 1 for c in cc for f in c.firsts]
+            firsts = [f for c in cc for f in c.counted_firsts]
             rates = [r for c in cc for r in c.rates if r is not None]
             med.append(f"{statistics.median(firsts):.0f} / {100 * statistics.median(rates):.0f} %" if rates else "-")
         lines += ["| **median** | " + " | ".join(med) + " |", ""]
@@ -652,9 +653,7 @@ def paired(cfg: ExperimentConfig, cs: dict, preset: str, a: str, b: str) -> dict
     firsts, rates = [], []
     for t in cfg.tasks:
         ca, cb = cs[(preset, a, t)], cs[(preset, b, t)]
-        never = cfg.iterations + 1
-        for fa, fb in zip(ca.firsts, cb.firsts):
-            firsts.append((fb if fb is not None else never) - (fa if fa is not None else never))
+        firsts += [fb - fa for fa, fb in zip(ca.counted_firsts, cb.counted_firsts)]
         for ra, rb in zip(ca.rates, cb.rates):
             if ra is not None and rb is not None:
                 rates.append(ra - rb)
@@ -728,7 +727,7 @@ def claims(cfg: ExperimentConfig, cs: dict, preset: str) -> list[dict]:
                             f"-{100 * COMPARABLE:.0f}",
                     "verdict": holds, "holds": holds == HOLDS,
                     "evidence": "; ".join(_metric_text(m, pr[m]) for m in ("first_success", "success_rate") if m in pr)})
-        firsts = [f if f is not None else cfg.iterations + 1 for t in T for f in c("full", t).firsts]
+        firsts = [f for t in T for f in c("full", t).counted_firsts]
         med = float(np.median(firsts))
         mlo, mhi = bootstrap_interval(firsts, np.median)
         holds = HOLDS if mhi <= 10 else FAILS if mlo > 10 else NOT_SHOWN
