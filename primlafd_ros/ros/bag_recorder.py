@@ -7,20 +7,23 @@ The node subscribes to ``topics`` as they appear and keeps its subscriptions bet
 a subscription created at ``~/start`` would miss the first messages until DDS matches it on the
 publisher's side (measured: a demonstration's first 0.5 s lost under load), while one that lives
 on records from the instant ``~/start`` answers. While idle nothing takes their messages (they
-sit on a second node that the executor spins only while recording; DDS keeps the last
-``depth``): an idle recorder costs what an unsubscribed one does, not the ~0.9 core of taking
-3 kHz of messages in Python. ``~/start`` drops what queued while idle, except a latched topic's
-last message (a hole pose published at a reset), which opens the recording as a new latched
-subscription would have received it. The file is complete after ``~/stop`` and after
+sit on a second node; DDS keeps the last ``depth``): ~5 % of a core, not the ~0.9 core of
+taking 3 kHz of messages in Python. While recording, an ``EventsExecutor`` thread takes them
+(~0.2 core, 0.31x the Python executor's; ``benchmarks/recorder.py``). ``~/start`` drops what
+queued while idle, except a latched topic's last message (a hole pose published at a reset),
+which opens the recording as a new latched subscription would have received it. The file is complete after ``~/stop`` and after
 SIGINT/SIGTERM; its content up to the last flush (every ``flush_period`` s) survives a kill -9.
 A ``file_name`` that would land outside ``output_dir`` is refused.
 """
 from __future__ import annotations
 
 import json
+import threading
 import time
 from pathlib import Path
 
+import rclpy
+from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile
 from std_srvs.srv import Trigger
@@ -47,6 +50,8 @@ class BagRecorder(Node):
         # the subscriptions' own node: spun only while recording (no remapping: one name per process)
         self.taps = Node(f"{self.get_name()}_taps", context=self.context, use_global_arguments=False,
                          start_parameter_services=False)
+        self._stop_taps, self._taps_thread = threading.Event(), None
+        self._writing = threading.Lock()        # the writer: the taps thread writes, this one adds topics
         self.subs = {}
         self.types: dict[str, str] = {}
         self.latched: dict[str, bytes | None] = {}     # latched topic -> its last message, kept while idle
@@ -84,9 +89,23 @@ class BagRecorder(Node):
                 self.writer.add_topic(topic, self.types[topic])
                 if self.latched.get(topic) is not None:
                     self.writer.write(topic, self.latched[topic], now)
-        self.executor.add_node(self.taps)
+        self._stop_taps.clear()
+        self._taps_thread = threading.Thread(target=self._spin_taps, name="taps", daemon=True)
+        self._taps_thread.start()
         response.success, response.message = True, str(path)
         return response
+
+    def _spin_taps(self) -> None:
+        """Take the recording's messages: the C++ EventsExecutor, a fraction of the Python
+        executor's cost per message (DESIGN.md §4), in a thread of its own."""
+        executor = EventsExecutor(context=self.context)
+        executor.add_node(self.taps)
+        try:
+            while not self._stop_taps.is_set() and rclpy.ok(context=self.context):
+                executor.spin_once(timeout_sec=0.05)
+        finally:
+            executor.remove_node(self.taps)
+            executor.shutdown()
 
     def subscribe_new_topics(self) -> None:
         wanted = set(self.get_parameter("topics").value)
@@ -103,20 +122,24 @@ class BagRecorder(Node):
                 self.types[topic] = type_name
                 if latched:
                     self.latched[topic] = None
-                if self.writer is not None and topic in self.recording:
-                    self.writer.add_topic(topic, type_name)
+                with self._writing:
+                    if self.writer is not None and topic in self.recording:
+                        self.writer.add_topic(topic, type_name)
                 self.subs[topic] = self.taps.create_subscription(
                     _msg_class(type_name), topic, lambda data, t=topic: self.on_message(t, data), qos, raw=True)
 
     def on_message(self, topic: str, data: bytes) -> None:
         if topic in self.latched:
             self.latched[topic] = data
-        if self.writer is not None and topic in self.recording:
-            self.writer.write(topic, data, self.get_clock().now().nanoseconds)
+        with self._writing:
+            if self.writer is not None and topic in self.recording:
+                self.writer.write(topic, data, self.get_clock().now().nanoseconds)
 
     def _close(self) -> dict:
-        if self.executor is not None:
-            self.executor.remove_node(self.taps)
+        self._stop_taps.set()
+        if self._taps_thread is not None:
+            self._taps_thread.join()
+            self._taps_thread = None
         info = {"path": str(self.writer.path), "messages": self.writer.count}
         self.writer.close()
         self.writer = None
