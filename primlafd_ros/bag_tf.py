@@ -37,11 +37,11 @@ class TransformTree:
         self._edges: dict[str, tuple[str, list, list]] = {}
 
     @classmethod
-    def from_bag(cls, reader: BagReader, path=None) -> "TransformTree":
-        tree = cls(f"bag {path or reader.path}")
+    def from_bag(cls, reader: BagReader) -> "TransformTree":
+        tree = cls(f"bag {reader.path}")
         topics = set(reader.topics())
         if not topics & set(TF_TOPICS):
-            raise TransformError(f"bag {path or reader.path} has no /tf or /tf_static (it has "
+            raise TransformError(f"bag {reader.path} has no /tf or /tf_static (it has "
                                  f"{', '.join(sorted(topics)) or 'nothing'})")
         for m in reader.messages(list(TF_TOPICS)):
             static = m.topic == "/tf_static"

@@ -199,7 +199,7 @@ def capture(bags, task: str, out_dir, description=None, library: TaskLibrary | N
                                f"least {t.depth / 2 * 1e3:g} mm, half the depth of {task}, below where it touched, "
                                f"still for {REST_TIME:g} s)")
         if hole == "tf":
-            tree = TransformTree.from_bag(reader, path)
+            tree = TransformTree.from_bag(reader)
             holes = [tree.lookup(base_frame, hole_frame, int(ticks[last])) for _, last in cuts]
         else:
             holes = [_seated_hole(pos[last], rot[last], t.depth) if hole == "seated" else nominal for _, last in cuts]

@@ -11,8 +11,9 @@ sit on a second node; DDS keeps the last ``depth``): ~5 % of a core, not the ~0.
 taking 3 kHz of messages in Python. While recording, an ``EventsExecutor`` thread takes them
 (~0.2 core, 0.31x the Python executor's; ``benchmarks/recorder.py``). ``~/start`` drops what
 queued while idle, except a latched topic's last message (a hole pose published at a reset),
-which opens the recording as a new latched subscription would have received it. The file is complete after ``~/stop`` and after
-SIGINT/SIGTERM; its content up to the last flush (every ``flush_period`` s) survives a kill -9.
+which opens the recording as a new latched subscription would have received it. The file is
+complete after ``~/stop`` and after SIGINT/SIGTERM; its content up to the last flush (every
+``flush_period`` s) survives a kill -9.
 A ``file_name`` that would land outside ``output_dir`` is refused.
 """
 from __future__ import annotations
