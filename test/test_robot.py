@@ -7,6 +7,7 @@ import hashlib
 import json
 import subprocess
 import sys
+import xml.etree.ElementTree as ET
 from pathlib import Path
 
 import numpy as np
@@ -17,11 +18,16 @@ from primlafd_ros.core.robot_description import RobotDescriptionError, load_robo
 from primlafd_ros.core.tasks import TaskLibrary
 from primlafd_ros.resources import asset_path
 from primlafd_ros.sim.arm_model import MujocoArmModel
+from primlafd_ros.sim.mjcf_compare import mjcf_differences
 from primlafd_ros.sim.scene import build_scene
 
 UR5E_YAML, UR5E_URDF = asset_path("ur5e.yaml"), asset_path("ur5e.urdf")
-#: sha256 (first 16 hex) of each task's scene MJCF for the FANUC as written before robot
-#: descriptions were an input (commit 24af765): the same file, so the same model and numbers
+#: each task's scene MJCF for the FANUC as written before robot descriptions were an input (commit
+#: 24af765), kept as files; their sha256 (first 16 hex) below says they are those bytes. The scene
+#: built now is compared with them as a model (structure exact, numbers to their last written digit:
+#: sim/mjcf_compare.py), not by its bytes: another CPU computes the same floats to the last bit only
+#: most of the time (issue 30: round, triangle and ellipse hashed differently on another machine)
+FANUC_SCENE_DIR = Path(__file__).resolve().parent / "data" / "fanuc_scenes"
 FANUC_SCENES = {"round": "8dc1b4f355a7571b", "triangle": "1725a4395b299c30", "parallelogram": "73b961daae6824e5",
                 "rectangle": "cff4c63e003965fd", "hexadecagon": "931f3301fc84c371", "ellipse": "2ce66989d2ae3a39",
                 "rj45": "c5e0382640ce90bc", "waterproof": "6866c6fd9aed30f5"}
@@ -54,10 +60,17 @@ def test_the_ur5e_as_dh_yaml_and_as_urdf_is_one_arm_model():
     assert np.allclose(t[:3, 3], [-0.8172, -0.2329, 0.0628], atol=1e-9)
 
 
+def _fanuc_scene(name: str) -> str:
+    path = FANUC_SCENE_DIR / f"{name}.xml"
+    text = path.read_text()
+    assert hashlib.sha256(text.encode()).hexdigest()[:16] == FANUC_SCENES[name], f"{path} is not the 24af765 scene"
+    return text
+
+
 def test_the_fanuc_arm_model_is_unchanged():
     lib = TaskLibrary.load()
-    for name, sha in FANUC_SCENES.items():
-        assert hashlib.sha256(build_scene(lib[name]).xml.encode()).hexdigest()[:16] == sha, name
+    for name in FANUC_SCENES:
+        assert mjcf_differences(_fanuc_scene(name), build_scene(lib[name]).xml) == [], name
     # the controller's model, now built from the description and the tool alone, is the scene's
     # arm to the last bit
     import mujoco
@@ -68,6 +81,71 @@ def test_the_fanuc_arm_model_is_unchanged():
         for sa, sb in zip(_states(scene, qs), _states(own, qs)):
             for f in ("position", "rotation", "jacobian", "gravity", "task_inertia"):
                 assert np.array_equal(getattr(sa, f), getattr(sb, f)), (name, f)
+
+
+def _reformat_numbers(xml: str, fmt) -> str:
+    """The same MJCF with every number rewritten by ``fmt`` (a last-bit nudge, another precision)."""
+    root = ET.fromstring(xml)
+    for el in root.iter():
+        for key, value in el.attrib.items():
+            words = value.split()
+            try:
+                el.set(key, " ".join(fmt(float(w)) for w in words))
+            except ValueError:              # not a list of numbers: a name, a flag
+                pass
+    return ET.tostring(root, encoding="unicode")
+
+
+def test_the_arm_model_check_survives_last_bit_floats_and_catches_a_micrometre(tmp_path, monkeypatch):
+    """What another CPU does to the scene (floats off in the last bit, so a 9th digit may round the
+    other way) or a writer at another precision passes the check; a link 1 µm longer, or one geom
+    missing, fails it, naming where."""
+    lib = TaskLibrary.load()
+    reference = _fanuc_scene("round")
+    # the scene's own floats nudged by 1-2 ulp before it writes them (what another CPU computes):
+    # the bytes differ, as they did on the machine of issue 30, the model does not
+    from primlafd_ros.sim import scene
+    for ulps in (1, -2):
+        def nudged(v, ulps=ulps):
+            out = []
+            for x in np.ravel(v).astype(float):
+                for _ in range(abs(ulps)):
+                    x = np.nextafter(x, np.inf if ulps > 0 else -np.inf)
+                out.append(f"{float(x):.9g}")
+            return " ".join(out)
+        monkeypatch.setattr(scene, "_fmt", nudged)
+        other_cpu = build_scene(lib["round"]).xml
+        assert other_cpu != reference
+        assert mjcf_differences(reference, other_cpu) == []
+    monkeypatch.undo()
+    # what the machine of issue 30 differed in: round, triangle and ellipse (and only they) carry
+    # a dozen numbers that are zero computed (sin(pi) of a tessellation: 9.18e-19 m), whose
+    # rounding noise any libm may write otherwise
+    for name in ("round", "triangle", "ellipse"):
+        text = _fanuc_scene(name)
+        for fmt in (lambda x: "0" if abs(x) < 1e-12 else repr(x), lambda x: repr(-3 * x if abs(x) < 1e-12 else x)):
+            assert mjcf_differences(text, _reformat_numbers(text, fmt)) == [], name
+    # written at another precision (by another writer, or this one changed)
+    for fmt in (repr, lambda x: f"{x:.12g}", lambda x: f"{np.nextafter(x, np.inf):.17g}"):
+        assert mjcf_differences(reference, _reformat_numbers(reference, fmt)) == []
+    # a 9th digit rounded the other way (what a last-bit difference on a rounding boundary prints)
+    assert mjcf_differences('<a v="0.0148153251"/>', '<a v="0.0148153252"/>') == []
+    assert mjcf_differences('<a v="9.18485099e-19"/>', '<a v="0"/>') == []
+    # a real change: joint 2's link (a = 0.330 m) 1 µm longer
+    d = yaml.safe_load(asset_path("lrmate200id.yaml").read_text())
+    d["robot"]["joints"][1]["a"] += 1e-6
+    longer = tmp_path / "lrmate200id_longer.yaml"
+    longer.write_text(yaml.safe_dump(d))
+    diff = mjcf_differences(reference, build_scene(lib["round"], load_robot(longer)).xml)
+    assert any("body[link3]" in line and "pos[1]: -0.330001, expected -0.33" in line for line in diff), diff
+    # a real change: one geom gone
+    root = ET.fromstring(build_scene(lib["round"]).xml)
+    parent = next(el for el in root.iter() if el.find("geom") is not None)
+    parent.remove(parent.find("geom"))
+    diff = mjcf_differences(reference, ET.tostring(root, encoding="unicode"))
+    assert diff and "children" in diff[0] and "geom" in diff[0], diff
+    # and a number changed in its 8th digit is a change
+    assert mjcf_differences('<a v="0.0148153251"/>', '<a v="0.0148153261"/>') != []
 
 
 def _cli(*args):
