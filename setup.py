@@ -72,10 +72,10 @@ setup(
         # --engine ray: the experiment's jobs and the in-process trials as Ray tasks on a cluster
         "ray": ["ray==2.60.0"],
     },
-    # the impedance law's 1 kHz arithmetic (primlafd_ros.compiled_law) and the simulated cell's
+    # the impedance law's 1 kHz arithmetic (primlafd_ros.control.compiled_law) and the simulated cell's
     # 1 kHz MuJoCo calls (primlafd_ros.sim.compiled_cycle) in C; optional: without a C compiler
     # the install goes on and the Python paths serve
-    ext_modules=[Extension(f"{PACKAGE}._impedance", [f"{PACKAGE}/_impedance.c"], optional=True,
+    ext_modules=[Extension(f"{PACKAGE}.control._impedance", [f"{PACKAGE}/control/_impedance.c"], optional=True,
                            extra_compile_args=["-O2"]),
                  Extension(f"{PACKAGE}.sim._cycle", [f"{PACKAGE}/sim/_cycle.c"], optional=True,
                            extra_compile_args=["-O2"])],

@@ -28,16 +28,16 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from primlafd_ros import compiled_law  # noqa: E402
+from primlafd_ros.control import compiled_law  # noqa: E402
 from primlafd_ros.sim import compiled_cycle  # noqa: E402
 from primlafd_ros.core.params import PrimitiveParams  # noqa: E402
 from primlafd_ros.core.tasks import TaskLibrary  # noqa: E402
-from primlafd_ros.episode import EpisodeRunner  # noqa: E402
-from primlafd_ros.resources import config_path  # noqa: E402
+from primlafd_ros.sim.episode import EpisodeRunner  # noqa: E402
+from primlafd_ros.core.resources import config_path  # noqa: E402
 from primlafd_ros.sim.bench import controller_cost, episode_physics_cap  # noqa: E402
 
 
-LAWS = {"compiled": "1", "numpy": "0"}     # PRIMLAFD_COMPILED_LAW for each (primlafd_ros.compiled_law)
+LAWS = {"compiled": "1", "numpy": "0"}     # PRIMLAFD_COMPILED_LAW for each (primlafd_ros.control.compiled_law)
 CYCLES = {"compiled": "1", "python": "0"}  # PRIMLAFD_COMPILED_CYCLE for each (primlafd_ros.sim.compiled_cycle)
 
 
@@ -83,7 +83,7 @@ MODES = {"controller_node": False, "controller_in_loop": True}     # in_loop_con
 
 def ros_lockstep(episodes=3, rounds=2):
     """``rounds`` times each mode in turn, a fresh graph of each with ``episodes`` episodes."""
-    from primlafd_ros.graph import Graph, ros_environment
+    from primlafd_ros.ros.graph import Graph, ros_environment
     from primlafd_ros.ros.client import RosClient
     from primlafd_ros.ros.episode_client import run_episode_graph, start_episode_graph
     ros_environment()
@@ -102,7 +102,7 @@ def ros_lockstep(episodes=3, rounds=2):
 
 def ros_realtime(seconds, in_loop=False):
     from std_srvs.srv import Trigger
-    from primlafd_ros.graph import Graph, ros_environment
+    from primlafd_ros.ros.graph import Graph, ros_environment
     from primlafd_ros.ros.client import RosClient
     ros_environment()
     with Graph() as g, RosClient() as c:

@@ -25,9 +25,9 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))       # the checkout, not an installed copy
 
-from primlafd_ros.engine import open_engine  # noqa: E402
-from primlafd_ros.experiment import ExperimentConfig, plan, run_experiment  # noqa: E402
-from primlafd_ros.resources import config_path  # noqa: E402
+from primlafd_ros.learning.engine import open_engine  # noqa: E402
+from primlafd_ros.learning.experiment import ExperimentConfig, plan, run_experiment  # noqa: E402
+from primlafd_ros.core.resources import config_path  # noqa: E402
 
 
 def _empty(x):

@@ -30,7 +30,7 @@ def _share(pids, seconds: float) -> list[float]:
 
 def one_round(window_s: float) -> dict:
     from std_srvs.srv import Trigger
-    from primlafd_ros.graph import Graph, ros_environment
+    from primlafd_ros.ros.graph import Graph, ros_environment
     from primlafd_ros.ros.client import RosClient
     ros_environment()
     out = tempfile.mkdtemp(prefix="bench_recorder_")

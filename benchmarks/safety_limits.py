@@ -45,7 +45,7 @@ class Peaks:
 
 
 def _episode(job) -> dict:
-    from primlafd_ros.episode import worker_runner
+    from primlafd_ros.sim.episode import worker_runner
     kind, task, vector, seed = job
     peaks = Peaks()
     r = worker_runner().run(task, PrimitiveParams.from_vector(vector), seed, record=False, on_step=peaks)

@@ -20,8 +20,8 @@ from pathlib import Path
 os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
 
 from primlafd_ros.core.bo import TrainingConfig  # noqa: E402
-from primlafd_ros.demonstrations import record_demonstrations_in_process  # noqa: E402
-from primlafd_ros.training import N_DEMONSTRATIONS, train_in_process  # noqa: E402
+from primlafd_ros.recording.demonstrations import record_demonstrations_in_process  # noqa: E402
+from primlafd_ros.learning.training import N_DEMONSTRATIONS, train_in_process  # noqa: E402
 
 
 def main() -> int:

@@ -32,8 +32,8 @@ os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
 from primlafd_ros.core.bo import TrainingConfig  # noqa: E402
 from primlafd_ros.core.tasks import TaskLibrary  # noqa: E402
 from primlafd_ros.core.transfer import load_library, transferred_space  # noqa: E402
-from primlafd_ros.demonstrations import record_demonstrations_in_process  # noqa: E402
-from primlafd_ros.training import N_DEMONSTRATIONS, train_in_process  # noqa: E402
+from primlafd_ros.recording.demonstrations import record_demonstrations_in_process  # noqa: E402
+from primlafd_ros.learning.training import N_DEMONSTRATIONS, train_in_process  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from learning import _value  # noqa: E402

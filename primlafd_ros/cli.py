@@ -6,21 +6,21 @@ import json
 import os
 import sys
 
-from .core.geometry import GeometryError
-from .core.params import ParameterError, PrimitiveParams
-from .core.tasks import TaskError, TaskLibrary
-from .resources import config_path
+from primlafd_ros.core.geometry import GeometryError
+from primlafd_ros.core.params import ParameterError, PrimitiveParams
+from primlafd_ros.core.tasks import TaskError, TaskLibrary
+from primlafd_ros.core.resources import config_path
 
 
 def _bag_error():
     try:
-        from .bags import BagError
+        from primlafd_ros.recording.bags import BagError
         return (BagError,)
     except ImportError:          # mcap missing: there are no bags to get wrong
         return ()
 
 def _training_error():
-    from .core.bo import TrainingError
+    from primlafd_ros.core.bo import TrainingError
     return TrainingError
 
 
@@ -39,7 +39,7 @@ def load_params(spec: str, task: str) -> PrimitiveParams:
 
 
 def _is_per_task(path: str, task: str) -> bool:
-    from .core.yamlio import read_yaml
+    from primlafd_ros.core.yamlio import read_yaml
     doc = read_yaml(path, "parameter file", ParameterError)
     return isinstance(doc, dict) and isinstance(doc.get(task), dict)
 
@@ -60,7 +60,7 @@ def cmd_episode(args) -> int:
     if args.bag:
         _writable(args.bag)
     if args.ros:
-        from .ros.episode_client import run_episode_ros
+        from primlafd_ros.ros.episode_client import run_episode_ros
         r = run_episode_ros(args.task, params, args.seed, tasks_file=args.tasks_file or "", bag=args.bag,
                             in_loop_controller=args.in_loop_controller, robot=args.robot or "")
         out = {k: r[k] for k in ("task", "seed", "success", "duration_s", "termination", "rtf", "wall_s",
@@ -70,13 +70,13 @@ def cmd_episode(args) -> int:
         if args.bag:
             out["bag"] = r["bag"]
     else:
-        from .episode import EpisodeRunner
-        from .sim.scene import robot_description
-        from .sim.simulator import Simulator
+        from primlafd_ros.sim.episode import EpisodeRunner
+        from primlafd_ros.sim.scene import robot_description
+        from primlafd_ros.sim.simulator import Simulator
         sim = Simulator(lib, description=robot_description(args.robot))
         recorder = None
         if args.bag:
-            from .episode_bag import EpisodeBag
+            from primlafd_ros.recording.episode_bag import EpisodeBag
             recorder = EpisodeBag(args.bag, sim.joint_names)
         try:
             res = EpisodeRunner(sim).run(args.task, params, args.seed, on_step=recorder)
@@ -121,9 +121,9 @@ def cmd_robot(args) -> int:
     import math
 
     import numpy as np
-    from .sim.arm_model import MujocoArmModel
-    from .sim.scene import robot_description
-    from .sim.simulator import Simulator
+    from primlafd_ros.sim.arm_model import MujocoArmModel
+    from primlafd_ros.sim.scene import robot_description
+    from primlafd_ros.sim.simulator import Simulator
     robot = robot_description(args.robot)
     lib = TaskLibrary.load(args.tasks_file)
     task = lib[args.task]
@@ -170,7 +170,7 @@ def parse_seeds(text: str) -> list[int]:
 
 
 def _engine_arguments(s, default="local") -> None:
-    """Where the in-process work runs (primlafd_ros.engine)."""
+    """Where the in-process work runs (primlafd_ros.learning.engine)."""
     s.add_argument("--engine", choices=("local", "ray"), default=default,
                    help="local: processes on this machine; ray: Ray tasks (a Ray of its own on 127.0.0.1, "
                         "or the cluster at --address)" + ("" if default else " (default: the config's engine)"))
@@ -182,14 +182,14 @@ def _open_engine(args):
     """The engine ``--engine`` names, or None: today's local path (in this process with one worker)."""
     if args.engine == "local" and not args.address:
         return None
-    from .engine import open_engine
+    from primlafd_ros.learning.engine import open_engine
     return open_engine(args.engine, args.address, args.workers or 0)
 
 
 def cmd_evaluate(args) -> int:
     import contextlib
     import os
-    from .episode import evaluate
+    from primlafd_ros.sim.episode import evaluate
     lib = TaskLibrary.load(args.tasks_file)
     names = lib.names() if args.task == "all" else args.task.split(",")
     for n in names:
@@ -228,12 +228,12 @@ def cmd_demos_record(args) -> int:
     if args.in_process:
         if args.direct_out:
             raise ValueError("--direct-out is for recording over the node graph (a second recorder)")
-        from .demonstrations import record_demonstrations_in_process
+        from primlafd_ros.recording.demonstrations import record_demonstrations_in_process
         rows = record_demonstrations_in_process(args.task, args.n, args.out, args.first_seed, args.tasks_file,
                                                 progress=None if args.json else (lambda r: print(json.dumps(r))),
                                                 robot=args.robot, hand=args.hand)
     else:
-        from .ros.demo_recording import record_demonstrations
+        from primlafd_ros.ros.demo_recording import record_demonstrations
         rows = record_demonstrations(args.task, args.n, args.out, args.first_seed, args.tasks_file or "",
                                      progress=(lambda s: None) if args.json else print, robot=args.robot or "",
                                      hand=args.hand, direct_dir=args.direct_out)
@@ -245,7 +245,7 @@ def cmd_demos_record(args) -> int:
               f"turn them into demonstrations with 'primlafd demos capture --task {args.task} --bag "
               f"{args.out}/*.mcap --out DIR', {summary['wall_s']} s")
         return 0
-    from .ingestion import load_trajectory
+    from primlafd_ros.recording.ingestion import load_trajectory
     lengths = [len(load_trajectory(r["bag"])) for r in rows]
     summary = {"task": args.task, "demonstrations": len(rows), "out": str(args.out),
                "mode": "in-process" if args.in_process else "ros",
@@ -258,9 +258,9 @@ def cmd_demos_record(args) -> int:
 
 def cmd_demos_capture(args) -> int:
     import time
-    from .capture import KINESTHETIC_STIFFNESS, capture
-    from .ingestion import IngestionConfig
-    from .sim.scene import robot_description
+    from primlafd_ros.recording.capture import KINESTHETIC_STIFFNESS, capture
+    from primlafd_ros.recording.ingestion import IngestionConfig
+    from primlafd_ros.sim.scene import robot_description
     t = time.perf_counter()
     stiffness = [float(v) for v in args.stiffness.split(",")] if args.stiffness else KINESTHETIC_STIFFNESS
     result = capture(args.bag, args.task, args.out, description=robot_description(args.robot),
@@ -280,8 +280,8 @@ def cmd_demos_capture(args) -> int:
 
 def cmd_demos_fit(args) -> int:
     import time
-    from .core.objectives import LfdObjective
-    from .ingestion import IngestionConfig, load_demonstrations
+    from primlafd_ros.core.objectives import LfdObjective
+    from primlafd_ros.recording.ingestion import IngestionConfig, load_demonstrations
     demos = load_demonstrations(args.demos, IngestionConfig.load(args.config))
     t = time.perf_counter()
     model = LfdObjective(n_components=args.components, reg_covar=args.reg_covar).fit(demos)
@@ -295,8 +295,8 @@ def cmd_demos_fit(args) -> int:
 
 def cmd_score(args) -> int:
     import time
-    from .core.objectives import LfdObjective
-    from .ingestion import IngestionConfig, load_trajectory
+    from primlafd_ros.core.objectives import LfdObjective
+    from primlafd_ros.recording.ingestion import IngestionConfig, load_trajectory
     lib = TaskLibrary.load(args.tasks_file)
     task = lib[args.task]
     model = LfdObjective.load(args.model)
@@ -348,7 +348,7 @@ def _felt(record: dict) -> str:
 
 
 def training_config(args):
-    from .core.bo import TrainingConfig
+    from primlafd_ros.core.bo import TrainingConfig
     overrides = {k: getattr(args, k) for k in ("optimizer", "parameterisation", "progress", "initial_design",
                                                "retest_iterations", "primitives")
                  if getattr(args, k, None) is not None}
@@ -359,7 +359,7 @@ def training_config(args):
 
 
 def cmd_train(args) -> int:
-    from .core.search_space import SearchSpace
+    from primlafd_ros.core.search_space import SearchSpace
     lib = TaskLibrary.load(args.tasks_file)
     lib[args.task]
     cfg = training_config(args)
@@ -375,13 +375,13 @@ def _train(args, cfg, space, extra: dict | None = None) -> int:
     if args.ros and (args.engine != "local" or args.address):
         raise SystemExit("--engine is for in-process trials; over the node graph the trials run on the graph")
     if args.ros:
-        from .ros.training_client import train_over_graph
+        from primlafd_ros.ros.training_client import train_over_graph
         summary = train_over_graph(cfg, args.out, args.space or "", model=args.model, demos=args.demos,
                                    tasks_file=args.tasks_file or "", progress=progress,
                                    in_loop_controller=args.in_loop_controller, cell=cell, robot=args.robot or "")
     else:
         import contextlib
-        from .training import train_in_process
+        from primlafd_ros.learning.training import train_in_process
         engine = _open_engine(args)
         with engine or contextlib.nullcontext():
             summary = train_in_process(cfg, args.out, space, model=args.model, demos=args.demos,
@@ -389,7 +389,7 @@ def _train(args, cfg, space, extra: dict | None = None) -> int:
                                        progress=progress, engine=engine, robot=args.robot)
     plots = []
     if summary["iteration"]:
-        from .plots import plot_run
+        from primlafd_ros.learning.plots import plot_run
         plots = plot_run(summary["out"], tasks_file=args.tasks_file)
     out = {"task": cfg.task, "objective": cfg.objective, "first_success_iteration": summary["first_success_iteration"],
            "eval_success_rate": summary["eval_success_rate"], "best_objective": summary["best_objective"],
@@ -420,8 +420,8 @@ def cmd_graph(args) -> int:
     import tempfile
     import time
     from pathlib import Path
-    from .graph import Graph, ros_environment
-    from .ros.training_client import ensure_demonstrations, start_training_graph
+    from primlafd_ros.ros.graph import Graph, ros_environment
+    from primlafd_ros.ros.training_client import ensure_demonstrations, start_training_graph
     lib = TaskLibrary.load(args.tasks_file)
     lib[args.task]
     cfg = training_config(args)
@@ -462,9 +462,9 @@ def cmd_graph(args) -> int:
 def cmd_training(args) -> int:
     """Talk to a running optimizer node (``primlafd graph``, the launch file)."""
     from std_srvs.srv import Trigger
-    from .graph import ros_environment
-    from .ros.client import RosClient
-    from .ros.training_client import follow_training
+    from primlafd_ros.ros.graph import ros_environment
+    from primlafd_ros.ros.client import RosClient
+    from primlafd_ros.ros.training_client import follow_training
     ros_environment()
     with RosClient() as client:
         if args.action == "cancel":
@@ -489,7 +489,7 @@ def cmd_training(args) -> int:
 
 
 def cmd_library(args) -> int:
-    from .core.transfer import best_per_task, load_library
+    from primlafd_ros.core.transfer import best_per_task, load_library
     skills = load_library(args.directory)
     chosen = {id(s) for s in best_per_task(skills).values()}
     rows = [{"task": s.task, "objective": s.objective, "eval_success_rate": s.eval_success_rate,
@@ -507,8 +507,8 @@ def cmd_library(args) -> int:
 
 
 def cmd_similarity(args) -> int:
-    from .core.similarity import distance_matrix
-    from .core.transfer import best_per_task, load_library
+    from primlafd_ros.core.similarity import distance_matrix
+    from primlafd_ros.core.transfer import best_per_task, load_library
     if args.library:
         shapes = {t: s.hole for t, s in sorted(best_per_task(load_library(args.library)).items())}
     else:
@@ -518,7 +518,7 @@ def cmd_similarity(args) -> int:
     d = distance_matrix([shapes[n] for n in names])
     plot = None
     if args.plot:
-        from .plots import plot_similarity
+        from primlafd_ros.learning.plots import plot_similarity
         plot = plot_similarity(names, [shapes[n] for n in names], d, args.plot)
     if args.json:
         print(json.dumps({"tasks": names, "distance": d.round(6).tolist(), "plot": plot}))
@@ -534,7 +534,7 @@ def cmd_similarity(args) -> int:
 
 def cmd_adapt(args) -> int:
     from pathlib import Path
-    from .core.transfer import load_library, transferred_space
+    from primlafd_ros.core.transfer import load_library, transferred_space
     lib = TaskLibrary.load(args.tasks_file)
     task = lib[args.task]
     space, chosen = transferred_space(args.method, task.hole, load_library(args.library), args.L, exclude=args.task)
@@ -546,7 +546,7 @@ def cmd_adapt(args) -> int:
     if not args.quiet and not args.json:
         print(f"{args.method}: search space from " +
               ", ".join(f"{s.task} (d = {dist:.3f})" for s, dist in chosen) + f" -> {space_file}", flush=True)
-    from .core.search_space import SearchSpace
+    from primlafd_ros.core.search_space import SearchSpace
     return _train(args, training_config(args), SearchSpace.load(space_file),
                   {"method": args.method, "source_tasks": [s.task for s, _ in chosen],
                    "distances": [round(dist, 6) for _, dist in chosen], "search_space": str(space_file)})
@@ -554,7 +554,7 @@ def cmd_adapt(args) -> int:
 
 def cmd_experiment(args) -> int:
     import signal
-    from .experiment import ExperimentConfig, run_experiment
+    from primlafd_ros.learning.experiment import ExperimentConfig, run_experiment
     # SIGTERM (a scheduler, `kill`) and a SIGINT that arrives ignored (a script's background job)
     # stop it as Ctrl-C does: workers stopped, timing.json written, resumable
     signal.signal(signal.SIGTERM, _interrupted)
@@ -573,21 +573,21 @@ def cmd_experiment(args) -> int:
 
 
 def cmd_plot(args) -> int:
-    from .plots import plot_run
+    from primlafd_ros.learning.plots import plot_run
     paths = plot_run(args.run_dir, tasks_file=args.tasks_file)
     print(json.dumps({"plots": paths}) if args.json else "\n".join(paths))
     return 0
 
 
 def cmd_sim_bench(args) -> int:
-    from .sim.bench import bare_physics_rate
-    from .core.pose_error import Perturbation
-    from .sim.simulator import Simulator
+    from primlafd_ros.sim.bench import bare_physics_rate
+    from primlafd_ros.core.pose_error import Perturbation
+    from primlafd_ros.sim.simulator import Simulator
     lib = TaskLibrary.load(args.tasks_file)
     names = lib.names() if args.task == "all" else [args.task]
     for n in names:
         lib[n]  # unknown task: a clear error before any work
-    from .sim.scene import robot_description
+    from primlafd_ros.sim.scene import robot_description
     sim = Simulator(lib, perturbation=Perturbation(0.0, 0.0), description=robot_description(args.robot))
     for n in names:
         r = bare_physics_rate(n, seconds=args.seconds, repeats=args.repeats, sim=sim)
@@ -801,7 +801,7 @@ def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
     try:
         if getattr(args, "robot", None):          # a bad description: one line before any work
-            from .sim.scene import robot_description
+            from primlafd_ros.sim.scene import robot_description
             robot_description(args.robot)
         return args.func(args)
     except USER_ERRORS as exc:

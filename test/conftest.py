@@ -11,7 +11,7 @@ from pathlib import Path
 
 import pytest
 
-from primlafd_ros.graph import Graph, ros_environment
+from primlafd_ros.ros.graph import Graph, ros_environment
 
 # Every test run: discovery on localhost only, and its own ROS domain (inherited by the nodes).
 os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
@@ -65,7 +65,7 @@ def ros_client():
 def ray_cluster():
     """A Ray cluster on 127.0.0.1 started by the test: a head and a second node process (one CPU
     each), their workers importing this checkout; stopped by PID at teardown, pass or fail."""
-    from primlafd_ros.engine import LoopbackRayCluster
+    from primlafd_ros.learning.engine import LoopbackRayCluster
     cluster = LoopbackRayCluster(nodes=2, cpus_per_node=1, env={"PYTHONPATH": str(REPO)})
     saved = {k: os.environ.get(k) for k in cluster.driver_env}
     os.environ.update(cluster.driver_env)              # this process is the cluster's driver

@@ -10,7 +10,7 @@ from geometry_msgs.msg import WrenchStamped  # noqa: E402
 from rclpy.serialization import deserialize_message  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 
-from primlafd_ros.bags import BagError, BagReader, BagWriter, ros2msg_schema, serialize  # noqa: E402
+from primlafd_ros.recording.bags import BagError, BagReader, BagWriter, ros2msg_schema, serialize  # noqa: E402
 
 
 def _joint_state(i: int) -> JointState:

@@ -175,7 +175,7 @@ def test_in_process_training_runs_real_episodes_and_scores_them_from_their_bags(
     h = json.loads((tmp_path / "history.json").read_text())
     assert len(list((tmp_path / "demos").glob("*.mcap"))) == 10
     from primlafd_ros.core.objectives import LfdObjective
-    from primlafd_ros.ingestion import load_trajectory
+    from primlafd_ros.recording.ingestion import load_trajectory
     model = LfdObjective.load(tmp_path / "objective_model.json")
     for it in h["iterations"]:
         for t in it["trials"]:

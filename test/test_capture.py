@@ -14,16 +14,16 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from primlafd_ros.bags import BagReader, BagWriter
-from primlafd_ros.capture import CaptureError, capture
+from primlafd_ros.recording.bags import BagReader, BagWriter
+from primlafd_ros.recording.capture import CaptureError, capture
 from primlafd_ros.core.demonstrator import Demonstrator, HandModel
 from primlafd_ros.core.objectives import LfdObjective
 from primlafd_ros.core.params import PrimitiveParams
 from primlafd_ros.core.seeds import DEMONSTRATION_BASE
-from primlafd_ros.episode import EpisodeRunner
-from primlafd_ros.episode_bag import EpisodeBag
-from primlafd_ros.ingestion import load_demonstrations, load_trajectory
-from primlafd_ros.resources import config_path
+from primlafd_ros.sim.episode import EpisodeRunner
+from primlafd_ros.recording.episode_bag import EpisodeBag
+from primlafd_ros.recording.ingestion import load_demonstrations, load_trajectory
+from primlafd_ros.core.resources import config_path
 
 REPO = Path(__file__).resolve().parent.parent
 STOCK = {"/joint_states", "/ft_sensor/wrench", "/clock"}
@@ -94,7 +94,7 @@ def test_captured_demonstrations_match_the_direct_recording_of_the_same_teaching
         assert np.linalg.norm(a.position[0] - b.position[0]) < 1e-3
         assert b.force[:, 2].max() == pytest.approx(a.force[:, 2].max(), abs=0.5)
     # the demonstration start reads them unchanged; the equivalent targets give what the hand's aims gave
-    from primlafd_ros.training import TrainingConfig, demonstration_params
+    from primlafd_ros.learning.training import TrainingConfig, demonstration_params
     p_direct = demonstration_params(TrainingConfig(task="round"), out / "direct", tmp_path)
     p_captured = demonstration_params(TrainingConfig(task="round"), tmp_path / "demos", tmp_path)
     for name in ("contact_force_threshold", "search_amplitude_x", "search_depth", "insertion_stiffness_z"):
@@ -158,7 +158,7 @@ def _tf_bag(source: Path, out: Path, transforms) -> Path:
     """``source`` copied with one /tf_static message holding ``transforms`` [(parent, child, 4x4)],
     encoded from tf2_msgs' schema text (tf2_msgs is not installed here, as on a bare cell PC)."""
     from mcap_ros2._dynamic import serialize_dynamic
-    from primlafd_ros.bags import ros2msg_schema
+    from primlafd_ros.recording.bags import ros2msg_schema
     from primlafd_ros.core.transforms import quaternion_from_matrix
     schema = ("geometry_msgs/TransformStamped[] transforms\n" + "=" * 80 + "\nMSG: geometry_msgs/TransformStamped\n"
               + ros2msg_schema("geometry_msgs/msg/TransformStamped"))
@@ -242,7 +242,7 @@ def test_teaching_over_the_graph_captured_fits_the_gmm_the_direct_recording_fits
         assert np.linalg.norm(a.position[-1] - b.position[-1]) < 5e-4      # the hole from the seated peg
     # held out: other people (in-process, the direct way), and failed trials
     runner = EpisodeRunner()
-    from primlafd_ros.ingestion import IngestionConfig, states
+    from primlafd_ros.recording.ingestion import IngestionConfig, states
     cols = IngestionConfig.load().state
 
     def st(result):

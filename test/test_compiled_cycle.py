@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 
 from primlafd_ros.core.params import PrimitiveParams
-from primlafd_ros.episode import EpisodeRunner
-from primlafd_ros.resources import config_path
+from primlafd_ros.sim.episode import EpisodeRunner
+from primlafd_ros.core.resources import config_path
 from primlafd_ros.sim import compiled_cycle
 from primlafd_ros.sim.arm_model import MujocoArmModel
 from primlafd_ros.sim.simulator import SimulationError, Simulator

@@ -6,7 +6,7 @@ import pytest
 
 from primlafd_ros.core.impedance import ArmState, ImpedanceController, SupervisedController, Target
 from primlafd_ros.core.primitives import K_MAX
-from primlafd_ros.compiled_law import make_controller
+from primlafd_ros.control.compiled_law import make_controller
 from primlafd_ros.sim.arm_model import MujocoArmModel
 from primlafd_ros.core.pose_error import Perturbation
 from primlafd_ros.sim.simulator import Simulator
@@ -143,17 +143,17 @@ def test_orientation_error_near_180_degrees_keeps_the_axis_and_its_sign():
 
 def test_compiled_law_is_built_and_used_where_a_compiler_exists():
     import shutil
-    from primlafd_ros import compiled_law
+    from primlafd_ros.control import compiled_law
     if not (shutil.which("cc") or shutil.which("gcc")):
         pytest.skip("no C compiler here: the numpy law serves")
-    assert compiled_law._impedance is not None, "primlafd_ros._impedance not built: run ./bootstrap.sh"
+    assert compiled_law._impedance is not None, "primlafd_ros.control._impedance not built: run ./bootstrap.sh"
     assert isinstance(make_controller(np.ones(6)).law, compiled_law.CompiledImpedanceController)
 
 
 def test_compiled_law_gives_the_numpy_laws_torques(sim, monkeypatch):
     """Random states, targets (also within 1e-7 rad and near 180 deg of the state's orientation)
     and stiffnesses beyond k_max, plus the arm's own states along a tracked step: the same torques."""
-    from primlafd_ros import compiled_law
+    from primlafd_ros.control import compiled_law
     if compiled_law._impedance is None:
         pytest.skip("the compiled law is not built here")
     limit = np.array([60.0, 60.0, 40.0, 12.0, 12.0, 8.0])
@@ -192,7 +192,7 @@ def test_compiled_law_gives_the_numpy_laws_torques(sim, monkeypatch):
 
 
 def test_compiled_law_refuses_bad_buffers_by_name():
-    from primlafd_ros import compiled_law
+    from primlafd_ros.control import compiled_law
     if compiled_law._impedance is None:
         pytest.skip("the compiled law is not built here")
     ok = [np.zeros(6), np.zeros((6, 6)), np.zeros(6), np.zeros(3), np.eye(3), np.zeros(3), np.eye(3), np.ones(6),

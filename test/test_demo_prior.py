@@ -9,9 +9,9 @@ from primlafd_ros.core.demonstrator import HumanModel
 from primlafd_ros.core.parameterisation import Parameterisation
 from primlafd_ros.core.params import HIGH, LOW, NAMES
 from primlafd_ros.core.search_space import SearchSpace
-from primlafd_ros.demonstrations import record_demonstrations_in_process
-from primlafd_ros.ingestion import load_trajectory
-from primlafd_ros.training import demonstration_params
+from primlafd_ros.recording.demonstrations import record_demonstrations_in_process
+from primlafd_ros.recording.ingestion import load_trajectory
+from primlafd_ros.learning.training import demonstration_params
 from primlafd_ros.core.bo import TrainingConfig
 
 

@@ -43,7 +43,7 @@ def test_demonstrations_record_ingest_and_fit(tmp_path):
     with AnyReader([bags[0]]) as reader:
         topics = {c.topic for c in reader.connections}
     assert {"/joint_states", "/ee_pose", "/mujoco_bridge/hole_pose", "/demonstrator/state"} <= topics
-    from primlafd_ros.ingestion import load_trajectory
+    from primlafd_ros.recording.ingestion import load_trajectory
     traj = load_trajectory(bags[0])
     s = traj.states()
     assert s.shape[1] == 4 and np.allclose(np.diff(traj.time), 0.1)
@@ -63,11 +63,11 @@ def test_demonstrations_record_ingest_and_fit(tmp_path):
 def test_a_recording_killed_half_way_leaves_only_complete_bags_and_records_the_same_again(tmp_path):
     import signal
     import time
-    from primlafd_ros.bags import BagReader
-    from primlafd_ros.demonstrations import record_demonstrations_in_process
-    from primlafd_ros.ingestion import load_trajectory
+    from primlafd_ros.recording.bags import BagReader
+    from primlafd_ros.recording.demonstrations import record_demonstrations_in_process
+    from primlafd_ros.recording.ingestion import load_trajectory
     cut = tmp_path / "cut"
-    proc = subprocess.Popen([sys.executable, "-c", "from primlafd_ros.demonstrations import "
+    proc = subprocess.Popen([sys.executable, "-c", "from primlafd_ros.recording.demonstrations import "
                              f"record_demonstrations_in_process as r; r('round', 10, {str(cut)!r})"])
     try:
         deadline = time.monotonic() + 120

@@ -7,9 +7,9 @@ import pytest
 from primlafd_ros.core.demonstrator import Demonstrator
 from primlafd_ros.core.objectives import LfdObjective, TimeObjective
 from primlafd_ros.core.params import PrimitiveParams
-from primlafd_ros.episode import EpisodeRunner
-from primlafd_ros.ingestion import IngestionConfig, states
-from primlafd_ros.resources import config_path
+from primlafd_ros.sim.episode import EpisodeRunner
+from primlafd_ros.recording.ingestion import IngestionConfig, states
+from primlafd_ros.core.resources import config_path
 from primlafd_ros.core.pose_error import Perturbation
 from primlafd_ros.sim.simulator import Simulator
 

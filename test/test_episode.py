@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 
 from primlafd_ros.core.params import PrimitiveParams
-from primlafd_ros.episode import EpisodeRunner
-from primlafd_ros.resources import config_path
+from primlafd_ros.sim.episode import EpisodeRunner
+from primlafd_ros.core.resources import config_path
 
 EXPERT_FILE = config_path("expert_params.yaml")
 
@@ -81,7 +81,7 @@ def test_same_seed_same_episode(runner):
 def test_evaluating_several_sets_in_worker_processes_keeps_sets_and_seeds_apart(runner):
     """``evaluate_sets`` (``primlafd evaluate``, benchmarks/ceiling.py): one pool for all sets;
     each set's results in seed order, the same episodes as this process runs."""
-    from primlafd_ros.episode import evaluate_sets
+    from primlafd_ros.sim.episode import evaluate_sets
     expert = PrimitiveParams.load(EXPERT_FILE, key="round")
     short = expert.replace(contact_displacement=0.005)     # never reaches the plate
     seeds = [0, 1]
@@ -101,7 +101,7 @@ def test_ros_graph_episode_matches_in_process(runner, tmp_path, task, in_loop, g
     """The same outcome over the node graph as in-process; also with the default preset's guided
     search and aligning insertion on rj45 (its start: the Table-1 expert values + the extension's)."""
     pytest.importorskip("rclpy")
-    from primlafd_ros.graph import Graph, ros_environment
+    from primlafd_ros.ros.graph import Graph, ros_environment
     from primlafd_ros.ros.client import RosClient
     from primlafd_ros.ros.episode_client import run_episode_graph, start_episode_graph
     params = PrimitiveParams.load(EXPERT_FILE, key=task)

@@ -10,8 +10,8 @@ import pytest
 import yaml
 
 from primlafd_ros.cli import main
-from primlafd_ros.experiment import ExperimentConfig, ExperimentError, plan, run_experiment
-from primlafd_ros.resources import config_path
+from primlafd_ros.learning.experiment import ExperimentConfig, ExperimentError, plan, run_experiment
+from primlafd_ros.core.resources import config_path
 
 #: config/experiment_quick.yaml as shipped (4 tasks, both presets, all four methods, L = 2), with
 #: fewer iterations and evaluation trials so that the suite stays fast
@@ -233,7 +233,7 @@ def test_a_ray_worker_killed_mid_job_is_retried_and_resumes_with_each_trial_once
     import threading
     import time
     from primlafd_ros.core.seeds import evaluation_seeds, training_seed
-    from primlafd_ros.engine import open_engine
+    from primlafd_ros.learning.engine import open_engine
     small = {**TINY, "tasks": ["triangle"], "presets": ["default"], "methods": ["lfd"], "iterations": 4}
     cfg = dataclasses.replace(ExperimentConfig.load(_write(tmp_path, small)), engine="ray",
                               address=ray_cluster.address)
@@ -278,7 +278,7 @@ def test_a_ray_worker_killed_mid_job_is_retried_and_resumes_with_each_trial_once
 
 
 def test_ray_not_reachable_is_one_clear_line_and_nothing_starts(tmp_path, capsys):
-    from primlafd_ros.engine import free_port
+    from primlafd_ros.learning.engine import free_port
     address = f"127.0.0.1:{free_port()}"
     p = _write(tmp_path, {**TINY, "engine": "ray", "address": address})
     assert main(["experiment", "--config", str(p), "--out", str(tmp_path / "o")]) == 2

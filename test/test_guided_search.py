@@ -16,7 +16,7 @@ from primlafd_ros.core.primitives import (RIGHTING_TIME, AligningInsertion, Comp
                                           axis_angle, follow_torque, lead_tilt, rot_z)
 from primlafd_ros.core.search_space import SearchSpace
 from primlafd_ros.core.tasks import TaskLibrary
-from primlafd_ros.resources import config_path
+from primlafd_ros.core.resources import config_path
 from primlafd_ros.sim.scene import sensor_mounting
 
 LIB = TaskLibrary.load()
@@ -181,7 +181,7 @@ EXTENSION_START = {"search_lead_depth": 0.0005, "search_dip_depth": 0.0004, "sea
 
 @pytest.fixture(scope="module")
 def runner():
-    from primlafd_ros.episode import EpisodeRunner
+    from primlafd_ros.sim.episode import EpisodeRunner
     return EpisodeRunner()
 
 

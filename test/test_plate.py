@@ -13,7 +13,7 @@ from primlafd_ros.core.plate import PlateEstimate, center_of_pressure
 from primlafd_ros.core.primitives import CompliantInsertion, PolicyConfig, TaskObservation
 from primlafd_ros.core.tasks import TaskLibrary
 from primlafd_ros.core.transforms import rpy_to_matrix
-from primlafd_ros.resources import config_path
+from primlafd_ros.core.resources import config_path
 
 LIB = TaskLibrary.load()
 EXPERT = PrimitiveParams.load(config_path("expert_params.yaml"), key="round")

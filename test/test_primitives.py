@@ -13,7 +13,7 @@ from primlafd_ros.core.primitives import (CompliantInsertion, FreeSpaceAlignment
                                           LissajousSearch, MoveUntilContact, Observation, PolicyConfig,
                                           TaskObservation, rot_z)
 from primlafd_ros.core.tasks import TaskLibrary
-from primlafd_ros.resources import config_path
+from primlafd_ros.core.resources import config_path
 from primlafd_ros.sim.scene import sensor_mounting
 
 LIB = TaskLibrary.load()

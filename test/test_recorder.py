@@ -12,7 +12,7 @@ pytest.importorskip("rclpy")
 
 from std_srvs.srv import Trigger  # noqa: E402
 
-from primlafd_ros.bags import BagError, BagReader  # noqa: E402
+from primlafd_ros.recording.bags import BagError, BagReader  # noqa: E402
 
 
 def _wait_for_messages(ros_client, seconds):
@@ -98,7 +98,7 @@ def test_recorder_file_survives_signals(start_node, ros_client, tmp_path, sig):
 
 def test_player_replays_in_order_with_original_timing(start_node, ros_client, tmp_path):
     from sensor_msgs.msg import JointState
-    from primlafd_ros.bags import BagWriter
+    from primlafd_ros.recording.bags import BagWriter
     path = tmp_path / "demo.mcap"
     with BagWriter(path) as w:
         for i in range(150):                      # 1.5 s of 100 Hz joint states

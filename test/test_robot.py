@@ -16,7 +16,7 @@ import yaml
 
 from primlafd_ros.core.robot_description import RobotDescriptionError, load_robot
 from primlafd_ros.core.tasks import TaskLibrary
-from primlafd_ros.resources import asset_path
+from primlafd_ros.core.resources import asset_path
 from primlafd_ros.sim.arm_model import MujocoArmModel
 from primlafd_ros.sim.mjcf_compare import mjcf_differences
 from primlafd_ros.sim.scene import build_scene
@@ -194,7 +194,7 @@ def test_the_ur5e_runs_an_episode_over_the_graph_in_lock_step(start_node, ros_cl
     a torque that answered its state."""
     from std_srvs.srv import Trigger
     from primlafd_ros.core.params import PrimitiveParams
-    from primlafd_ros.resources import config_path
+    from primlafd_ros.core.resources import config_path
     from primlafd_ros.ros.episode_client import run_episode_graph
     bridge = start_node("mujoco_bridge", task="round", seed=0, lockstep=True, robot=str(UR5E_YAML))
     controller = start_node("impedance_controller", task="round", robot_description=UR5E_URDF.read_text())

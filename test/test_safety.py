@@ -10,8 +10,8 @@ from primlafd_ros.core.impedance import ArmState, ImpedanceController, Supervise
 from primlafd_ros.core.params import PrimitiveParams
 from primlafd_ros.core.primitives import K_MAX
 from primlafd_ros.core.safety import LimitError, SafetyLimits, TargetFilter, wrench_violation
-from primlafd_ros.episode import EpisodeRunner
-from primlafd_ros.resources import config_path
+from primlafd_ros.sim.episode import EpisodeRunner
+from primlafd_ros.core.resources import config_path
 
 
 @pytest.mark.parametrize("name,value", [("max_force", 0.0), ("max_torque", -1.0), ("max_speed", math.nan),

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from primlafd_ros.core.significance import bootstrap_interval, sign_test, t_interval
-from primlafd_ros.experiment import FAILS, HOLDS, NOT_SHOWN, Cell, ExperimentConfig, claims
+from primlafd_ros.learning.experiment import FAILS, HOLDS, NOT_SHOWN, Cell, ExperimentConfig, claims
 
 
 def test_t_interval_is_the_textbook_one():
@@ -60,7 +60,7 @@ def test_claim_verdicts_follow_the_stated_rule(lfd, time, verdict):
 
 def test_the_table_gives_each_cell_its_mean_sd_and_95_percent_interval_over_seeds(tmp_path):
     import csv
-    from primlafd_ros.experiment import write_table
+    from primlafd_ros.learning.experiment import write_table
     cfg = ExperimentConfig(tasks=("round", "triangle"), presets=("default",), seeds=(0, 1, 2), L=1).validated()
     cs = _cells(cfg, (2, 0.9), (10, 0.5))
     cs[("default", "lfd", "round")] = Cell("default", "lfd", "round", [1, 3, None], [0.8, 0.9, 1.0], cfg.iterations)

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from primlafd_ros.compiled_law import make_controller
+from primlafd_ros.control.compiled_law import make_controller
 from primlafd_ros.core.impedance import Target
 from primlafd_ros.core.safety import SafetyLimits
 from primlafd_ros.sim.arm_model import MujocoArmModel
@@ -125,7 +125,7 @@ def test_the_simulated_person_as_a_hand_in_teach_mode_demonstrates_round():
     demonstration seats, as the direct ones do, and the sensor feels the contact."""
     from primlafd_ros.core.demonstrator import Demonstrator, HandModel
     from primlafd_ros.core.seeds import DEMONSTRATION_BASE
-    from primlafd_ros.episode import EpisodeRunner
+    from primlafd_ros.sim.episode import EpisodeRunner
     runner = EpisodeRunner()
     peaks = []
     for k in range(3):

@@ -144,7 +144,7 @@ def test_bad_training_requests_are_refused_and_the_optimizer_lives_on(start_node
 def test_training_over_the_graph_with_the_controller_in_the_loop(tmp_path):
     """`train --ros --in-loop-controller`: four processes (the controller inside the bridge's);
     trials run, bags are recorded with the state topics at 100 Hz, the history is written."""
-    from primlafd_ros.bags import BagReader
+    from primlafd_ros.recording.bags import BagReader
     out = tmp_path / "run"
     r = subprocess.run([sys.executable, "-m", "primlafd_ros.cli", "train", "--task", TASK, "--objective", "time",
                         "--iterations", "2", "--trials", "2", "--eval-trials", "1", "--time-limit", str(TIME_LIMIT),
@@ -169,7 +169,7 @@ def test_real_cell_training_resets_once_starts_each_trial_at_the_start_and_bags_
     """`train --ros --cell real` (issue 21): the bridge is reset once for the whole run, each trial
     starts from the start pose (after the retraction of the one before), the policy is given the
     seeded estimate and its own call is the success; the bags carry the estimate."""
-    from primlafd_ros.bags import BagReader
+    from primlafd_ros.recording.bags import BagReader
     from primlafd_ros.core.pose_error import Perturbation, estimate_from_error
     from primlafd_ros.core.tasks import TaskLibrary
     from primlafd_ros.core.transforms import matrix_from_quaternion

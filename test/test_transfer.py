@@ -86,7 +86,7 @@ def test_cli_similarity_library_and_adapt(tmp_path):
     # a shape outside the library, from a tasks file: no code change
     tasks = tmp_path / "tasks.yaml"
     import yaml
-    from primlafd_ros.resources import config_path
+    from primlafd_ros.core.resources import config_path
     defaults = yaml.safe_load(config_path("tasks.yaml").read_text())["defaults"]
     tasks.write_text(yaml.safe_dump({"defaults": defaults, "tasks": {"pentagon": {
         "peg": {"generator": "regular_polygon", "sides": 5, "circumradius": 0.016}}}}))

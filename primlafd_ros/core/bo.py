@@ -31,11 +31,11 @@ from typing import Callable, Sequence
 
 import numpy as np
 
-from .params import NAMES, TABLE_1_NAMES, PrimitiveParams
-from .parameterisation import PARAMETERISATIONS, Parameterisation
-from .search_space import SearchSpace
-from .trust_region import TrustRegionOptimizer
-from .seeds import check_run_seed, evaluation_seeds, training_seed
+from primlafd_ros.core.params import NAMES, TABLE_1_NAMES, PrimitiveParams
+from primlafd_ros.core.parameterisation import PARAMETERISATIONS, Parameterisation
+from primlafd_ros.core.search_space import SearchSpace
+from primlafd_ros.core.trust_region import TrustRegionOptimizer
+from primlafd_ros.core.seeds import check_run_seed, evaluation_seeds, training_seed
 
 OBJECTIVES = ("lfd", "time")
 OPTIMIZERS = ("trust_region", "gp")
@@ -360,7 +360,7 @@ class Training:
         return event
 
     def _write_skill(self, best: PrimitiveParams, h: dict) -> None:
-        from .transfer import SKILL_FILE, Skill
+        from primlafd_ros.core.transfer import SKILL_FILE, Skill
         Skill(task=self.config.task, hole=self.hole, params=best, objective=self.config.objective,
               eval_success_rate=h["evaluation"]["success_rate"],
               provenance={"run": str(self.out.resolve()), "selected_iteration": h["selected_iteration"],

@@ -40,7 +40,7 @@ from typing import Sequence
 
 import numpy as np
 
-from .params import AXES, HIGH, LOW, NAMES, PrimitiveParams
+from primlafd_ros.core.params import AXES, HIGH, LOW, NAMES, PrimitiveParams
 
 TOUCH_FORCE = 1.0      # N
 ENTRY_DROP = 0.001     # m

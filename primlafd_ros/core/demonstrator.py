@@ -16,9 +16,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .impedance import orientation_error
-from .primitives import K_MAX, Command, Observation, rot_z
-from .tasks import Task
+from primlafd_ros.core.impedance import orientation_error
+from primlafd_ros.core.primitives import K_MAX, Command, Observation, rot_z
+from primlafd_ros.core.tasks import Task
 
 
 @dataclass(frozen=True)

@@ -17,7 +17,7 @@ from functools import cached_property
 
 import numpy as np
 
-from .safety import WRENCH_FAULT, TargetFilter, wrench_violation
+from primlafd_ros.core.safety import WRENCH_FAULT, TargetFilter, wrench_violation
 
 
 @dataclass
@@ -39,7 +39,7 @@ class Target:
     rotation: np.ndarray       # (3, 3)
 
     def __post_init__(self):
-        # float64, contiguous: what the compiled law (primlafd_ros.compiled_law) reads directly
+        # float64, contiguous: what the compiled law (primlafd_ros.control.compiled_law) reads directly
         object.__setattr__(self, "position", np.ascontiguousarray(self.position, dtype=float))
         object.__setattr__(self, "rotation", np.ascontiguousarray(self.rotation, dtype=float))
 

@@ -38,7 +38,7 @@ from typing import Iterable, Mapping
 import numpy as np
 import yaml
 
-from .yamlio import read_yaml
+from primlafd_ros.core.yamlio import read_yaml
 
 AXES = ("x", "y", "z", "roll", "pitch", "yaw")
 

@@ -14,8 +14,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .tasks import Pose
-from .transforms import matrix_to_rpy, rpy_to_matrix
+from primlafd_ros.core.tasks import Pose
+from primlafd_ros.core.transforms import matrix_to_rpy, rpy_to_matrix
 
 
 @dataclass(frozen=True)

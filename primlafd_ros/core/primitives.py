@@ -49,11 +49,11 @@ from dataclasses import dataclass
 import numpy as np
 from shapely.geometry import Polygon
 
-from .params import PrimitiveParams
-from .plate import PlateEstimate, center_of_pressure
-from .sensor_mounting import SensorMounting
-from .tasks import Task
-from .transforms import rpy_to_matrix
+from primlafd_ros.core.params import PrimitiveParams
+from primlafd_ros.core.plate import PlateEstimate, center_of_pressure
+from primlafd_ros.core.sensor_mounting import SensorMounting
+from primlafd_ros.core.tasks import Task
+from primlafd_ros.core.transforms import rpy_to_matrix
 
 # Table-1 maxima: "the highest stiffness values along each axis" (k_max of eq. 4-5)
 K_MAX = np.array([600.0, 600.0, 600.0, 40.0, 40.0, 40.0])

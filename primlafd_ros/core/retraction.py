@@ -19,8 +19,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .impedance import orientation_error
-from .primitives import K_MAX, Command, Observation, PrimitiveRecord, _interpolate, axis_angle
+from primlafd_ros.core.impedance import orientation_error
+from primlafd_ros.core.primitives import K_MAX, Command, Observation, PrimitiveRecord, _interpolate, axis_angle
 
 
 @dataclass(frozen=True)

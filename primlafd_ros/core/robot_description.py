@@ -31,7 +31,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from .transforms import rpy_to_matrix
+from primlafd_ros.core.transforms import rpy_to_matrix
 
 
 class RobotDescriptionError(ValueError):
@@ -93,7 +93,7 @@ _DH_KEYS = {"a", "alpha", "d", "theta_offset", "mass", "radius", "armature", "da
 
 
 def _asset(name: str) -> Path:
-    from ..resources import asset_path
+    from primlafd_ros.core.resources import asset_path
     return asset_path(name)
 
 

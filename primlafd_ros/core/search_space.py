@@ -17,8 +17,8 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from .params import HIGH, LOW, NAMES, SPECS, ParameterError, PrimitiveParams
-from .yamlio import read_yaml
+from primlafd_ros.core.params import HIGH, LOW, NAMES, SPECS, ParameterError, PrimitiveParams
+from primlafd_ros.core.yamlio import read_yaml
 
 
 @dataclass(frozen=True)

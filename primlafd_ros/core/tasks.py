@@ -13,10 +13,10 @@ from typing import Iterator
 
 import numpy as np
 
-from . import geometry
-from .geometry import GeometryError
-from .transforms import rpy_to_matrix
-from .yamlio import read_yaml
+from primlafd_ros.core import geometry
+from primlafd_ros.core.geometry import GeometryError
+from primlafd_ros.core.transforms import rpy_to_matrix
+from primlafd_ros.core.yamlio import read_yaml
 
 _TASK_KEYS = {"description", "peg", "hole", "clearance", "depth", "success_tolerance",
               "peg_length", "curve_tolerance", "nominal_hole_pose"}
@@ -158,7 +158,7 @@ class TaskLibrary:
 
     @classmethod
     def load(cls, path: str | Path | None = None) -> "TaskLibrary":
-        from ..resources import config_path
+        from primlafd_ros.core.resources import config_path
         path = Path(path) if path else config_path("tasks.yaml")
         doc = read_yaml(path, "tasks file", TaskError)
         if not isinstance(doc, dict) or not isinstance(doc.get("tasks"), dict) or not doc["tasks"]:

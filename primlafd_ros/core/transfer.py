@@ -21,10 +21,10 @@ from typing import Sequence
 import numpy as np
 import yaml
 
-from .params import NAMES, ParameterError, PrimitiveParams
-from .search_space import SearchSpace
-from .similarity import distance, turning_function
-from .yamlio import read_yaml
+from primlafd_ros.core.params import NAMES, ParameterError, PrimitiveParams
+from primlafd_ros.core.search_space import SearchSpace
+from primlafd_ros.core.similarity import distance, turning_function
+from primlafd_ros.core.yamlio import read_yaml
 
 METHODS = ("full", "nosim")
 SKILL_FILE = "skill.yaml"

@@ -38,7 +38,7 @@ import math
 
 import numpy as np
 
-from .params import PrimitiveParams
+from primlafd_ros.core.params import PrimitiveParams
 
 #: sd of the posterior improvement by which an iterate must beat the start to be named the skill
 CONFIDENCE = 2.0

@@ -16,8 +16,8 @@ from rclpy.node import Node
 from rclpy.qos import QoSProfile
 from std_srvs.srv import Trigger
 
-from ..bags import BagError, BagReader, message_class
-from . import node_main
+from primlafd_ros.recording.bags import BagError, BagReader, message_class
+from primlafd_ros.ros import node_main
 
 
 class BagPlayer(Node):

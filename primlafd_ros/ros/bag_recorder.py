@@ -29,8 +29,8 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile
 from std_srvs.srv import Trigger
 
-from ..bags import BagWriter
-from . import node_main
+from primlafd_ros.recording.bags import BagWriter
+from primlafd_ros.ros import node_main
 
 DEFAULT_TOPICS = ["/joint_states", "/ft_sensor/wrench", "/ee_pose", "/impedance_controller/target_pose",
                   "/impedance_controller/target_stiffness", "/primitive_policy/state", "/demonstrator/state",
@@ -170,7 +170,7 @@ def _drain(sub):
 
 
 def _msg_class(type_name: str):
-    from ..bags import message_class
+    from primlafd_ros.recording.bags import message_class
     return message_class(type_name)
 
 

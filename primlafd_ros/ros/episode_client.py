@@ -10,10 +10,10 @@ from pathlib import Path
 
 from std_srvs.srv import Trigger
 
-from ..core.params import PrimitiveParams
-from ..graph import Graph
-from .client import NodeNotAnswering, RosClient
-from .messages import pose_vector
+from primlafd_ros.core.params import PrimitiveParams
+from primlafd_ros.ros.graph import Graph
+from primlafd_ros.ros.client import NodeNotAnswering, RosClient
+from primlafd_ros.ros.messages import pose_vector
 
 
 def start_robot(graph: Graph, task: str, seed: int, tasks_file: str = "", lockstep: bool = True,

@@ -29,10 +29,10 @@ from typing import Sequence
 
 from std_srvs.srv import Trigger
 
-from ..core.bo import TrainingError, TrialJob, TrialOutcome
-from ..training import trial_outcome
-from .client import NodeNotAnswering, RosClient
-from .episode_client import accepted, run_episode_graph
+from primlafd_ros.core.bo import TrainingError, TrialJob, TrialOutcome
+from primlafd_ros.learning.training import trial_outcome
+from primlafd_ros.ros.client import NodeNotAnswering, RosClient
+from primlafd_ros.ros.episode_client import accepted, run_episode_graph
 
 SERVICES = ("/mujoco_bridge/reset", "/primitive_policy/execute", "/bag_recorder/start")
 REAL_CELL_SERVICES = ("/primitive_policy/execute", "/primitive_policy/retract", "/bag_recorder/start")
@@ -92,7 +92,7 @@ class GraphTrials:
             raise NodeNotAnswering(f"the episode did not run: {r.get('error') or r['termination']}")
 
     def _real_trial(self, job: TrialJob, bag: Path, t: float, failed: list) -> TrialOutcome:
-        from ..core.pose_error import Perturbation, estimate_from_error
+        from primlafd_ros.core.pose_error import Perturbation, estimate_from_error
         if not self._reset_done:          # once: the cell as it stands, the hole in its fixture
             if self.client.has_service("/mujoco_bridge/reset"):          # simulated; a real cell has none
                 accepted(self.client.set_parameters("mujoco_bridge", hole_error=False), "mujoco_bridge")

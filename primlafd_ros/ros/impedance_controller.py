@@ -36,14 +36,14 @@ import json
 from geometry_msgs.msg import WrenchStamped
 from rcl_interfaces.msg import SetParametersResult
 
-from ..core.impedance import Target
-from ..core.impedance import TEACH_DAMPING
-from ..core.safety import LimitError, SafetyLimits
-from ..core.tasks import TaskLibrary
-from ..compiled_law import make_controller
-from ..sim.arm_model import MujocoArmModel
-from ..sim.scene import robot_description, robot_from_parameters
-from . import messages, node_main
+from primlafd_ros.core.impedance import Target
+from primlafd_ros.core.impedance import TEACH_DAMPING
+from primlafd_ros.core.safety import LimitError, SafetyLimits
+from primlafd_ros.core.tasks import TaskLibrary
+from primlafd_ros.control.compiled_law import make_controller
+from primlafd_ros.sim.arm_model import MujocoArmModel
+from primlafd_ros.sim.scene import robot_description, robot_from_parameters
+from primlafd_ros.ros import messages, node_main
 
 
 class ImpedanceControllerNode(Node):

@@ -8,7 +8,7 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
-from ..core.transforms import matrix_from_quaternion, quaternion_from_matrix
+from primlafd_ros.core.transforms import matrix_from_quaternion, quaternion_from_matrix
 
 
 def stamp(seconds: float) -> Time:

@@ -63,12 +63,12 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import Trigger
 
-from ..core.primitives import Command
-from ..core.tasks import TaskError, TaskLibrary
-from ..core.transforms import quaternion_from_matrix
-from ..sim.scene import robot_description
-from ..sim.simulator import SimulationError, Simulator
-from . import messages, node_main
+from primlafd_ros.core.primitives import Command
+from primlafd_ros.core.tasks import TaskError, TaskLibrary
+from primlafd_ros.core.transforms import quaternion_from_matrix
+from primlafd_ros.sim.scene import robot_description
+from primlafd_ros.sim.simulator import SimulationError, Simulator
+from primlafd_ros.ros import messages, node_main
 
 IN_LOOP_DECIMATION = 10     # 100 Hz topics when the 1 kHz loop is closed inside the process
 
@@ -101,7 +101,7 @@ class MujocoBridge(Node):
                                               QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL))
         self.in_loop = None
         if self.get_parameter("in_loop_controller").value:
-            from .impedance_controller import ImpedanceControllerNode
+            from primlafd_ros.ros.impedance_controller import ImpedanceControllerNode
             self.in_loop = ImpedanceControllerNode(in_loop=True)
         else:
             self.create_subscription(Float64MultiArray, "effort_controller/commands", self.on_command, qos)

@@ -11,9 +11,9 @@ from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 
-from ..core.geometry import GeometryError
-from ..core.params import ParameterError
-from ..core.tasks import TaskError
+from primlafd_ros.core.geometry import GeometryError
+from primlafd_ros.core.params import ParameterError
+from primlafd_ros.core.tasks import TaskError
 
 STARTUP_ERRORS = (TaskError, GeometryError, ParameterError, FileNotFoundError)
 

@@ -36,11 +36,11 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile
 from std_srvs.srv import SetBool, Trigger
 
-from ..core.bo import Training, TrainingConfig, TrainingError, ensure_writable
-from ..core.params import ParameterError
-from ..core.search_space import SearchSpace
-from ..core.tasks import TaskError, TaskLibrary
-from . import node_main
+from primlafd_ros.core.bo import Training, TrainingConfig, TrainingError, ensure_writable
+from primlafd_ros.core.params import ParameterError
+from primlafd_ros.core.search_space import SearchSpace
+from primlafd_ros.core.tasks import TaskError, TaskLibrary
+from primlafd_ros.ros import node_main
 
 LEVELS = {"failed": DiagnosticStatus.ERROR, "cancelled": DiagnosticStatus.WARN}
 
@@ -97,7 +97,7 @@ class OptimizerNode(Node):
                                     trials_per_iteration=self.p("trials_per_iteration"), seed=self.p("seed"),
                                     evaluation_trials=self.p("evaluation_trials"),
                                     initial_points=self.p("initial_points"), **overrides)
-        from .graph_trials import CELLS
+        from primlafd_ros.ros.graph_trials import CELLS
         if self.p("cell") not in CELLS:
             raise ValueError(f"cell must be one of {', '.join(CELLS)}, got {self.p('cell')!r}")
         timeout = self.p("operator_timeout")
@@ -158,9 +158,9 @@ class OptimizerNode(Node):
 
     # ------------------------------------------------------------------ the training thread
     def _train(self, cfg: TrainingConfig, space: SearchSpace, out: Path) -> None:
-        from ..training import make_objective
-        from .client import RosClient
-        from .graph_trials import GraphTrials
+        from primlafd_ros.learning.training import make_objective
+        from primlafd_ros.ros.client import RosClient
+        from primlafd_ros.ros.graph_trials import GraphTrials
         try:
             with RosClient(f"optimizer_trials_{id(self)}") as client:
                 graph, policy, control = self._graph_settings(client)
@@ -187,8 +187,8 @@ class OptimizerNode(Node):
     def _graph_settings(self, client):
         """(bridge task, policy {task, time_limit}, controller task). A node that does not answer
         (restarting, say) is waited for up to ``recovery_timeout`` once, as a trial's would be."""
-        from .client import NodeNotAnswering
-        from .graph_trials import REAL_CELL_SERVICES, SERVICES
+        from primlafd_ros.ros.client import NodeNotAnswering
+        from primlafd_ros.ros.graph_trials import REAL_CELL_SERVICES, SERVICES
         real = self.p("cell") == "real"
         for attempt in range(2):
             try:

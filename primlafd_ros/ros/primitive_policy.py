@@ -33,15 +33,15 @@ from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
 from rclpy.qos import DurabilityPolicy, QoSProfile
 from std_srvs.srv import Trigger
 
-from ..core.params import NAMES, SPECS, ParameterError, PrimitiveParams
-from ..core.pose_error import EstimateError, Perturbation, check_estimate
-from ..core.primitives import InsertionPolicy, PolicyConfig
-from ..core.retraction import Retraction, pose_distance, start_pose
-from ..core.tasks import START_OFFSET
-from ..resources import config_path
-from ..sim.scene import robot_description, sensor_mounting
-from . import messages, node_main
-from .skill_node import SkillNode
+from primlafd_ros.core.params import NAMES, SPECS, ParameterError, PrimitiveParams
+from primlafd_ros.core.pose_error import EstimateError, Perturbation, check_estimate
+from primlafd_ros.core.primitives import InsertionPolicy, PolicyConfig
+from primlafd_ros.core.retraction import Retraction, pose_distance, start_pose
+from primlafd_ros.core.tasks import START_OFFSET
+from primlafd_ros.core.resources import config_path
+from primlafd_ros.sim.scene import robot_description, sensor_mounting
+from primlafd_ros.ros import messages, node_main
+from primlafd_ros.ros.skill_node import SkillNode
 
 
 def default_params(task: str) -> PrimitiveParams:

@@ -18,9 +18,9 @@ from rclpy.task import Future
 from std_msgs.msg import Float64MultiArray, String
 from std_srvs.srv import Trigger
 
-from ..core.primitives import Observation
-from ..core.tasks import TaskLibrary
-from . import messages
+from primlafd_ros.core.primitives import Observation
+from primlafd_ros.core.tasks import TaskLibrary
+from primlafd_ros.ros import messages
 
 RATE_HZ = 10.0
 

@@ -11,11 +11,11 @@ from diagnostic_msgs.msg import DiagnosticStatus
 from rclpy.qos import DurabilityPolicy, QoSProfile
 from std_srvs.srv import Trigger
 
-from ..core.bo import TrainingConfig, TrainingError
-from ..graph import Graph
-from .client import RosClient
-from .episode_client import start_robot
-from .optimizer import progress_from_msg
+from primlafd_ros.core.bo import TrainingConfig, TrainingError
+from primlafd_ros.ros.graph import Graph
+from primlafd_ros.ros.client import RosClient
+from primlafd_ros.ros.episode_client import start_robot
+from primlafd_ros.ros.optimizer import progress_from_msg
 
 FINAL = ("finished", "cancelled", "failed")
 
@@ -83,8 +83,8 @@ def ensure_demonstrations(config: TrainingConfig, out: Path, model: str | None =
     needs = (config.objective == "lfd" and not model) or config.initial_design == "demonstrations"
     if not needs or demos or sorted((Path(out) / "demos").glob("*.mcap")):
         return False
-    from ..training import N_DEMONSTRATIONS
-    from .demo_recording import record_demonstrations
+    from primlafd_ros.learning.training import N_DEMONSTRATIONS
+    from primlafd_ros.ros.demo_recording import record_demonstrations
     if announce:
         announce(f"recording {N_DEMONSTRATIONS} demonstrations of {config.task} over the graph into {out}/demos")
     record_demonstrations(config.task, N_DEMONSTRATIONS, Path(out) / "demos", tasks_file=tasks_file,

@@ -15,8 +15,8 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
-from ..core.impedance import ArmState
-from . import compiled_cycle
+from primlafd_ros.core.impedance import ArmState
+from primlafd_ros.sim import compiled_cycle
 
 
 class MujocoArmModel:
@@ -25,7 +25,7 @@ class MujocoArmModel:
         """The arm of ``description`` (default: the FANUC) holding this task's peg, the TCP at the
         peg tip: built from the robot description and the tool alone (``scene.build_arm``), as a
         real cell's controller must, not from the simulated scene."""
-        from .scene import build_arm
+        from primlafd_ros.sim.scene import build_arm
         return cls(mujoco.MjModel.from_xml_string(build_arm(task, description)))
 
     def __init__(self, model: mujoco.MjModel, tcp_site: str = "peg_tip", inertia_tolerance: float = 2e-3):

@@ -14,10 +14,10 @@ import time
 import mujoco
 import numpy as np
 
-from ..core.impedance import ImpedanceController, Target
-from .arm_model import MujocoArmModel
-from ..core.pose_error import Perturbation
-from .simulator import Simulator, solve_ik
+from primlafd_ros.core.impedance import ImpedanceController, Target
+from primlafd_ros.sim.arm_model import MujocoArmModel
+from primlafd_ros.core.pose_error import Perturbation
+from primlafd_ros.sim.simulator import Simulator, solve_ik
 
 SLIDE_STIFFNESS = np.array([2000.0, 2000.0, 500.0, 40.0, 40.0, 40.0])
 
@@ -84,7 +84,7 @@ def controller_cost(task: str, seconds: float = 2.0, sim: Simulator | None = Non
     """Per-step cost of the controller (arm model + impedance law) next to bare ``mj_step``, on
     the same states: the sliding trajectory's torques are replayed; at each state the controller
     is evaluated (and timed) but the replayed torque is applied, so both see identical physics."""
-    from ..compiled_law import make_controller
+    from primlafd_ros.control.compiled_law import make_controller
     sim = sim or Simulator(perturbation=Perturbation(0.0, 0.0))
     x0, taus = sliding_torques(sim, task, seconds)
     w = sim.world
@@ -121,7 +121,7 @@ def episode_physics_cap(task: str, params, seed: int, runner) -> dict:
     kept, and each step is replayed through ``mj_step`` alone from that state and timed. The
     episode's simulated time over the summed ``mj_step`` time is the real-time factor of a
     controller, sensor chain and policy that cost nothing. ``runner`` is an
-    :class:`~primlafd_ros.episode.EpisodeRunner` (the composition lives above ``sim/``)."""
+    :class:`~primlafd_ros.sim.episode.EpisodeRunner` (the composition lives above ``sim/``)."""
     w = runner.sim.world_for(task)
     m, d = w.model, w.data
     before, applied = [], []

@@ -25,7 +25,7 @@ import glob
 import os
 
 try:
-    from . import _cycle
+    from primlafd_ros.sim import _cycle
 except ImportError:          # not built: the Python paths serve
     _cycle = None
 

@@ -10,7 +10,7 @@ import math
 
 import numpy as np
 
-from . import compiled_cycle
+from primlafd_ros.sim import compiled_cycle
 
 
 class ButterworthLowPass:

@@ -19,11 +19,11 @@ from pathlib import Path
 import numpy as np
 from shapely.geometry import Polygon
 
-from ..core import geometry
-from ..core.robot_description import RobotDescription, load_robot
-from ..core.sensor_mounting import SensorMounting
-from ..core.tasks import Task
-from ..core.transforms import quaternion_from_matrix
+from primlafd_ros.core import geometry
+from primlafd_ros.core.robot_description import RobotDescription, load_robot
+from primlafd_ros.core.sensor_mounting import SensorMounting
+from primlafd_ros.core.tasks import Task
+from primlafd_ros.core.transforms import quaternion_from_matrix
 
 PLATE_MARGIN = 0.025   # plate extends this far beyond the hole on every side (m)
 FLOOR_THICKNESS = 0.005
@@ -44,7 +44,7 @@ def robot_from_parameters(robot: str = "", urdf: str = "") -> RobotDescription:
     """A node's robot: the ``robot_description`` parameter's URDF text if given (as
     robot_state_publisher takes it), else the ``robot`` file, else the FANUC."""
     if urdf.strip():
-        from ..core.robot_description import from_urdf, tool_sections
+        from primlafd_ros.core.robot_description import from_urdf, tool_sections
         return from_urdf(urdf, "the robot_description parameter", tool_sections(None, "robot_description"))
     return robot_description(robot or None)
 

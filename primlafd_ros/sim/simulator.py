@@ -13,16 +13,16 @@ from dataclasses import dataclass, field
 import mujoco
 import numpy as np
 
-from ..core.demonstrator import HandModel
-from ..core.impedance import orientation_error
-from ..core.tasks import Pose, Task, TaskLibrary
-from . import compiled_cycle
-from .ft_sensor import ForceTorqueSensor
-from ..core.pose_error import Perturbation
-from ..core.retraction import start_pose
-from ..core.tasks import START_OFFSET
-from ..core.robot_description import RobotDescription
-from .scene import SceneInfo, build_scene, robot_description
+from primlafd_ros.core.demonstrator import HandModel
+from primlafd_ros.core.impedance import orientation_error
+from primlafd_ros.core.tasks import Pose, Task, TaskLibrary
+from primlafd_ros.sim import compiled_cycle
+from primlafd_ros.sim.ft_sensor import ForceTorqueSensor
+from primlafd_ros.core.pose_error import Perturbation
+from primlafd_ros.core.retraction import start_pose
+from primlafd_ros.core.tasks import START_OFFSET
+from primlafd_ros.core.robot_description import RobotDescription
+from primlafd_ros.sim.scene import SceneInfo, build_scene, robot_description
 
 DEFAULT_START_OFFSET = START_OFFSET
 

@@ -2,7 +2,7 @@
 
 :class:`CompiledImpedanceController` is :class:`~.core.impedance.ImpedanceController` — the same
 gains (memoised at the policy's 10 Hz), the same clamps — whose per-cycle ``update`` runs in the
-C extension ``primlafd_ros._impedance`` (one call instead of about twenty small numpy
+C extension ``primlafd_ros.control._impedance`` (one call instead of about twenty small numpy
 operations; the numbers are in BENCHMARKS.md, issue 3). The extension is optional: where it was
 not built (no C compiler at install time), or with ``PRIMLAFD_COMPILED_LAW=0`` in the
 environment, :func:`impedance_controller` returns the numpy law itself. Both paths — the ROS
@@ -15,12 +15,12 @@ import os
 
 import numpy as np
 
-from .core.impedance import ArmState, ImpedanceController, SupervisedController, Target
-from .core.primitives import K_MAX
-from .core.safety import SafetyLimits
+from primlafd_ros.core.impedance import ArmState, ImpedanceController, SupervisedController, Target
+from primlafd_ros.core.primitives import K_MAX
+from primlafd_ros.core.safety import SafetyLimits
 
 try:
-    from . import _impedance
+    from primlafd_ros.control import _impedance
 except ImportError:          # not built: the numpy law serves
     _impedance = None
 
@@ -35,7 +35,7 @@ class CompiledImpedanceController(ImpedanceController):
 
     def __init__(self, stiffness_max, torque_limit, damping_ratio: float = 1.0):
         if _impedance is None:
-            raise ImportError("primlafd_ros._impedance was not built (reinstall with a C compiler)")
+            raise ImportError("primlafd_ros.control._impedance was not built (reinstall with a C compiler)")
         super().__init__(stiffness_max, torque_limit, damping_ratio)
         self.torque_limit = np.ascontiguousarray(self.torque_limit, dtype=float)
 

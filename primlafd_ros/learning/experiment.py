@@ -14,7 +14,7 @@
    own ``history.json``.
 
 Every job is one ``train_in_process`` run (the objects the ROS nodes wrap) in its own directory
-``OUT/runs/<preset>/seed<s>/<method>/<task>``; jobs run on an engine (:mod:`primlafd_ros.engine`:
+``OUT/runs/<preset>/seed<s>/<method>/<task>``; jobs run on an engine (:mod:`primlafd_ros.learning.engine`:
 local processes, one per core, or Ray tasks on a cluster) as soon as what they need is there. A
 job is finished when its ``result.json`` exists, so a rerun after an interruption redoes nothing
 finished (and an interrupted run, or a Ray task retried after its worker died, resumes from its
@@ -36,8 +36,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .core.significance import t_interval
-from .core.yamlio import read_yaml
+from primlafd_ros.core.significance import t_interval
+from primlafd_ros.core.yamlio import read_yaml
 
 LEARNING = ("time", "lfd")
 TRANSFER = ("nosim", "full")
@@ -64,7 +64,7 @@ class ExperimentConfig:
     workers: int = 0                        # 0: one process per core (local), every CPU (ray)
     tasks_file: str | None = None
     robot: str | None = None                # robot description file (DH YAML or URDF); none: the FANUC
-    engine: str = "local"                   # local | ray (primlafd_ros.engine)
+    engine: str = "local"                   # local | ray (primlafd_ros.learning.engine)
     address: str | None = None              # ray: HOST:PORT of a running cluster; none: Ray on this machine
 
     @classmethod
@@ -95,8 +95,8 @@ class ExperimentConfig:
             raise ExperimentError(f"experiment configuration {path}: {exc}") from None
 
     def validated(self) -> "ExperimentConfig":
-        from .core.bo import PRESETS, TrainingConfig
-        from .core.tasks import TaskLibrary
+        from primlafd_ros.core.bo import PRESETS, TrainingConfig
+        from primlafd_ros.core.tasks import TaskLibrary
         lib = TaskLibrary.load(self.tasks_file)
         tasks = tuple(self.tasks) or tuple(lib.names())
         for t in tasks:
@@ -121,7 +121,7 @@ class ExperimentConfig:
                 raise ExperimentError(f"{name} must be a positive integer, got {v!r}")
         if isinstance(self.workers, bool) or not isinstance(self.workers, int) or self.workers < 0:
             raise ExperimentError(f"workers must be an integer >= 0 (0: one per core), got {self.workers!r}")
-        from .engine import ENGINES
+        from primlafd_ros.learning.engine import ENGINES
         if self.engine not in ENGINES:
             raise ExperimentError(f"unknown engine {self.engine!r}; use {' or '.join(ENGINES)}")
         if self.address is not None and self.engine != "ray":
@@ -188,11 +188,11 @@ def run_job(job: Job, cfg: ExperimentConfig, out: str) -> dict:
     job_dir = out_dir / job.key
     t0 = time.perf_counter()
     _note_attempt(job_dir)
-    from .core.bo import TrainingConfig
-    from .core.tasks import TaskLibrary
-    from .training import train_in_process
+    from primlafd_ros.core.bo import TrainingConfig
+    from primlafd_ros.core.tasks import TaskLibrary
+    from primlafd_ros.learning.training import train_in_process
     if job.kind == "demos":
-        from .demonstrations import record_demonstrations_in_process
+        from primlafd_ros.recording.demonstrations import record_demonstrations_in_process
         have = sorted(job_dir.glob("*.mcap"))
         if len(have) < cfg.demonstrations:
             record_demonstrations_in_process(job.task, cfg.demonstrations, job_dir, tasks_file=cfg.tasks_file,
@@ -201,7 +201,7 @@ def run_job(job: Job, cfg: ExperimentConfig, out: str) -> dict:
     else:
         space, extra = None, {}
         if job.kind == "transfer":
-            from .core.transfer import Skill, transferred_space
+            from primlafd_ros.core.transfer import Skill, transferred_space
             skills = [Skill.load(out_dir / Job("learn", o, job.preset, "lfd", job.seed).key / "skill.yaml")
                       for o in cfg.tasks if o != job.task]
             hole = TaskLibrary.load(cfg.tasks_file)[job.task].hole
@@ -272,7 +272,7 @@ def run_experiment(cfg: ExperimentConfig, out: str | Path, log=print, engine=Non
     todo = [j for j in jobs if j.key not in done]
     own = None
     if engine is None and todo:          # an engine that cannot start: one error, nothing written
-        from .engine import open_engine
+        from primlafd_ros.learning.engine import open_engine
         engine = own = open_engine(cfg.engine, cfg.address, cfg.workers)
     out.mkdir(parents=True, exist_ok=True)
     if not cfg_file.exists():
@@ -536,7 +536,7 @@ def write_figure(cfg: ExperimentConfig, cs: dict, out: Path) -> str:
     """The paper's results figure: learning (Time, LfD) and generalisation (LfD, NoSim, Full),
     iterations to the first success above, success rate below; presets side by side (hatched:
     paper)."""
-    from .plots import _pyplot
+    from primlafd_ros.learning.plots import _pyplot
     plt = _pyplot()
     panels = [("learning", [m for m in ("time", "lfd") if m in cfg.methods]),
               ("generalisation", [m for m in ("lfd", "nosim", "full") if m in cfg.methods])]
@@ -584,7 +584,7 @@ def write_figure(cfg: ExperimentConfig, cs: dict, out: Path) -> str:
 
 def write_curves(cfg: ExperimentConfig, rows: list[RunRow], out: Path) -> str:
     """Learning curves: training successes so far against iteration, mean over tasks and seeds."""
-    from .plots import _pyplot
+    from primlafd_ros.learning.plots import _pyplot
     plt = _pyplot()
     fig, axes = plt.subplots(1, len(cfg.presets), figsize=(6.5 * len(cfg.presets), 4.5), squeeze=False)
     colours = {"time": "tab:gray", "lfd": "tab:blue", "nosim": "tab:orange", "full": "tab:green"}
@@ -611,9 +611,9 @@ def write_curves(cfg: ExperimentConfig, rows: list[RunRow], out: Path) -> str:
 
 
 def write_similarity(cfg: ExperimentConfig, out: Path) -> str:
-    from .core.similarity import distance_matrix
-    from .core.tasks import TaskLibrary
-    from .plots import plot_similarity
+    from primlafd_ros.core.similarity import distance_matrix
+    from primlafd_ros.core.tasks import TaskLibrary
+    from primlafd_ros.learning.plots import plot_similarity
     lib = TaskLibrary.load(cfg.tasks_file)
     holes = [lib[t].hole for t in cfg.tasks]
     return plot_similarity(list(cfg.tasks), holes, distance_matrix(holes), out / "similarity.png")
@@ -621,7 +621,7 @@ def write_similarity(cfg: ExperimentConfig, out: Path) -> str:
 
 def write_traces(cfg: ExperimentConfig, out: Path) -> list[str]:
     """The search trace (Lissajous, eq. 6) of each learned LfD skill, first run seed, each preset."""
-    from .plots import load_history, plot_search_trace
+    from primlafd_ros.learning.plots import load_history, plot_search_trace
     paths = []
     tdir = out / "traces"
     tdir.mkdir(exist_ok=True)
@@ -649,7 +649,7 @@ def paired(cfg: ExperimentConfig, cs: dict, preset: str, a: str, b: str) -> dict
     per-pair differences (positive: ``a`` better), the sign test, the mean difference and its
     bootstrap 95 % interval. Iterations to the first success: a run with none counts as
     iterations + 1; success rate: of the learned skill's evaluation trials."""
-    from .core.significance import bootstrap_interval, sign_test
+    from primlafd_ros.core.significance import bootstrap_interval, sign_test
     firsts, rates = [], []
     for t in cfg.tasks:
         ca, cb = cs[(preset, a, t)], cs[(preset, b, t)]
@@ -692,7 +692,7 @@ def _beats(cfg, cs, preset, a, b, metrics, claim, need_all: bool) -> dict:
 
 def claims(cfg: ExperimentConfig, cs: dict, preset: str) -> list[dict]:
     """The paper's claims (§4), each judged over tasks x run seeds of one preset by a stated rule."""
-    from .core.significance import bootstrap_interval
+    from primlafd_ros.core.significance import bootstrap_interval
     T = list(cfg.tasks)
     c = lambda m, t: cs[(preset, m, t)]  # noqa: E731
     res = []

@@ -2,7 +2,7 @@
 
 A real cell publishes the fixture's frame on ``/tf_static`` (or a camera's estimate of it on
 ``/tf``); a stock recorder keeps both. ``tf2_msgs`` is not needed here: the messages decode from
-the bag's own schema (:meth:`primlafd_ros.bags.BagMessage.decode`).
+the bag's own schema (:meth:`primlafd_ros.recording.bags.BagMessage.decode`).
 
 :meth:`TransformTree.lookup` composes the chain ``base -> ... -> frame`` through the frames'
 common root; each edge takes its latest transform at or before the time asked (a static one at
@@ -15,8 +15,8 @@ import bisect
 
 import numpy as np
 
-from .bags import BagError, BagReader
-from .core.transforms import matrix_from_quaternion
+from primlafd_ros.recording.bags import BagError, BagReader
+from primlafd_ros.core.transforms import matrix_from_quaternion
 
 TF_TOPICS = ("/tf_static", "/tf")
 

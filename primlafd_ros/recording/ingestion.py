@@ -12,11 +12,11 @@ from pathlib import Path
 
 import numpy as np
 
-from .bags import BagError, BagReader
-from .core.transforms import matrix_from_quaternion
-from .core.yamlio import read_yaml
-from .resources import config_path
-from .sim.scene import SENSOR_AXES_IN_TCP
+from primlafd_ros.recording.bags import BagError, BagReader
+from primlafd_ros.core.transforms import matrix_from_quaternion
+from primlafd_ros.core.yamlio import read_yaml
+from primlafd_ros.core.resources import config_path
+from primlafd_ros.sim.scene import SENSOR_AXES_IN_TCP
 
 COLUMNS = ("x", "y", "z", "roll", "pitch", "yaw")
 

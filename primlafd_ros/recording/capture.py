@@ -40,11 +40,11 @@ from pathlib import Path
 
 import numpy as np
 
-from .bag_tf import TransformTree
-from .bags import BagError, BagReader, BagWriter
-from .core.tasks import TaskLibrary
-from .ingestion import IngestionConfig
-from .ros import messages
+from primlafd_ros.recording.bag_tf import TransformTree
+from primlafd_ros.recording.bags import BagError, BagReader, BagWriter
+from primlafd_ros.core.tasks import TaskLibrary
+from primlafd_ros.recording.ingestion import IngestionConfig
+from primlafd_ros.ros import messages
 
 MOTION_SPEED = 0.002   # m/s: the TCP faster than this is the person moving it
 REST_SPEED = 0.001     # m/s: slower than this is at rest
@@ -146,8 +146,8 @@ def capture(bags, task: str, out_dir, description=None, library: TaskLibrary | N
             hole: str = "seated", config: IngestionConfig | None = None, progress=None,
             stiffness=KINESTHETIC_STIFFNESS, hole_frame: str = "hole", base_frame: str = "base_link") -> Captured:
     """Demonstration bags in ``out_dir`` from the teaching recordings ``bags`` of ``task``."""
-    from .sim.arm_model import MujocoArmModel
-    from .sim.scene import robot_description, sensor_mounting
+    from primlafd_ros.sim.arm_model import MujocoArmModel
+    from primlafd_ros.sim.scene import robot_description, sensor_mounting
     if hole not in HOLE_SOURCES:
         raise ValueError(f"hole must be one of {', '.join(HOLE_SOURCES)}, got {hole!r}")
     k = np.asarray(stiffness, dtype=float)
@@ -254,7 +254,7 @@ def _seated_hole(position, rotation, depth: float) -> np.ndarray:
 def equivalent_targets(position, rotation, force, torque, stiffness):
     """The hand's equivalent spring target per tick (base frame): x - F / k and exp(-tau / k) R,
     with F, tau the contact's force and torque about the TCP (base frame)."""
-    from .core.transforms import rotation_from_vector
+    from primlafd_ros.core.transforms import rotation_from_vector
     k = np.asarray(stiffness, dtype=float)
     target_pos = np.asarray(position) - np.asarray(force) / k[:3]
     target_rot = np.array([rotation_from_vector(-tq / k[3:]) @ r for tq, r in zip(torque, rotation)])

@@ -13,16 +13,16 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
-from .core.demonstrator import Demonstrator
-from .core.seeds import DEMONSTRATION_BASE
+from primlafd_ros.core.demonstrator import Demonstrator
+from primlafd_ros.core.seeds import DEMONSTRATION_BASE
 
 
 def record_demonstrations_in_process(task: str, n: int, out_dir: str | Path, first_seed: int = DEMONSTRATION_BASE,
                                      tasks_file=None, max_attempts: int | None = None, progress=None,
                                      robot=None, hand: bool = False) -> list[dict]:
-    from .core.demonstrator import HandModel
-    from .episode import worker_runner
-    from .episode_bag import EpisodeBag
+    from primlafd_ros.core.demonstrator import HandModel
+    from primlafd_ros.sim.episode import worker_runner
+    from primlafd_ros.recording.episode_bag import EpisodeBag
     out = Path(out_dir).expanduser().resolve()
     out.mkdir(parents=True, exist_ok=True)
     runner = worker_runner(tasks_file, robot=robot)

@@ -11,15 +11,15 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
-from .compiled_law import make_controller
-from .core.impedance import Target
-from .core.params import PrimitiveParams
-from .core.safety import WRENCH_FAULT, SafetyLimits
-from .core.transforms import quaternion_from_matrix
-from .core.primitives import Observation, InsertionPolicy, PolicyConfig
-from .sim.arm_model import MujocoArmModel
-from .sim.scene import sensor_mounting
-from .sim.simulator import RobotState, Simulator
+from primlafd_ros.control.compiled_law import make_controller
+from primlafd_ros.core.impedance import Target
+from primlafd_ros.core.params import PrimitiveParams
+from primlafd_ros.core.safety import WRENCH_FAULT, SafetyLimits
+from primlafd_ros.core.transforms import quaternion_from_matrix
+from primlafd_ros.core.primitives import Observation, InsertionPolicy, PolicyConfig
+from primlafd_ros.sim.arm_model import MujocoArmModel
+from primlafd_ros.sim.scene import sensor_mounting
+from primlafd_ros.sim.simulator import RobotState, Simulator
 
 
 @dataclass
@@ -46,7 +46,7 @@ class Trajectory:
         return len(self.time)
 
     def rotations(self) -> np.ndarray:
-        from .core.transforms import matrix_from_quaternion
+        from primlafd_ros.core.transforms import matrix_from_quaternion
         return np.array([matrix_from_quaternion(q) for q in self.quaternion])
 
 
@@ -186,8 +186,8 @@ def worker_runner(tasks_file=None, time_limit: float | None = None, robot=None) 
     kept between jobs."""
     key = (tasks_file, time_limit, robot)
     if key not in _RUNNERS:
-        from .core.tasks import TaskLibrary
-        from .sim.scene import robot_description
+        from primlafd_ros.core.tasks import TaskLibrary
+        from primlafd_ros.sim.scene import robot_description
         config = PolicyConfig() if time_limit is None else PolicyConfig(time_limit=float(time_limit))
         _RUNNERS[key] = EpisodeRunner(Simulator(TaskLibrary.load(tasks_file), description=robot_description(robot)),
                                       config)
@@ -212,12 +212,12 @@ def evaluate_sets(task: str, param_sets, seeds, workers: int = 1, tasks_file=Non
 
 def evaluate_jobs(jobs, workers: int = 1, tasks_file=None, engine=None, robot=None) -> list[dict]:
     """One episode per ``(task, params, seed)``, in ``workers`` spawned processes (or on the
-    :mod:`~primlafd_ros.engine` given); results in order."""
+    :mod:`~primlafd_ros.learning.engine` given); results in order."""
     jobs = [(task, p.vector(), int(seed), tasks_file, robot) for task, p, seed in jobs]
     if engine is not None:
         return engine.map(_evaluate_one, jobs)
     if workers <= 1:
         return [_evaluate_one(j) for j in jobs]
-    from .engine import LocalEngine
+    from primlafd_ros.learning.engine import LocalEngine
     with LocalEngine(workers) as local:
         return local.map(_evaluate_one, jobs)

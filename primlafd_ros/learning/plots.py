@@ -84,8 +84,8 @@ def plot_success(history: dict, out: Path) -> str:
 
 
 def plot_search_trace(history: dict, run_dir: Path, out: Path, tasks_file=None) -> str | None:
-    from .core.tasks import TaskLibrary
-    from .ingestion import load_trajectory
+    from primlafd_ros.core.tasks import TaskLibrary
+    from primlafd_ros.recording.ingestion import load_trajectory
     plt = _pyplot()
     bags = sorted((run_dir / "bags").glob("eval_*.mcap"))
     if not bags and history.get("best_iteration"):
@@ -135,7 +135,7 @@ def plot_run(run_dir: str | Path, tasks_file=None) -> list[str]:
 def plot_similarity(names, holes, distances, out_png) -> str:
     """``primlafd similarity --plot``: the distance matrix as a heat map, and each shape's outline
     and turning function (Theta(s) - Theta(0) over the perimeter-normalised arc length)."""
-    from .core.similarity import turning_function
+    from primlafd_ros.core.similarity import turning_function
     plt = _pyplot()
     n = len(names)
     fig = plt.figure(figsize=(13, 6))

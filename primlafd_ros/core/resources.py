@@ -1,0 +1,37 @@
+"""Where the package's data files (config/, sim_assets/) live.
+
+Looked up in this order: a source checkout (``config/`` beside the ``primlafd_ros`` package:
+editable installs, ``colcon build --symlink-install`` and running from the tree), the install
+prefix the package itself lies in (``<prefix>/lib/pythonX.Y/site-packages/primlafd_ros`` ->
+``<prefix>/share/primlafd_ros``: a ``colcon build`` install, whose share directory is where the
+ament index points), and the prefix of this interpreter (``<sys.prefix>/share/primlafd_ros``:
+``pip install .`` into a venv). Plain file lookups: no ament_index, nothing of ROS.
+"""
+from __future__ import annotations
+
+import sys
+from functools import lru_cache
+from pathlib import Path
+
+PACKAGE = "primlafd_ros"
+
+
+@lru_cache(maxsize=None)
+def share_dir() -> Path:
+    package = Path(__file__).resolve().parent.parent          # .../primlafd_ros
+    candidates = [package.parent, package.parents[3] / "share" / PACKAGE if len(package.parents) > 3 else None,
+                  Path(sys.prefix) / "share" / PACKAGE]
+    candidates = [c for c in candidates if c is not None]
+    for c in candidates:
+        if (c / "config" / "tasks.yaml").is_file():
+            return c
+    raise FileNotFoundError(f"cannot find the {PACKAGE} data files (config/tasks.yaml) in any of "
+                            + ", ".join(map(str, candidates)))
+
+
+def config_path(name: str) -> Path:
+    return share_dir() / "config" / name
+
+
+def asset_path(name: str) -> Path:
+    return share_dir() / "sim_assets" / name
