@@ -21,7 +21,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))       # the checkou
 
 from primlafd_ros.cli import load_params, parse_seeds  # noqa: E402
 from primlafd_ros.core.significance import sign_test  # noqa: E402
-from primlafd_ros.sim.episode import evaluate_jobs  # noqa: E402
+from primlafd_ros.learning.evaluation import evaluate_jobs  # noqa: E402
 from primlafd_ros.core.resources import asset_path  # noqa: E402
 
 ARMS = {"fanuc": None, "ur5e_dh": str(asset_path("ur5e.yaml")), "ur5e_urdf": str(asset_path("ur5e.urdf"))}

@@ -32,7 +32,7 @@ from collections import Counter
 from primlafd_ros.cli import load_params, parse_seeds
 from primlafd_ros.core.params import NAMES, ParameterError
 from primlafd_ros.core.tasks import TaskLibrary
-from primlafd_ros.sim.episode import evaluate_sets
+from primlafd_ros.learning.evaluation import evaluate_sets
 
 
 def parse_grid(spec: str) -> list[dict]:

@@ -17,7 +17,7 @@ import sys
 
 from primlafd_ros.cli import load_params, parse_seeds
 from primlafd_ros.core.tasks import TaskLibrary
-from primlafd_ros.sim.episode import evaluate_sets
+from primlafd_ros.learning.evaluation import evaluate_sets
 
 
 def near_edge(delta_mm_deg) -> bool:

@@ -20,7 +20,7 @@ import sys
 from pathlib import Path
 
 from primlafd_ros.core.params import PrimitiveParams
-from primlafd_ros.sim.episode import evaluate_jobs
+from primlafd_ros.learning.evaluation import evaluate_jobs
 
 
 def run_trials(run_dir: Path) -> list[tuple]:

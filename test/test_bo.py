@@ -1,4 +1,4 @@
-"""The BO loop (core/bo.py), its search space and seeds, and in-process training."""
+"""The BO loop (core/bo.py, core/training_loop.py, core/training_config.py), its search space and seeds, and in-process training."""
 from __future__ import annotations
 
 import json
@@ -8,7 +8,11 @@ import sys
 import numpy as np
 import pytest
 
-from primlafd_ros.core.bo import BayesianOptimizer, Training, TrainingConfig, TrainingError, TrialOutcome
+from primlafd_ros.core.bo import BayesianOptimizer
+
+from primlafd_ros.core.training_loop import Training, TrialOutcome
+
+from primlafd_ros.core.training_config import TrainingConfig, TrainingError
 from primlafd_ros.core.objectives import TimeObjective
 from primlafd_ros.core.params import HIGH, LOW, NAMES, TABLE_1_NAMES, ParameterError, PrimitiveParams
 from primlafd_ros.core.search_space import SearchSpace

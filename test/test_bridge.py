@@ -13,7 +13,7 @@ from sensor_msgs.msg import JointState  # noqa: E402
 from std_msgs.msg import Float64MultiArray  # noqa: E402
 from std_srvs.srv import Trigger  # noqa: E402
 
-from primlafd_ros.ros.messages import stamp_to_seconds  # noqa: E402
+from primlafd_ros.recording.messages import stamp_to_seconds  # noqa: E402
 
 N_STEPS = 300
 
@@ -84,7 +84,7 @@ def test_lockstep_steps_on_the_answer_to_its_latest_state_across_resets(start_no
     """Each step applies the torque computed from the state just before it, also after resets
     with a torque in flight (that once left every later torque a step behind, growing per reset)."""
     import time
-    from primlafd_ros.ros.messages import answered_stamp_ns, stamp_ns
+    from primlafd_ros.recording.messages import answered_stamp_ns, stamp_ns
     start_node("mujoco_bridge", task="rectangle", seed=1)
     start_node("impedance_controller", task="rectangle")
     node = ros_client.node

@@ -12,7 +12,7 @@ from primlafd_ros.core.search_space import SearchSpace
 from primlafd_ros.recording.demonstrations import record_demonstrations_in_process
 from primlafd_ros.recording.ingestion import load_trajectory
 from primlafd_ros.learning.training import demonstration_params
-from primlafd_ros.core.bo import TrainingConfig
+from primlafd_ros.core.training_config import TrainingConfig
 
 
 @pytest.fixture(scope="module")

@@ -81,7 +81,7 @@ def test_same_seed_same_episode(runner):
 def test_evaluating_several_sets_in_worker_processes_keeps_sets_and_seeds_apart(runner):
     """``evaluate_sets`` (``primlafd evaluate``, benchmarks/ceiling.py): one pool for all sets;
     each set's results in seed order, the same episodes as this process runs."""
-    from primlafd_ros.sim.episode import evaluate_sets
+    from primlafd_ros.learning.evaluation import evaluate_sets
     expert = PrimitiveParams.load(EXPERT_FILE, key="round")
     short = expert.replace(contact_displacement=0.005)     # never reaches the plate
     seeds = [0, 1]

@@ -7,17 +7,18 @@ import numpy as np
 import pytest
 
 from primlafd_ros.core import params as P
-from primlafd_ros.core.bo import TrainingConfig
+from primlafd_ros.core.training_config import TrainingConfig
 from primlafd_ros.core.parameterisation import Parameterisation
 from primlafd_ros.core.params import ParameterError, PrimitiveParams
 from primlafd_ros.core.plate import PlateEstimate
-from primlafd_ros.core.primitives import (RIGHTING_TIME, AligningInsertion, CompliantInsertion, GuidedSearch,
-                                          InsertionPolicy, LissajousSearch, PolicyConfig, TaskObservation,
-                                          axis_angle, follow_torque, lead_tilt, rot_z)
+from primlafd_ros.core.guided import RIGHTING_TIME, AligningInsertion, GuidedSearch, follow_torque, lead_tilt
+from primlafd_ros.core.policy import InsertionPolicy
+from primlafd_ros.core.primitives import CompliantInsertion, LissajousSearch, PolicyConfig, TaskObservation, rot_z
+from primlafd_ros.core.transforms import axis_angle
 from primlafd_ros.core.search_space import SearchSpace
 from primlafd_ros.core.tasks import TaskLibrary
 from primlafd_ros.core.resources import config_path
-from primlafd_ros.sim.scene import sensor_mounting
+from primlafd_ros.core.sensor_mounting import sensor_mounting
 
 LIB = TaskLibrary.load()
 EXPERT = PrimitiveParams.load(config_path("expert_params.yaml"), key="rj45")

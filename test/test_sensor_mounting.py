@@ -5,10 +5,10 @@ import mujoco
 import numpy as np
 import pytest
 
-from primlafd_ros.core.sensor_mounting import SensorMounting
+from primlafd_ros.core.sensor_mounting import SensorMounting, sensor_mounting
 from primlafd_ros.core.tasks import TaskLibrary
 from primlafd_ros.core.transforms import rpy_to_matrix
-from primlafd_ros.sim.scene import build_scene, sensor_mounting
+from primlafd_ros.sim.scene import build_scene
 
 LIB = TaskLibrary.load()
 

@@ -204,7 +204,7 @@ def test_real_cell_training_resets_once_starts_each_trial_at_the_start_and_bags_
 
 def test_a_hole_estimate_outside_the_told_error_is_refused_naming_the_axis(start_node, ros_client):
     from primlafd_ros.core.tasks import TaskLibrary
-    from primlafd_ros.ros.messages import pose_vector
+    from primlafd_ros.recording.messages import pose_vector
     policy = start_node("primitive_policy", task="round")
     nominal = TaskLibrary.load()["round"].nominal_hole_pose.matrix()
     far = nominal.copy()

@@ -26,11 +26,13 @@ from __future__ import annotations
 import math
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass, field
+from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
 import yaml
 
+from primlafd_ros.core.resources import asset_path
 from primlafd_ros.core.transforms import rpy_to_matrix
 
 
@@ -92,14 +94,9 @@ _DH_KEYS = {"a", "alpha", "d", "theta_offset", "mass", "radius", "armature", "da
             "com", "inertia"}
 
 
-def _asset(name: str) -> Path:
-    from primlafd_ros.core.resources import asset_path
-    return asset_path(name)
-
-
 def load_robot(path: str | Path | None = None) -> RobotDescription:
     """The robot in ``path`` (DH YAML or URDF); default: the FANUC LR Mate 200iD."""
-    p = Path(path) if path else _asset(DEFAULT_ROBOT)
+    p = Path(path) if path else asset_path(DEFAULT_ROBOT)
     if not p.is_file():
         raise RobotDescriptionError(f"robot description {p}: no such file")
     try:
@@ -113,6 +110,36 @@ def load_robot(path: str | Path | None = None) -> RobotDescription:
     except yaml.YAMLError as exc:
         raise RobotDescriptionError(f"robot description {p}: not YAML or URDF ({exc})") from None
     return from_mapping(d, str(p))
+
+
+@lru_cache(maxsize=None)
+def _resolved(path: str | None) -> RobotDescription:
+    return load_robot(path)
+
+
+def resolve_robot(path: str | Path | None = None) -> RobotDescription:
+    """The robot in ``path`` (DH YAML or URDF; ``None`` or ``""``: the FANUC), read once per file:
+    what a command line or a node parameter names, resolved once and handed down as this object."""
+    return _resolved(str(Path(path).expanduser().resolve()) if path else None)
+
+
+def robot_from_parameters(robot: str = "", urdf: str = "") -> RobotDescription:
+    """A node's robot: the ``robot_description`` parameter's URDF text if given (as
+    robot_state_publisher takes it), else the ``robot`` file, else the FANUC."""
+    if urdf.strip():
+        return from_urdf(urdf, "the robot_description parameter", tool_sections(None, "robot_description"))
+    return resolve_robot(robot or None)
+
+
+def robot_parameter(robot: RobotDescription | None) -> str:
+    """The ``robot`` node parameter that names this description to the graph's nodes ('': the
+    FANUC). Only a description read from a file can be named so."""
+    if robot is None:
+        return ""
+    if not Path(robot.source).is_file():
+        raise RobotDescriptionError(f"the robot {robot.name} came from {robot.source}, not a file: "
+                                    "nodes take a robot description file (or the controller its URDF text)")
+    return robot.source
 
 
 def from_mapping(d, source: str) -> RobotDescription:
@@ -133,7 +160,7 @@ def from_mapping(d, source: str) -> RobotDescription:
 
 def tool_sections(d: dict | None, source: str) -> dict:
     """ft_sensor, gripper and control: the description's own, else ``sim_assets/tool.yaml``'s."""
-    defaults = yaml.safe_load(_asset(TOOL_FILE).read_text())
+    defaults = yaml.safe_load(asset_path(TOOL_FILE).read_text())
     out = {}
     for k in _TOOL_KEYS:
         v = (d or {}).get(k, defaults.get(k))

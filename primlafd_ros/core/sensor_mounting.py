@@ -15,6 +15,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from primlafd_ros.core.robot_description import RobotDescription, resolve_robot
+from primlafd_ros.core.tasks import Task
+
+#: the sensor's axes in the TCP frame: the peg hangs from the flange turned half a turn about x,
+#: so the TCP's z points from the tip back toward the flange (and the sensor's z toward the peg)
+SENSOR_AXES_IN_TCP = np.diag([1.0, -1.0, -1.0])
+
 
 @dataclass(frozen=True)
 class SensorMounting:
@@ -45,3 +52,11 @@ class SensorMounting:
     def tcp_in_sensor(self) -> tuple[np.ndarray, np.ndarray]:
         """(position, rotation) of the TCP in the sensor frame: where a model hangs the tool."""
         return -self.rotation.T @ self.origin, self.rotation.T
+
+
+def sensor_mounting(task: Task, description: RobotDescription | None = None) -> SensorMounting:
+    """The F/T sensor in the TCP (peg tip) frame: its axes (:data:`SENSOR_AXES_IN_TCP`) and its
+    origin, the gripper's height plus the peg's length above the tip along the tool axis. The
+    simulated scene hangs the peg from the sensor by this very transform."""
+    g = (description or resolve_robot()).gripper
+    return SensorMounting(SENSOR_AXES_IN_TCP, np.array([0.0, 0.0, float(g["size"][2]) + task.peg_length]))

@@ -126,3 +126,20 @@ def transferred_space(method: str, new_hole, skills: Sequence[Skill], L: int = 3
         chosen = [(s, distance(tf, turning_function(s.hole, f"hole of {s.task}"))) for s in others]
     names = ", ".join(s.task for s, _ in chosen)
     return search_space([s for s, _ in chosen], f"{method} from {names}"), chosen
+
+
+def transfer(method: str, new_hole, skills: Sequence[Skill], L: int = 3, exclude: str | None = None,
+             save_to: str | Path | None = None) -> tuple[SearchSpace, list[tuple[Skill, float]], dict]:
+    """Adaptation's first half, as ``adapt`` and the experiment's transfer jobs do it: the
+    transferred space (:func:`transferred_space`), the skills it came from, and the provenance a
+    run records (source tasks, distances). With ``save_to`` the space is written there as YAML and
+    read back, the file a graph's optimizer node is given (``search_space`` in the provenance)."""
+    space, chosen = transferred_space(method, new_hole, skills, L, exclude)
+    provenance = {"source_tasks": [s.task for s, _ in chosen], "distances": [round(d, 6) for _, d in chosen]}
+    if save_to is not None:
+        path = Path(save_to).expanduser()
+        path.parent.mkdir(parents=True, exist_ok=True)
+        space.save(path)
+        space = SearchSpace.load(path)
+        provenance["search_space"] = str(path)
+    return space, chosen, provenance

@@ -1,4 +1,4 @@
-"""Rotations: roll-pitch-yaw and unit quaternions (w, x, y, z) <-> rotation matrices."""
+"""Rotations: roll-pitch-yaw, unit quaternions (w, x, y, z) and axis-angle <-> rotation matrices."""
 from __future__ import annotations
 
 import math
@@ -48,12 +48,21 @@ def matrix_to_rpy(r: np.ndarray) -> np.ndarray:
     return np.array([math.atan2(r[2, 1], r[2, 2]), math.asin(max(-1.0, min(1.0, -r[2, 0]))), math.atan2(r[1, 0], r[0, 0])])
 
 
+def skew(v) -> np.ndarray:
+    """The cross-product matrix of v: skew(v) @ w = v x w."""
+    return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
+
+
+def axis_angle(axis, angle: float) -> np.ndarray:
+    """Rotation by ``angle`` about ``axis`` (normalised here): Rodrigues' formula."""
+    k = skew(np.asarray(axis, dtype=float) / np.linalg.norm(axis))
+    return np.eye(3) + math.sin(angle) * k + (1.0 - math.cos(angle)) * (k @ k)
+
+
 def rotation_from_vector(v) -> np.ndarray:
     """exp of an axis-angle vector (Rodrigues): the inverse of ``impedance.orientation_error``'s log."""
     v = np.asarray(v, dtype=float)
     angle = float(np.linalg.norm(v))
-    k = np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
     if angle < 1e-12:
-        return np.eye(3) + k
-    k /= angle
-    return np.eye(3) + math.sin(angle) * k + (1.0 - math.cos(angle)) * (k @ k)
+        return np.eye(3) + skew(v)
+    return axis_angle(v, angle)

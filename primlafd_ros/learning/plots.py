@@ -13,11 +13,18 @@ from pathlib import Path
 
 import numpy as np
 
+from primlafd_ros.core.similarity import turning_function
+from primlafd_ros.core.tasks import TaskLibrary
+from primlafd_ros.recording.ingestion import load_trajectory
+
 PHASE_COLOURS = {"alignment": "tab:gray", "contact": "tab:blue", "search": "tab:orange",
                  "engaged": "tab:red", "insertion": "tab:green"}     # engaged: the guided search felt the opening
 
 
-def _pyplot():
+def pyplot():
+    """matplotlib's pyplot on the Agg backend (no screen needed). Imported here, not at module
+    level: the backend must be chosen before pyplot is first imported, and the import costs
+    0.85 s that listing tasks or reading a run need not pay."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -33,7 +40,7 @@ def load_history(run_dir: str | Path) -> dict:
 
 
 def plot_objective(history: dict, out: Path) -> str:
-    plt = _pyplot()
+    plt = pyplot()
     its = history["iterations"]
     fig, ax = plt.subplots(figsize=(7, 4))
     for it in its:
@@ -56,7 +63,7 @@ def plot_objective(history: dict, out: Path) -> str:
 
 
 def plot_success(history: dict, out: Path) -> str:
-    plt = _pyplot()
+    plt = pyplot()
     its = history["iterations"]
     x = np.array([it["iteration"] for it in its])
     s = np.array([it["successes"] for it in its])
@@ -84,9 +91,7 @@ def plot_success(history: dict, out: Path) -> str:
 
 
 def plot_search_trace(history: dict, run_dir: Path, out: Path, tasks_file=None) -> str | None:
-    from primlafd_ros.core.tasks import TaskLibrary
-    from primlafd_ros.recording.ingestion import load_trajectory
-    plt = _pyplot()
+    plt = pyplot()
     bags = sorted((run_dir / "bags").glob("eval_*.mcap"))
     if not bags and history.get("best_iteration"):
         bags = sorted((run_dir / "bags").glob(f"iter_{history['best_iteration']:03d}_trial_*.mcap"))
@@ -135,8 +140,7 @@ def plot_run(run_dir: str | Path, tasks_file=None) -> list[str]:
 def plot_similarity(names, holes, distances, out_png) -> str:
     """``primlafd similarity --plot``: the distance matrix as a heat map, and each shape's outline
     and turning function (Theta(s) - Theta(0) over the perimeter-normalised arc length)."""
-    from primlafd_ros.core.similarity import turning_function
-    plt = _pyplot()
+    plt = pyplot()
     n = len(names)
     fig = plt.figure(figsize=(13, 6))
     ax = fig.add_axes([0.09, 0.16, 0.38, 0.76])

@@ -1,4 +1,4 @@
-"""Training, in-process: the BO loop of ``core.bo`` with each trial an in-process episode in a
+"""Training, in-process: the training loop of ``core.training_loop`` with each trial an in-process episode in a
 worker process (one per core), recorded to its bag (10 Hz topics) and scored from that bag, as
 the ``optimizer`` node scores the bags ``bag_recorder`` writes. Also where the objective of a
 run is made: Time, or LfD from a fitted model, a directory of demonstration bags, or (neither
@@ -8,19 +8,29 @@ from __future__ import annotations
 import hashlib
 import time
 from pathlib import Path
-
-import numpy as np
 from typing import Sequence
 
-from primlafd_ros.core.bo import TrainingConfig, TrialJob, TrialOutcome
-from primlafd_ros.core.objectives import LfdObjective, TimeObjective
-from primlafd_ros.core.params import PrimitiveParams
+import numpy as np
 
-N_DEMONSTRATIONS = 10
+from primlafd_ros.core.demo_prior import DemoSignals, estimate, in_nominal
+from primlafd_ros.core.objectives import LfdObjective, TimeObjective
+from primlafd_ros.core.parameterisation import Parameterisation
+from primlafd_ros.core.params import PrimitiveParams
+from primlafd_ros.core.robot_description import RobotDescription, resolve_robot
+from primlafd_ros.core.search_space import SearchSpace
+from primlafd_ros.core.tasks import TaskLibrary
+from primlafd_ros.core.training_config import TrainingConfig
+from primlafd_ros.core.training_loop import Training, TrialJob, TrialOutcome, ensure_writable
+from primlafd_ros.learning.engine import LocalEngine
+from primlafd_ros.recording.demonstrations import N_DEMONSTRATIONS, ensure_demonstrations
+from primlafd_ros.recording.episode_bag import EpisodeBag
+from primlafd_ros.recording.ingestion import load_demonstrations, load_trajectory
+from primlafd_ros.sim.episode import worker_runner
 
 
 def make_objective(config: TrainingConfig, out_dir: str | Path, model: str | None = None,
-                   demos: str | None = None, record=None, tasks_file=None, robot=None):
+                   demos: str | None = None, record=None, tasks_file=None,
+                   robot: RobotDescription | None = None):
     """(objective, provenance, initial_params) of a run. The demonstrations (``demos``, or, when
     neither they nor a ``model`` are given, 10 recorded by ``record(task, n, dir)`` into
     OUT/demos) serve the LfD objective and the demonstration-informed initial design; the
@@ -38,17 +48,14 @@ def make_objective(config: TrainingConfig, out_dir: str | Path, model: str | Non
             # ours to record: again (the same bags: the person and the seeds are fixed) if a
             # recording was cut short
             have = sorted(Path(demos).glob("*.mcap"))
-            if len(have) < N_DEMONSTRATIONS:
-                if record is None:
-                    from primlafd_ros.recording.demonstrations import record_demonstrations_in_process
-                    record_demonstrations_in_process(config.task, N_DEMONSTRATIONS, demos, tasks_file=tasks_file,
-                                                     robot=robot)
-                elif not have:
+            if record is None:
+                ensure_demonstrations(config.task, N_DEMONSTRATIONS, demos, tasks_file=tasks_file, robot=robot)
+            elif len(have) < N_DEMONSTRATIONS:
+                if not have:
                     record(config.task, N_DEMONSTRATIONS, demos)
                 else:
                     raise ValueError(f"{demos} holds {len(have)} of {N_DEMONSTRATIONS} demonstrations (a recording "
                                      "cut short?): remove the folder to record them again, or pass --demos DIR")
-        from primlafd_ros.recording.ingestion import load_demonstrations
         trajectories = load_demonstrations(demos)
         provenance.update({"demonstrations": str(demos), "n_demonstrations": len(trajectories)})
     initial = None
@@ -73,11 +80,6 @@ def make_objective(config: TrainingConfig, out_dir: str | Path, model: str | Non
 
 def demonstration_params(config: TrainingConfig, demos: str | Path, out: Path, tasks_file=None) -> PrimitiveParams:
     """The parameters read off the demonstration bags (core.demo_prior), saved to OUT."""
-    from primlafd_ros.core.demo_prior import DemoSignals, estimate, in_nominal
-    from primlafd_ros.core.parameterisation import Parameterisation
-    from primlafd_ros.core.search_space import SearchSpace
-    from primlafd_ros.core.tasks import TaskLibrary
-    from primlafd_ros.recording.ingestion import load_trajectory
     nominal = TaskLibrary.load(tasks_file)[config.task].nominal_hole_pose.matrix()
     files = sorted(Path(demos).glob("*.mcap"))
     signals = []
@@ -99,15 +101,12 @@ def _sha(path) -> str:
 def trial_outcome(bag_path: str | Path, success: bool, duration_s: float, termination: str, wall_s: float,
                   failed_attempts=()) -> TrialOutcome:
     """A trial's outcome with its 10 Hz states read back from its bag (both paths score this)."""
-    from primlafd_ros.recording.ingestion import load_trajectory
     return TrialOutcome(success=bool(success), duration_s=float(duration_s), termination=termination,
                         states=load_trajectory(bag_path).states(), failed_attempts=list(failed_attempts),
                         wall_s=float(wall_s))
 
 
 def _run_trial(job) -> TrialOutcome:
-    from primlafd_ros.sim.episode import worker_runner
-    from primlafd_ros.recording.episode_bag import EpisodeBag
     task, tasks_file, time_limit, vector, seed, bag_path, robot = job
     runner = worker_runner(tasks_file, time_limit, robot)
     Path(bag_path).parent.mkdir(parents=True, exist_ok=True)
@@ -121,11 +120,11 @@ def _run_trial(job) -> TrialOutcome:
 
 
 class InProcessTrials:
-    """``run_trials(jobs)`` for :class:`core.bo.Training`: episodes in this process (``workers`` = 1),
+    """``run_trials(jobs)`` for :class:`core.training_loop.Training`: episodes in this process (``workers`` = 1),
     in ``workers`` local processes, or on the ``engine`` given (:mod:`primlafd_ros.learning.engine`)."""
 
     def __init__(self, task: str, run_dir: str | Path, time_limit: float, tasks_file=None, workers: int = 1,
-                 engine=None, robot=None):
+                 engine=None, robot: RobotDescription | None = None):
         self.task, self.run_dir, self.time_limit = task, Path(run_dir), float(time_limit)
         self.tasks_file, self.workers, self.robot = tasks_file, max(1, int(workers)), robot
         self.engine, self._own = engine, None
@@ -138,7 +137,6 @@ class InProcessTrials:
             if self.workers == 1 or len(work) == 1:
                 return [_run_trial(w) for w in work]
             if self._own is None:
-                from primlafd_ros.learning.engine import LocalEngine
                 self._own = LocalEngine(self.workers)
             engine = self._own
         return engine.map(_run_trial, work)
@@ -156,16 +154,14 @@ class InProcessTrials:
 
 
 def train_in_process(config: TrainingConfig, out_dir: str | Path, space=None, model=None, demos=None,
-                     workers: int = 1, tasks_file=None, progress=None, engine=None, robot=None) -> dict:
-    from primlafd_ros.core.bo import Training, ensure_writable
-    from primlafd_ros.core.tasks import TaskLibrary
+                     workers: int = 1, tasks_file=None, progress=None, engine=None,
+                     robot: RobotDescription | None = None) -> dict:
     task = TaskLibrary.load(tasks_file)[config.task]    # unknown task: a clear error before any work
     out = ensure_writable(Path(out_dir).expanduser())
     t = time.perf_counter()
     objective, provenance, initial = make_objective(config, out, model, demos, tasks_file=tasks_file, robot=robot)
     provenance["mode"] = "in-process"
-    from primlafd_ros.sim.scene import robot_description
-    provenance["robot"] = robot_description(robot).source
+    provenance["robot"] = (robot or resolve_robot()).source
     with InProcessTrials(config.task, out, config.episode_time_limit, tasks_file, workers, engine, robot) as trials:
         summary = Training(config, objective, trials, out, space, progress, provenance=provenance,
                            initial_params=initial, hole=task.hole).run()

@@ -42,9 +42,11 @@ import numpy as np
 
 from primlafd_ros.recording.bag_tf import TransformTree
 from primlafd_ros.recording.bags import BagError, BagReader, BagWriter
+from primlafd_ros.core.robot_description import resolve_robot
+from primlafd_ros.core.sensor_mounting import sensor_mounting
 from primlafd_ros.core.tasks import TaskLibrary
 from primlafd_ros.recording.ingestion import IngestionConfig
-from primlafd_ros.ros import messages
+from primlafd_ros.recording import messages
 
 MOTION_SPEED = 0.002   # m/s: the TCP faster than this is the person moving it
 REST_SPEED = 0.001     # m/s: slower than this is at rest
@@ -147,7 +149,6 @@ def capture(bags, task: str, out_dir, description=None, library: TaskLibrary | N
             stiffness=KINESTHETIC_STIFFNESS, hole_frame: str = "hole", base_frame: str = "base_link") -> Captured:
     """Demonstration bags in ``out_dir`` from the teaching recordings ``bags`` of ``task``."""
     from primlafd_ros.sim.arm_model import MujocoArmModel
-    from primlafd_ros.sim.scene import robot_description, sensor_mounting
     if hole not in HOLE_SOURCES:
         raise ValueError(f"hole must be one of {', '.join(HOLE_SOURCES)}, got {hole!r}")
     k = np.asarray(stiffness, dtype=float)
@@ -156,7 +157,7 @@ def capture(bags, task: str, out_dir, description=None, library: TaskLibrary | N
     cfg = config or IngestionConfig.load()
     lib = library or TaskLibrary.load()
     t = lib[task]
-    description = description or robot_description()
+    description = description or resolve_robot()
     arm = MujocoArmModel.for_task(t, description)
     mounting = sensor_mounting(t, description)
     nominal = t.nominal_hole_pose.matrix()

@@ -13,16 +13,20 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
-from primlafd_ros.core.demonstrator import Demonstrator
+from primlafd_ros.core.demonstrator import Demonstrator, HandModel
+from primlafd_ros.core.robot_description import RobotDescription
 from primlafd_ros.core.seeds import DEMONSTRATION_BASE
+from primlafd_ros.recording.episode_bag import EpisodeBag
+from primlafd_ros.sim.episode import worker_runner
+
+#: demonstrations per task (the paper's 10)
+N_DEMONSTRATIONS = 10
 
 
 def record_demonstrations_in_process(task: str, n: int, out_dir: str | Path, first_seed: int = DEMONSTRATION_BASE,
                                      tasks_file=None, max_attempts: int | None = None, progress=None,
-                                     robot=None, hand: bool = False) -> list[dict]:
-    from primlafd_ros.core.demonstrator import HandModel
-    from primlafd_ros.sim.episode import worker_runner
-    from primlafd_ros.recording.episode_bag import EpisodeBag
+                                     robot: RobotDescription | None = None, hand: bool = False) -> list[dict]:
+    """``n`` demonstrations of ``task`` into ``out_dir``, one bag each (rows: bag, seed, ...)."""
     out = Path(out_dir).expanduser().resolve()
     out.mkdir(parents=True, exist_ok=True)
     runner = worker_runner(tasks_file, robot=robot)
@@ -52,3 +56,13 @@ def record_demonstrations_in_process(task: str, n: int, out_dir: str | Path, fir
     if len(done) < n:
         raise RuntimeError(f"only {len(done)} of {n} demonstrations of {task} succeeded in {attempt} attempts")
     return done
+
+
+def ensure_demonstrations(task: str, n: int, out_dir: str | Path, tasks_file=None,
+                          robot: RobotDescription | None = None) -> list[Path]:
+    """The ``n`` demonstration bags of ``task`` in ``out_dir``, recorded in-process if fewer are
+    there (again, all of them: the person and the seeds are fixed, so a recording cut short gives
+    the same bags)."""
+    if len(sorted(Path(out_dir).glob("*.mcap"))) < n:
+        record_demonstrations_in_process(task, n, out_dir, tasks_file=tasks_file, robot=robot)
+    return sorted(Path(out_dir).glob("*.mcap"))

@@ -16,6 +16,7 @@ from pathlib import Path
 
 from std_srvs.srv import Trigger
 
+from primlafd_ros.core.robot_description import RobotDescription, robot_parameter
 from primlafd_ros.ros.graph import Graph
 from primlafd_ros.ros.client import NodeNotAnswering, RosClient
 from primlafd_ros.ros.episode_client import accepted, run_skill, start_robot, started
@@ -26,13 +27,13 @@ STOCK_TOPICS = ["/joint_states", "/ft_sensor/wrench", "/clock"]   # a real cell'
 
 def record_demonstrations(task: str, n: int, out_dir: str | Path, first_seed: int = DEMO_SEED_BASE,
                           tasks_file: str = "", max_attempts: int | None = None, progress=print,
-                          robot: str = "", hand: bool = False, direct_dir: str | Path | None = None) -> list[dict]:
+                          robot: RobotDescription | None = None, hand: bool = False, direct_dir: str | Path | None = None) -> list[dict]:
     out = Path(out_dir).expanduser().resolve()
     out.mkdir(parents=True, exist_ok=True)
     (out / "logs").mkdir(exist_ok=True)
     logs = tempfile.mkdtemp(prefix="demos_", dir=out / "logs")    # the nodes' logs stay with the bags
     done, attempt = [], 0
-    common = {"task": task, "tasks_file": tasks_file, "robot": robot}
+    common = {"task": task, "tasks_file": tasks_file, "robot": robot_parameter(robot)}
     with Graph(log_dir=logs) as g, RosClient() as c:
         start_robot(g, task, first_seed, tasks_file, robot=robot)
         g.start("demonstrator", use_sim_time=True, hand=hand, **common)

@@ -10,27 +10,28 @@ from pathlib import Path
 
 from std_srvs.srv import Trigger
 
+from primlafd_ros.core.robot_description import RobotDescription, robot_parameter
 from primlafd_ros.core.params import PrimitiveParams
 from primlafd_ros.ros.graph import Graph
 from primlafd_ros.ros.client import NodeNotAnswering, RosClient
-from primlafd_ros.ros.messages import pose_vector
+from primlafd_ros.recording.messages import pose_vector
 
 
 def start_robot(graph: Graph, task: str, seed: int, tasks_file: str = "", lockstep: bool = True,
-                in_loop_controller: bool = False, robot: str = "") -> None:
-    """The simulated robot (``robot``: its description file, "" the FANUC) and its impedance
+                in_loop_controller: bool = False, robot: RobotDescription | None = None) -> None:
+    """The simulated robot (``robot``: its description, None the FANUC) and its impedance
     controller: two processes over DDS (one torque per joint state), or one with the controller in
     the bridge's loop (``in_loop_controller``)."""
-    common = {"task": task, "tasks_file": tasks_file, "robot": robot}
+    common = {"task": task, "tasks_file": tasks_file, "robot": robot_parameter(robot)}
     graph.start("mujoco_bridge", seed=seed, lockstep=lockstep, in_loop_controller=in_loop_controller, **common)
     if not in_loop_controller:
         graph.start("impedance_controller", **common)
 
 
 def start_episode_graph(graph: Graph, task: str, seed: int, tasks_file: str = "", lockstep: bool = True,
-                        in_loop_controller: bool = False, robot: str = ""):
+                        in_loop_controller: bool = False, robot: RobotDescription | None = None):
     start_robot(graph, task, seed, tasks_file, lockstep, in_loop_controller, robot)
-    graph.start("primitive_policy", use_sim_time=True, task=task, tasks_file=tasks_file, robot=robot)
+    graph.start("primitive_policy", use_sim_time=True, task=task, tasks_file=tasks_file, robot=robot_parameter(robot))
 
 
 def run_episode_graph(client: RosClient, params: PrimitiveParams, seed: int | None = None,
@@ -97,7 +98,7 @@ def accepted(results, node: str) -> None:
 
 def run_episode_ros(task: str, params: PrimitiveParams, seed: int, tasks_file: str = "",
                     log_dir: str | None = None, bag: str | None = None, in_loop_controller: bool = False,
-                    robot: str = "") -> dict:
+                    robot: RobotDescription | None = None) -> dict:
     """Start the three nodes (two with ``in_loop_controller``; and ``bag_recorder`` for
     ``bag``), run one episode, stop them."""
     log_dir = log_dir or tempfile.mkdtemp(prefix="primlafd_graph_")

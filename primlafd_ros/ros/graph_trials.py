@@ -1,4 +1,4 @@
-"""``run_trials`` for ``core.bo.Training`` over the node graph: each trial resets
+"""``run_trials`` for ``core.training_loop.Training`` over the node graph: each trial resets
 ``mujoco_bridge`` on its seed, sets the parameters (Table 1 and the extension) on ``primitive_policy`` (SetParameters),
 records with ``bag_recorder``, runs ``~/execute``, reads the ground truth, and is scored from its
 bag like an in-process trial.
@@ -29,7 +29,9 @@ from typing import Sequence
 
 from std_srvs.srv import Trigger
 
-from primlafd_ros.core.bo import TrainingError, TrialJob, TrialOutcome
+from primlafd_ros.core.training_config import TrainingError
+
+from primlafd_ros.core.training_loop import TrialJob, TrialOutcome
 from primlafd_ros.learning.training import trial_outcome
 from primlafd_ros.ros.client import NodeNotAnswering, RosClient
 from primlafd_ros.ros.episode_client import accepted, run_episode_graph

@@ -42,8 +42,9 @@ from primlafd_ros.core.safety import LimitError, SafetyLimits
 from primlafd_ros.core.tasks import TaskLibrary
 from primlafd_ros.control.compiled_law import make_controller
 from primlafd_ros.sim.arm_model import MujocoArmModel
-from primlafd_ros.sim.scene import robot_description, robot_from_parameters
-from primlafd_ros.ros import messages, node_main
+from primlafd_ros.core.robot_description import robot_from_parameters
+from primlafd_ros.recording import messages
+from primlafd_ros.ros import node_main
 
 
 class ImpedanceControllerNode(Node):

@@ -66,9 +66,10 @@ from std_srvs.srv import Trigger
 from primlafd_ros.core.primitives import Command
 from primlafd_ros.core.tasks import TaskError, TaskLibrary
 from primlafd_ros.core.transforms import quaternion_from_matrix
-from primlafd_ros.sim.scene import robot_description
+from primlafd_ros.core.robot_description import resolve_robot
 from primlafd_ros.sim.simulator import SimulationError, Simulator
-from primlafd_ros.ros import messages, node_main
+from primlafd_ros.recording import messages
+from primlafd_ros.ros import node_main
 
 IN_LOOP_DECIMATION = 10     # 100 Hz topics when the 1 kHz loop is closed inside the process
 
@@ -92,7 +93,7 @@ class MujocoBridge(Node):
             self.declare_parameter(f"{topic}_decimation", 0)
         tasks_file = self.get_parameter("tasks_file").value or None
         self.sim = Simulator(TaskLibrary.load(tasks_file),
-                             description=robot_description(self.get_parameter("robot").value or None))
+                             description=resolve_robot(self.get_parameter("robot").value))
         qos = QoSProfile(depth=10)
         self.pub_joints = self.create_publisher(JointState, "joint_states", qos)
         self.pub_wrench = self.create_publisher(WrenchStamped, "ft_sensor/wrench", qos)

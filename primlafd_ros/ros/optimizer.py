@@ -4,7 +4,7 @@
 background (answering at once; JSON {out, resumed}); an existing run in ``output_dir`` with the
 same configuration is resumed at its next iteration. Each trial resets ``mujoco_bridge``, sets
 ``primitive_policy``'s parameters, records with ``bag_recorder`` and runs ``~/execute``
-(``ros/graph_trials.py``); the loop is ``core.bo.Training``, the one ``primlafd train`` runs
+(``ros/graph_trials.py``); the loop is ``core.training_loop.Training``, the one ``primlafd train`` runs
 in-process. ``~/cancel`` stops after the current iteration. ``~/progress``
 (diagnostic_msgs/DiagnosticStatus, latched) carries key-values: state, iteration, iterations,
 best_objective, first_success_iteration, successes, trials, eta_s, eval_success_rate, out
@@ -36,7 +36,9 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile
 from std_srvs.srv import SetBool, Trigger
 
-from primlafd_ros.core.bo import Training, TrainingConfig, TrainingError, ensure_writable
+from primlafd_ros.core.training_loop import Training, ensure_writable
+
+from primlafd_ros.core.training_config import TrainingConfig, TrainingError
 from primlafd_ros.core.params import ParameterError
 from primlafd_ros.core.search_space import SearchSpace
 from primlafd_ros.core.tasks import TaskError, TaskLibrary
@@ -58,7 +60,7 @@ class OptimizerNode(Node):
                               ("trials_per_iteration", 2), ("seed", 0), ("evaluation_trials", 20),
                               ("initial_points", 10), ("search_space", ""), ("output_dir", "primlafd_runs/latest"),
                               ("objective_model", ""), ("demos_dir", ""), ("recovery_timeout", 60.0),
-                              # the learning configuration: a preset (core.bo.PRESETS), each part
+                              # the learning configuration: a preset (core.training_config.PRESETS), each part
                               # overridable ("" keeps the preset's; progress: "true" / "false")
                               ("preset", "default"), ("optimizer", ""), ("parameterisation", ""),
                               ("progress", ""), ("initial_design", ""), ("retest_iterations", -1),

@@ -20,7 +20,7 @@ from std_srvs.srv import Trigger
 
 from primlafd_ros.core.primitives import Observation
 from primlafd_ros.core.tasks import TaskLibrary
-from primlafd_ros.ros import messages
+from primlafd_ros.recording import messages
 
 RATE_HZ = 10.0
 

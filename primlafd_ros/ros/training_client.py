@@ -11,9 +11,12 @@ from diagnostic_msgs.msg import DiagnosticStatus
 from rclpy.qos import DurabilityPolicy, QoSProfile
 from std_srvs.srv import Trigger
 
-from primlafd_ros.core.bo import TrainingConfig, TrainingError
+from primlafd_ros.core.robot_description import RobotDescription, robot_parameter
+from primlafd_ros.core.training_config import TrainingConfig, TrainingError
 from primlafd_ros.ros.graph import Graph
+from primlafd_ros.recording.demonstrations import N_DEMONSTRATIONS
 from primlafd_ros.ros.client import RosClient
+from primlafd_ros.ros.demo_recording import record_demonstrations
 from primlafd_ros.ros.episode_client import start_robot
 from primlafd_ros.ros.optimizer import progress_from_msg
 
@@ -23,11 +26,11 @@ FINAL = ("finished", "cancelled", "failed")
 def start_training_graph(graph: Graph, config: TrainingConfig, out: str | Path, space: str = "",
                          model: str | None = None, demos: str | None = None, tasks_file: str = "",
                          recovery_timeout: float = 60.0, in_loop_controller: bool = False, cell: str = "sim",
-                         operator_timeout: float = 0.0, robot: str = "") -> None:
+                         operator_timeout: float = 0.0, robot: RobotDescription | None = None) -> None:
     common = {"task": config.task, "tasks_file": tasks_file}
     out = str(Path(out).expanduser().resolve())
     start_robot(graph, config.task, 0, tasks_file, in_loop_controller=in_loop_controller, robot=robot)
-    graph.start("primitive_policy", use_sim_time=True, time_limit=float(config.episode_time_limit), robot=robot,
+    graph.start("primitive_policy", use_sim_time=True, time_limit=float(config.episode_time_limit), robot=robot_parameter(robot),
                 **common)
     graph.start("bag_recorder", output_dir=out, use_sim_time=True)
     graph.start("optimizer", objective=config.objective, iterations=config.iterations,
@@ -76,15 +79,14 @@ def follow_training(client: RosClient, graph: Graph | None = None, progress=None
 
 
 def ensure_demonstrations(config: TrainingConfig, out: Path, model: str | None = None, demos: str | None = None,
-                          tasks_file: str = "", robot: str = "", progress=None, announce=None) -> bool:
+                          tasks_file: str = "", robot: RobotDescription | None = None, progress=None,
+                          announce=None) -> bool:
     """Record the training's demonstrations over the graph into OUT/demos, as ``train`` does
     in-process, where the LfD objective or the initial design needs them and none are given or
     there (``announce(text)`` first). True if it recorded."""
     needs = (config.objective == "lfd" and not model) or config.initial_design == "demonstrations"
     if not needs or demos or sorted((Path(out) / "demos").glob("*.mcap")):
         return False
-    from primlafd_ros.learning.training import N_DEMONSTRATIONS
-    from primlafd_ros.ros.demo_recording import record_demonstrations
     if announce:
         announce(f"recording {N_DEMONSTRATIONS} demonstrations of {config.task} over the graph into {out}/demos")
     record_demonstrations(config.task, N_DEMONSTRATIONS, Path(out) / "demos", tasks_file=tasks_file,
@@ -94,7 +96,8 @@ def ensure_demonstrations(config: TrainingConfig, out: Path, model: str | None =
 
 def train_over_graph(config: TrainingConfig, out: str | Path, space: str = "", model: str | None = None,
                      demos: str | None = None, tasks_file: str = "", progress=None,
-                     in_loop_controller: bool = False, cell: str = "sim", robot: str = "") -> dict:
+                     in_loop_controller: bool = False, cell: str = "sim",
+                     robot: RobotDescription | None = None) -> dict:
     """``primlafd train --ros``: demonstrations over the graph if LfD or the initial design needs
     them, then training."""
     out = Path(out).expanduser().resolve()

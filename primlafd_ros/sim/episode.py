@@ -16,9 +16,12 @@ from primlafd_ros.core.impedance import Target
 from primlafd_ros.core.params import PrimitiveParams
 from primlafd_ros.core.safety import WRENCH_FAULT, SafetyLimits
 from primlafd_ros.core.transforms import quaternion_from_matrix
-from primlafd_ros.core.primitives import Observation, InsertionPolicy, PolicyConfig
+from primlafd_ros.core.primitives import Observation, PolicyConfig
+from primlafd_ros.core.policy import InsertionPolicy
 from primlafd_ros.sim.arm_model import MujocoArmModel
-from primlafd_ros.sim.scene import sensor_mounting
+from primlafd_ros.core.robot_description import RobotDescription
+from primlafd_ros.core.sensor_mounting import sensor_mounting
+from primlafd_ros.core.tasks import TaskLibrary
 from primlafd_ros.sim.simulator import RobotState, Simulator
 
 
@@ -168,56 +171,15 @@ def run_episode(task: str, params: PrimitiveParams, seed: int, sim: Simulator | 
     return EpisodeRunner(sim, config).run(task, params, seed)
 
 
-def _evaluate_one(job) -> dict:
-    task, params_vector, seed, tasks_file, robot = job
-    runner = worker_runner(tasks_file, robot=robot)
-    r = runner.run(task, PrimitiveParams.from_vector(params_vector), seed, record=False)
-    return {"seed": seed, "success": r.success, "duration_s": r.duration_s, "termination": r.termination,
-            "wall_s": r.wall_s, "sim_s": r.sim_s, "primitives": r.primitives,
-            "hole_perturbation": runner.sim.hole_perturbation().tolist(),   # [m m m rad rad rad], ground truth
-            "final_tip_in_hole": r.final_tip_in_hole, "safety": r.safety}
-
-
 _RUNNERS: dict = {}
 
 
-def worker_runner(tasks_file=None, time_limit: float | None = None, robot=None) -> EpisodeRunner:
-    """One runner per (task library, episode time limit, robot description file) in this process,
-    kept between jobs."""
-    key = (tasks_file, time_limit, robot)
+def worker_runner(tasks_file=None, time_limit: float | None = None,
+                  robot: RobotDescription | None = None) -> EpisodeRunner:
+    """One runner per (task library, episode time limit, robot description) in this process, kept
+    between jobs (a worker process is handed the description; its file names it)."""
+    key = (tasks_file, time_limit, None if robot is None else robot.source)
     if key not in _RUNNERS:
-        from primlafd_ros.core.tasks import TaskLibrary
-        from primlafd_ros.sim.scene import robot_description
         config = PolicyConfig() if time_limit is None else PolicyConfig(time_limit=float(time_limit))
-        _RUNNERS[key] = EpisodeRunner(Simulator(TaskLibrary.load(tasks_file), description=robot_description(robot)),
-                                      config)
+        _RUNNERS[key] = EpisodeRunner(Simulator(TaskLibrary.load(tasks_file), description=robot), config)
     return _RUNNERS[key]
-
-
-def evaluate(task: str, params: PrimitiveParams, seeds, workers: int = 1, tasks_file=None, engine=None,
-             robot=None) -> list[dict]:
-    """Run one episode per seed (in ``workers`` processes, or on ``engine``); the results in seed order."""
-    return evaluate_sets(task, [params], seeds, workers, tasks_file, engine, robot)[0]
-
-
-def evaluate_sets(task: str, param_sets, seeds, workers: int = 1, tasks_file=None, engine=None,
-                  robot=None) -> list[list[dict]]:
-    """:func:`evaluate` for several parameter sets on the same seeds, in one pool of workers
-    (one list of per-seed results per set, in the order given)."""
-    seeds = [int(s) for s in seeds]
-    rows = evaluate_jobs([(task, p, s) for p in param_sets for s in seeds], workers, tasks_file, engine, robot)
-    n = len(seeds)
-    return [rows[i * n:(i + 1) * n] for i in range(len(param_sets))]
-
-
-def evaluate_jobs(jobs, workers: int = 1, tasks_file=None, engine=None, robot=None) -> list[dict]:
-    """One episode per ``(task, params, seed)``, in ``workers`` spawned processes (or on the
-    :mod:`~primlafd_ros.learning.engine` given); results in order."""
-    jobs = [(task, p.vector(), int(seed), tasks_file, robot) for task, p, seed in jobs]
-    if engine is not None:
-        return engine.map(_evaluate_one, jobs)
-    if workers <= 1:
-        return [_evaluate_one(j) for j in jobs]
-    from primlafd_ros.learning.engine import LocalEngine
-    with LocalEngine(workers) as local:
-        return local.map(_evaluate_one, jobs)

@@ -13,15 +13,13 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from functools import lru_cache
-from pathlib import Path
 
 import numpy as np
 from shapely.geometry import Polygon
 
 from primlafd_ros.core import geometry
-from primlafd_ros.core.robot_description import RobotDescription, load_robot
-from primlafd_ros.core.sensor_mounting import SensorMounting
+from primlafd_ros.core.robot_description import RobotDescription, resolve_robot
+from primlafd_ros.core.sensor_mounting import sensor_mounting
 from primlafd_ros.core.tasks import Task
 from primlafd_ros.core.transforms import quaternion_from_matrix
 
@@ -32,34 +30,6 @@ FLOOR_THICKNESS = 0.005
 OPTION = ('<option timestep="{dt}" integrator="implicitfast" cone="elliptic" impratio="10">'
           '<flag speculative="enable" multiccd="disable"/></option>')
 CONTACT = 'condim="4" friction="0.3 0.005 0.0001" solref="0.01 1" solimp="0.9 0.95 0.001"'
-
-
-@lru_cache(maxsize=None)
-def robot_description(path: str | None = None) -> RobotDescription:
-    """The robot in ``path`` (DH YAML or URDF; default the FANUC), read once per path."""
-    return load_robot(str(Path(path).expanduser().resolve()) if path else None)
-
-
-def robot_from_parameters(robot: str = "", urdf: str = "") -> RobotDescription:
-    """A node's robot: the ``robot_description`` parameter's URDF text if given (as
-    robot_state_publisher takes it), else the ``robot`` file, else the FANUC."""
-    if urdf.strip():
-        from primlafd_ros.core.robot_description import from_urdf, tool_sections
-        return from_urdf(urdf, "the robot_description parameter", tool_sections(None, "robot_description"))
-    return robot_description(robot or None)
-
-
-#: the sensor's axes in the TCP frame: the peg hangs from the flange turned half a turn about x,
-#: so the TCP's z points from the tip back toward the flange (and the sensor's z toward the peg)
-SENSOR_AXES_IN_TCP = np.diag([1.0, -1.0, -1.0])
-
-
-def sensor_mounting(task: Task, description: RobotDescription | None = None) -> SensorMounting:
-    """The F/T sensor in the TCP (peg tip) frame: its axes (:data:`SENSOR_AXES_IN_TCP`) and its
-    origin, the gripper's height plus the peg's length above the tip along the tool axis. The
-    scene hangs the peg from the sensor by this very transform."""
-    g = (description or robot_description()).gripper
-    return SensorMounting(SENSOR_AXES_IN_TCP, np.array([0.0, 0.0, float(g["size"][2]) + task.peg_length]))
 
 
 def _fmt(v) -> str:
@@ -185,7 +155,7 @@ def _arm_and_tool(task: Task, d: RobotDescription) -> tuple[str, str, list, list
 def build_arm(task: Task, description: RobotDescription | None = None) -> str:
     """MJCF of the arm holding this task's peg and nothing else: the controller's model of the
     robot (TCP = peg tip), built from the robot description and the tool alone."""
-    d = description or robot_description()
+    d = description or resolve_robot()
     arm, close, assets, actuators, _ = _arm_and_tool(task, d)
     return f"""<mujoco model="arm_{d.name}_{task.name}">
   <compiler angle="degree" autolimits="true"/>
@@ -198,7 +168,7 @@ def build_arm(task: Task, description: RobotDescription | None = None) -> str:
 
 
 def build_scene(task: Task, description: RobotDescription | None = None) -> SceneInfo:
-    d = description or robot_description()
+    d = description or resolve_robot()
     arm, close, assets, actuators, peg_pieces = _arm_and_tool(task, d)
     # ------------------------------------------------------------------ plate
     region = geometry.plate_region(task.hole, PLATE_MARGIN)

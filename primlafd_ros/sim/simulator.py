@@ -21,8 +21,8 @@ from primlafd_ros.sim.ft_sensor import ForceTorqueSensor
 from primlafd_ros.core.pose_error import Perturbation
 from primlafd_ros.core.retraction import start_pose
 from primlafd_ros.core.tasks import START_OFFSET
-from primlafd_ros.core.robot_description import RobotDescription
-from primlafd_ros.sim.scene import SceneInfo, build_scene, robot_description
+from primlafd_ros.core.robot_description import RobotDescription, resolve_robot
+from primlafd_ros.sim.scene import SceneInfo, build_scene
 
 DEFAULT_START_OFFSET = START_OFFSET
 
@@ -102,7 +102,7 @@ class Simulator:
         self.library = library or TaskLibrary.load()
         self.perturbation = perturbation or Perturbation()
         self.start_offset = start_offset
-        self.description = description or robot_description()
+        self.description = description or resolve_robot()
         self.joint_names = self.description.joint_names
         d = self.description
         self.dt = float(d.control["timestep"])

@@ -1,0 +1,85 @@
+"""Commands on the node graph: ``graph`` (start bridge, controller, policy, recorder and optimizer;
+Ctrl-C stops them) and ``training`` (start, follow, cancel a running optimizer's training).
+Both need ROS 2 (the ``ros`` extra), imported at module level: the dispatcher loads this module
+only for these commands."""
+from __future__ import annotations
+
+import json
+import signal
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+from std_srvs.srv import Trigger
+
+from primlafd_ros.cli.common import training_config
+from primlafd_ros.cli.output import ProgressBar, interrupted
+from primlafd_ros.core.tasks import TaskLibrary
+from primlafd_ros.ros.client import RosClient
+from primlafd_ros.ros.graph import Graph, ros_environment
+from primlafd_ros.ros.training_client import ensure_demonstrations, follow_training, start_training_graph
+
+
+def cmd_graph(args) -> int:
+    lib = TaskLibrary.load(args.tasks_file)
+    lib[args.task]
+    cfg = training_config(args)
+    env = ros_environment()
+    out = Path(args.out).expanduser().resolve()
+    # what `train` does: the demonstrations the objective or the initial design needs, recorded
+    # over the graph (the simulated person and bag_recorder) before the training graph starts
+    ensure_demonstrations(cfg, out, args.model, args.demos, args.tasks_file or "", args.robot,
+                          announce=lambda text: print(text + " ...", flush=True))
+    (out / "logs").mkdir(parents=True, exist_ok=True)
+    logs = tempfile.mkdtemp(prefix="graph_", dir=out / "logs")     # the nodes' logs stay with the run
+    # SIGTERM and SIGINT stop the graph, also when SIGINT arrives ignored from the parent (a
+    # script's background job): like `ros2 launch`, the supervisor always answers Ctrl-C
+    signal.signal(signal.SIGTERM, interrupted)
+    signal.signal(signal.SIGINT, interrupted)
+    with Graph(log_dir=logs, env=env) as graph:
+        start_training_graph(graph, cfg, out, args.space or "", args.model, args.demos, args.tasks_file or "",
+                             in_loop_controller=args.in_loop_controller, robot=args.robot)
+        print(f"graph for task {cfg.task}: {', '.join(f'{n.name} (pid {n.pid})' for n in graph.nodes)}\n"
+              f"  logs in {logs}; runs in {out}\n"
+              f"  in another shell:\n"
+              f"    export ROS_DOMAIN_ID={env['ROS_DOMAIN_ID']} "
+              f"ROS_AUTOMATIC_DISCOVERY_RANGE={env['ROS_AUTOMATIC_DISCOVERY_RANGE']}\n"
+              f"    primlafd training start      # or: ros2 service call /optimizer/start_training std_srvs/srv/Trigger\n"
+              f"    primlafd training follow     # or: ros2 topic echo /optimizer/progress\n"
+              f"    primlafd training cancel     # or: ros2 service call /optimizer/cancel std_srvs/srv/Trigger\n"
+              f"  Ctrl-C stops all of them.", flush=True)
+        try:
+            while not graph.dead():
+                time.sleep(0.5)
+            print("primlafd graph: " + "; ".join(graph.dead()), file=sys.stderr)
+            return 1
+        except KeyboardInterrupt:
+            print("stopping the graph", file=sys.stderr)
+    return 0
+
+
+def cmd_training(args) -> int:
+    """Talk to a running optimizer node (``primlafd graph``, the launch file)."""
+    ros_environment()
+    with RosClient() as client:
+        if args.action == "cancel":
+            answer = client.call(Trigger, "/optimizer/cancel", timeout=args.timeout)
+            print(answer.message)
+            return 0 if answer.success else 1
+        if args.action == "start" and not args.follow:
+            answer = client.call_retrying(Trigger, "/optimizer/start_training", timeout=args.timeout)
+            print(answer.message)
+            return 0 if answer.success else 2
+
+        bar = ProgressBar()
+
+        def show(event):
+            if args.json:
+                print(json.dumps(event), flush=True)
+            else:
+                bar(event)
+        last = follow_training(client, progress=show, start=args.action == "start")
+        print(json.dumps(last))
+        return 0 if last["state"] == "finished" else 1
+

@@ -1,0 +1,47 @@
+"""How the commands print: the training's progress bar, what a guided primitive felt."""
+from __future__ import annotations
+
+import sys
+
+
+class ProgressBar:
+    """One line per training event on a pipe; one line rewritten in place on a terminal."""
+
+    def __init__(self, stream=None):
+        self.stream = stream or sys.stderr
+        self.tty = self.stream.isatty()
+
+    def __call__(self, e: dict) -> None:
+        n, total = e["iteration"], e["iterations"]
+        width = 20
+        filled = int(width * n / total) if total else width
+        best = "-" if e["best_objective"] is None else f"{e['best_objective']:.1f}"
+        first = e["first_success_iteration"] or "-"
+        eta = "" if e.get("eta_s") is None else f"  ETA {int(e['eta_s']) // 60}:{int(e['eta_s']) % 60:02d}"
+        line = (f"{e['task']} [{'#' * filled}{'.' * (width - filled)}] {n}/{total}  best J {best}  "
+                f"successes {e['successes']}/{e['trials']}  first success {first}{eta}  ({e['state']})")
+        if e["state"] == "finished" and e.get("eval_success_rate") is not None:
+            line += f"  evaluation {e['eval_success_rate']:.0%}"
+        if self.tty:
+            self.stream.write("\r" + line.ljust(110) + ("\n" if e["state"] in ("finished", "cancelled") else ""))
+        else:
+            self.stream.write(line + "\n")
+        self.stream.flush()
+
+
+def felt(record: dict) -> str:
+    """What a guided primitive felt, for the episode's one-line-per-primitive summary."""
+    d = record.get("detail") or {}
+    if "engagements" in d:
+        at = ", ".join(f"{e['t']:.1f} s ({e['depth'] * 1e3:.1f} mm)" for e in d["engagements"])
+        return f"  [lead tilt {d['tilt_deg']:.1f} deg; engaged {len(d['engagements'])}x{': ' + at if at else ''}]"
+    if "yaw_alignment_deg" in d:
+        return f"  [yaw turned {d['yaw_alignment_deg']:+.1f} deg by the torque]"
+    return ""
+
+
+
+def interrupted(*_):
+    """A signal handler: SIGTERM (a scheduler, ``kill``) and a SIGINT that arrives ignored (a
+    script's background job) stop a long command as Ctrl-C does."""
+    raise KeyboardInterrupt

@@ -1,0 +1,123 @@
+"""Commands that run the arm: ``robot``, ``episode``, ``evaluate``, ``sim-bench``."""
+from __future__ import annotations
+
+import contextlib
+import json
+import os
+
+from primlafd_ros.cli.common import check_bag_path, load_params, open_engine, parse_seeds
+from primlafd_ros.cli.output import felt
+from primlafd_ros.core.pose_error import Perturbation
+from primlafd_ros.core.tasks import TaskLibrary
+from primlafd_ros.learning.evaluation import evaluate
+from primlafd_ros.recording.episode_bag import EpisodeBag
+from primlafd_ros.sim.arm_check import arm_report
+from primlafd_ros.sim.bench import bare_physics_rate
+from primlafd_ros.sim.episode import EpisodeRunner
+from primlafd_ros.sim.simulator import Simulator
+
+
+def cmd_robot(args) -> int:
+    """The arm model of ``--robot`` at a task's start pose: what to check before trusting a new arm."""
+    robot = args.robot
+    out = arm_report(robot, TaskLibrary.load(args.tasks_file), args.task)
+    if args.json:
+        print(json.dumps(out))
+        return 0
+    print(f"{robot.name} ({robot.kind}, {robot.source}) holding the {out['task']} peg at its start pose")
+    for j, qd in zip(out["joints"], out["start_q_deg"]):
+        print(f"  {j['name']:22s} q {qd:9.3f} deg  range [{j['lower_deg']:8.2f}, {j['upper_deg']:8.2f}]  "
+              f"effort {j['effort']:6.1f} N m  link mass {j['mass']:.3f} kg")
+    print(f"  TCP (peg tip) {out['tcp_position']} m, tool axis {out['tcp_z_axis']}")
+    print(f"  Jacobian condition number {out['jacobian_condition']}")
+    print(f"  gravity torques {out['gravity_torques']} N m ({out['gravity_share_of_limit']} of the limits)")
+    print(f"  task-space inertia diagonal {out['task_inertia_diagonal']} (kg, kg m^2)")
+    return 0
+
+
+def cmd_episode(args) -> int:
+    lib = TaskLibrary.load(args.tasks_file)
+    lib[args.task]
+    params = load_params(args.params, args.task)
+    if args.bag:
+        check_bag_path(args.bag)
+    if args.ros:
+        # lazy: rclpy is the optional ros extra; the in-process episode runs without it
+        from primlafd_ros.ros.episode_client import run_episode_ros
+        r = run_episode_ros(args.task, params, args.seed, tasks_file=args.tasks_file or "", bag=args.bag,
+                            in_loop_controller=args.in_loop_controller, robot=args.robot)
+        out = {k: r[k] for k in ("task", "seed", "success", "duration_s", "termination", "rtf", "wall_s",
+                                 "policy_success", "misses", "primitives", "final_tip_in_hole")}
+        out["mode"] = "ros"
+        out["in_loop_controller"] = args.in_loop_controller
+        if args.bag:
+            out["bag"] = r["bag"]
+    else:
+        sim = Simulator(lib, description=args.robot)
+        recorder = None
+        if args.bag:
+            recorder = EpisodeBag(args.bag, sim.joint_names)
+        try:
+            res = EpisodeRunner(sim).run(args.task, params, args.seed, on_step=recorder)
+        finally:
+            bag = recorder.close() if recorder else None
+        out = res.summary()
+        out["mode"] = "in-process"
+        if bag:
+            out["bag"] = bag
+    if args.json:
+        print(json.dumps(out))
+    else:
+        verdict = "SUCCESS" if out["success"] else "failure"
+        print(f"{args.task} seed {args.seed} ({out['mode']}): {verdict} after {out['duration_s']:.2f} s sim "
+              f"(termination: {out['termination']}), {out['rtf']:.1f}x real time")
+        for p in out["primitives"]:
+            t_exit = "-" if p["t_exit"] is None else f"{p['t_exit']:.2f}"
+            print(f"  {p['name']:10s} {p['t_enter']:6.2f} -> {t_exit:>6s} s  {p['reason'] or ''}{felt(p)}")
+        tip = [round(v * 1e3, 2) for v in out["final_tip_in_hole"]]
+        print(f"  final peg tip in the true hole frame: {tip} mm")
+        if out.get("bag"):
+            print(f"  bag: {out['bag']['path']} ({out['bag']['messages']} messages)")
+    return 0
+
+
+def cmd_evaluate(args) -> int:
+    lib = TaskLibrary.load(args.tasks_file)
+    names = lib.names() if args.task == "all" else args.task.split(",")
+    for n in names:
+        lib[n]
+    seeds = parse_seeds(args.seeds)
+    workers = args.workers or os.cpu_count() or 1
+    params = {n: load_params(args.params, n) for n in names}     # a bad file: an error before any work
+    engine = open_engine(args)
+    with engine or contextlib.nullcontext():
+        for n in names:
+            _print_evaluation(args, n, evaluate(n, params[n], seeds, workers, args.tasks_file, engine, args.robot))
+    return 0
+
+
+def _print_evaluation(args, n: str, rows: list) -> None:
+    ok = [r for r in rows if r["success"]]
+    out = {"task": n, "params": args.params, "seeds": args.seeds, "successes": len(ok), "trials": len(rows),
+           "success_rate": len(ok) / len(rows),
+           "mean_duration_s": round(sum(r["duration_s"] for r in ok) / len(ok), 2) if ok else None,
+           "failures": {str(r["seed"]): r["termination"] for r in rows if not r["success"]},
+           "rtf_median": round(sorted(r["sim_s"] / r["wall_s"] for r in rows)[len(rows) // 2], 1)}
+    print(json.dumps(out) if args.json else
+          f"{n:14s} {out['successes']:3d}/{out['trials']}  mean time {out['mean_duration_s']} s  "
+          f"failures {out['failures'] or '-'}")
+
+
+def cmd_sim_bench(args) -> int:
+    lib = TaskLibrary.load(args.tasks_file)
+    names = lib.names() if args.task == "all" else [args.task]
+    for n in names:
+        lib[n]  # unknown task: a clear error before any work
+    sim = Simulator(lib, perturbation=Perturbation(0.0, 0.0), description=args.robot)
+    for n in names:
+        r = bare_physics_rate(n, seconds=args.seconds, repeats=args.repeats, sim=sim)
+        print(json.dumps(r) if args.json else
+              f"{n:14s} {r['pieces']:3d} plate pieces  {r['steps_per_s']:8d} steps/s  "
+              f"({r['mean_contacts']} contacts/step, {r['steps_per_s'] / 1000:.1f}x real time)")
+    return 0
+

@@ -1,0 +1,136 @@
+"""The insertion policy of paper §3.2: the state machine of the four motion primitives
+(:mod:`.primitives`, and the default preset's :mod:`.guided`), run at 10 Hz:
+``step(observation, t) -> Command`` and records why each primitive
+ended (:class:`PrimitiveRecord`). The episode also ends on a time limit, or when a primitive
+cannot finish (no contact within delta, alignment not reached).
+"""
+from __future__ import annotations
+
+
+import numpy as np
+from shapely.geometry import Polygon
+
+from primlafd_ros.core.guided import AligningInsertion, GuidedSearch
+from primlafd_ros.core.params import PrimitiveParams
+from primlafd_ros.core.plate import PlateEstimate, center_of_pressure
+from primlafd_ros.core.primitives import (FACE_MARGIN, Command, CompliantInsertion, FreeSpaceAlignment,
+                                          LissajousSearch, MoveUntilContact, Observation, PolicyConfig, PrimitiveRecord,
+                                          TaskObservation)
+from primlafd_ros.core.sensor_mounting import SensorMounting
+from primlafd_ros.core.tasks import Task
+
+
+class InsertionPolicy:
+    """The primitive state machine; ``step(observation, t) -> Command`` at 10 Hz."""
+
+    SEQUENCE = ("alignment", "contact", "search", "insertion")
+
+    def __init__(self, params: PrimitiveParams, task: Task, config: PolicyConfig | None = None, *,
+                 sensor: SensorMounting, hole_pose: np.ndarray | None = None):
+        self.params, self.task, self.config = params, task, config or PolicyConfig()
+        # the robot knows only the nominal pose, or an estimate of it (a real cell's pose estimator)
+        self.hole = task.nominal_hole_pose.matrix() if hole_pose is None else np.asarray(hole_pose, dtype=float)
+        self.sensor = sensor       # the F/T sensor in the TCP frame (the robot's description)
+        # the peg's end face, tip frame (a corner touching can read just outside it)
+        self._face = Polygon(task.peg).convex_hull.buffer(FACE_MARGIN)
+        self.reset()
+
+    def reset(self) -> None:
+        c, p = self.config, self.params
+        # the extension's parameters at 0 are the paper's primitives, eq. 6-7, exactly
+        search = GuidedSearch(p, self.task.peg) if p.search_dwell_time > 0 else LissajousSearch(p)
+        insertion = AligningInsertion(p, self.task, c) if p.alignment_gain > 0 else CompliantInsertion(p, self.task, c)
+        self.primitives = {"alignment": FreeSpaceAlignment(c), "contact": MoveUntilContact(p, c),
+                           "search": search, "insertion": insertion}
+        self.index = -1
+        self.records: list[PrimitiveRecord] = []
+        self.done = False
+        self.termination: str | None = None
+        self.t_start: float | None = None
+        self.last_command: Command | None = None
+        self.plate: PlateEstimate | None = None
+
+    @property
+    def active(self) -> str:
+        """The active primitive (``engaged``: the guided search stopped where it felt the opening)."""
+        if self.done:
+            return "done"
+        if self.index < 0:
+            return "idle"
+        name = self.SEQUENCE[self.index]
+        return "engaged" if name == "search" and getattr(self.primitives[name], "engaged", False) else name
+
+    @property
+    def succeeded(self) -> bool:
+        return self.termination == "seated"
+
+    def to_task(self, obs: Observation, t: float) -> TaskObservation:
+        r_h, p_h = self.hole[:3, :3], self.hole[:3, 3]
+        f_tcp = self.sensor.force(obs.wrench)
+        tau_tcp = self.sensor.torque(obs.wrench)      # about the tip; None for a force-only reading
+        torque = None if tau_tcp is None else r_h.T @ obs.rotation @ tau_tcp
+        return TaskObservation(t=t, position=r_h.T @ (np.asarray(obs.position) - p_h),
+                               rotation=r_h.T @ obs.rotation, force=r_h.T @ obs.rotation @ f_tcp, torque=torque)
+
+    def _enter(self, index: int, tobs: TaskObservation) -> None:
+        self.index = index
+        prim = self.primitives[self.SEQUENCE[index]]
+        prim.enter(tobs)
+        if prim.name == "search":         # the search begins where the peg touched the plate
+            self.plate = PlateEstimate(tobs.position, max(self.params.search_amplitude_x, self.params.search_amplitude_y))
+            if isinstance(prim, GuidedSearch):
+                prim.plate = self.plate
+                cop = None if tobs.torque is None else center_of_pressure(tobs.position, tobs.rotation, tobs.force,
+                                                                          tobs.torque, self._face)
+                if cop is not None:            # the edge that touched first leads (tip frame)
+                    prim.set_lead((tobs.rotation.T @ (cop - tobs.position))[:2])
+        if prim.name == "insertion":
+            prim.plate, prim.yaw = self.plate, self.primitives["search"].yaw
+        self.records.append(PrimitiveRecord(prim.name, tobs.t))
+
+    def _close(self, reason: str, t: float) -> None:
+        rec = self.records[-1]
+        rec.t_exit, rec.reason = t, reason
+        prim = self.primitives[self.SEQUENCE[self.index]]
+        if hasattr(prim, "detail"):
+            rec.detail = prim.detail()
+
+    def _finish(self, reason: str, t: float) -> None:
+        if self.records and self.records[-1].t_exit is None:
+            self._close(reason, t)
+        self.done, self.termination = True, reason
+
+    def abort(self, reason: str, t: float) -> None:
+        """End the episode from outside (the controller's safety limit: ``fault: wrench_limit``)."""
+        if not self.done:
+            self._finish(reason, t)
+
+    def step(self, obs: Observation, t: float) -> Command:
+        tobs = self.to_task(obs, t)
+        if self.t_start is None:
+            self.t_start = t
+            self._enter(0, tobs)
+        if not self.done:
+            prim = self.primitives[self.SEQUENCE[self.index]]
+            if prim.name == "search" and tobs.torque is not None:    # the end face on the plate
+                self.plate.add(center_of_pressure(tobs.position, tobs.rotation, tobs.force, tobs.torque,
+                                                  self._face), tobs.position)
+            reason = prim.exit(tobs)
+            if reason is not None:
+                self._close(reason, t)
+                if reason in ("aligned", "contact", "hole_found"):
+                    self._enter(self.index + 1, tobs)
+                else:
+                    self._finish(reason, t)
+            if not self.done and t - self.t_start >= self.config.time_limit - 1e-9:
+                self._finish("time_limit", t)
+        if self.done and self.last_command is not None:
+            return self.last_command                   # hold the last target
+        prim = self.primitives[self.SEQUENCE[self.index]]
+        p, r, k = prim.target(tobs)
+        r_h, p_h = self.hole[:3, :3], self.hole[:3, 3]
+        self.last_command = Command(position=r_h @ p + p_h, rotation=r_h @ r, stiffness=np.asarray(k, dtype=float))
+        return self.last_command
+
+    def elapsed(self, t: float) -> float:
+        return 0.0 if self.t_start is None else t - self.t_start

@@ -1,0 +1,131 @@
+"""A training's configuration (paper §4.2 and the product's departures from it): the named
+presets (``default``, ``paper``), each field checked with a message naming it."""
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass
+
+from primlafd_ros.core.params import NAMES, TABLE_1_NAMES
+from primlafd_ros.core.parameterisation import PARAMETERISATIONS
+from primlafd_ros.core.seeds import check_run_seed, training_seed
+
+OBJECTIVES = ("lfd", "time")
+OPTIMIZERS = ("trust_region", "gp")
+#: the GP kernels of the paper's optimiser (:class:`.bo.BayesianOptimizer`)
+KERNELS = ("isotropic", "ard")
+
+#: named learning configurations: ``default`` is the product's, ``paper`` the paper-faithful one
+PRESETS = {
+    "default": {"optimizer": "trust_region", "parameterisation": "feasible", "progress": True,
+                "initial_design": "demonstrations", "selection": "confident", "primitives": "guided"},
+    "paper": {"optimizer": "gp", "parameterisation": "linear", "progress": False, "initial_design": "random",
+              "selection": "best_objective", "primitives": "paper"},
+}
+#: which primitives a configuration learns: ``guided`` (the 21 of Table 1 and the extension: the
+#: search that feels for the opening, the insertion the torque aligns) or ``paper`` (eq. 4-7, Table 1)
+PRIMITIVES = {"guided": NAMES, "paper": TABLE_1_NAMES}
+SELECTIONS = ("confident", "model", "best_objective")
+INITIAL_DESIGNS = ("demonstrations", "random")
+
+
+#: the preset's parts a command line or a node parameter may override
+OVERRIDABLE = ("optimizer", "parameterisation", "progress", "initial_design", "retest_iterations", "primitives")
+
+
+class TrainingError(RuntimeError):
+    """Training cannot go on (a node stopped answering and did not come back, bad output dir...)."""
+
+
+@dataclass(frozen=True)
+class TrainingConfig:
+    task: str
+    objective: str = "lfd"
+    iterations: int = 40
+    trials_per_iteration: int = 2
+    seed: int = 0
+    evaluation_trials: int = 20
+    initial_points: int = 10
+    episode_time_limit: float = 20.0      # s of sim time per trial
+    kernel: str = "isotropic"             # the GP's kernel (BayesianOptimizer.KERNELS)
+    optimizer: str = "trust_region"       # OPTIMIZERS: trust-region BO, or skopt's global GP-EI (paper)
+    parameterisation: str = "feasible"    # core.parameterisation: feasible (warped) or linear (paper)
+    progress: bool = True                 # LfD progress terms (core.objectives); off in the paper
+    initial_design: str = "demonstrations"  # start at parameters read off the demos (core.demo_prior), or random
+    selection: str = "confident"          # the skill: the start unless the GP is sure an iterate beats it,
+                                          # the iterate of best GP mean ("model"), or of best J (paper)
+    region: float = 0.4                   # trust region: initial side in the unit cube (core.trust_region)
+    perturbed_dims: float = 5.0           # trust region: coordinates moved per candidate, on average
+    retest_iterations: int = 0            # the last N iterations re-run the incumbent (best GP mean) instead of asking
+    primitives: str = "guided"            # PRIMITIVES: guided (Table 1 + extension) or paper (eq. 4-7, Table 1)
+
+    @classmethod
+    def preset(cls, name: str, **overrides) -> "TrainingConfig":
+        """A configuration from a named preset (:data:`PRESETS`), any field overridden."""
+        if name not in PRESETS:
+            raise ValueError(f"unknown preset {name!r}; use one of {', '.join(PRESETS)}")
+        return cls(**{**PRESETS[name], **overrides})
+
+    @classmethod
+    def from_preset(cls, name: str, overrides: dict, **fields) -> "TrainingConfig":
+        """A preset with the :data:`OVERRIDABLE` parts given in ``overrides`` (``None``: the
+        preset's), and the run's ``fields`` (task, objective, iterations, ...)."""
+        unknown = sorted(set(overrides) - set(OVERRIDABLE))
+        if unknown:
+            raise ValueError(f"cannot override {', '.join(unknown)} of a preset; only {', '.join(OVERRIDABLE)}")
+        return cls.preset(name, **fields, **{k: v for k, v in overrides.items() if v is not None})
+
+    def __post_init__(self):
+        if self.objective not in OBJECTIVES:
+            raise ValueError(f"unknown objective {self.objective!r}; use one of {', '.join(OBJECTIVES)}")
+        for name in ("iterations", "trials_per_iteration"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int) or v <= 0:
+                raise ValueError(f"{name} must be a positive integer, got {v!r}")
+        if not isinstance(self.evaluation_trials, int) or self.evaluation_trials < 0:
+            raise ValueError(f"evaluation_trials must be an integer >= 0, got {self.evaluation_trials!r}")
+        if not isinstance(self.initial_points, int) or self.initial_points < 1:
+            raise ValueError(f"initial_points must be a positive integer, got {self.initial_points!r}")
+        if not (math.isfinite(self.episode_time_limit) and self.episode_time_limit > 0):
+            raise ValueError(f"episode_time_limit must be positive, got {self.episode_time_limit!r}")
+        if self.kernel not in KERNELS:
+            raise ValueError(f"unknown kernel {self.kernel!r}; use one of {', '.join(KERNELS)}")
+        if self.optimizer not in OPTIMIZERS:
+            raise ValueError(f"unknown optimizer {self.optimizer!r}; use one of {', '.join(OPTIMIZERS)}")
+        if self.parameterisation not in PARAMETERISATIONS:
+            raise ValueError(f"unknown parameterisation {self.parameterisation!r}; "
+                             f"use one of {', '.join(PARAMETERISATIONS)}")
+        if self.initial_design not in INITIAL_DESIGNS:
+            raise ValueError(f"unknown initial_design {self.initial_design!r}; use one of {', '.join(INITIAL_DESIGNS)}")
+        if self.initial_design == "demonstrations" and self.optimizer != "trust_region":
+            raise ValueError("initial_design 'demonstrations' needs optimizer 'trust_region' "
+                             "(skopt's GP-EI draws its own random initial points)")
+        if not (0 < self.region <= 1.6) or not (1 <= self.perturbed_dims <= 21):
+            raise ValueError(f"region must be in (0, 1.6] and perturbed_dims in [1, 21], got "
+                             f"{self.region!r}, {self.perturbed_dims!r}")
+        if self.selection not in SELECTIONS:
+            raise ValueError(f"unknown selection {self.selection!r}; use one of {', '.join(SELECTIONS)}")
+        if self.selection in ("model", "confident") and self.optimizer != "trust_region":
+            raise ValueError(f"selection {self.selection!r} needs optimizer 'trust_region'")
+        r = self.retest_iterations
+        if isinstance(r, bool) or not isinstance(r, int) or not 0 <= r < self.iterations:
+            raise ValueError(f"retest_iterations must be an integer in [0, iterations), got {r!r}")
+        if r and self.selection == "best_objective":
+            raise ValueError("retest_iterations needs selection 'model' or 'confident' (the incumbent is the best GP mean)")
+        if not isinstance(self.progress, bool):
+            raise ValueError(f"progress must be true or false, got {self.progress!r}")
+        if self.primitives not in PRIMITIVES:
+            raise ValueError(f"unknown primitives {self.primitives!r}; use one of {', '.join(PRIMITIVES)}")
+        check_run_seed(self.seed)
+        training_seed(self.seed, self.iterations, self.trials_per_iteration - 1, self.trials_per_iteration)
+
+    @property
+    def learned_names(self) -> tuple:
+        """The parameters the optimiser moves (the others stay 0: :mod:`.params`)."""
+        return PRIMITIVES[self.primitives]
+
+    def identity(self) -> dict:
+        """What a resumed run must share with the run it continues (iterations may grow)."""
+        d = asdict(self)
+        d.pop("iterations")
+        d.pop("evaluation_trials")
+        return d
