@@ -29,6 +29,19 @@ if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
 REPO = Path(__file__).resolve().parent.parent
 _DOMAINS = iter(range(10_000))
 
+#: a test that uses one of these starts processes that take seconds to come up (nodes over DDS, a
+#: Ray cluster, a whole quick experiment): it is ``slow`` without saying so itself
+SLOW_FIXTURES = {"start_node", "ros_client", "ray_cluster", "experiment"}
+
+
+def pytest_collection_modifyitems(config, items):
+    """``pytest -m "not slow"`` is the quick check (README "Developing"): the tests that start
+    node graphs, Ray clusters or experiments are marked here; long in-process ones carry
+    ``@pytest.mark.slow`` themselves."""
+    for item in items:
+        if SLOW_FIXTURES & set(getattr(item, "fixturenames", ())):
+            item.add_marker(pytest.mark.slow)
+
 
 @pytest.fixture(autouse=True)
 def own_ros_domain(monkeypatch):

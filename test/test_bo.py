@@ -24,6 +24,7 @@ def _sphere(u, optimum):
     return -float(np.sum((np.asarray(u) - optimum) ** 2))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("seed", [0, 1])
 def test_bo_beats_random_search_on_a_21d_function_with_a_known_optimum(seed):
     space = SearchSpace.table1()
@@ -167,6 +168,7 @@ def test_bad_training_configurations_are_refused(kw, words):
 
 
 # ---------------------------------------------------------------------- in-process, real simulator
+@pytest.mark.slow
 def test_in_process_training_runs_real_episodes_and_scores_them_from_their_bags(tmp_path):
     from rosbags.highlevel import AnyReader
     r = subprocess.run([sys.executable, "-m", "primlafd_ros.cli", "train", "--task", "rectangle", "--objective",

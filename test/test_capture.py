@@ -80,6 +80,7 @@ def taught(tmp_path_factory):
     return out, raw, direct, runner
 
 
+@pytest.mark.slow
 def test_captured_demonstrations_match_the_direct_recording_of_the_same_teaching(taught, tmp_path):
     out, raw, direct, _ = taught
     assert set(BagReader(raw[0]).topics()) == STOCK
@@ -102,6 +103,7 @@ def test_captured_demonstrations_match_the_direct_recording_of_the_same_teaching
     assert load_demonstrations(tmp_path / "demos")[0].shape[1] == 4
 
 
+@pytest.mark.slow
 def test_one_recording_holding_two_demonstrations_gives_two(taught, tmp_path):
     """A recording across a reset (the TCP jumps): each demonstration cut from its first motion."""
     _, raw, _, _ = taught
@@ -122,6 +124,7 @@ def test_one_recording_holding_two_demonstrations_gives_two(taught, tmp_path):
     assert result.demonstrations[1]["from_s"] > 5.0
 
 
+@pytest.mark.slow
 def test_bad_recordings_get_one_line_naming_them(taught, tmp_path):
     _, raw, direct, runner = taught
     r = _cli("demos", "capture", "--bag", direct[0], "--out", tmp_path / "x")
@@ -140,6 +143,7 @@ def test_bad_recordings_get_one_line_naming_them(taught, tmp_path):
     assert not (tmp_path / "x").exists(), "nothing written"
 
 
+@pytest.mark.slow
 def test_a_truncated_recording_gives_what_it_holds_and_says_what_was_lost(taught, tmp_path):
     _, raw, _, _ = taught
     data = Path(raw[1]).read_bytes()
@@ -180,6 +184,7 @@ def _tf_bag(source: Path, out: Path, transforms) -> Path:
     return out
 
 
+@pytest.mark.slow
 def test_the_hole_from_the_bags_tf_static(taught, tmp_path):
     """A cell that publishes the fixture's frame: ``--hole tf`` composes base_link -> table -> hole
     from the bag's /tf_static, decoded from the bag's own schema; the captured demonstration is
@@ -221,6 +226,7 @@ def _stuck_failures():
     return [runner.run("round", stuck, s) for s in (3, 4)]
 
 
+@pytest.mark.slow
 def test_teaching_over_the_graph_captured_fits_the_gmm_the_direct_recording_fits(tmp_path):
     """Separate processes: bridge, controller (teach mode), demonstrator (hand mode), a stock
     recorder and a direct one. The GMM fitted from the captured demonstrations scores held-out

@@ -29,6 +29,7 @@ def test_each_demonstration_differs_and_misjudges_the_hole_by_a_few_mm():
     assert len({round(d.reach_time, 6) for d in demos}) == 50
 
 
+@pytest.mark.slow
 def test_demonstrations_record_ingest_and_fit(tmp_path):
     pytest.importorskip("rclpy")
     from rosbags.highlevel import AnyReader
@@ -60,6 +61,7 @@ def test_demonstrations_record_ingest_and_fit(tmp_path):
     assert scored["success"] is True and np.isfinite(scored["objective"])
 
 
+@pytest.mark.slow
 def test_a_recording_killed_half_way_leaves_only_complete_bags_and_records_the_same_again(tmp_path):
     import signal
     import time
@@ -70,15 +72,18 @@ def test_a_recording_killed_half_way_leaves_only_complete_bags_and_records_the_s
     proc = subprocess.Popen([sys.executable, "-c", "from primlafd_ros.recording.demonstrations import "
                              f"record_demonstrations_in_process as r; r('round', 10, {str(cut)!r})"])
     try:
+        # killed as soon as a bag after the first complete one has begun: mid-bag, every time (a
+        # bag is hundreds of ms of recording; the poll is 10 ms)
         deadline = time.monotonic() + 120
-        while len(list(cut.glob("*.mcap"))) < 1 and time.monotonic() < deadline:
-            time.sleep(0.05)
-        time.sleep(0.5)                              # part-way through the next bag
+        while not (list(cut.glob("*.mcap")) and list(cut.glob("*.mcap.part"))) and time.monotonic() < deadline:
+            assert proc.poll() is None, "the recording ended before it could be killed"
+            time.sleep(0.01)
     finally:
         proc.send_signal(signal.SIGKILL)
         proc.wait()
-    bags = sorted(cut.glob("*.mcap"))
+    bags, parts = sorted(cut.glob("*.mcap")), sorted(cut.glob("*.mcap.part"))
     assert 1 <= len(bags) < 10
+    assert len(parts) == 1, f"the kill did not land in a bag: {parts}"
     for b in bags:                                   # every .mcap is complete (readable with its summary)
         BagReader(b).topics()
     rows = record_demonstrations_in_process("round", 2, cut)

@@ -51,6 +51,7 @@ def episodes():
     return demos, trials[0.001], trials[0.015]
 
 
+@pytest.mark.slow
 def test_failed_trial_near_the_hole_outscores_one_far_away_only_under_lfd(episodes):
     demos, near, far = episodes
     model = LfdObjective(n_components=25, reg_covar=0.3).fit([_states(d) for d in demos[:10]])

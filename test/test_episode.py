@@ -64,6 +64,7 @@ def test_seated_is_read_from_the_plate_the_search_felt(runner):
     assert abs(depths[-1] - true_depth) < 2e-4, (depths[-1], true_depth)
 
 
+@pytest.mark.slow
 def test_mid_range_parameters_fail_where_experts_succeed(runner):
     """Learning must matter: the middle of Table 1 does not insert the rectangle."""
     mid = PrimitiveParams.mid_range()
@@ -97,6 +98,7 @@ def test_evaluating_several_sets_in_worker_processes_keeps_sets_and_seeds_apart(
 
 @pytest.mark.parametrize("task,in_loop,guided", [("round", False, False), ("round", True, False), ("rj45", True, True)],
                          ids=["controller_node", "controller_in_loop", "rj45_guided_search"])
+@pytest.mark.slow
 def test_ros_graph_episode_matches_in_process(runner, tmp_path, task, in_loop, guided):
     """The same outcome over the node graph as in-process; also with the default preset's guided
     search and aligning insertion on rj45 (its start: the Table-1 expert values + the extension's)."""
@@ -174,6 +176,7 @@ def test_policy_node_refuses_out_of_range_parameters_and_keeps_running(start_nod
     assert policy.alive()
 
 
+@pytest.mark.slow
 def test_cli_episode_bag_is_readable_by_rosbags(tmp_path):
     pytest.importorskip("rclpy")
     from rosbags.highlevel import AnyReader

@@ -165,6 +165,7 @@ def _alive(pid: int) -> bool:
     return state != "Z"
 
 
+@pytest.mark.slow
 def test_an_interrupted_experiment_stops_its_workers_and_resumes(tmp_path):
     import os
     import signal

@@ -75,6 +75,7 @@ def _stop(proc) -> int | None:
         return None
 
 
+@pytest.mark.slow
 def test_the_readme_graph_example_records_its_demonstrations_and_trains(tmp_path):
     """README: `primlafd graph --task round --objective time --out runs/round_graph`, then
     `primlafd training start --follow` and `primlafd training cancel` in another shell. The
@@ -113,7 +114,8 @@ def test_the_readme_graph_example_records_its_demonstrations_and_trains(tmp_path
         if follow is not None and follow.poll() is None:
             follow.kill()
             follow.wait()
-        assert _stop(graph) == 0, "the graph did not stop on SIGINT within 60 s"
+        stopped = _stop(graph)          # always stopped; asserted after, not to hide a first failure
+    assert stopped == 0, "the graph did not stop on SIGINT within 60 s"
 
 
 def test_launch_file_starts_the_packaged_executables():

@@ -163,6 +163,23 @@ def test_guided_search_without_a_torque_reading_leads_with_the_default_edge_and_
     policy._enter(2, o)
     prim = policy.primitives["search"]
     np.testing.assert_allclose(prim.lead, [0.0, -1.0])
+    assert prim.max_tilt > 0 and not prim.upright                      # tilted toward the default edge
+    # and still exits, on force alone: the tip dips, the search engages and rights the peg, and an
+    # upright peg sunk zeta below the entry is the hole found (no reading here ever has a torque)
+    plain = dict(torque=None)
+    entry = 0.002
+    assert prim.exit(TaskObservation(t=0.5, position=np.array([0.0, 0.0, entry - GUIDED.search_exit_depth - 1e-4]),
+                                     rotation=np.eye(3), force=np.array([0, 0, 6.0]), **plain)) is None, \
+        "tilted, a drop is an edge in the opening, not the hole"
+    t = 0.1
+    while t < 0.1 + RIGHTING_TIME + 0.2:
+        prim.target(TaskObservation(t=t, position=np.array([0.0, 0.0, entry - 0.0006]), rotation=np.eye(3),
+                                    force=np.array([0, 0, 6.0]), **plain))
+        t += 0.1
+    assert prim.engagements and prim.upright, (prim.engagements, prim.tilt)
+    deeper = TaskObservation(t=t, position=np.array([0.0, 0.0, entry - GUIDED.search_exit_depth - 1e-4]),
+                             rotation=np.eye(3), force=np.array([0, 0, 6.0]), **plain)
+    assert prim.exit(deeper) == "hole_found"
 
 
 # ---------------------------------------------------------------------- real physics

@@ -76,6 +76,7 @@ def test_triangle_inequality_on_random_polygons():
                 assert d[i, k] <= d[i, j] + d[j, k] + TOL
 
 
+@pytest.mark.slow
 def test_exact_distance_agrees_with_a_dense_brute_force_evaluation():
     rng = np.random.default_rng(2)
     for _ in range(4):

@@ -119,6 +119,7 @@ def test_teach_mode_over_the_graph_a_hand_on_the_bridge_moves_the_arm(start_node
     assert controller.alive(), controller.log()
 
 
+@pytest.mark.slow
 def test_the_simulated_person_as_a_hand_in_teach_mode_demonstrates_round():
     """Kinesthetic teaching in simulation: the demonstrator's aims become a hand's pull on the tool
     (HandModel) on the handle above the F/T sensor, the controller only compensates gravity. Every

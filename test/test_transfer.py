@@ -71,6 +71,7 @@ def test_too_few_skills_and_bad_libraries_are_refused_clearly(tmp_path):
         load_library(tmp_path / "lib")
 
 
+@pytest.mark.slow
 def test_cli_similarity_library_and_adapt(tmp_path):
     lib_dir = _library(tmp_path)
     cli = [sys.executable, "-m", "primlafd_ros.cli"]

@@ -1,7 +1,7 @@
 """Commands on the node graph: ``graph`` (start bridge, controller, policy, recorder and optimizer;
 Ctrl-C stops them) and ``training`` (start, follow, cancel a running optimizer's training).
-Both need ROS 2 (the ``ros`` extra), imported at module level: the dispatcher loads this module
-only for these commands."""
+Both need ROS 2 (the ``ros`` extra), imported at module level through ``ros/``: the dispatcher
+loads this module only for these commands."""
 from __future__ import annotations
 
 import json
@@ -11,14 +11,17 @@ import tempfile
 import time
 from pathlib import Path
 
-from std_srvs.srv import Trigger
-
 from primlafd_ros.cli.common import training_config
 from primlafd_ros.cli.output import ProgressBar, interrupted
 from primlafd_ros.core.tasks import TaskLibrary
 from primlafd_ros.ros.client import RosClient
 from primlafd_ros.ros.graph import Graph, ros_environment
-from primlafd_ros.ros.training_client import ensure_demonstrations, follow_training, start_training_graph
+from primlafd_ros.ros.training_client import (
+    call_optimizer,
+    ensure_demonstrations,
+    follow_training,
+    start_training_graph,
+)
 
 
 def cmd_graph(args) -> int:
@@ -64,11 +67,11 @@ def cmd_training(args) -> int:
     ros_environment()
     with RosClient() as client:
         if args.action == "cancel":
-            answer = client.call(Trigger, "/optimizer/cancel", timeout=args.timeout)
+            answer = call_optimizer(client, "cancel", args.timeout)
             print(answer.message)
             return 0 if answer.success else 1
         if args.action == "start" and not args.follow:
-            answer = client.call_retrying(Trigger, "/optimizer/start_training", timeout=args.timeout)
+            answer = call_optimizer(client, "start_training", args.timeout, retrying=True)
             print(answer.message)
             return 0 if answer.success else 2
 

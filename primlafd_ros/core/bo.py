@@ -20,8 +20,8 @@ from skopt.learning import GaussianProcessRegressor
 from skopt.learning.gaussian_process.kernels import ConstantKernel, Matern
 from skopt.space import Real
 
-from primlafd_ros.core.params import TABLE_1_NAMES, PrimitiveParams
 from primlafd_ros.core.parameterisation import Parameterisation
+from primlafd_ros.core.params import TABLE_1_NAMES, PrimitiveParams
 from primlafd_ros.core.search_space import SearchSpace
 from primlafd_ros.core.training_config import KERNELS
 

@@ -17,7 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from primlafd_ros.core.impedance import orientation_error
-from primlafd_ros.core.primitives import Command, K_MAX, Observation, rot_z
+from primlafd_ros.core.primitives import K_MAX, Command, Observation, rot_z
 from primlafd_ros.core.tasks import Task
 
 

@@ -27,8 +27,7 @@ import numpy as np
 
 from primlafd_ros.core.params import PrimitiveParams
 from primlafd_ros.core.plate import PlateEstimate
-from primlafd_ros.core.primitives import (CompliantInsertion, LissajousSearch, TaskObservation,
-                                          PolicyConfig, rot_z)
+from primlafd_ros.core.primitives import CompliantInsertion, LissajousSearch, PolicyConfig, TaskObservation, rot_z
 from primlafd_ros.core.tasks import Task
 from primlafd_ros.core.transforms import axis_angle
 

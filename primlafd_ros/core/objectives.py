@@ -35,6 +35,7 @@ from pathlib import Path
 from typing import Sequence
 
 import numpy as np
+from sklearn.mixture import GaussianMixture
 
 
 def logsumexp(a: np.ndarray, axis: int, keepdims: bool = False) -> np.ndarray:
@@ -84,7 +85,6 @@ class LfdObjective:
         return np.hstack([s[1:], s[:-1]])
 
     def fit(self, demonstrations: Sequence[np.ndarray]) -> "LfdObjective":
-        from sklearn.mixture import GaussianMixture
         data = np.vstack([self.pairs(d) for d in demonstrations if len(d) >= 2])
         if len(data) < self.n_components:
             raise ValueError(f"{len(data)} transitions cannot fit {self.n_components} components")

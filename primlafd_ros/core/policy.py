@@ -6,16 +6,24 @@ cannot finish (no contact within delta, alignment not reached).
 """
 from __future__ import annotations
 
-
 import numpy as np
 from shapely.geometry import Polygon
 
 from primlafd_ros.core.guided import AligningInsertion, GuidedSearch
 from primlafd_ros.core.params import PrimitiveParams
 from primlafd_ros.core.plate import PlateEstimate, center_of_pressure
-from primlafd_ros.core.primitives import (FACE_MARGIN, Command, CompliantInsertion, FreeSpaceAlignment,
-                                          LissajousSearch, MoveUntilContact, Observation, PolicyConfig, PrimitiveRecord,
-                                          TaskObservation)
+from primlafd_ros.core.primitives import (
+    FACE_MARGIN,
+    Command,
+    CompliantInsertion,
+    FreeSpaceAlignment,
+    LissajousSearch,
+    MoveUntilContact,
+    Observation,
+    PolicyConfig,
+    PrimitiveRecord,
+    TaskObservation,
+)
 from primlafd_ros.core.sensor_mounting import SensorMounting
 from primlafd_ros.core.tasks import Task
 

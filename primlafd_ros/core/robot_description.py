@@ -25,7 +25,7 @@ from __future__ import annotations
 
 import math
 import xml.etree.ElementTree as ET
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from functools import lru_cache
 from pathlib import Path
 
@@ -232,7 +232,6 @@ def _with_home(desc: RobotDescription, home_deg, source: str) -> RobotDescriptio
         return desc
     if not isinstance(home_deg, list) or len(home_deg) != len(desc.links):
         raise RobotDescriptionError(f"robot description {source}: home_deg must give {len(desc.links)} angles")
-    from dataclasses import replace
     return replace(desc, home=np.radians([_num(x, "home_deg", source) for x in home_deg]))
 
 

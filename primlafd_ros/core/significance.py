@@ -12,6 +12,8 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.stats import binomtest
+from scipy.stats import t as student_t
 
 ALPHA = 0.05
 
@@ -21,9 +23,8 @@ def t_interval(xs, level: float = 0.95) -> tuple[float | None, float | None]:
     xs = [float(x) for x in xs if x is not None]
     if len(xs) < 2:
         return None, None
-    from scipy.stats import t
     m, sd = float(np.mean(xs)), float(np.std(xs, ddof=1))
-    half = float(t.ppf((1 + level) / 2, len(xs) - 1)) * sd / math.sqrt(len(xs))
+    half = float(student_t.ppf((1 + level) / 2, len(xs) - 1)) * sd / math.sqrt(len(xs))
     return m - half, m + half
 
 
@@ -52,7 +53,6 @@ def sign_test(diffs, tol: float = 1e-12) -> SignTest:
     n = better + worse
     if n == 0:
         return SignTest(better, worse, ties, 1.0)
-    from scipy.stats import binomtest
     return SignTest(better, worse, ties, float(binomtest(better, n, 0.5).pvalue))
 
 

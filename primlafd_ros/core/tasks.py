@@ -6,6 +6,7 @@ condition ||x_tip - x_seated|| < epsilon of the insertion primitive (eq. 7).
 """
 from __future__ import annotations
 
+import inspect
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -15,6 +16,7 @@ import numpy as np
 
 from primlafd_ros.core import geometry
 from primlafd_ros.core.geometry import GeometryError
+from primlafd_ros.core.resources import config_path
 from primlafd_ros.core.transforms import rpy_to_matrix
 from primlafd_ros.core.yamlio import read_yaml
 
@@ -144,7 +146,6 @@ def build_task(name: str, spec: dict, defaults: dict | None = None) -> Task:
 
 
 def _accepts(generator: str) -> set[str]:
-    import inspect
     fn = geometry.GENERATORS.get(generator)
     return set(inspect.signature(fn).parameters) if fn else set()
 
@@ -158,7 +159,6 @@ class TaskLibrary:
 
     @classmethod
     def load(cls, path: str | Path | None = None) -> "TaskLibrary":
-        from primlafd_ros.core.resources import config_path
         path = Path(path) if path else config_path("tasks.yaml")
         doc = read_yaml(path, "tasks file", TaskError)
         if not isinstance(doc, dict) or not isinstance(doc.get("tasks"), dict) or not doc["tasks"]:

@@ -5,8 +5,8 @@ from __future__ import annotations
 import math
 from dataclasses import asdict, dataclass
 
-from primlafd_ros.core.params import NAMES, TABLE_1_NAMES
 from primlafd_ros.core.parameterisation import PARAMETERISATIONS
+from primlafd_ros.core.params import NAMES, TABLE_1_NAMES
 from primlafd_ros.core.seeds import check_run_seed, training_seed
 
 OBJECTIVES = ("lfd", "time")

@@ -21,8 +21,8 @@ from typing import Callable, Sequence
 import numpy as np
 
 from primlafd_ros.core.bo import BayesianOptimizer
-from primlafd_ros.core.params import TABLE_1_NAMES, PrimitiveParams
 from primlafd_ros.core.parameterisation import Parameterisation
+from primlafd_ros.core.params import TABLE_1_NAMES, PrimitiveParams
 from primlafd_ros.core.search_space import SearchSpace
 from primlafd_ros.core.seeds import evaluation_seeds, training_seed
 from primlafd_ros.core.training_config import TrainingConfig, TrainingError

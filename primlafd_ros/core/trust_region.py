@@ -35,8 +35,14 @@ resumed training relies on it).
 from __future__ import annotations
 
 import math
+import warnings
 
 import numpy as np
+from scipy.linalg import solve_triangular
+from scipy.special import ndtr
+from sklearn.exceptions import ConvergenceWarning
+from sklearn.gaussian_process import GaussianProcessRegressor
+from sklearn.gaussian_process.kernels import ConstantKernel, Matern, WhiteKernel
 
 from primlafd_ros.core.params import PrimitiveParams
 
@@ -145,10 +151,6 @@ class TrustRegionOptimizer:
 
     # ------------------------------------------------------------------ the GP
     def _fit(self, X: np.ndarray, y: np.ndarray):
-        import warnings
-        from sklearn.exceptions import ConvergenceWarning
-        from sklearn.gaussian_process import GaussianProcessRegressor
-        from sklearn.gaussian_process.kernels import ConstantKernel, Matern, WhiteKernel
         # a length scale below 0.1 of the cube would let the GP interpolate the noise between
         # near-identical points (two trials each on random poses): it must average them instead
         kernel = ConstantKernel(1.0, (0.01, 100.0)) * Matern(0.5, (0.1, 10.0), nu=2.5) + \
@@ -164,7 +166,6 @@ class TrustRegionOptimizer:
 def _latent_cov(gp, X: np.ndarray, x_ref: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Posterior variance of the noise-free objective at each row of X and its covariance with
     the objective at x_ref (the fitted white-noise term left out), in the objective's units."""
-    from scipy.linalg import solve_triangular
     signal = gp.kernel_.k1                       # ConstantKernel * Matern; k2 is the noise
     xs = np.vstack([X, x_ref[None]])
     v = solve_triangular(gp.L_, signal(gp.X_train_, xs), lower=True)
@@ -181,5 +182,4 @@ def _norm_pdf(z: np.ndarray) -> np.ndarray:
 
 
 def _norm_cdf(z: np.ndarray) -> np.ndarray:
-    from scipy.special import ndtr
     return ndtr(z)

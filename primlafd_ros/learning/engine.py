@@ -17,9 +17,16 @@ statistics (``RAY_USAGE_STATS_ENABLED=0``).
 from __future__ import annotations
 
 import ipaddress
+import multiprocessing as mp
 import os
+import secrets
+import shutil
 import socket
-from concurrent.futures import Future
+import subprocess
+import sys
+import tempfile
+import time
+from concurrent.futures import Future, ProcessPoolExecutor
 from pathlib import Path
 
 ENGINES = ("local", "ray")
@@ -71,8 +78,6 @@ class LocalEngine(_Engine):
 
     def submit(self, fn, *args) -> Future:
         if self._pool is None:
-            import multiprocessing as mp
-            from concurrent.futures import ProcessPoolExecutor
             self._pool = ProcessPoolExecutor(max_workers=self.slots, mp_context=mp.get_context("spawn"))
         return self._pool.submit(fn, *args)
 
@@ -105,7 +110,7 @@ class RayEngine(_Engine):
         if local:
             os.environ[LOOPBACK_DRIVER_ENV] = "0"
         try:
-            import ray
+            import ray  # lazy: the optional ray extra, 0.7 s to import
         except ImportError:
             raise EngineError("--engine ray needs Ray: pip install -c constraints.txt '.[ray]' "
                               "(./bootstrap.sh installs it)") from None
@@ -173,7 +178,7 @@ LOOPBACK_DRIVER_ENV = "RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER"
 def _keep_driver_on_loopback() -> None:
     """The same switch where Ray was imported before the environment said so (read at import)."""
     try:
-        from ray._private import ray_constants
+        from ray._private import ray_constants  # lazy: the optional ray extra
         ray_constants.ENABLE_RAY_CLUSTER = False
     except (ImportError, AttributeError):
         pass
@@ -223,7 +228,6 @@ class LoopbackRayCluster:
     def __init__(self, nodes: int = 2, cpus_per_node: int = 1, env: dict | None = None,
                  object_store_bytes: int = 100_000_000, start_timeout: float = 90.0):
         self.nodes, self.cpus_per_node = int(nodes), int(cpus_per_node)
-        import secrets
         self.driver_env = {"RAY_AUTH_MODE": "token", "RAY_AUTH_TOKEN": secrets.token_hex(32)}
         self.env = {**os.environ, "RAY_USAGE_STATS_ENABLED": "0", **self.driver_env, **(env or {})}
         self.env.pop(LOOPBACK_DRIVER_ENV, None)          # the driver's switch stops `ray start` of a node
@@ -231,9 +235,6 @@ class LoopbackRayCluster:
         self.procs, self.address, self.temp_dir = [], None, None
 
     def start(self) -> "LoopbackRayCluster":
-        import subprocess
-        import sys
-        import tempfile
         self.temp_dir = tempfile.mkdtemp(prefix="ray", dir="/tmp")      # short: Ray's socket paths
         port = free_port()
         self.address = f"127.0.0.1:{port}"
@@ -257,8 +258,6 @@ class LoopbackRayCluster:
         return self
 
     def alive_nodes(self) -> int:
-        import subprocess
-        import sys
         code = ("import ray, os; ray.init(address=%r, _node_ip_address='127.0.0.1', logging_level='ERROR', "
                 "log_to_driver=False); print(sum(n['Alive'] for n in ray.nodes()))" % self.address)
         try:
@@ -270,7 +269,6 @@ class LoopbackRayCluster:
             return 0
 
     def _wait(self, ready, what: str) -> None:
-        import time
         deadline = time.monotonic() + self.start_timeout
         while time.monotonic() < deadline:
             dead = [k for k, p in enumerate(self.procs) if p.poll() is not None]
@@ -285,8 +283,6 @@ class LoopbackRayCluster:
 
     def stop(self) -> None:
         """SIGTERM each node process this object started (the others first, the head last)."""
-        import shutil
-        import subprocess
         for p in reversed(self.procs):
             if p.poll() is None:
                 p.terminate()

@@ -15,8 +15,8 @@ import bisect
 
 import numpy as np
 
-from primlafd_ros.recording.bags import BagError, BagReader
 from primlafd_ros.core.transforms import matrix_from_quaternion
+from primlafd_ros.recording.bags import BagError, BagReader
 
 TF_TOPICS = ("/tf_static", "/tf")
 

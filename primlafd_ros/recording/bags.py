@@ -19,6 +19,7 @@ from typing import Iterator
 from mcap.exceptions import McapError
 from mcap.reader import NonSeekingReader, make_reader
 from mcap.writer import CompressionType, Writer
+from mcap_ros2.decoder import DecoderFactory
 
 PRIMITIVES = {"bool", "byte", "char", "float32", "float64", "int8", "uint8", "int16", "uint16",
               "int32", "uint32", "int64", "uint64", "string", "wstring"}
@@ -142,6 +143,7 @@ def _cdr_message(pos: int, msg) -> int:
 def serialize(msg) -> bytes:
     """CDR bytes of ``msg``, exactly as long as the encoding (rclpy's buffer can carry up to a few
     words of slack after JointState-like messages, which strict readers such as rosbags refuse)."""
+    # lazy: rclpy is the optional ros extra; a bag reads without it (decoded from its own schema)
     from rclpy.serialization import serialize_message
     data = serialize_message(msg)
     return data[:4 + _cdr_message(0, msg)]
@@ -235,6 +237,7 @@ class BagMessage:
             if self.schema is None or self.schema.encoding != "ros2msg":
                 raise
             return _dynamic_decoder(self.schema)(self.data)
+        # lazy, as in serialize(): reading a bag needs no ROS
         from rclpy.serialization import deserialize_message
         return deserialize_message(self.data, cls)
 
@@ -246,7 +249,6 @@ def _dynamic_decoder(schema):
     """A CDR decoder built from the bag's ros2msg schema text (``mcap-ros2-support``)."""
     global _DECODERS
     if _DECODERS is None:
-        from mcap_ros2.decoder import DecoderFactory
         _DECODERS = DecoderFactory()
     try:
         return _DECODERS.decoder_for("cdr", schema)

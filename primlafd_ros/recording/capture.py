@@ -39,14 +39,18 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
 
-from primlafd_ros.recording.bag_tf import TransformTree
-from primlafd_ros.recording.bags import BagError, BagReader, BagWriter
 from primlafd_ros.core.robot_description import resolve_robot
 from primlafd_ros.core.sensor_mounting import sensor_mounting
 from primlafd_ros.core.tasks import TaskLibrary
-from primlafd_ros.recording.ingestion import IngestionConfig
+from primlafd_ros.core.transforms import rotation_from_vector
 from primlafd_ros.recording import messages
+from primlafd_ros.recording.bag_tf import TransformTree
+from primlafd_ros.recording.bags import BagError, BagReader, BagWriter
+from primlafd_ros.recording.ingestion import IngestionConfig
+from primlafd_ros.sim.arm_model import MujocoArmModel
 
 MOTION_SPEED = 0.002   # m/s: the TCP faster than this is the person moving it
 REST_SPEED = 0.001     # m/s: slower than this is at rest
@@ -148,7 +152,6 @@ def capture(bags, task: str, out_dir, description=None, library: TaskLibrary | N
             hole: str = "seated", config: IngestionConfig | None = None, progress=None,
             stiffness=KINESTHETIC_STIFFNESS, hole_frame: str = "hole", base_frame: str = "base_link") -> Captured:
     """Demonstration bags in ``out_dir`` from the teaching recordings ``bags`` of ``task``."""
-    from primlafd_ros.sim.arm_model import MujocoArmModel
     if hole not in HOLE_SOURCES:
         raise ValueError(f"hole must be one of {', '.join(HOLE_SOURCES)}, got {hole!r}")
     k = np.asarray(stiffness, dtype=float)
@@ -255,7 +258,6 @@ def _seated_hole(position, rotation, depth: float) -> np.ndarray:
 def equivalent_targets(position, rotation, force, torque, stiffness):
     """The hand's equivalent spring target per tick (base frame): x - F / k and exp(-tau / k) R,
     with F, tau the contact's force and torque about the TCP (base frame)."""
-    from primlafd_ros.core.transforms import rotation_from_vector
     k = np.asarray(stiffness, dtype=float)
     target_pos = np.asarray(position) - np.asarray(force) / k[:3]
     target_rot = np.array([rotation_from_vector(-tq / k[3:]) @ r for tq, r in zip(torque, rotation)])
@@ -264,8 +266,6 @@ def equivalent_targets(position, rotation, force, torque, stiffness):
 
 def _write(path: Path, ticks, pos, rot, wrench, q, joint_names, hole_pose, target_pos, target_rot, stiffness,
            cfg: IngestionConfig) -> None:
-    from sensor_msgs.msg import JointState
-    from std_msgs.msg import Float64MultiArray
     part = path.with_name(path.name + ".part")
     w = BagWriter(part)
     try:

@@ -11,8 +11,8 @@ from __future__ import annotations
 
 from std_msgs.msg import Float64MultiArray, String
 
-from primlafd_ros.recording.bags import BagWriter
 from primlafd_ros.recording import messages
+from primlafd_ros.recording.bags import BagWriter
 
 
 class EpisodeBag:

@@ -12,11 +12,11 @@ from pathlib import Path
 
 import numpy as np
 
-from primlafd_ros.recording.bags import BagError, BagReader
-from primlafd_ros.core.transforms import matrix_from_quaternion
-from primlafd_ros.core.yamlio import read_yaml
 from primlafd_ros.core.resources import config_path
 from primlafd_ros.core.sensor_mounting import SENSOR_AXES_IN_TCP
+from primlafd_ros.core.transforms import matrix_from_quaternion
+from primlafd_ros.core.yamlio import read_yaml
+from primlafd_ros.recording.bags import BagError, BagReader
 
 COLUMNS = ("x", "y", "z", "roll", "pitch", "yaw")
 

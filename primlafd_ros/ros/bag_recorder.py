@@ -29,7 +29,7 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile
 from std_srvs.srv import Trigger
 
-from primlafd_ros.recording.bags import BagWriter
+from primlafd_ros.recording.bags import BagWriter, message_class
 from primlafd_ros.ros import node_main
 
 DEFAULT_TOPICS = ["/joint_states", "/ft_sensor/wrench", "/ee_pose", "/impedance_controller/target_pose",
@@ -98,7 +98,7 @@ class BagRecorder(Node):
 
     def _spin_taps(self) -> None:
         """Take the recording's messages: the C++ EventsExecutor, a fraction of the Python
-        executor's cost per message (DESIGN.md §4), in a thread of its own."""
+        executor's cost per message (ARCHITECTURE.md, "Measured facts"), in a thread of its own."""
         executor = EventsExecutor(context=self.context)
         executor.add_node(self.taps)
         try:
@@ -170,7 +170,6 @@ def _drain(sub):
 
 
 def _msg_class(type_name: str):
-    from primlafd_ros.recording.bags import message_class
     return message_class(type_name)
 
 

@@ -10,6 +10,7 @@ import rclpy
 from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
 from rcl_interfaces.srv import GetParameters, SetParameters
 from rclpy.executors import SingleThreadedExecutor
+from rclpy.parameter import parameter_value_to_python
 
 
 class NodeNotAnswering(TimeoutError):
@@ -139,7 +140,6 @@ class RosClient:
             return False
 
     def get_parameters(self, node_name: str, names, timeout: float = 10.0) -> dict:
-        from rclpy.parameter import parameter_value_to_python
         req = GetParameters.Request(names=list(names))
         values = self.call(GetParameters, f"/{node_name}/get_parameters", req, timeout).values
         return {n: parameter_value_to_python(v) for n, v in zip(names, values)}

@@ -17,9 +17,9 @@ from pathlib import Path
 from std_srvs.srv import Trigger
 
 from primlafd_ros.core.robot_description import RobotDescription, robot_parameter
-from primlafd_ros.ros.graph import Graph
 from primlafd_ros.ros.client import NodeNotAnswering, RosClient
 from primlafd_ros.ros.episode_client import accepted, run_skill, start_robot, started
+from primlafd_ros.ros.graph import Graph
 
 DEMO_SEED_BASE = 10_000
 STOCK_TOPICS = ["/joint_states", "/ft_sensor/wrench", "/clock"]   # a real cell's driver and sensor

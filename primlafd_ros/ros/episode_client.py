@@ -10,11 +10,11 @@ from pathlib import Path
 
 from std_srvs.srv import Trigger
 
-from primlafd_ros.core.robot_description import RobotDescription, robot_parameter
 from primlafd_ros.core.params import PrimitiveParams
-from primlafd_ros.ros.graph import Graph
-from primlafd_ros.ros.client import NodeNotAnswering, RosClient
+from primlafd_ros.core.robot_description import RobotDescription, robot_parameter
 from primlafd_ros.recording.messages import pose_vector
+from primlafd_ros.ros.client import NodeNotAnswering, RosClient
+from primlafd_ros.ros.graph import Graph
 
 
 def start_robot(graph: Graph, task: str, seed: int, tasks_file: str = "", lockstep: bool = True,

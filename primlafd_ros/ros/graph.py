@@ -14,6 +14,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+from ament_index_python.packages import PackageNotFoundError, get_package_prefix
+
 PACKAGE = "primlafd_ros"
 
 
@@ -39,7 +41,6 @@ def ros_environment(env: dict | None = None) -> dict:
 
 def executable(name: str, package: str = PACKAGE, env: dict | None = None) -> str:
     """``<prefix>/lib/<package>/<name>`` through the ament index, as ``ros2 run`` resolves it."""
-    from ament_index_python.packages import PackageNotFoundError, get_package_prefix
     saved = os.environ.get("AMENT_PREFIX_PATH")
     os.environ["AMENT_PREFIX_PATH"] = (env or ros_environment()).get("AMENT_PREFIX_PATH", "")
     try:

@@ -29,8 +29,8 @@ from typing import Sequence
 
 from std_srvs.srv import Trigger
 
+from primlafd_ros.core.pose_error import Perturbation, estimate_from_error
 from primlafd_ros.core.training_config import TrainingError
-
 from primlafd_ros.core.training_loop import TrialJob, TrialOutcome
 from primlafd_ros.learning.training import trial_outcome
 from primlafd_ros.ros.client import NodeNotAnswering, RosClient
@@ -94,7 +94,6 @@ class GraphTrials:
             raise NodeNotAnswering(f"the episode did not run: {r.get('error') or r['termination']}")
 
     def _real_trial(self, job: TrialJob, bag: Path, t: float, failed: list) -> TrialOutcome:
-        from primlafd_ros.core.pose_error import Perturbation, estimate_from_error
         if not self._reset_done:          # once: the cell as it stands, the hole in its fixture
             if self.client.has_service("/mujoco_bridge/reset"):          # simulated; a real cell has none
                 accepted(self.client.set_parameters("mujoco_bridge", hole_error=False), "mujoco_bridge")

@@ -22,29 +22,25 @@ state it steps from; no ``joint_states`` subscription and no torque topic, the s
 """
 from __future__ import annotations
 
-from geometry_msgs.msg import PoseStamped
+import json
+
+import numpy as np
+from geometry_msgs.msg import PoseStamped, WrenchStamped
+from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, String
 from std_srvs.srv import SetBool, Trigger
 
-import numpy as np
-
-import json
-
-from geometry_msgs.msg import WrenchStamped
-from rcl_interfaces.msg import SetParametersResult
-
-from primlafd_ros.core.impedance import Target
-from primlafd_ros.core.impedance import TEACH_DAMPING
+from primlafd_ros.control.compiled_law import make_controller
+from primlafd_ros.core.impedance import TEACH_DAMPING, Target
+from primlafd_ros.core.robot_description import robot_from_parameters
 from primlafd_ros.core.safety import LimitError, SafetyLimits
 from primlafd_ros.core.tasks import TaskLibrary
-from primlafd_ros.control.compiled_law import make_controller
-from primlafd_ros.sim.arm_model import MujocoArmModel
-from primlafd_ros.core.robot_description import robot_from_parameters
 from primlafd_ros.recording import messages
 from primlafd_ros.ros import node_main
+from primlafd_ros.sim.arm_model import MujocoArmModel
 
 
 class ImpedanceControllerNode(Node):

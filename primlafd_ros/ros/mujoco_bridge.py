@@ -52,24 +52,24 @@ import time
 from collections import deque
 
 import numpy as np
-
 import rclpy
+from geometry_msgs.msg import PoseStamped, WrenchStamped
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile
 from rosgraph_msgs.msg import Clock
-from geometry_msgs.msg import PoseStamped, WrenchStamped
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import Trigger
 
 from primlafd_ros.core.primitives import Command
+from primlafd_ros.core.robot_description import resolve_robot
 from primlafd_ros.core.tasks import TaskError, TaskLibrary
 from primlafd_ros.core.transforms import quaternion_from_matrix
-from primlafd_ros.core.robot_description import resolve_robot
-from primlafd_ros.sim.simulator import SimulationError, Simulator
 from primlafd_ros.recording import messages
 from primlafd_ros.ros import node_main
+from primlafd_ros.ros.impedance_controller import ImpedanceControllerNode
+from primlafd_ros.sim.simulator import SimulationError, Simulator
 
 IN_LOOP_DECIMATION = 10     # 100 Hz topics when the 1 kHz loop is closed inside the process
 
@@ -102,7 +102,6 @@ class MujocoBridge(Node):
                                               QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL))
         self.in_loop = None
         if self.get_parameter("in_loop_controller").value:
-            from primlafd_ros.ros.impedance_controller import ImpedanceControllerNode
             self.in_loop = ImpedanceControllerNode(in_loop=True)
         else:
             self.create_subscription(Float64MultiArray, "effort_controller/commands", self.on_command, qos)

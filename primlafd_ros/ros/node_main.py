@@ -28,7 +28,7 @@ def run(make_node: Callable[[], Node], name: str, args=None) -> None:
     signal.signal(signal.SIGTERM, _interrupt)
     # nodes on the 1 kHz loop (no timers) use the C++ EventsExecutor: a fraction of the Python
     # executor's cost per message; nodes with timers keep the SingleThreadedExecutor, since
-    # EventsExecutor.spin() does not fire timers in this release (DESIGN.md §4)
+    # EventsExecutor.spin() does not fire timers in this release (ARCHITECTURE.md, "Measured facts")
     executor = EventsExecutor() if getattr(make_node, "EVENTS_EXECUTOR", False) else SingleThreadedExecutor()
     node = None
     code = 0
@@ -39,7 +39,7 @@ def run(make_node: Callable[[], Node], name: str, args=None) -> None:
         if callable(spin):
             spin(executor)
         else:
-            while rclpy.ok():       # spin_once loops work with both executors (DESIGN.md §4)
+            while rclpy.ok():       # spin_once loops work with both executors (ARCHITECTURE.md, "Measured facts")
                 executor.spin_once(timeout_sec=0.1)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass

@@ -36,13 +36,15 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile
 from std_srvs.srv import SetBool, Trigger
 
-from primlafd_ros.core.training_loop import Training, ensure_writable
-
-from primlafd_ros.core.training_config import TrainingConfig, TrainingError
 from primlafd_ros.core.params import ParameterError
 from primlafd_ros.core.search_space import SearchSpace
 from primlafd_ros.core.tasks import TaskError, TaskLibrary
+from primlafd_ros.core.training_config import OVERRIDABLE, TrainingConfig, TrainingError
+from primlafd_ros.core.training_loop import Training, ensure_writable
+from primlafd_ros.learning.training import make_objective
 from primlafd_ros.ros import node_main
+from primlafd_ros.ros.client import NodeNotAnswering, RosClient
+from primlafd_ros.ros.graph_trials import CELLS, REAL_CELL_SERVICES, SERVICES, GraphTrials
 
 LEVELS = {"failed": DiagnosticStatus.ERROR, "cancelled": DiagnosticStatus.WARN}
 
@@ -87,19 +89,18 @@ class OptimizerNode(Node):
         task = self.p("task")
         if task:
             library[task]
-        overrides = {k: self.p(k) for k in ("optimizer", "parameterisation", "initial_design", "primitives") if self.p(k)}
-        if self.p("retest_iterations") >= 0:          # -1 keeps the preset's
-            overrides["retest_iterations"] = self.p("retest_iterations")
-        if self.p("progress"):
-            if self.p("progress") not in ("true", "false"):
-                raise ValueError(f"progress must be 'true', 'false' or '' (the preset's), got {self.p('progress')!r}")
-            overrides["progress"] = self.p("progress") == "true"
-        cfg = TrainingConfig.preset(self.p("preset"), task=task or "?", objective=self.p("objective"),
-                                    iterations=self.p("iterations"),
-                                    trials_per_iteration=self.p("trials_per_iteration"), seed=self.p("seed"),
-                                    evaluation_trials=self.p("evaluation_trials"),
-                                    initial_points=self.p("initial_points"), **overrides)
-        from primlafd_ros.ros.graph_trials import CELLS
+        progress = self.p("progress")
+        if progress not in ("true", "false", ""):
+            raise ValueError(f"progress must be 'true', 'false' or '' (the preset's), got {progress!r}")
+        # a parameter at '' (or retest_iterations at -1) keeps the preset's part
+        overrides = {k: self.p(k) or None for k in OVERRIDABLE if k not in ("progress", "retest_iterations")}
+        overrides["progress"] = None if progress == "" else progress == "true"
+        overrides["retest_iterations"] = self.p("retest_iterations") if self.p("retest_iterations") >= 0 else None
+        cfg = TrainingConfig.from_preset(self.p("preset"), overrides, task=task or "?", objective=self.p("objective"),
+                                         iterations=self.p("iterations"),
+                                         trials_per_iteration=self.p("trials_per_iteration"), seed=self.p("seed"),
+                                         evaluation_trials=self.p("evaluation_trials"),
+                                         initial_points=self.p("initial_points"))
         if self.p("cell") not in CELLS:
             raise ValueError(f"cell must be one of {', '.join(CELLS)}, got {self.p('cell')!r}")
         timeout = self.p("operator_timeout")
@@ -160,9 +161,6 @@ class OptimizerNode(Node):
 
     # ------------------------------------------------------------------ the training thread
     def _train(self, cfg: TrainingConfig, space: SearchSpace, out: Path) -> None:
-        from primlafd_ros.learning.training import make_objective
-        from primlafd_ros.ros.client import RosClient
-        from primlafd_ros.ros.graph_trials import GraphTrials
         try:
             with RosClient(f"optimizer_trials_{id(self)}") as client:
                 graph, policy, control = self._graph_settings(client)
@@ -189,8 +187,6 @@ class OptimizerNode(Node):
     def _graph_settings(self, client):
         """(bridge task, policy {task, time_limit}, controller task). A node that does not answer
         (restarting, say) is waited for up to ``recovery_timeout`` once, as a trial's would be."""
-        from primlafd_ros.ros.client import NodeNotAnswering
-        from primlafd_ros.ros.graph_trials import REAL_CELL_SERVICES, SERVICES
         real = self.p("cell") == "real"
         for attempt in range(2):
             try:

@@ -34,14 +34,13 @@ from rclpy.qos import DurabilityPolicy, QoSProfile
 from std_srvs.srv import Trigger
 
 from primlafd_ros.core.params import NAMES, SPECS, ParameterError, PrimitiveParams
-from primlafd_ros.core.pose_error import EstimateError, Perturbation, check_estimate
 from primlafd_ros.core.policy import InsertionPolicy
+from primlafd_ros.core.pose_error import EstimateError, Perturbation, check_estimate
 from primlafd_ros.core.primitives import PolicyConfig
-from primlafd_ros.core.retraction import Retraction, pose_distance, start_pose
-from primlafd_ros.core.tasks import START_OFFSET
 from primlafd_ros.core.resources import config_path
-from primlafd_ros.core.robot_description import resolve_robot
+from primlafd_ros.core.retraction import Retraction, pose_distance, start_pose
 from primlafd_ros.core.sensor_mounting import sensor_mounting
+from primlafd_ros.core.tasks import START_OFFSET
 from primlafd_ros.recording import messages
 from primlafd_ros.ros import node_main
 from primlafd_ros.ros.skill_node import SkillNode
@@ -113,7 +112,7 @@ class PrimitivePolicyNode(SkillNode):
         self.estimate = self.hole_estimate()
         self.pub_estimate.publish(messages.pose_stamped(self.estimate[:3, 3], self.estimate[:3, :3], self.now()))
         return InsertionPolicy(params, task, self.config, hole_pose=self.estimate, sensor=sensor_mounting(
-            task, resolve_robot(self.get_parameter("robot").value)))
+            task, self.robot))
 
     def start(self) -> np.ndarray:
         return start_pose(self.task().nominal_hole_pose.matrix(), START_OFFSET)

@@ -19,6 +19,7 @@ from std_msgs.msg import Float64MultiArray, String
 from std_srvs.srv import Trigger
 
 from primlafd_ros.core.primitives import Observation
+from primlafd_ros.core.robot_description import resolve_robot
 from primlafd_ros.core.tasks import TaskLibrary
 from primlafd_ros.recording import messages
 
@@ -35,6 +36,7 @@ class SkillNode(Node):
         self.declare_parameter("robot", "")      # robot description file: the tool the skill works through
         self.declare_parameter("observation_timeout", 2.0)
         self.library = TaskLibrary.load(self.get_parameter("tasks_file").value or None)
+        self.robot = resolve_robot(self.get_parameter("robot").value)        # resolved once, at start
         qos = QoSProfile(depth=10)
         self.pub_pose = self.create_publisher(PoseStamped, "impedance_controller/target_pose", qos)
         self.pub_k = self.create_publisher(Float64MultiArray, "impedance_controller/target_stiffness", qos)

@@ -13,11 +13,11 @@ from std_srvs.srv import Trigger
 
 from primlafd_ros.core.robot_description import RobotDescription, robot_parameter
 from primlafd_ros.core.training_config import TrainingConfig, TrainingError
-from primlafd_ros.ros.graph import Graph
 from primlafd_ros.recording.demonstrations import N_DEMONSTRATIONS
 from primlafd_ros.ros.client import RosClient
 from primlafd_ros.ros.demo_recording import record_demonstrations
 from primlafd_ros.ros.episode_client import start_robot
+from primlafd_ros.ros.graph import Graph
 from primlafd_ros.ros.optimizer import progress_from_msg
 
 FINAL = ("finished", "cancelled", "failed")
@@ -42,6 +42,13 @@ def start_training_graph(graph: Graph, config: TrainingConfig, out: str | Path, 
                 search_space=space or "", output_dir=out, objective_model=model or "", demos_dir=demos or "",
                 recovery_timeout=float(recovery_timeout), cell=cell, operator_timeout=float(operator_timeout),
                 **common)
+
+
+def call_optimizer(client: RosClient, service: str, timeout: float, retrying: bool = False):
+    """Trigger the optimizer node's ``service`` (``start_training``, ``cancel``): its answer
+    (``success``, ``message``). ``retrying``: a node just started may drop the first request."""
+    call = client.call_retrying if retrying else client.call
+    return call(Trigger, f"/optimizer/{service}", timeout=timeout)
 
 
 def follow_training(client: RosClient, graph: Graph | None = None, progress=None, timeout: float = 24 * 3600.0,

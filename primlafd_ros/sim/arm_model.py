@@ -17,6 +17,7 @@ import numpy as np
 
 from primlafd_ros.core.impedance import ArmState
 from primlafd_ros.sim import compiled_cycle
+from primlafd_ros.sim.scene import build_arm
 
 
 class MujocoArmModel:
@@ -25,7 +26,6 @@ class MujocoArmModel:
         """The arm of ``description`` (default: the FANUC) holding this task's peg, the TCP at the
         peg tip: built from the robot description and the tool alone (``scene.build_arm``), as a
         real cell's controller must, not from the simulated scene."""
-        from primlafd_ros.sim.scene import build_arm
         return cls(mujoco.MjModel.from_xml_string(build_arm(task, description)))
 
     def __init__(self, model: mujoco.MjModel, tcp_site: str = "peg_tip", inertia_tolerance: float = 2e-3):

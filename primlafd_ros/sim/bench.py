@@ -14,9 +14,10 @@ import time
 import mujoco
 import numpy as np
 
+from primlafd_ros.control.compiled_law import make_controller
 from primlafd_ros.core.impedance import ImpedanceController, Target
-from primlafd_ros.sim.arm_model import MujocoArmModel
 from primlafd_ros.core.pose_error import Perturbation
+from primlafd_ros.sim.arm_model import MujocoArmModel
 from primlafd_ros.sim.simulator import Simulator, solve_ik
 
 SLIDE_STIFFNESS = np.array([2000.0, 2000.0, 500.0, 40.0, 40.0, 40.0])
@@ -84,7 +85,6 @@ def controller_cost(task: str, seconds: float = 2.0, sim: Simulator | None = Non
     """Per-step cost of the controller (arm model + impedance law) next to bare ``mj_step``, on
     the same states: the sliding trajectory's torques are replayed; at each state the controller
     is evaluated (and timed) but the replayed torque is applied, so both see identical physics."""
-    from primlafd_ros.control.compiled_law import make_controller
     sim = sim or Simulator(perturbation=Perturbation(0.0, 0.0))
     x0, taus = sliding_torques(sim, task, seconds)
     w = sim.world

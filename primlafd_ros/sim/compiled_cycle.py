@@ -24,6 +24,8 @@ import ctypes
 import glob
 import os
 
+import mujoco
+
 try:
     from primlafd_ros.sim import _cycle
 except ImportError:          # not built: the Python paths serve
@@ -35,7 +37,6 @@ _functions: dict | None = None
 
 def _load_functions() -> dict:
     """Addresses of the MuJoCo functions in the library the ``mujoco`` package loaded ({} if none)."""
-    import mujoco
     here = os.path.dirname(mujoco.__file__)
     for path in sorted(glob.glob(os.path.join(here, "libmujoco.so*")) + glob.glob(os.path.join(here, "libmujoco*.dylib"))):
         try:

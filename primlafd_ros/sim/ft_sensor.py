@@ -1,5 +1,5 @@
 """The ATI Mini45 signal chain: tool-weight compensation and a 50 Hz low-pass, as a real F/T
-pipeline does (the raw contact force chatters +-2-3 N while sliding, DESIGN.md §4).
+pipeline does (the raw contact force chatters +-2-3 N while sliding, ARCHITECTURE.md, "Measured facts").
 
 Published convention: the wrench the environment applies to the tool, at the sensor origin, in
 the sensor frame (z along the flange axis, toward the peg), with the tool's own weight removed.

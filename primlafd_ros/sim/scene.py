@@ -26,7 +26,7 @@ from primlafd_ros.core.transforms import quaternion_from_matrix
 PLATE_MARGIN = 0.025   # plate extends this far beyond the hole on every side (m)
 FLOOR_THICKNESS = 0.005
 
-# Contact settings that hold a 1 mm clearance without jamming or sinking (DESIGN.md §4).
+# Contact settings that hold a 1 mm clearance without jamming or sinking (ARCHITECTURE.md, "Measured facts").
 OPTION = ('<option timestep="{dt}" integrator="implicitfast" cone="elliptic" impratio="10">'
           '<flag speculative="enable" multiccd="disable"/></option>')
 CONTACT = 'condim="4" friction="0.3 0.005 0.0001" solref="0.01 1" solimp="0.9 0.95 0.001"'

@@ -15,13 +15,12 @@ import numpy as np
 
 from primlafd_ros.core.demonstrator import HandModel
 from primlafd_ros.core.impedance import orientation_error
-from primlafd_ros.core.tasks import Pose, Task, TaskLibrary
-from primlafd_ros.sim import compiled_cycle
-from primlafd_ros.sim.ft_sensor import ForceTorqueSensor
 from primlafd_ros.core.pose_error import Perturbation
 from primlafd_ros.core.retraction import start_pose
-from primlafd_ros.core.tasks import START_OFFSET
 from primlafd_ros.core.robot_description import RobotDescription, resolve_robot
+from primlafd_ros.core.tasks import START_OFFSET, Pose, Task, TaskLibrary
+from primlafd_ros.sim import compiled_cycle
+from primlafd_ros.sim.ft_sensor import ForceTorqueSensor
 from primlafd_ros.sim.scene import SceneInfo, build_scene
 
 DEFAULT_START_OFFSET = START_OFFSET

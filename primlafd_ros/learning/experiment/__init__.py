@@ -21,11 +21,17 @@ finished (and an interrupted run, or a Ray task retried after its worker died, r
 history). With several run seeds, REPORT.md judges each claim over tasks x seeds (paired sign
 test, bootstrap intervals: :mod:`primlafd_ros.core.significance`).
 """
-from primlafd_ros.learning.experiment.config import (LABELS, LEARNING, METHODS, TRANSFER, ExperimentConfig,
-                                                     ExperimentError)
+from primlafd_ros.learning.experiment.config import (
+                                                     LABELS,
+                                                     LEARNING,
+                                                     METHODS,
+                                                     TRANSFER,
+                                                     ExperimentConfig,
+                                                     ExperimentError,
+)
+from primlafd_ros.learning.experiment.plan import Job, plan
 from primlafd_ros.learning.experiment.report import FAILS, HOLDS, NOT_SHOWN, claims, paired, write_outputs
 from primlafd_ros.learning.experiment.results import Cell, RunRow, cells, read_rows
-from primlafd_ros.learning.experiment.plan import Job, plan
 from primlafd_ros.learning.experiment.runner import run_experiment, run_job
 from primlafd_ros.learning.experiment.tables import write_table
 

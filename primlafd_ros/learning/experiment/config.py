@@ -10,7 +10,6 @@ from primlafd_ros.core.training_config import PRESETS, TrainingConfig
 from primlafd_ros.core.yamlio import read_yaml
 from primlafd_ros.learning.engine import ENGINES
 
-
 LEARNING = ("time", "lfd")
 TRANSFER = ("nosim", "full")
 METHODS = LEARNING + TRANSFER

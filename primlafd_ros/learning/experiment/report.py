@@ -14,9 +14,13 @@ import numpy as np
 from primlafd_ros.core.significance import bootstrap_interval, sign_test
 from primlafd_ros.learning.experiment.config import LABELS, ExperimentConfig
 from primlafd_ros.learning.experiment.results import RunRow, cells, load_timing, read_rows
-from primlafd_ros.learning.experiment.tables import (write_curves, write_figure, write_similarity, write_table,
-                                                     write_traces)
-
+from primlafd_ros.learning.experiment.tables import (
+    write_curves,
+    write_figure,
+    write_similarity,
+    write_table,
+    write_traces,
+)
 
 COMPARABLE = 0.10       # "comparable success": within 10 percentage points
 HOLDS, NOT_SHOWN, FAILS = "HOLDS", "NOT SHOWN", "DOES NOT HOLD"
@@ -73,7 +77,7 @@ def claims(cfg: ExperimentConfig, cs: dict, preset: str) -> list[dict]:
     c = lambda m, t: cs[(preset, m, t)]  # noqa: E731
     res = []
     has = set(cfg.methods)
-    n, runs = len(T), len(T) * len(cfg.seeds)
+    runs = len(T) * len(cfg.seeds)
     if {"time", "lfd"} <= has:
         res.append(_beats(cfg, cs, preset, "lfd", "time", ("first_success", "success_rate"),
                           "LfD beats Time on almost all tasks in both metrics", need_all=True))

@@ -16,7 +16,13 @@ from primlafd_ros.core.tasks import TaskLibrary
 from primlafd_ros.core.training_config import TrainingConfig
 from primlafd_ros.core.transfer import Skill, transfer
 from primlafd_ros.learning.engine import open_engine
-from primlafd_ros.learning.experiment.config import ADDED_KEYS, RESULT_FILE, RUN_WHERE, ExperimentConfig, ExperimentError
+from primlafd_ros.learning.experiment.config import (
+    ADDED_KEYS,
+    RESULT_FILE,
+    RUN_WHERE,
+    ExperimentConfig,
+    ExperimentError,
+)
 from primlafd_ros.learning.experiment.plan import Job, plan
 from primlafd_ros.learning.experiment.report import write_outputs
 from primlafd_ros.learning.experiment.results import load_timing

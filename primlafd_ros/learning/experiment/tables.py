@@ -12,8 +12,8 @@ from primlafd_ros.core.significance import t_interval
 from primlafd_ros.core.similarity import distance_matrix
 from primlafd_ros.core.tasks import TaskLibrary
 from primlafd_ros.learning.experiment.config import LABELS, TRANSFER, ExperimentConfig
-from primlafd_ros.learning.experiment.results import Cell, RunRow, mean_std
 from primlafd_ros.learning.experiment.plan import Job
+from primlafd_ros.learning.experiment.results import Cell, RunRow, mean_std
 from primlafd_ros.learning.plots import load_history, plot_search_trace, plot_similarity, pyplot
 
 
