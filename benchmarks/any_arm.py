@@ -19,19 +19,21 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))       # the checkout, not an installed copy
 
-from primlafd_ros.cli import load_params, parse_seeds  # noqa: E402
+from primlafd_ros.core.params import named_params  # noqa: E402
+from primlafd_ros.core.seeds import parse_seeds  # noqa: E402
 from primlafd_ros.core.significance import sign_test  # noqa: E402
 from primlafd_ros.learning.evaluation import evaluate_jobs  # noqa: E402
 from primlafd_ros.core.resources import asset_path  # noqa: E402
+from primlafd_ros.core.robot_description import resolve_robot  # noqa: E402
 
-ARMS = {"fanuc": None, "ur5e_dh": str(asset_path("ur5e.yaml")), "ur5e_urdf": str(asset_path("ur5e.urdf"))}
+ARMS = {"fanuc": None, "ur5e_dh": asset_path("ur5e.yaml"), "ur5e_urdf": asset_path("ur5e.urdf")}
 
 
 def run(tasks, seeds, workers: int) -> list[dict]:
     rows = []
     for arm, robot in ARMS.items():
-        jobs = [(t, load_params("expert", t), s) for t in tasks for s in seeds]
-        for (task, _, seed), r in zip(jobs, evaluate_jobs(jobs, workers, robot=robot)):
+        jobs = [(t, named_params("expert", t), s) for t in tasks for s in seeds]
+        for (task, _, seed), r in zip(jobs, evaluate_jobs(jobs, workers, robot=robot and resolve_robot(robot))):
             rows.append({"arm": arm, "task": task, "seed": seed, "success": r["success"],
                          "termination": r["termination"], "duration_s": round(r["duration_s"], 3),
                          "wall_s": round(r["wall_s"], 3), "sim_s": round(r["sim_s"], 3)})

@@ -29,7 +29,8 @@ import sys
 import time
 from collections import Counter
 
-from primlafd_ros.cli import load_params, parse_seeds
+from primlafd_ros.core.params import named_params
+from primlafd_ros.core.seeds import parse_seeds
 from primlafd_ros.core.params import NAMES, ParameterError
 from primlafd_ros.core.tasks import TaskLibrary
 from primlafd_ros.learning.evaluation import evaluate_sets
@@ -78,7 +79,7 @@ def main() -> int:
     args = ap.parse_args()
     try:
         TaskLibrary.load()[args.task]
-        base = load_params(args.base, args.task)
+        base = named_params(args.base, args.task)
         changes, points = [], []
         for spec in args.grid:
             for c in parse_grid(spec):

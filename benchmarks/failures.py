@@ -15,7 +15,8 @@ import math
 import os
 import sys
 
-from primlafd_ros.cli import load_params, parse_seeds
+from primlafd_ros.core.params import named_params
+from primlafd_ros.core.seeds import parse_seeds
 from primlafd_ros.core.tasks import TaskLibrary
 from primlafd_ros.learning.evaluation import evaluate_sets
 
@@ -46,7 +47,7 @@ def main() -> int:
         library = TaskLibrary.load()
         for t in tasks:
             library[t]
-        params = {t: load_params(args.params, t) for t in tasks}
+        params = {t: named_params(args.params, t) for t in tasks}
         seeds = parse_seeds(args.seeds)
     except (ValueError, KeyError) as exc:
         print(f"failures: {exc}", file=sys.stderr)

@@ -227,7 +227,7 @@ def _stuck_failures():
 
 
 @pytest.mark.slow
-def test_teaching_over_the_graph_captured_fits_the_gmm_the_direct_recording_fits(tmp_path):
+def test_teaching_over_the_graph_captured_fits_the_gmm_the_direct_recording_fits(tmp_path, capsys):
     """Separate processes: bridge, controller (teach mode), demonstrator (hand mode), a stock
     recorder and a direct one. The GMM fitted from the captured demonstrations scores held-out
     demonstrations within ``TOLERANCE`` (mean log p(xi), relative, averaged over ``EM_STARTS`` fits)
@@ -242,10 +242,19 @@ def test_teaching_over_the_graph_captured_fits_the_gmm_the_direct_recording_fits
     assert r.returncode == 0, r.stderr
     assert json.loads(r.stdout)["demonstrations"] == 5
     demos = {"captured": load_demonstrations(tmp_path / "demos"), "recorded": load_demonstrations(direct)}
-    for d, c in zip(sorted(direct.glob("*.mcap")), sorted((tmp_path / "demos").glob("*.mcap"))):
-        a, b = load_trajectory(d), load_trajectory(c)
-        assert np.linalg.norm(a.position[0] - b.position[0]) < 1e-3        # cut at the first motion
-        assert np.linalg.norm(a.position[-1] - b.position[-1]) < 5e-4      # the hole from the seated peg
+    pairs = [(load_trajectory(d), load_trajectory(c))
+             for d, c in zip(sorted(direct.glob("*.mcap")), sorted((tmp_path / "demos").glob("*.mcap")))]
+    starts = [float(np.linalg.norm(a.position[0] - b.position[0])) for a, b in pairs]
+    ends = [float(np.linalg.norm(a.position[-1] - b.position[-1])) for a, b in pairs]
+    with capsys.disabled():
+        print(f"\n  captured vs direct, first pose {[round(v * 1e3, 3) for v in starts]} mm, "
+              f"last {[round(v * 1e3, 3) for v in ends]} mm")
+    # cut at the first motion: measured 0.25-1.02 mm from the direct recording's first pose (10
+    # demonstrations, two runs; 1.02 under load, 0.999 idle), while the hand moves 0.1-0.45 mm per
+    # tick there: 1 mm was the edge of what the cut gives, not a margin. A cut one motion too late
+    # (the person's pull toward the hole) is centimetres off.
+    assert max(starts) < 2e-3, starts
+    assert max(ends) < 5e-4, ends            # the hole from the seated peg
     # held out: other people (in-process, the direct way), and failed trials
     runner = EpisodeRunner()
     from primlafd_ros.recording.ingestion import IngestionConfig, states

@@ -1,29 +1,12 @@
-"""What several commands share: parameter sets by name, seed lists, the engine, the training's
-configuration from the command line."""
+"""What several commands share: the bag path checked, the engine, the training's configuration
+from the command line (parameter sets by name and seed lists are core's: ``core.params.named_params``,
+``core.seeds.parse_seeds``)."""
 from __future__ import annotations
 
 import os
 from pathlib import Path
 
-from primlafd_ros.core.params import ParameterError, PrimitiveParams
-from primlafd_ros.core.resources import config_path
 from primlafd_ros.core.training_config import OVERRIDABLE, TrainingConfig
-from primlafd_ros.core.yamlio import read_yaml
-
-
-def load_params(spec: str, task: str) -> PrimitiveParams:
-    """``expert`` (config/expert_params.yaml, the task's entry), ``mid`` (Table-1 mid-range) or a
-    file: one flat parameter set, or a mapping of task name -> parameter set."""
-    if spec == "expert":
-        return PrimitiveParams.load(config_path("expert_params.yaml"), key=task)
-    if spec == "mid":
-        return PrimitiveParams.mid_range()
-    return PrimitiveParams.load(spec, key=task if _is_per_task(spec, task) else None)
-
-
-def _is_per_task(path: str, task: str) -> bool:
-    doc = read_yaml(path, "parameter file", ParameterError)
-    return isinstance(doc, dict) and isinstance(doc.get(task), dict)
 
 
 def check_bag_path(path: str) -> None:
@@ -33,18 +16,6 @@ def check_bag_path(path: str) -> None:
         raise ValueError(f"--bag must name an .mcap file, got {path}")
     if not p.parent.exists() or not os.access(p.parent, os.W_OK):
         raise PermissionError(f"cannot write the bag {p}: {p.parent} is not a writable directory")
-
-
-def parse_seeds(text: str) -> list[int]:
-    """``0-19`` or ``0,3,7`` or ``5``."""
-    out = []
-    for part in text.split(","):
-        a, _, b = part.partition("-")
-        try:
-            out += list(range(int(a), int(b) + 1)) if b else [int(a)]
-        except ValueError:
-            raise ValueError(f"bad seed list {text!r}: use e.g. 0-19 or 0,3,7") from None
-    return out
 
 
 def open_engine(args):

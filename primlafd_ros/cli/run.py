@@ -5,9 +5,11 @@ import contextlib
 import json
 import os
 
-from primlafd_ros.cli.common import check_bag_path, load_params, open_engine, parse_seeds
+from primlafd_ros.cli.common import check_bag_path, open_engine
 from primlafd_ros.cli.output import felt
+from primlafd_ros.core.params import named_params
 from primlafd_ros.core.pose_error import Perturbation
+from primlafd_ros.core.seeds import parse_seeds
 from primlafd_ros.core.tasks import TaskLibrary
 from primlafd_ros.learning.evaluation import evaluate
 from primlafd_ros.recording.episode_bag import EpisodeBag
@@ -38,7 +40,7 @@ def cmd_robot(args) -> int:
 def cmd_episode(args) -> int:
     lib = TaskLibrary.load(args.tasks_file)
     lib[args.task]
-    params = load_params(args.params, args.task)
+    params = named_params(args.params, args.task)
     if args.bag:
         check_bag_path(args.bag)
     if args.ros:
@@ -88,7 +90,7 @@ def cmd_evaluate(args) -> int:
         lib[n]
     seeds = parse_seeds(args.seeds)
     workers = args.workers or os.cpu_count() or 1
-    params = {n: load_params(args.params, n) for n in names}     # a bad file: an error before any work
+    params = {n: named_params(args.params, n) for n in names}     # a bad file: an error before any work
     engine = open_engine(args)
     with engine or contextlib.nullcontext():
         for n in names:

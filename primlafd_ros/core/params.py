@@ -38,6 +38,7 @@ from typing import Iterable, Mapping
 import numpy as np
 import yaml
 
+from primlafd_ros.core.resources import config_path
 from primlafd_ros.core.yamlio import read_yaml
 
 AXES = ("x", "y", "z", "roll", "pitch", "yaw")
@@ -225,3 +226,17 @@ class PrimitiveParams(Mapping[str, float]):
             return cls(doc)
         except ParameterError as exc:
             raise ParameterError(f"{path}: {exc}") from None
+
+
+def named_params(spec: str, task: str) -> PrimitiveParams:
+    """A parameter set by name, as ``--params`` takes it: ``expert`` (config/expert_params.yaml,
+    the task's entry), ``mid`` (Table-1 mid-range) or a file: one flat parameter set, or a mapping
+    of task name -> parameter set."""
+    if spec == "expert":
+        return PrimitiveParams.load(config_path("expert_params.yaml"), key=task)
+    if spec == "mid":
+        return PrimitiveParams.mid_range()
+    doc = read_yaml(spec, "parameter file", ParameterError)
+    per_task = isinstance(doc, dict) and isinstance(doc.get(task), dict)
+    return PrimitiveParams.load(spec, key=task if per_task else None)
+

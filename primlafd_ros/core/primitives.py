@@ -1,4 +1,4 @@
-"""The insertion policy of paper §3.2: a state machine of four motion primitives.
+"""The four motion primitives of paper §3.2 (eq. 4-7), and the vocabulary the policy speaks.
 
 Each primitive is a desired-trajectory generator f, an exit condition h and a stiffness k
 (expressed in the task frame = the *nominal* hole frame, z up, origin on the plate's top face):

@@ -39,3 +39,16 @@ def evaluation_seeds(run_seed: int, n: int) -> list[int]:
         raise ValueError(f"evaluation trials must be in [0, {BLOCK}], got {n}")
     base = EVALUATION_BASE + BLOCK * check_run_seed(run_seed)
     return list(range(base, base + n))
+
+
+def parse_seeds(text: str) -> list[int]:
+    """A seed list as a command line writes it: ``0-19`` or ``0,3,7`` or ``5``."""
+    out = []
+    for part in text.split(","):
+        a, _, b = part.partition("-")
+        try:
+            out += list(range(int(a), int(b) + 1)) if b else [int(a)]
+        except ValueError:
+            raise ValueError(f"bad seed list {text!r}: use e.g. 0-19 or 0,3,7") from None
+    return out
+

@@ -54,9 +54,11 @@ def skew(v) -> np.ndarray:
 
 
 def axis_angle(axis, angle: float) -> np.ndarray:
-    """Rotation by ``angle`` about ``axis`` (normalised here): Rodrigues' formula."""
+    """Rotation by ``angle`` about ``axis`` (normalised here): Rodrigues' formula. (Evaluated as
+    ``((1 - cos) K) K``, the order the guided search has always used: its episodes stay the same
+    to the last bit.)"""
     k = skew(np.asarray(axis, dtype=float) / np.linalg.norm(axis))
-    return np.eye(3) + math.sin(angle) * k + (1.0 - math.cos(angle)) * (k @ k)
+    return np.eye(3) + math.sin(angle) * k + (1.0 - math.cos(angle)) * k @ k
 
 
 def rotation_from_vector(v) -> np.ndarray:
