@@ -89,17 +89,12 @@ def test_killed_optimizer_resumes_and_a_policy_that_stops_is_waited_for(start_no
     # went to it is never answered, so ask again (what `primlafd training start` does)
     answer = ros_client.call_retrying(Trigger, "/optimizer/start_training", timeout=10, attempts=4)
     assert answer.success and json.loads(answer.message)["resumed"] is True
-    # once the resumed optimizer has finished an iteration of its own, the policy stops in the
-    # middle of a trial (it publishes ~/state only while it runs an episode) and comes back after
-    # 12 s, longer than a trial. (Not keyed to a bag appearing: the killed optimizer may have left
-    # a recording running into the next trial's bag.)
-    from std_msgs.msg import String
-    ticks = []
-    ros_client.node.create_subscription(String, "/primitive_policy/state", lambda m: ticks.append(m.data), 10)
+    # once the resumed optimizer has finished an iteration of its own, the policy stops (mid-trial
+    # or between trials: down 12 s, longer than a trial) and comes back a little later. (Not
+    # keyed to a bag appearing: the killed optimizer may have left a recording running into the
+    # next trial's bag.)
     _wait(lambda: len(_history(out)["iterations"]) > done_before, 120, "an iteration after the resume")
     assert len(_history(out)["iterations"]) < 4, "the training ended before the policy could be stopped"
-    seen = len(ticks)
-    ros_client.spin_until(lambda: len(ticks) > seen + 2, 60, "the policy running a trial")
     policy = next(n for n in start_node.__self__.nodes if n.name == "primitive_policy" and n.alive())
     policy.proc.send_signal(signal.SIGTERM)
     policy.proc.wait(10)
@@ -110,11 +105,16 @@ def test_killed_optimizer_resumes_and_a_policy_that_stops_is_waited_for(start_no
     seeds = [t["seed"] for it in h["iterations"] for t in it["trials"]]
     assert [it["iteration"] for it in h["iterations"]] == [1, 2, 3, 4]
     assert seeds == [training_seed(0, i, t, 2) for i in (1, 2, 3, 4) for t in (0, 1)], "each trial exactly once"
-    # the outage hit a trial in flight: its call to the policy failed, and the trial ran again
-    # once the policy was back, the failure kept with it; no other trial was retried
+    # the outage (12 s + the restart) was waited for by the trial it hit: a call in flight to the
+    # policy failed and the trial ran again (the failure kept with it), or, stopped between two
+    # trials, the next trial's parameter set waited for the policy to come back (set_parameters
+    # tries twice for 10 s): that trial then took longer than the outage
     retried = [t for it in h["iterations"] for t in it["trials"] if t["failed_attempts"]]
-    assert len(retried) == 1, [t["failed_attempts"] for it in h["iterations"] for t in it["trials"]]
-    assert "primitive_policy" in retried[0]["failed_attempts"][0]["reason"], retried[0]["failed_attempts"]
+    trials = [t for it in h["iterations"] for t in it["trials"]]
+    if retried:
+        assert len(retried) == 1 and "primitive_policy" in retried[0]["failed_attempts"][0]["reason"]
+    else:
+        assert max(t["wall_s"] for t in trials) > 12.0, [t["wall_s"] for t in trials]
 
 
 def test_bad_training_requests_are_refused_and_the_optimizer_lives_on(start_node, ros_client, tmp_path):

@@ -19,9 +19,10 @@ PACKAGE = "primlafd_ros"
 @lru_cache(maxsize=None)
 def share_dir() -> Path:
     package = Path(__file__).resolve().parent.parent          # .../primlafd_ros
-    candidates = [package.parent, package.parents[3] / "share" / PACKAGE if len(package.parents) > 3 else None,
-                  Path(sys.prefix) / "share" / PACKAGE]
-    candidates = [c for c in candidates if c is not None]
+    candidates = [package.parent]                               # a checkout
+    if len(package.parents) > 3:                                # <prefix>/lib/pythonX.Y/site-packages/
+        candidates.append(package.parents[3] / "share" / PACKAGE)
+    candidates.append(Path(sys.prefix) / "share" / PACKAGE)
     for c in candidates:
         if (c / "config" / "tasks.yaml").is_file():
             return c

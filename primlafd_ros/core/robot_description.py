@@ -128,7 +128,7 @@ def robot_from_parameters(robot: str = "", urdf: str = "") -> RobotDescription:
     robot_state_publisher takes it), else the ``robot`` file, else the FANUC."""
     if urdf.strip():
         return from_urdf(urdf, "the robot_description parameter", tool_sections(None, "robot_description"))
-    return resolve_robot(robot or None)
+    return resolve_robot(robot)
 
 
 def robot_parameter(robot: RobotDescription | None) -> str:

@@ -47,10 +47,9 @@ def make_objective(config: TrainingConfig, out_dir: str | Path, model: str | Non
             demos = out / "demos"
             # ours to record: again (the same bags: the person and the seeds are fixed) if a
             # recording was cut short
-            have = sorted(Path(demos).glob("*.mcap"))
             if record is None:
                 ensure_demonstrations(config.task, N_DEMONSTRATIONS, demos, tasks_file=tasks_file, robot=robot)
-            elif len(have) < N_DEMONSTRATIONS:
+            elif len(have := sorted(Path(demos).glob("*.mcap"))) < N_DEMONSTRATIONS:
                 if not have:
                     record(config.task, N_DEMONSTRATIONS, demos)
                 else:

@@ -1,7 +1,7 @@
 """One insertion episode, in-process: Simulator + impedance controller + primitive policy.
 
 The very objects the ROS nodes wrap (``core.impedance.SupervisedController``,
-``core.primitives.InsertionPolicy``, ``sim.arm_model.MujocoArmModel``), called in one loop with no
+``core.policy.InsertionPolicy``, ``sim.arm_model.MujocoArmModel``), called in one loop with no
 DDS: the controller at 1 kHz on every joint state, the policy at 10 Hz on sim time.
 """
 from __future__ import annotations
