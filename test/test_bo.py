@@ -44,10 +44,10 @@ def test_bo_beats_random_search_on_a_21d_function_with_a_known_optimum(seed):
 
 def test_unit_cube_mapping_is_linear_per_dimension_and_round_trips():
     space = SearchSpace.from_bounds({"search_amplitude_x": [0.002, 0.012], "insertion_stiffness_z": [100, 300]})
-    p = space.from_unit([0.5] * 25)
+    p = space.from_unit([0.5] * len(NAMES))
     assert p.search_amplitude_x == pytest.approx(0.007) and p.insertion_stiffness_z == pytest.approx(200)
     assert p.contact_force_threshold == pytest.approx(5.5)            # unlisted: Table-1 range
-    assert np.allclose(space.to_unit(space.from_unit(np.linspace(0, 1, 25))), np.linspace(0, 1, 25))
+    assert np.allclose(space.to_unit(space.from_unit(np.linspace(0, 1, len(NAMES)))), np.linspace(0, 1, len(NAMES)))
 
 
 # ---------------------------------------------------------------------- search spaces

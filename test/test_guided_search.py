@@ -39,7 +39,8 @@ def guided(params=GUIDED, task="rj45", touch_z=0.002):
 
 # ---------------------------------------------------------------------- the extension's parameters
 def test_the_extension_is_declared_beside_table_1_and_zero_is_the_papers_primitives():
-    assert P.EXTENSION_NAMES == ("search_lead_depth", "search_dip_depth", "search_dwell_time", "alignment_gain")
+    assert P.EXTENSION_NAMES == ("search_lead_depth", "search_dip_depth", "search_dwell_time", "alignment_gain",
+                                 *P.RECOVERY_NAMES)
     assert all(P.SPECS[n].low == 0.0 for n in P.EXTENSION_NAMES)
     assert not EXPERT.guided and GUIDED.guided
     assert set(EXPERT.as_dict()) == set(P.TABLE_1_NAMES)            # a paper set writes Table 1 alone
@@ -69,12 +70,14 @@ def test_the_paper_preset_optimises_table_1_alone_and_the_default_all():
     space = SearchSpace.table1()
     paper = Parameterisation(space, "linear", TrainingConfig.preset("paper", task="rj45").learned_names)
     default = Parameterisation(space, "feasible", TrainingConfig.preset("default", task="rj45").learned_names)
-    assert (paper.dim, default.dim) == (21, 25)
+    assert (paper.dim, default.dim) == (21, 29)
     p = paper.from_unit(np.full(21, 0.7))
     assert not p.guided and paper.to_unit(p) == pytest.approx([0.7] * 21)
-    d = default.from_unit(np.full(25, 0.5))
+    assert p.stall_time == 0.0                                     # the paper's insertion never stalls
+    d = default.from_unit(np.full(29, 0.5))
     assert d.search_dwell_time == pytest.approx(2.0) and d.alignment_gain == pytest.approx(0.5)
-    assert default.to_unit(d) == pytest.approx([0.5] * 25)
+    assert d.recovery_attempts == pytest.approx(1.0) and d.stall_time == pytest.approx(1.0)
+    assert default.to_unit(d) == pytest.approx([0.5] * 29)
 
 
 # ---------------------------------------------------------------------- guided search, synthetic
@@ -160,7 +163,7 @@ def test_aligning_insertion_turns_its_yaw_target_with_the_torque_and_keeps_eq7_o
 def test_guided_search_without_a_torque_reading_leads_with_the_default_edge_and_still_exits():
     policy = InsertionPolicy(GUIDED, LIB["rj45"], sensor=sensor_mounting(LIB["rj45"]))
     o = TaskObservation(t=0.0, position=np.array([0.0, 0.0, 0.002]), rotation=rot_z(0.0), force=np.array([0, 0, 6.0]))
-    policy._enter(2, o)
+    policy._enter("search", o)
     prim = policy.primitives["search"]
     np.testing.assert_allclose(prim.lead, [0.0, -1.0])
     assert prim.max_tilt > 0 and not prim.upright                      # tilted toward the default edge

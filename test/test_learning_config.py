@@ -44,7 +44,7 @@ def test_feasible_coordinates_reach_both_ends_of_every_stiffness_and_give_soft_v
     assert half.search_exit_depth == pytest.approx(half.search_depth / 2)
     # the linear (paper) coordinates are the search space's own map
     linear = Parameterisation(SearchSpace.table1(), "linear")
-    assert linear.from_unit(np.full(25, 0.5)) == SearchSpace.table1().from_unit(np.full(25, 0.5))
+    assert linear.from_unit(np.full(len(NAMES), 0.5)) == SearchSpace.table1().from_unit(np.full(len(NAMES), 0.5))
 
 
 def test_unknown_parameterisation_is_refused():

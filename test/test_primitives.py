@@ -23,7 +23,8 @@ EXPERT = PrimitiveParams.load(config_path("expert_params.yaml"), key="round")
 def test_table_1_has_21_parameters_with_the_papers_ranges():
     assert len(P.TABLE_1_NAMES) == 21 and P.NAMES[:21] == P.TABLE_1_NAMES
     assert P.NAMES[21:] == P.EXTENSION_NAMES == ("search_lead_depth", "search_dip_depth", "search_dwell_time",
-                                                 "alignment_gain")
+                                                 "alignment_gain", "recovery_attempts", "stall_time",
+                                                 "recovery_lift", "recovery_yaw")
     assert P.SPECS["contact_displacement"].high == 0.1 and P.SPECS["contact_force_threshold"].low == 1
     assert P.SPECS["search_frequency"].high == pytest.approx(2 / 10)
     assert P.SPECS["yaw_frequency"].high == pytest.approx(20 / 10)
@@ -34,7 +35,7 @@ def test_table_1_has_21_parameters_with_the_papers_ranges():
 
 def test_vector_and_yaml_round_trip(tmp_path):
     rng = np.random.default_rng(0)
-    v = P.LOW + rng.random(25) * (P.HIGH - P.LOW)
+    v = P.LOW + rng.random(len(P.NAMES)) * (P.HIGH - P.LOW)
     p = PrimitiveParams.from_vector(v)
     np.testing.assert_array_equal(p.vector(), v)
     p.save(tmp_path / "p.yaml")

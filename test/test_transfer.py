@@ -8,7 +8,7 @@ import sys
 import numpy as np
 import pytest
 
-from primlafd_ros.core.params import HIGH, LOW, NAMES, PrimitiveParams
+from primlafd_ros.core.params import GUIDED_ONLY_LEN, HIGH, LOW, NAMES, PrimitiveParams
 from primlafd_ros.core.tasks import TaskLibrary
 from primlafd_ros.core.transfer import (LibraryError, Skill, load_library, search_space, similar_tasks,
                                         transferred_space)
@@ -16,9 +16,11 @@ from primlafd_ros.core.transfer import (LibraryError, Skill, load_library, searc
 
 def _library(tmp_path, tasks=("round", "hexadecagon", "ellipse", "rectangle", "parallelogram", "triangle")):
     lib = TaskLibrary.load()
-    rng = np.random.default_rng(0)
+    rng, rest = np.random.default_rng(0), np.random.default_rng(1)
     for k, name in enumerate(tasks):
-        v = LOW + (HIGH - LOW) * rng.uniform(0.2, 0.8, len(NAMES))
+        # the draws as before the recovery parameters existed; theirs from a stream of their own
+        u = np.concatenate([rng.uniform(0.2, 0.8, GUIDED_ONLY_LEN), rest.uniform(0.2, 0.8, len(NAMES) - GUIDED_ONLY_LEN)])
+        v = LOW + (HIGH - LOW) * u
         d = tmp_path / "lib" / name
         d.mkdir(parents=True)
         Skill(name, lib[name].hole, PrimitiveParams.from_vector(v), eval_success_rate=0.5 + 0.05 * k).save(d / "skill.yaml")

@@ -35,6 +35,10 @@ def felt(record: dict) -> str:
     if "engagements" in d:
         at = ", ".join(f"{e['t']:.1f} s ({e['depth'] * 1e3:.1f} mm)" for e in d["engagements"])
         return f"  [lead tilt {d['tilt_deg']:.1f} deg; engaged {len(d['engagements'])}x{': ' + at if at else ''}]"
+    if "attempt" in d:
+        r = (d.get("retries") or [{}])[-1]
+        what = "gave up: the search goes on" if r.get("give_up") else "retry in place"
+        return f"  [stall {d['attempt']} at depth {1e3 * (r.get('depth') or 0.0):.1f} mm: {what}]"
     if "yaw_alignment_deg" in d:
         return f"  [yaw turned {d['yaw_alignment_deg']:+.1f} deg by the torque]"
     return ""

@@ -44,6 +44,9 @@ def _training_arguments(s) -> None:
                    help="override the preset's LfD progress terms")
     s.add_argument("--initial-design", dest="initial_design", default=None, choices=["demonstrations", "random"],
                    help="override the preset's initial design (parameters read off the demonstrations, or random)")
+    s.add_argument("--pairing", default=None, choices=["fresh", "common"],
+                   help="override the preset's: every trial on a fresh pose (the paper's), or candidates on the "
+                        "poses the start met, told as paired differences (the default's)")
     s.add_argument("--retest-iterations", dest="retest_iterations", type=int, default=None, metavar="N",
                    help="override the preset's: the last N iterations re-run the incumbent (best GP mean) instead of "
                         "trying new parameters")

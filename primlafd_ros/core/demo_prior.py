@@ -20,6 +20,7 @@ Then, as medians over the demonstrations (maxima for the search extent):
 | insertion_depth (lambda)       | how far below the touch height the target went after entry |
 | insertion_stiffness_x, _y, _z, _yaw | the commanded stiffness after entry |
 | insertion_stiffness_roll, _pitch | the same torque as the person's at the robot's misalignment: k_demo x (the largest angle between the person's target and the peg after entry) / (the largest tilt of the seated peg in the robot's nominal hole frame). The person aims along the hole; the robot aims along its nominal frame and must yield to the hole's tilt, so it may press on the walls no harder than they did |
+| recovery_attempts (n_retry)    | how many times, after entry, the person lifted the peg ``RETRY_RISE`` back up and pushed again (median): retries in place before the search goes on (:mod:`.recovery`) |
 | search_exit_depth (zeta)       | how far the peg had dropped below the touch height when the person stopped feeling and began to push it in (the first tick from entry on at which their target goes down faster than ``PUSH_RATE``; ``search_depth / 2`` if it never does): the drop at which they decided it was in |
 | search_frequency (n1/T)        | the slowest sweep that completes one whole Lissajous figure in the time the episode leaves for the search: 1 / (episode time limit - the person's time to touch - their time from entry to the end). A faster sweep passes over the opening before the peg can drop in (measured: one figure per episode takes the printed shapes' demonstration start from 14-17 to 17-19 of 20) |
 | yaw_frequency (n2/T)           | as many yaw oscillations per Lissajous figure as at the middle of the box (n2/n1 = 10) |
@@ -29,7 +30,9 @@ ends above the plate is not in the data), and the default preset's extension (th
 search's lead and dip depths and dwell, the torque-following gain, :data:`.params.EXTENSION`):
 the person keeps the peg level, slides it over the edge they feel rather than stopping at a dip,
 and turns it by hand, so nothing in the bags says how a robot should tilt, when it should stop
-or how fast it should yield. These take the middle of the optimiser's coordinates
+or how fast it should yield; nor does anything say how long a stalled robot should wait, how
+far it should back off or how far to turn (``stall_time``, ``recovery_lift``, ``recovery_yaw``:
+the person does not stall as a position-controlled press does). These take the middle of the optimiser's coordinates
 (:mod:`.parameterisation`), 0 for parameters the configuration does not learn (the paper's
 primitives). Every value is clipped into its range, and the result says where each came from.
 """
@@ -48,10 +51,11 @@ TOUCH_WINDOW = 5       # ticks (0.5 s at 10 Hz)
 COVERAGE = 1.75        # search amplitude / largest hole offset seen in the demonstrations
 PUSH_RATE = 0.005      # m/s: a target going down faster than this, from the entry tick on, is the person pushing in
 RATE_HZ = 10.0         # the demonstrations' tick rate
+RETRY_RISE = 0.001     # m: the peg lifted this far above its deepest point since entry is the person retrying
 FROM_DEMONSTRATIONS = ("contact_force_threshold", "search_amplitude_x", "search_amplitude_y", "search_frequency",
                        "yaw_frequency", "search_depth", "search_exit_depth",
                        *[f"search_stiffness_{a}" for a in AXES], "insertion_depth",
-                       *[f"insertion_stiffness_{a}" for a in AXES])
+                       *[f"insertion_stiffness_{a}" for a in AXES], "recovery_attempts")
 
 
 class DemonstrationError(ValueError):
@@ -102,6 +106,19 @@ def push_start(d: DemoSignals, entry: int) -> int | None:
     return entry + int(down[0]) + 1 if len(down) else None
 
 
+def retries(z: np.ndarray) -> int:
+    """How many times a peg's height ``z`` (from entry on) rose ``RETRY_RISE`` above its deepest
+    point so far and went down again: the person backing off and trying again in place."""
+    n, low, up = 0, float(z[0]), False
+    for v in z:
+        if not up and v > low + RETRY_RISE:
+            n, up = n + 1, True
+        elif up and v < low + RETRY_RISE / 2:
+            up = False
+        low = min(low, float(v))
+    return n
+
+
 def estimate(demos: Sequence[DemoSignals], coords, names: Sequence[str] | None = None,
              episode_time_limit: float = 20.0) -> tuple[PrimitiveParams, dict]:
     """(parameters, {name: "demonstrations" | "middle"}) from the demonstrations; ``coords`` is
@@ -111,7 +128,7 @@ def estimate(demos: Sequence[DemoSignals], coords, names: Sequence[str] | None =
         raise DemonstrationError("no demonstrations to read parameters from")
     names = names or [f"demonstration {i + 1}" for i in range(len(demos))]
     rows = {"eta": [], "ax": [], "ay": [], "gamma": [], "k_search": [], "lam": [], "k_ins": [], "lag": [], "tilt": [],
-            "zeta": [], "t_touch": [], "t_push": []}
+            "zeta": [], "t_touch": [], "t_push": [], "retries": []}
     for d, name in zip(demos, names):
         touch, entry = segment(d, name)
         z_touch = d.position[touch, 2]
@@ -124,6 +141,7 @@ def estimate(demos: Sequence[DemoSignals], coords, names: Sequence[str] | None =
         rows["k_ins"].append(np.median(d.stiffness[entry:], axis=0))
         rows["t_touch"].append(touch / RATE_HZ)
         rows["t_push"].append((len(d.position) - 1 - entry) / RATE_HZ)
+        rows["retries"].append(retries(d.position[entry:, 2]))
         push = push_start(d, entry)
         if push is not None:
             rows["zeta"].append(z_touch - d.position[push - 1, 2])
@@ -134,7 +152,7 @@ def estimate(demos: Sequence[DemoSignals], coords, names: Sequence[str] | None =
     amplitude = COVERAGE * max(np.max(rows["ax"]), np.max(rows["ay"]))     # one horizontal bound
     read = {"contact_force_threshold": np.median(rows["eta"]), "search_amplitude_x": amplitude,
             "search_amplitude_y": amplitude, "search_depth": np.median(rows["gamma"]),
-            "insertion_depth": np.median(rows["lam"])}
+            "insertion_depth": np.median(rows["lam"]), "recovery_attempts": np.median(rows["retries"])}
     k_s, k_i = np.median(rows["k_search"], axis=0), np.median(rows["k_ins"], axis=0)
     for i, a in enumerate(AXES):
         read[f"search_stiffness_{a}"], read[f"insertion_stiffness_{a}"] = k_s[i], k_i[i]

@@ -27,7 +27,7 @@ import numpy as np
 
 from primlafd_ros.core.params import PrimitiveParams
 from primlafd_ros.core.plate import PlateEstimate
-from primlafd_ros.core.primitives import CompliantInsertion, LissajousSearch, PolicyConfig, TaskObservation, rot_z
+from primlafd_ros.core.primitives import CompliantInsertion, LissajousSearch, PolicyConfig, TaskObservation, near, rot_z
 from primlafd_ros.core.tasks import Task
 from primlafd_ros.core.transforms import axis_angle
 
@@ -112,7 +112,7 @@ class GuidedSearch(LissajousSearch):
 
     def update(self, obs: TaskObservation) -> None:
         """Engage or release on what the tip's height says (called once per tick, before target)."""
-        dipped = self.dwell > 0 and self.depth(obs) > self.dip
+        dipped = self.dwell > 0 and self.depth(obs) > self.dip and not (self.avoid and near(obs.position, self.avoid))
         if not self.engaged:
             if dipped:
                 self._engaged_at = obs.t
@@ -135,6 +135,14 @@ class GuidedSearch(LissajousSearch):
             self.tilt = self.max_tilt
         self.yaw = self.yaw_sweep(obs.t - self.t0) + self.yaw_offset[2]
         return self.p0 + self.sweep(self._sweep_t), axis_angle(self.tilt_axis, self.tilt) @ rot_z(self.yaw), self.k
+
+    def resume(self, obs: TaskObservation) -> None:
+        """Go on from the sweep point where it stopped (a recovery gave up, :mod:`.recovery`),
+        tilted again: an engagement still open ends there."""
+        if self.engaged:
+            self.engagements[-1]["released"] = round(obs.t, 3)
+            self._engaged_at = None
+        self._last_t = obs.t
 
     def exit(self, obs):
         return super().exit(obs) if self.upright else None
@@ -161,6 +169,10 @@ class AligningInsertion(CompliantInsertion):
         # the correction ran to its bound on 2 of 3 rj45 jams); the low k_roll/pitch of eq. 7 serves there
         self.offset = follow_torque(self.offset, obs.torque, k, self.gain, axes=(2,))
         return p, rot_z(self.offset[2]) @ r, k
+
+    @property
+    def current_yaw(self) -> float:
+        return self.yaw + float(self.offset[2])
 
     def detail(self) -> dict:
         return {"yaw_alignment_deg": round(math.degrees(self.offset[2]), 3)}

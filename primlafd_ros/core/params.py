@@ -97,11 +97,29 @@ EXTENSION: tuple[ParameterSpec, ...] = (
                   "fraction of the contact torque's yaw deflection the yaw target follows per tick "
                   "(0: a fixed yaw, as eq. 6-7)", table_1=False),
 )
+#: the default preset's insertion that does not give up (:mod:`.recovery`, issue 33); part of the
+#: extension, 0 = off (``stall_time`` 0: the insertion waits for the time limit, as before)
+RECOVERY: tuple[ParameterSpec, ...] = (
+    ParameterSpec("recovery_attempts", "n_retry", "1", 0.0, 2.0,
+                  "how many times a stalled insertion backs off and retries in place before the search goes on "
+                  "(rounded to a whole number)", table_1=False),
+    ParameterSpec("stall_time", "t_stall", "s", 0.0, 2.0,
+                  "the insertion has stalled when its tip gains less than 0.15 mm of depth in this long under the full "
+                  "press (0: never, and no recovery: eq. 7)", table_1=False),
+    ParameterSpec("recovery_lift", "h_lift", "m", 0.0, 0.008,
+                  "how far above the stall a retry backs off before it inserts again", table_1=False),
+    ParameterSpec("recovery_yaw", "psi", "rad", 0.0, 0.07,
+                  "the retries' yaw dither step: +psi, -psi, +2 psi, ... about the stalled yaw", table_1=False),
+)
+EXTENSION = EXTENSION + RECOVERY
 ALL_SPECS: tuple[ParameterSpec, ...] = TABLE_1 + EXTENSION
 SPECS: dict[str, ParameterSpec] = {s.name: s for s in ALL_SPECS}
 NAMES: tuple[str, ...] = tuple(SPECS)                        # Table 1, then the extension (the vector order)
 TABLE_1_NAMES: tuple[str, ...] = tuple(s.name for s in TABLE_1)
 EXTENSION_NAMES: tuple[str, ...] = tuple(s.name for s in EXTENSION)
+RECOVERY_NAMES: tuple[str, ...] = tuple(s.name for s in RECOVERY)
+#: the vector of a set written before the recovery parameters existed (issue 20's 25: recovery 0)
+GUIDED_ONLY_LEN = len(NAMES) - len(RECOVERY)
 assert all(s.table_1 for s in TABLE_1) and not any(s.table_1 for s in EXTENSION)
 LOW = np.array([s.low for s in ALL_SPECS])
 HIGH = np.array([s.high for s in ALL_SPECS])
@@ -172,11 +190,12 @@ class PrimitiveParams(Mapping[str, float]):
 
     @classmethod
     def from_vector(cls, v: Iterable[float]) -> "PrimitiveParams":
-        """From the vector in :data:`NAMES` order: all 25, or the 21 of Table 1 (extension 0)."""
+        """From the vector in :data:`NAMES` order: all of them, the first 25 (recovery 0) or the 21 of
+        Table 1 (extension 0)."""
         v = np.asarray(list(v), dtype=float)
-        if v.shape not in ((len(NAMES),), (len(TABLE_1_NAMES),)):
-            raise ParameterError(f"expected a vector of {len(NAMES)} (or the {len(TABLE_1_NAMES)} of Table 1) "
-                                 f"parameters, got shape {v.shape}")
+        if v.shape not in ((len(NAMES),), (GUIDED_ONLY_LEN,), (len(TABLE_1_NAMES),)):
+            raise ParameterError(f"expected a vector of {len(NAMES)} (or the {GUIDED_ONLY_LEN} before the recovery "
+                                 f"parameters, or the {len(TABLE_1_NAMES)} of Table 1) parameters, got shape {v.shape}")
         return cls(dict(zip(NAMES, v)))
 
     @classmethod
@@ -205,7 +224,7 @@ class PrimitiveParams(Mapping[str, float]):
 
     # YAML
     def as_dict(self) -> dict[str, float]:
-        """All 25 by name; a set with the extension off writes the 21 of Table 1 alone."""
+        """All 29 by name; a set with the extension off writes the 21 of Table 1 alone."""
         names = NAMES if self.guided else TABLE_1_NAMES
         return {n: float(v) for n, v in zip(names, self._v)}
 

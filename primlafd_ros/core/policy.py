@@ -24,6 +24,7 @@ from primlafd_ros.core.primitives import (
     PrimitiveRecord,
     TaskObservation,
 )
+from primlafd_ros.core.recovery import Recovery, StallDetector
 from primlafd_ros.core.sensor_mounting import SensorMounting
 from primlafd_ros.core.tasks import Task
 
@@ -32,6 +33,10 @@ class InsertionPolicy:
     """The primitive state machine; ``step(observation, t) -> Command`` at 10 Hz."""
 
     SEQUENCE = ("alignment", "contact", "search", "insertion")
+    #: which primitive an exit hands to (any other exit ends the episode); ``stalled``,
+    #: ``retry`` and ``search_again`` only with the recovery on (:mod:`.recovery`)
+    NEXT = {"aligned": "contact", "contact": "search", "hole_found": "insertion", "stalled": "recovery",
+            "retry": "insertion", "search_again": "search"}
 
     def __init__(self, params: PrimitiveParams, task: Task, config: PolicyConfig | None = None, *,
                  sensor: SensorMounting, hole_pose: np.ndarray | None = None):
@@ -50,7 +55,11 @@ class InsertionPolicy:
         insertion = AligningInsertion(p, self.task, c) if p.alignment_gain > 0 else CompliantInsertion(p, self.task, c)
         self.primitives = {"alignment": FreeSpaceAlignment(c), "contact": MoveUntilContact(p, c),
                            "search": search, "insertion": insertion}
-        self.index = -1
+        self.recovering = p.stall_time > 0
+        if self.recovering:
+            self.primitives["recovery"] = Recovery(p, c)
+            self._stall: StallDetector | None = None
+        self.current: str | None = None
         self.records: list[PrimitiveRecord] = []
         self.done = False
         self.termination: str | None = None
@@ -63,9 +72,9 @@ class InsertionPolicy:
         """The active primitive (``engaged``: the guided search stopped where it felt the opening)."""
         if self.done:
             return "done"
-        if self.index < 0:
+        if self.current is None:
             return "idle"
-        name = self.SEQUENCE[self.index]
+        name = self.current
         return "engaged" if name == "search" and getattr(self.primitives[name], "engaged", False) else name
 
     @property
@@ -80,11 +89,18 @@ class InsertionPolicy:
         return TaskObservation(t=t, position=r_h.T @ (np.asarray(obs.position) - p_h),
                                rotation=r_h.T @ obs.rotation, force=r_h.T @ obs.rotation @ f_tcp, torque=torque)
 
-    def _enter(self, index: int, tobs: TaskObservation) -> None:
-        self.index = index
-        prim = self.primitives[self.SEQUENCE[index]]
-        prim.enter(tobs)
-        if prim.name == "search":         # the search begins where the peg touched the plate
+    def _enter(self, name: str, tobs: TaskObservation) -> None:
+        resumed = name == "search" and self.current == "recovery"
+        self.current = name
+        prim = self.primitives[name]
+        if resumed:                        # a recovery that gave up: the sweep goes on where it stopped
+            prim.resume(tobs)
+        else:
+            if name == "recovery":
+                prim.plate, prim.base_yaw = self.plate, self.primitives["insertion"].current_yaw
+                self.primitives["search"].avoid.append(tobs.position[:2].copy())
+            prim.enter(tobs)
+        if prim.name == "search" and not resumed:   # the search begins where the peg touched the plate
             self.plate = PlateEstimate(tobs.position, max(self.params.search_amplitude_x, self.params.search_amplitude_y))
             if isinstance(prim, GuidedSearch):
                 prim.plate = self.plate
@@ -93,13 +109,17 @@ class InsertionPolicy:
                 if cop is not None:            # the edge that touched first leads (tip frame)
                     prim.set_lead((tobs.rotation.T @ (cop - tobs.position))[:2])
         if prim.name == "insertion":
-            prim.plate, prim.yaw = self.plate, self.primitives["search"].yaw
+            came_from = self.primitives["recovery"] if self.records and self.records[-1].name == "recovery" \
+                else self.primitives["search"]
+            prim.plate, prim.yaw = self.plate, came_from.yaw
+            if self.recovering:
+                self._stall = StallDetector(self.params.stall_time)
         self.records.append(PrimitiveRecord(prim.name, tobs.t))
 
     def _close(self, reason: str, t: float) -> None:
         rec = self.records[-1]
         rec.t_exit, rec.reason = t, reason
-        prim = self.primitives[self.SEQUENCE[self.index]]
+        prim = self.primitives[self.current]
         if hasattr(prim, "detail"):
             rec.detail = prim.detail()
 
@@ -117,28 +137,36 @@ class InsertionPolicy:
         tobs = self.to_task(obs, t)
         if self.t_start is None:
             self.t_start = t
-            self._enter(0, tobs)
+            self._enter(self.SEQUENCE[0], tobs)
         if not self.done:
-            prim = self.primitives[self.SEQUENCE[self.index]]
+            prim = self.primitives[self.current]
             if prim.name == "search" and tobs.torque is not None:    # the end face on the plate
                 self.plate.add(center_of_pressure(tobs.position, tobs.rotation, tobs.force, tobs.torque,
                                                   self._face), tobs.position)
             reason = prim.exit(tobs)
+            if reason is None and prim.name == "insertion" and self.recovering:
+                reason = self._stalled(prim, tobs)
             if reason is not None:
                 self._close(reason, t)
-                if reason in ("aligned", "contact", "hole_found"):
-                    self._enter(self.index + 1, tobs)
+                if reason in self.NEXT:
+                    self._enter(self.NEXT[reason], tobs)
                 else:
                     self._finish(reason, t)
             if not self.done and t - self.t_start >= self.config.time_limit - 1e-9:
                 self._finish("time_limit", t)
         if self.done and self.last_command is not None:
             return self.last_command                   # hold the last target
-        prim = self.primitives[self.SEQUENCE[self.index]]
+        prim = self.primitives[self.current]
         p, r, k = prim.target(tobs)
         r_h, p_h = self.hole[:3, :3], self.hole[:3, 3]
         self.last_command = Command(position=r_h @ p + p_h, rotation=r_h @ r, stiffness=np.asarray(k, dtype=float))
         return self.last_command
+
+    def _stalled(self, insertion: CompliantInsertion, tobs: TaskObservation) -> str | None:
+        """``stalled`` when the insertion has stopped gaining depth while pressing (:mod:`.recovery`)."""
+        depth = self.plate.depth(tobs.position) if self.plate is not None else 0.0
+        at_depth = abs(depth - self.task.depth) <= self.task.success_tolerance
+        return "stalled" if self._stall.update(tobs.t, depth, insertion.arrived, at_depth) else None
 
     def elapsed(self, t: float) -> float:
         return 0.0 if self.t_start is None else t - self.t_start

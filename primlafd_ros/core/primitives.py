@@ -37,6 +37,7 @@ K_MAX = np.array([600.0, 600.0, 600.0, 40.0, 40.0, 40.0])
 LISSAJOUS_A, LISSAJOUS_B = 7, 6
 YAW_AMPLITUDE = math.radians(6.0)   # phi: the largest yaw error of the estimated hole pose
 FACE_MARGIN = 0.001                 # m: a centre of pressure this far outside the end face still counts
+AVOID_RADIUS = 0.002                # m: a search resumed after a stall (:mod:`.recovery`) ignores drops this close to it
 
 
 @dataclass(frozen=True)
@@ -121,6 +122,11 @@ class Primitive(ABC):
         """A termination reason, or None to go on."""
 
 
+def near(position: np.ndarray, spots: list, radius: float = AVOID_RADIUS) -> bool:
+    """Whether ``position`` (xy) is within ``radius`` of one of ``spots`` (xy), task frame."""
+    return any(float(np.hypot(position[0] - s[0], position[1] - s[1])) < radius for s in spots)
+
+
 def _interpolate(p0: np.ndarray, p1: np.ndarray, elapsed: float, speed: float) -> tuple[np.ndarray, bool]:
     """u(x_enter, x_target): linear interpolation at ``speed``; also whether it has arrived."""
     dist = float(np.linalg.norm(p1 - p0))
@@ -183,6 +189,7 @@ class LissajousSearch(Primitive):
         self.gamma, self.zeta = p.search_depth, p.search_exit_depth
         self.k = p.search_stiffness
         self.yaw = 0.0
+        self.avoid: list = []          # xy where an insertion stalled (:mod:`.recovery`): not the opening
 
     def sweep(self, tau: float) -> np.ndarray:
         """Eq. 6's offset from the entry point after ``tau`` s of sweeping (x, y, and -gamma)."""
@@ -194,11 +201,19 @@ class LissajousSearch(Primitive):
         return YAW_AMPLITUDE * math.sin(2 * math.pi * self.f2 * tau)
 
     def target(self, obs):
+        self._t_last = obs.t
         tau = obs.t - self.t0
         self.yaw = self.yaw_sweep(tau)
         return self.p0 + self.sweep(tau), rot_z(self.yaw), self.k
 
+    def resume(self, obs: TaskObservation) -> None:
+        """Go on sweeping from where the search last stood (after a recovery gave up, :mod:`.recovery`):
+        the sweep's clock does not count the time away."""
+        self.t0 += obs.t - self._t_last
+
     def exit(self, obs):
+        if self.avoid and near(obs.position, self.avoid):
+            return None
         return "hole_found" if self.p0[2] - obs.position[2] > self.zeta else None
 
 
@@ -214,11 +229,17 @@ class CompliantInsertion(Primitive):
         super().enter(obs)
         self._still_since = None
         self._last = (obs.t, obs.position[2])
+        self.arrived = False
 
     def target(self, obs):
         goal = self.p0 - np.array([0.0, 0.0, self.lam])
-        p, _ = _interpolate(self.p0, goal, obs.t - self.t0, self.c.insertion_speed)
+        p, self.arrived = _interpolate(self.p0, goal, obs.t - self.t0, self.c.insertion_speed)
         return p, rot_z(self.yaw), self.k
+
+    @property
+    def current_yaw(self) -> float:
+        """The yaw target (task frame) it last commanded."""
+        return self.yaw
 
     def exit(self, obs):
         t_prev, z_prev = self._last

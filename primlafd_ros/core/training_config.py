@@ -17,10 +17,15 @@ KERNELS = ("isotropic", "ard")
 #: named learning configurations: ``default`` is the product's, ``paper`` the paper-faithful one
 PRESETS = {
     "default": {"optimizer": "trust_region", "parameterisation": "feasible", "progress": True,
-                "initial_design": "demonstrations", "selection": "confident", "primitives": "guided"},
+                "initial_design": "demonstrations", "selection": "confident", "primitives": "guided",
+                "pairing": "common"},
     "paper": {"optimizer": "gp", "parameterisation": "linear", "progress": False, "initial_design": "random",
-              "selection": "best_objective", "primitives": "paper"},
+              "selection": "best_objective", "primitives": "paper", "pairing": "fresh"},
 }
+#: which hole poses a training's trials meet (:mod:`.pairing`): ``fresh`` (the paper's: every trial
+#: a new one) or ``common`` (the demonstration start on a pool of poses first, then every candidate
+#: on poses of that pool, its objective told as its paired difference to the start's)
+PAIRINGS = ("fresh", "common")
 #: which primitives a configuration learns: ``guided`` (the 21 of Table 1 and the extension: the
 #: search that feels for the opening, the insertion the torque aligns) or ``paper`` (eq. 4-7, Table 1)
 PRIMITIVES = {"guided": NAMES, "paper": TABLE_1_NAMES}
@@ -29,7 +34,8 @@ INITIAL_DESIGNS = ("demonstrations", "random")
 
 
 #: the preset's parts a command line or a node parameter may override
-OVERRIDABLE = ("optimizer", "parameterisation", "progress", "initial_design", "retest_iterations", "primitives")
+OVERRIDABLE = ("optimizer", "parameterisation", "progress", "initial_design", "retest_iterations", "primitives",
+               "pairing")
 
 
 class TrainingError(RuntimeError):
@@ -57,6 +63,8 @@ class TrainingConfig:
     perturbed_dims: float = 5.0           # trust region: coordinates moved per candidate, on average
     retest_iterations: int = 0            # the last N iterations re-run the incumbent (best GP mean) instead of asking
     primitives: str = "guided"            # PRIMITIVES: guided (Table 1 + extension) or paper (eq. 4-7, Table 1)
+    pairing: str = "fresh"                # PAIRINGS: fresh poses per trial, or common (paired against the start)
+    start_share: float = 0.2              # common pairing: the share of iterations that run the start on the pool
 
     @classmethod
     def preset(cls, name: str, **overrides) -> "TrainingConfig":
@@ -113,10 +121,24 @@ class TrainingConfig:
             raise ValueError("retest_iterations needs selection 'model' or 'confident' (the incumbent is the best GP mean)")
         if not isinstance(self.progress, bool):
             raise ValueError(f"progress must be true or false, got {self.progress!r}")
+        if self.pairing not in PAIRINGS:
+            raise ValueError(f"unknown pairing {self.pairing!r}; use one of {', '.join(PAIRINGS)}")
+        if not (isinstance(self.start_share, (int, float)) and 0 < self.start_share < 1):
+            raise ValueError(f"start_share must be in (0, 1), got {self.start_share!r}")
         if self.primitives not in PRIMITIVES:
             raise ValueError(f"unknown primitives {self.primitives!r}; use one of {', '.join(PRIMITIVES)}")
         check_run_seed(self.seed)
         training_seed(self.seed, self.iterations, self.trials_per_iteration - 1, self.trials_per_iteration)
+
+    @property
+    def paired(self) -> bool:
+        """Whether the trials are paired against the demonstration start (common pairing needs one)."""
+        return self.pairing == "common" and self.initial_design == "demonstrations"
+
+    @property
+    def start_iterations(self) -> int:
+        """Common pairing: how many iterations run the start on the pool (at least 1, leaving one to learn)."""
+        return max(1, min(self.iterations - 1, round(self.start_share * self.iterations)))
 
     @property
     def learned_names(self) -> tuple:

@@ -21,6 +21,7 @@ from typing import Callable, Sequence
 import numpy as np
 
 from primlafd_ros.core.bo import BayesianOptimizer
+from primlafd_ros.core.pairing import Pool
 from primlafd_ros.core.parameterisation import Parameterisation
 from primlafd_ros.core.params import TABLE_1_NAMES, PrimitiveParams
 from primlafd_ros.core.search_space import SearchSpace
@@ -120,7 +121,7 @@ class Training:
         except (OSError, json.JSONDecodeError) as exc:
             raise TrainingError(f"cannot resume from {self.history_path}: {exc}") from None
         # a history from before the extension of Table 1 ran the paper's primitives on the 21
-        old = TrainingConfig(**{"primitives": "paper", **h["config"]}).identity()
+        old = TrainingConfig(**{"primitives": "paper", "pairing": "fresh", **h["config"]}).identity()
         space_now = self.space.as_dict()
         if set(h["search_space"]) == set(TABLE_1_NAMES):
             space_now = {n: space_now[n] for n in TABLE_1_NAMES}
@@ -148,7 +149,9 @@ class Training:
         for it in h["iterations"]:                       # replay: same optimiser state as before
             if it.get("retest_of") is None:
                 opt.ask()
-            opt.tell(PrimitiveParams(it["params"]), it["objective"])
+            opt.tell(PrimitiveParams(it["params"]), it.get("told", it["objective"]))
+        if cfg.paired:             # the pool's size is fixed when the run begins (iterations may grow)
+            h.setdefault("start_iterations", cfg.start_iterations)
         h["status"] = "running"
         while len(h["iterations"]) < cfg.iterations:
             if self.should_stop():
@@ -156,7 +159,11 @@ class Training:
                 break
             i = len(h["iterations"]) + 1
             retest_of = None
-            if i > cfg.iterations - cfg.retest_iterations:
+            in_pool = cfg.paired and i <= h["start_iterations"]
+            if in_pool and i > 1:
+                retest_of = 1                            # the start again, on the pool's next poses
+                params = PrimitiveParams(h["iterations"][0]["params"])
+            elif i > cfg.iterations - cfg.retest_iterations:
                 # re-run the incumbent: its repeats average the trial noise out of the GP mean that
                 # names the skill; a lucky incumbent drops and the next best gets re-run
                 retest_of = opt.recommend() + 1
@@ -164,12 +171,23 @@ class Training:
             else:
                 params = opt.ask()
             t_it = time.perf_counter()
-            jobs = [TrialJob(params, training_seed(cfg.seed, i, t, cfg.trials_per_iteration),
-                             f"bags/iter_{i:03d}_trial_{t + 1}.mcap") for t in range(cfg.trials_per_iteration)]
+            paired = None
+            if cfg.paired and not in_pool:
+                pool = Pool.from_trials([t for it in h["iterations"][:h["start_iterations"]] for t in it["trials"]])
+                seeds, weights = pool.draw(i - h["start_iterations"] - 1, cfg.trials_per_iteration)
+                paired = {"weights": weights, "start_objectives": [pool.objective[s] for s in seeds],
+                          "start_successes": [pool.success[s] for s in seeds]}
+            else:
+                seeds = [training_seed(cfg.seed, i, t, cfg.trials_per_iteration)
+                         for t in range(cfg.trials_per_iteration)]
+            jobs = [TrialJob(params, seed, f"bags/iter_{i:03d}_trial_{t + 1}.mcap") for t, seed in enumerate(seeds)]
             outcomes = self.run_trials(jobs)
             trials = [self._trial_record(j, o) for j, o in zip(jobs, outcomes)]
             j_mean = float(np.mean([t["objective"] for t in trials]))
-            opt.tell(params, j_mean)
+            told = j_mean
+            if cfg.paired:
+                told = 0.0 if in_pool else pool.difference(seeds, [t["objective"] for t in trials], weights)
+            opt.tell(params, told)
             if h["best_objective"] is None or j_mean > h["best_objective"]:
                 h["best_objective"], h["best_iteration"] = j_mean, i
             if h["first_success_iteration"] is None and any(t["success"] for t in trials):
@@ -177,6 +195,7 @@ class Training:
             h["iterations"].append({"iteration": i, "params": params.as_dict(), "trials": trials,
                                     "objective": j_mean, "successes": sum(t["success"] for t in trials),
                                     "retest_of": retest_of,
+                                    **({"told": told, "paired": paired} if cfg.paired else {}),
                                     "best_objective": h["best_objective"], "best_iteration": h["best_iteration"],
                                     "wall_s": round(time.perf_counter() - t_it, 3)})
             h["wall_s"] = round(wall_before + time.perf_counter() - t_start, 3)

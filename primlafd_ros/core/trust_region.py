@@ -67,6 +67,7 @@ class TrustRegionOptimizer:
         self.perturbed_dims = float(perturbed_dims)
         self.successes = self.failures = 0
         self._centre_mean = None                 # GP mean at the region's centre when last asked
+        self.asked = 0                           # points proposed (a re-test tells without asking)
         self.X: list[np.ndarray] = []
         self.y: list[float] = []
         self._design = self._latin_hypercube(self.initial_points)
@@ -91,8 +92,9 @@ class TrustRegionOptimizer:
         return self.coords.from_unit(self.ask_unit())
 
     def ask_unit(self) -> np.ndarray:
-        if len(self.y) < len(self._design):
-            return self._design[len(self.y)].copy()
+        self.asked += 1
+        if self.asked <= len(self._design):
+            return self._design[self.asked - 1].copy()
         X, y = np.array(self.X), np.array(self.y)
         gp = self._fit(X, y)
         centre = X[int(np.argmax(gp.predict(X)))]     # best by the GP's mean: trials are noisy
@@ -136,7 +138,7 @@ class TrustRegionOptimizer:
         if not math.isfinite(objective):
             raise ValueError(f"objective must be finite, got {objective}")
         u = np.asarray(self.coords.to_unit(params), dtype=float)
-        if len(self.y) >= len(self._design):          # the region adapts once the design is done
+        if self.asked > len(self._design):            # the region adapts once the design is done
             best = self._centre_mean if self._centre_mean is not None else max(self.y)
             if objective > best + 1e-3 * abs(best):
                 self.successes, self.failures = self.successes + 1, 0

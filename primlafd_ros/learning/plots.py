@@ -18,7 +18,8 @@ from primlafd_ros.core.tasks import TaskLibrary
 from primlafd_ros.recording.ingestion import load_trajectory
 
 PHASE_COLOURS = {"alignment": "tab:gray", "contact": "tab:blue", "search": "tab:orange",
-                 "engaged": "tab:red", "insertion": "tab:green"}     # engaged: the guided search felt the opening
+                 "engaged": "tab:red", "insertion": "tab:green",     # engaged: the guided search felt the opening
+                 "recovery": "tab:purple"}                           # a stalled insertion backing off (core.recovery)
 
 
 def pyplot():

@@ -63,7 +63,7 @@ class PrimitivePolicyNode(SkillNode):
         defaults = default_params(self.get_parameter("task").value)
         for name in NAMES:
             s = SPECS[name]
-            where = "Table 1" if s.table_1 else "default preset's extension of Table 1; 0 = eq. 6-7"
+            where = "Table 1" if s.table_1 else "default preset's extension of Table 1; 0 = the paper's primitive"
             self.declare_parameter(name, defaults[name], ParameterDescriptor(
                 description=f"{s.symbol} [{s.unit}]: {s.description} ({where})",
                 floating_point_range=[FloatingPointRange(from_value=s.low, to_value=s.high, step=0.0)]))

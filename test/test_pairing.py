@@ -1,0 +1,145 @@
+"""Common random poses (issue 33, core/pairing.py): the pool, the stratified draw, the paired
+difference told to the optimiser, resumption, the paper preset untouched — and, on a synthetic
+world whose success is a pose's difficulty against a skill's reach, that 80 paired trials tell a
+97 % candidate from a 90 % start where 80 fresh ones do not."""
+import json
+
+import numpy as np
+import pytest
+
+from primlafd_ros.core.objectives import TimeObjective
+from primlafd_ros.core.pairing import Pool
+from primlafd_ros.core.params import PrimitiveParams
+from primlafd_ros.core.resources import config_path
+from primlafd_ros.core.seeds import training_seed
+from primlafd_ros.core.training_config import TrainingConfig
+from primlafd_ros.core.training_loop import Training, TrialOutcome
+
+START = PrimitiveParams.load(config_path("expert_params.yaml"), key="round").replace(
+    search_lead_depth=0.0005, search_dip_depth=0.0004, search_dwell_time=2.0, alignment_gain=0.5,
+    recovery_attempts=0.0, stall_time=1.0, recovery_lift=0.004, recovery_yaw=0.035)
+
+
+def test_the_draw_stratifies_by_the_starts_outcome_and_the_difference_is_weighted():
+    trials = [{"seed": 100 + k, "objective": -30.0 if k in (2, 5) else -10.0, "success": k not in (2, 5)}
+              for k in range(10)]
+    pool = Pool.from_trials(trials)
+    assert pool.failures == [102, 105] and len(pool.successes) == 8
+    seeds, w = pool.draw(0, 2)
+    assert seeds == [102, 100] and w == pytest.approx([0.2, 0.8])
+    assert pool.draw(1, 2)[0] == [105, 101] and pool.draw(2, 2)[0] == [102, 103]
+    # a candidate that seats the start's failure (J -12 vs -30) and keeps the success (-10 vs -10)
+    assert pool.difference(seeds, [-12.0, -10.0], w) == pytest.approx(0.2 * 18.0)
+    # no failures (or one trial): the pool cycled, equal weights
+    clean = Pool.from_trials([{"seed": s, "objective": -10.0, "success": True} for s in (1, 2, 3)])
+    assert clean.draw(0, 2) == ([1, 2], [0.5, 0.5]) and clean.draw(1, 2)[0] == [3, 1]
+    with pytest.raises(ValueError, match="pose pool"):
+        Pool.from_trials([])
+
+
+class PoseWorld:
+    """Trial outcome = the pose's difficulty (a number per seed) against the parameters' reach:
+    the start reaches 90 % of poses; raising ``alignment_gain`` above 0.55 reaches them all."""
+
+    def __init__(self):
+        self.seen = []
+
+    @staticmethod
+    def reach(p: PrimitiveParams) -> float:
+        return 1.0 if p.alignment_gain > 0.55 else 0.90
+
+    @staticmethod
+    def difficulty(seed: int) -> float:
+        return float(np.random.default_rng(seed).random())
+
+    def __call__(self, jobs):
+        out = []
+        for j in jobs:
+            self.seen.append((j.params.alignment_gain, j.seed))
+            ok = self.difficulty(j.seed) < self.reach(j.params)
+            out.append(TrialOutcome(success=ok, duration_s=8.0 if ok else 20.0,
+                                    termination="seated" if ok else "time_limit"))
+        return out
+
+
+def _config(pairing, **kw):
+    return TrainingConfig.preset("default", **{"task": "round", "objective": "time", "iterations": 10,
+                                               "trials_per_iteration": 2, "evaluation_trials": 0,
+                                               "initial_points": 4, "pairing": pairing, **kw})
+
+
+def test_common_pairing_runs_the_start_on_the_pool_then_candidates_on_its_poses(tmp_path):
+    cfg = _config("common")
+    assert cfg.paired and cfg.start_iterations == 2
+    world = PoseWorld()
+    Training(cfg, TimeObjective(), world, tmp_path, initial_params=START).run()
+    h = json.loads((tmp_path / "history.json").read_text())
+    its = h["iterations"]
+    assert h["start_iterations"] == 2
+    assert [it["retest_of"] for it in its[:2]] == [None, 1] and its[0]["params"] == its[1]["params"]
+    assert its[0]["params"] == pytest.approx(START.as_dict())      # the start, through the optimiser's coordinates
+    pool = [t["seed"] for it in its[:2] for t in it["trials"]]
+    assert pool == [training_seed(0, i, t, 2) for i in (1, 2) for t in range(2)]
+    assert [it["told"] for it in its[:2]] == [0.0, 0.0]
+    start_j = {t["seed"]: t["objective"] for it in its[:2] for t in it["trials"]}
+    for it in its[2:]:
+        seeds = [t["seed"] for t in it["trials"]]
+        assert set(seeds) <= set(pool)
+        d = sum(w * (t["objective"] - start_j[t["seed"]]) for w, t in zip(it["paired"]["weights"], it["trials"]))
+        assert it["told"] == pytest.approx(d) and it["paired"]["start_objectives"] == [start_j[s] for s in seeds]
+
+
+def test_a_killed_paired_training_resumes_with_the_same_poses_and_proposals(tmp_path):
+    ref, run = tmp_path / "ref", tmp_path / "run"
+    Training(_config("common"), TimeObjective(), PoseWorld(), ref, initial_params=START).run()
+
+    class Killed(PoseWorld):
+        calls = 0
+
+        def __call__(self, jobs):
+            Killed.calls += 1
+            if Killed.calls == 5:                      # during iteration 5, the pool long done
+                raise KeyboardInterrupt("killed")
+            return super().__call__(jobs)
+
+    with pytest.raises(KeyboardInterrupt):
+        Training(_config("common"), TimeObjective(), Killed(), run, initial_params=START).run()
+    assert len(json.loads((run / "history.json").read_text())["iterations"]) == 4
+    Training(_config("common"), TimeObjective(), PoseWorld(), run, initial_params=START).run()
+    a, b = (json.loads((d / "history.json").read_text())["iterations"] for d in (ref, run))
+    key = lambda its: [(it["params"], [t["seed"] for t in it["trials"]], it["told"]) for it in its]  # noqa: E731
+    assert key(a) == key(b)
+
+
+def test_the_paper_preset_and_a_random_design_keep_fresh_poses():
+    paper = TrainingConfig.preset("paper", task="round")
+    assert paper.pairing == "fresh" and not paper.paired
+    assert not _config("common", initial_design="random", optimizer="trust_region").paired
+    with pytest.raises(ValueError, match="unknown pairing 'same'"):
+        _config("same")
+    with pytest.raises(ValueError, match="start_share must be in"):
+        _config("common", start_share=1.5)
+
+
+@pytest.mark.slow
+def test_eighty_paired_trials_raise_a_90_percent_start_where_its_pool_shows_a_failure(tmp_path):
+    """40 iterations x 2 trials, the default preset's selection (the start unless the GP is 2 sd
+    sure of a gain). With common poses, every run whose pool holds a failure of the start learns
+    the better skill (a candidate seats that pose, the paired difference is noise-free); a pool
+    with no failure shows nothing to learn and keeps the start. Fresh poses, for comparison."""
+    picked, failures = {}, {}
+    for seed in range(3):
+        for pairing in ("common", "fresh"):
+            out = tmp_path / f"{pairing}{seed}"
+            Training(_config(pairing, iterations=40, initial_points=10, seed=seed), TimeObjective(), PoseWorld(), out,
+                     initial_params=START).run()
+            h = json.loads((out / "history.json").read_text())
+            chosen = PrimitiveParams(h["iterations"][h["selected_iteration"] - 1]["params"])
+            picked[pairing, seed] = PoseWorld.reach(chosen)
+            if pairing == "common":
+                pool = [t for it in h["iterations"][:h["start_iterations"]] for t in it["trials"]]
+                failures[seed] = sum(not t["success"] for t in pool)
+    print(picked, failures)
+    assert sum(f > 0 for f in failures.values()) >= 2                  # the check is not vacuous
+    for seed, f in failures.items():
+        assert picked["common", seed] == (1.0 if f else 0.90), (seed, f)

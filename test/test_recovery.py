@@ -1,0 +1,187 @@
+"""The insertion that does not give up (issue 33, core/recovery.py): the stall on synthetic
+observations, the recovery's exits and the resumed search, bad values refused by name, the paper's
+primitives untouched, and one pose in real physics where the start stalled and now seats."""
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from primlafd_ros.core import params as P
+from primlafd_ros.core.demo_prior import retries
+from primlafd_ros.core.guided import GuidedSearch
+from primlafd_ros.core.params import ParameterError, PrimitiveParams
+from primlafd_ros.core.plate import PlateEstimate
+from primlafd_ros.core.policy import InsertionPolicy
+from primlafd_ros.core.primitives import AVOID_RADIUS, Observation, TaskObservation
+from primlafd_ros.core.recovery import CLEAR_HEIGHT, STALL_PROGRESS, Recovery, StallDetector, dither
+from primlafd_ros.core.resources import config_path
+from primlafd_ros.core.sensor_mounting import sensor_mounting
+from primlafd_ros.core.tasks import TaskLibrary
+from primlafd_ros.core.yamlio import read_yaml
+
+LIB = TaskLibrary.load()
+EXTENSION_START = {s.name: (s.low + s.high) / 2 for s in P.EXTENSION}
+#: each task's Table-1 values read off its 10 demonstrations (what ``primlafd train`` starts from)
+START = read_yaml(Path(__file__).resolve().parents[1] / "results" / "start_coverage_1.75.yaml", "start", ValueError)
+
+
+def start(task: str, **changes) -> PrimitiveParams:
+    """The task's demonstration start as the default preset reads it (Table 1 from the demonstrations,
+    the extension at the middle of its ranges, no retries in place: the person never retried)."""
+    return PrimitiveParams({**START[task], **EXTENSION_START, "recovery_attempts": 0.0, **changes})
+
+
+def tobs(t, z, xy=(0.0, 0.0), force=(0.0, 0.0, 5.0)):
+    return TaskObservation(t=t, position=np.array([xy[0], xy[1], z]), rotation=np.eye(3),
+                           force=np.array(force, dtype=float), torque=np.zeros(3))
+
+
+# ---------------------------------------------------------------------- the stall, synthetic
+def test_a_stall_is_no_depth_gained_for_stall_time_under_the_full_press():
+    det = StallDetector(1.0)
+    # under the full press, 0.1 mm per tick (1 mm/s): never a stall
+    assert not any(det.update(0.1 * k, 0.0001 * k, True, False) for k in range(40))
+    det = StallDetector(1.0)
+    stalled = [det.update(0.1 * k, 0.002 + 0.00001 * k, True, False) for k in range(30)]   # 0.1 mm/s
+    assert stalled.index(True) == 10                     # the first tick with a whole second behind it
+    det = StallDetector(1.0)                             # a connector's creep (0.3 mm/s) goes on
+    assert not any(det.update(0.1 * k, 0.002 + 0.00003 * k, True, False) for k in range(30))
+    # the same stillness before the press is complete, or at the task's depth, is no stall
+    det = StallDetector(1.0)
+    assert not any(det.update(0.1 * k, 0.002, False, False) for k in range(30))
+    det = StallDetector(1.0)
+    assert not any(det.update(0.1 * k, 0.020, True, True) for k in range(30))
+    # a slow start that then gains STALL_PROGRESS inside the window goes on
+    det = StallDetector(1.0)
+    depths = [0.002] * 8 + [0.002 + STALL_PROGRESS * 1.2] * 4
+    assert not any(det.update(0.1 * k, d, True, False) for k, d in enumerate(depths))
+
+
+def test_the_retries_dither_the_yaw_to_both_sides_and_are_bounded():
+    psi = math.radians(2.0)
+    assert [round(math.degrees(dither(k, psi)), 6) for k in (1, 2, 3, 4)] == [2.0, -2.0, 4.0, -4.0]
+    assert abs(dither(99, psi)) == pytest.approx(math.radians(12.0))
+
+
+def _policy_in_insertion(params, task="triangle"):
+    """A policy driven to its insertion at the plate (z = 0) on synthetic observations."""
+    pol = InsertionPolicy(params, LIB[task], sensor=sensor_mounting(LIB[task]))
+    o = tobs(0.0, 0.0)
+    pol.t_start = 0.0
+    pol._enter("alignment", o)
+    pol._enter("contact", o)
+    pol._enter("search", o)
+    pol.plate = pol.primitives["search"].plate = PlateEstimate(np.zeros(3))
+    pol._close("hole_found", 1.0)
+    pol._enter("insertion", tobs(1.0, -0.001))
+    return pol
+
+
+def _step(pol, t, z, xy=(0.0, 0.0), force=(0.0, 0.0, 5.0)):
+    """One policy tick at task-frame (xy, z) with ``force`` (task frame; the nominal hole is identity-yawed)."""
+    hole, s = pol.hole, pol.sensor
+    pos = hole[:3, :3] @ np.array([xy[0], xy[1], z]) + hole[:3, 3]
+    f_tcp = np.array(force, dtype=float)                 # the TCP turned as the task frame
+    wrench = np.concatenate([s.rotation.T @ f_tcp, -s.rotation.T @ np.cross(s.origin, f_tcp)])   # no tip torque
+    return pol.step(Observation(pos, hole[:3, :3].copy(), wrench), t)
+
+
+def test_a_stalled_insertion_backs_off_then_the_search_goes_on_away_from_the_stall():
+    params = start("triangle", recovery_attempts=0.0, stall_time=1.0)
+    pol = _policy_in_insertion(params)
+    t, z = 1.0, -0.001
+    while pol.active == "insertion" and t < 8.0:      # the peg stays 1 mm in whatever the press
+        t += 0.1
+        _step(pol, t, z)
+    arrive = 1.0 + params.insertion_depth / pol.config.insertion_speed
+    assert pol.records[-2].reason == "stalled" and pol.active == "recovery"
+    assert arrive + 1.0 - 0.15 <= pol.records[-2].t_exit <= arrive + 1.0 + 0.25, (pol.records[-2].t_exit, arrive)
+    rec = pol.primitives["recovery"]
+    assert rec.giving_up and rec.goal[2] == pytest.approx(CLEAR_HEIGHT)     # lifted clear of the plate
+    while pol.active == "recovery":
+        t += 0.1
+        z = min(CLEAR_HEIGHT, z + 0.002)                 # the peg follows the back-off
+        _step(pol, t, z, force=(0, 0, 0))
+    assert [r.reason for r in pol.records[-3:-1]] == ["stalled", "search_again"] and pol.active == "search"
+    search = pol.primitives["search"]
+    assert len(search.avoid) == 1
+    # back at the stall: a drop there neither engages nor ends the search; one 2 * AVOID_RADIUS away does
+    for k in range(5):
+        t += 0.1
+        _step(pol, t, -0.004)
+    assert pol.active == "search"
+    t += 0.1
+    _step(pol, t, -0.004, xy=(2 * AVOID_RADIUS, 0.0))
+    t += 0.1
+    _step(pol, t, -0.004, xy=(2 * AVOID_RADIUS, 0.0))
+    assert pol.active in ("engaged", "insertion")
+
+
+def test_a_retry_in_place_lifts_moves_along_the_wall_force_turns_and_inserts_again():
+    params = start("triangle", recovery_attempts=1.0, stall_time=1.0)
+    pol = _policy_in_insertion(params)
+    t = 1.0
+    while pol.active == "insertion":
+        t += 0.1
+        _step(pol, t, -0.001, force=(2.0, 0.0, 5.0))     # a wall pushing the peg along +x
+    rec = pol.primitives["recovery"]
+    assert not rec.giving_up
+    assert rec.goal[0] > 0.0004 and rec.goal[2] == pytest.approx(-0.001 + params.recovery_lift)
+    assert rec.yaw - rec.base_yaw == pytest.approx(params.recovery_yaw)
+    z = -0.001
+    while pol.active == "recovery":
+        t += 0.1
+        z += 0.002
+        _step(pol, t, z, force=(0, 0, 0))
+    assert pol.records[-2].reason == "retry" and pol.active == "insertion"
+    assert pol.primitives["insertion"].yaw == pytest.approx(rec.yaw)
+
+
+def test_bad_values_of_the_recovery_parameters_are_refused_naming_them():
+    base = start("triangle")
+    for name, value, needle in [("recovery_attempts", 5, "recovery_attempts = 5 1 is outside its declared range"),
+                                ("stall_time", -1.0, "stall_time = -1 s is outside its declared range [0, 2] s"),
+                                ("recovery_lift", float("nan"), "recovery_lift must be finite"),
+                                ("recovery_yaw", "wide", "recovery_yaw must be a number")]:
+        with pytest.raises(ParameterError) as exc:
+            base.replace(**{name: value})
+        assert needle in str(exc.value)
+
+
+def test_the_paper_preset_and_stall_time_zero_never_recover():
+    expert = PrimitiveParams.load(config_path("expert_params.yaml"), key="triangle")
+    assert expert.stall_time == 0.0 and "recovery" not in InsertionPolicy(
+        expert, LIB["triangle"], sensor=sensor_mounting(LIB["triangle"])).primitives
+    pol = _policy_in_insertion(start("triangle", stall_time=0.0))
+    for k in range(100):
+        _step(pol, 1.1 + 0.1 * k, -0.001)
+    assert pol.active == "insertion" or pol.termination == "time_limit"
+    assert all(r.name != "recovery" for r in pol.records)
+    # the 25-parameter vector of a set written before the recovery existed still loads (recovery off)
+    old = PrimitiveParams.from_vector(start("triangle").vector()[:P.GUIDED_ONLY_LEN])
+    assert old.stall_time == 0.0 and old.search_dwell_time == 2.0
+
+
+def test_the_demonstrations_count_the_persons_retries():
+    assert retries(np.array([0.0, -0.002, -0.003, -0.003, -0.004])) == 0
+    assert retries(np.array([0.0, -0.003, -0.0015, -0.004, -0.002, -0.005])) == 2
+    assert retries(np.array([0.0, -0.003, -0.0025, -0.004])) == 0       # 0.5 mm back: not a retry
+
+
+# ---------------------------------------------------------------------- real physics
+@pytest.mark.slow
+def test_in_real_physics_a_stalled_start_recovers_and_seats():
+    """Triangle, development pose 6034 (hole 2.3, 3.1 mm / 3.7 deg off): the start found a catch at
+    4.4 s and pressed there to the time limit; with the recovery it gives up the catch, the search
+    goes on and seats."""
+    from primlafd_ros.sim.episode import EpisodeRunner
+    runner = EpisodeRunner()
+    before = runner.run("triangle", start("triangle", stall_time=0.0), 6034, record=False)
+    after = runner.run("triangle", start("triangle"), 6034, record=False)
+    print("before", before.termination, before.final_tip_in_hole, "after", after.termination, after.duration_s,
+          [(p["name"], p["reason"]) for p in after.primitives])
+    assert not before.success and before.termination == "time_limit"
+    assert after.success and any(p["reason"] == "stalled" for p in after.primitives)
+    assert any(p["reason"] == "search_again" for p in after.primitives)
+    assert isinstance(GuidedSearch, type) and isinstance(Recovery, type)
