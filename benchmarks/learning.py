@@ -90,6 +90,7 @@ def main() -> int:
                    "first_success_iteration": s["first_success_iteration"],
                    "eval_success_rate": s["eval_success_rate"], "training_successes": s["successes"],
                    "trials": s["trials"], "best_iteration": s["best_iteration"], "selected_iteration": s.get("selected_iteration"),
+                   "evaluation_trials": cfg.evaluation_trials,
                    "wall_s": round(time.perf_counter() - t, 1),
                    "machine": f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores",
                    "date": time.strftime("%Y-%m-%d")}
@@ -107,7 +108,8 @@ def table(rows) -> str:
         rs = sorted((r for r in rows if (r["label"], r["objective"], r["task"]) == (label, objective, task)),
                     key=lambda r: r["seed"])
         first = ", ".join(str(r["first_success_iteration"] or "—") for r in rs)
-        ev = ", ".join(f"{round(20 * r['eval_success_rate'])}/20" for r in rs)
+        ev = ", ".join(f"{round(r.get('evaluation_trials', 20) * r['eval_success_rate'])}/{r.get('evaluation_trials', 20)}"
+                       for r in rs)
         med = statistics.median(r["eval_success_rate"] for r in rs)
         lines.append(f"| {label} ({objective}) | {task} | {first} | {ev} | {med:.0%} | "
                      f"{statistics.median(r['wall_s'] for r in rs):.0f} |")

@@ -28,8 +28,9 @@ def test_the_draw_stratifies_by_the_starts_outcome_and_the_difference_is_weighte
     seeds, w = pool.draw(0, 2)
     assert seeds == [102, 100] and w == pytest.approx([0.2, 0.8])
     assert pool.draw(1, 2)[0] == [105, 101] and pool.draw(2, 2)[0] == [102, 103]
-    # a candidate that seats the start's failure (J -12 vs -30) and keeps the success (-10 vs -10)
-    assert pool.difference(seeds, [-12.0, -10.0], w) == pytest.approx(0.2 * 18.0)
+    # a candidate that seats the start's failure and keeps the success; one that fails both
+    assert pool.difference(seeds, [True, True], w) == pytest.approx(0.2)
+    assert pool.difference(seeds, [False, False], w) == pytest.approx(-0.8)
     # no failures (or one trial): the pool cycled, equal weights
     clean = Pool.from_trials([{"seed": s, "objective": -10.0, "success": True} for s in (1, 2, 3)])
     assert clean.draw(0, 2) == ([1, 2], [0.5, 0.5]) and clean.draw(1, 2)[0] == [3, 1]
@@ -82,11 +83,14 @@ def test_common_pairing_runs_the_start_on_the_pool_then_candidates_on_its_poses(
     assert pool == [training_seed(0, i, t, 2) for i in (1, 2) for t in range(2)]
     assert [it["told"] for it in its[:2]] == [0.0, 0.0]
     start_j = {t["seed"]: t["objective"] for it in its[:2] for t in it["trials"]}
+    start_ok = {t["seed"]: t["success"] for it in its[:2] for t in it["trials"]}
     for it in its[2:]:
         seeds = [t["seed"] for t in it["trials"]]
         assert set(seeds) <= set(pool)
-        d = sum(w * (t["objective"] - start_j[t["seed"]]) for w, t in zip(it["paired"]["weights"], it["trials"]))
+        d = sum(w * (t["success"] - start_ok[t["seed"]]) for w, t in zip(it["paired"]["weights"], it["trials"]))
         assert it["told"] == pytest.approx(d) and it["paired"]["start_objectives"] == [start_j[s] for s in seeds]
+    # the last racing_iterations re-run the incumbent (the best GP mean), still on pool poses
+    assert h["racing_iterations"] == 2 and all(it["retest_of"] for it in its[-2:])
 
 
 def test_a_killed_paired_training_resumes_with_the_same_poses_and_proposals(tmp_path):

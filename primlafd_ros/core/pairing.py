@@ -5,14 +5,21 @@ With ``pairing: common`` (the default preset; :class:`.training_config.TrainingC
 ``start_iterations`` iterations run the demonstration start, each trial on a pose of its own:
 these poses are the *pool*, and the start's objective J_s(p) and success on each are known. Every
 later candidate runs its trials on poses of the pool, and the optimiser is told its paired
-difference
+difference in success
 
-    D = sum_t w_t (J(p_t) - J_s(p_t)),     sum_t w_t = 1
+    D = sum_t w_t (s(p_t) - s_start(p_t)),     sum_t w_t = 1,  s in {0, 1}
 
 instead of its mean J. The simulator and a seeded real cell repeat a pose exactly, so the pose's
-difficulty cancels out of D: one 2-trial iteration's success differs from the start's only where
-a candidate seats a pose the start failed, or fails one it seated (the sd of an unpaired
-2-trial success rate, ~0.3 at 85 %, against a 0.15 gap, is what kept the start unbeaten).
+difficulty cancels out of D: a candidate differs from the start only where it seats a pose the
+start failed, or fails one it seated (the sd of an unpaired 2-trial success rate, ~0.3 at 85 %,
+against a 0.15 gap, is what kept the start unbeaten). Success, not J: paired LfD J differences
+on poses both seat vary by +-30 with the trajectory (eq. 8 scores every state), more than a
+fixed failure's bonus at its stratum's weight (100 / 16): measured, round at run seed 30, the
+J-paired optimiser named a skill that seats 2 poses more and 3 fewer than the start.
+
+The last ``racing_iterations`` iterations re-run the incumbent (the best GP mean of D) on the
+pool's next poses, so a candidate that won one failure pose must also keep the start's seats
+on further poses before it is trusted (:class:`.training_loop.Training`).
 
 The poses are *stratified* by the start's outcome: with T >= 2 trials and failures and
 successes both in the pool, trial 0 meets one of the start's failures and the others its
@@ -61,6 +68,6 @@ class Pool:
         n = len(self.seeds)
         return [self.seeds[(m * trials + k) % n] for k in range(trials)], [1.0 / trials] * trials
 
-    def difference(self, seeds: list[int], objectives: list[float], weights: list[float]) -> float:
-        """D: the weighted paired difference of a candidate's objectives to the start's."""
-        return float(sum(w * (j - self.objective[s]) for s, j, w in zip(seeds, objectives, weights)))
+    def difference(self, seeds: list[int], successes: list[bool], weights: list[float]) -> float:
+        """D: the weighted paired difference of a candidate's successes to the start's."""
+        return float(sum(w * (float(ok) - float(self.success[s])) for s, ok, w in zip(seeds, successes, weights)))

@@ -141,6 +141,16 @@ class TrainingConfig:
         return max(1, min(self.iterations - 1, round(self.start_share * self.iterations)))
 
     @property
+    def racing_iterations(self) -> int:
+        """Common pairing: how many last iterations re-run the incumbent on more pool poses (the
+        ``start_share`` of them, leaving at least one new candidate; ``retest_iterations``, if set, instead)."""
+        if not self.paired:
+            return 0
+        if self.retest_iterations:
+            return self.retest_iterations
+        return max(0, min(self.iterations - self.start_iterations - 1, round(self.start_share * self.iterations)))
+
+    @property
     def learned_names(self) -> tuple:
         """The parameters the optimiser moves (the others stay 0: :mod:`.params`)."""
         return PRIMITIVES[self.primitives]

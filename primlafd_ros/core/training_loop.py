@@ -150,8 +150,10 @@ class Training:
             if it.get("retest_of") is None:
                 opt.ask()
             opt.tell(PrimitiveParams(it["params"]), it.get("told", it["objective"]))
-        if cfg.paired:             # the pool's size is fixed when the run begins (iterations may grow)
+        if cfg.paired:             # the pool and the race are sized when the run begins (iterations may grow)
             h.setdefault("start_iterations", cfg.start_iterations)
+            h.setdefault("racing_iterations", cfg.racing_iterations)
+        retests = h.get("racing_iterations", 0) or cfg.retest_iterations
         h["status"] = "running"
         while len(h["iterations"]) < cfg.iterations:
             if self.should_stop():
@@ -163,7 +165,7 @@ class Training:
             if in_pool and i > 1:
                 retest_of = 1                            # the start again, on the pool's next poses
                 params = PrimitiveParams(h["iterations"][0]["params"])
-            elif i > cfg.iterations - cfg.retest_iterations:
+            elif i > cfg.iterations - retests:
                 # re-run the incumbent: its repeats average the trial noise out of the GP mean that
                 # names the skill; a lucky incumbent drops and the next best gets re-run
                 retest_of = opt.recommend() + 1
@@ -186,7 +188,7 @@ class Training:
             j_mean = float(np.mean([t["objective"] for t in trials]))
             told = j_mean
             if cfg.paired:
-                told = 0.0 if in_pool else pool.difference(seeds, [t["objective"] for t in trials], weights)
+                told = 0.0 if in_pool else pool.difference(seeds, [t["success"] for t in trials], weights)
             opt.tell(params, told)
             if h["best_objective"] is None or j_mean > h["best_objective"]:
                 h["best_objective"], h["best_iteration"] = j_mean, i
