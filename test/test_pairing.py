@@ -71,20 +71,25 @@ def _config(pairing, **kw):
 
 def test_common_pairing_runs_the_start_on_the_pool_then_candidates_on_its_poses(tmp_path):
     cfg = _config("common")
-    assert cfg.paired and cfg.start_iterations == 2
+    assert cfg.paired and cfg.start_iterations == 2 and cfg.racing_iterations == 2
     world = PoseWorld()
     Training(cfg, TimeObjective(), world, tmp_path, initial_params=START).run()
     h = json.loads((tmp_path / "history.json").read_text())
     its = h["iterations"]
-    assert h["start_iterations"] == 2
-    assert [it["retest_of"] for it in its[:2]] == [None, 1] and its[0]["params"] == its[1]["params"]
+    n = h["start_iterations"]
+    # 2 (the share), grown one at a time up to 4 while the start has not failed in the pool
+    assert 2 <= n <= cfg.max_start_iterations == 4 and h["pool_closed"]
+    fails = [sum(not t["success"] for t in it["trials"]) for it in its[:n]]
+    assert n == 2 or (sum(fails[:-1]) == 0 and (n == 4 or fails[-1] > 0)), (n, fails)
+    assert [it["retest_of"] for it in its[:n]] == [None] + [1] * (n - 1)
+    assert all(it["params"] == its[0]["params"] for it in its[:n])
     assert its[0]["params"] == pytest.approx(START.as_dict())      # the start, through the optimiser's coordinates
-    pool = [t["seed"] for it in its[:2] for t in it["trials"]]
-    assert pool == [training_seed(0, i, t, 2) for i in (1, 2) for t in range(2)]
-    assert [it["told"] for it in its[:2]] == [0.0, 0.0]
-    start_j = {t["seed"]: t["objective"] for it in its[:2] for t in it["trials"]}
-    start_ok = {t["seed"]: t["success"] for it in its[:2] for t in it["trials"]}
-    for it in its[2:]:
+    pool = [t["seed"] for it in its[:n] for t in it["trials"]]
+    assert pool == [training_seed(0, i, t, 2) for i in range(1, n + 1) for t in range(2)]
+    assert [it["told"] for it in its[:n]] == [0.0] * n
+    start_j = {t["seed"]: t["objective"] for it in its[:n] for t in it["trials"]}
+    start_ok = {t["seed"]: t["success"] for it in its[:n] for t in it["trials"]}
+    for it in its[n:]:
         seeds = [t["seed"] for t in it["trials"]]
         assert set(seeds) <= set(pool)
         d = sum(w * (t["success"] - start_ok[t["seed"]]) for w, t in zip(it["paired"]["weights"], it["trials"]))

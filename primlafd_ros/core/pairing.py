@@ -17,6 +17,11 @@ on poses both seat vary by +-30 with the trajectory (eq. 8 scores every state), 
 fixed failure's bonus at its stratum's weight (100 / 16): measured, round at run seed 30, the
 J-paired optimiser named a skill that seats 2 poses more and 3 fewer than the start.
 
+A pool where the start seated every pose shows nothing to learn from (measured: 16 of 16 for
+triangle and parallelogram at run seed 30, whose starts seat 85-90 %): it grows by one start
+iteration at a time, up to ``max_start_iterations`` (twice the share), until the start fails
+once; then it is closed.
+
 The last ``racing_iterations`` iterations re-run the incumbent (the best GP mean of D) on the
 pool's next poses, so a candidate that won one failure pose must also keep the start's seats
 on further poses before it is trusted (:class:`.training_loop.Training`).

@@ -141,6 +141,13 @@ class TrainingConfig:
         return max(1, min(self.iterations - 1, round(self.start_share * self.iterations)))
 
     @property
+    def max_start_iterations(self) -> int:
+        """Common pairing: the most iterations the start may run while its pool shows no failure
+        (twice ``start_iterations``, leaving the race and one new candidate)."""
+        return max(self.start_iterations, min(2 * self.start_iterations,
+                                              self.iterations - self.racing_iterations - 1))
+
+    @property
     def racing_iterations(self) -> int:
         """Common pairing: how many last iterations re-run the incumbent on more pool poses (the
         ``start_share`` of them, leaving at least one new candidate; ``retest_iterations``, if set, instead)."""

@@ -161,6 +161,14 @@ class Training:
                 break
             i = len(h["iterations"]) + 1
             retest_of = None
+            if cfg.paired and not h.get("pool_closed") and i > h["start_iterations"]:
+                # a pool where the start never failed shows nothing to learn from: it grows, up to
+                # max_start_iterations, until the start fails once; then it is closed for good
+                shown = any(not t["success"] for it in h["iterations"][:h["start_iterations"]] for t in it["trials"])
+                if not shown and i <= cfg.max_start_iterations:
+                    h["start_iterations"] = i
+                else:
+                    h["pool_closed"] = True
             in_pool = cfg.paired and i <= h["start_iterations"]
             if in_pool and i > 1:
                 retest_of = 1                            # the start again, on the pool's next poses
