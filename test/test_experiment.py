@@ -270,7 +270,10 @@ def test_a_ray_worker_killed_mid_job_is_retried_and_resumes_with_each_trial_once
     h = json.loads((job / "history.json").read_text())
     assert [it["iteration"] for it in h["iterations"]] == [1, 2, 3, 4]
     seeds = [t["seed"] for it in h["iterations"] for t in it["trials"]]
-    assert seeds == [training_seed(1, i, t, 2) for i in range(1, 5) for t in range(2)]     # each once
+    # the start's pool, each pose once; then candidates on pool poses (common pairing, core.pairing)
+    n = h.get("start_iterations", 4)
+    assert seeds[:2 * n] == [training_seed(1, i, t, 2) for i in range(1, n + 1) for t in range(2)]
+    assert set(seeds[2 * n:]) <= set(seeds[:2 * n])
     assert h["status"] == "finished" and h["evaluation"]["trials"] == 2
     assert json.loads((job / "evaluation.json").read_text())["seeds"] == evaluation_seeds(1, 2)
     assert sorted(p.name for p in (job / "bags").glob("*.mcap")) == sorted(

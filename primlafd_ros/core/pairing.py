@@ -1,7 +1,12 @@
 """Common random poses (issue 33): a candidate is judged on the poses the start met, so that the
 optimiser sees differences, not pose luck.
 
-With ``pairing: common`` (the default preset; :class:`.training_config.TrainingConfig`) the first
+Opt-in (``--pairing common``); not the default preset's: measured at run seed 30 (80 trials, 40
+evaluation poses per task) it named 3 skills other than the start, round 39 vs 38 and
+hexadecagon 40 vs 40 of 40, and rj45 23 vs 29 — a pool of 16 poses with one failure of the start
+let a candidate that won that pose and kept 4 checked seats pass for better (BENCHMARKS).
+
+With ``pairing: common`` (:class:`.training_config.TrainingConfig`) the first
 ``start_iterations`` iterations run the demonstration start, each trial on a pose of its own:
 these poses are the *pool*, and the start's objective J_s(p) and success on each are known. Every
 later candidate runs its trials on poses of the pool, and the optimiser is told its paired

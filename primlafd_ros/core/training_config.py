@@ -18,12 +18,14 @@ KERNELS = ("isotropic", "ard")
 PRESETS = {
     "default": {"optimizer": "trust_region", "parameterisation": "feasible", "progress": True,
                 "initial_design": "demonstrations", "selection": "confident", "primitives": "guided",
-                "pairing": "common"},
+                # common pairing is built and tested but not the default: measured at run seed 30 it
+                # named an rj45 skill worse than its start (23 vs 29 of 40; BENCHMARKS, issue 33)
+                "pairing": "fresh"},
     "paper": {"optimizer": "gp", "parameterisation": "linear", "progress": False, "initial_design": "random",
               "selection": "best_objective", "primitives": "paper", "pairing": "fresh"},
 }
-#: which hole poses a training's trials meet (:mod:`.pairing`): ``fresh`` (the paper's: every trial
-#: a new one) or ``common`` (the demonstration start on a pool of poses first, then every candidate
+#: which hole poses a training's trials meet (:mod:`.pairing`): ``fresh`` (the paper's and the
+#: default's: every trial a new one) or ``common`` (the demonstration start on a pool of poses first, then every candidate
 #: on poses of that pool, its objective told as its paired difference to the start's)
 PAIRINGS = ("fresh", "common")
 #: which primitives a configuration learns: ``guided`` (the 21 of Table 1 and the extension: the
@@ -63,7 +65,7 @@ class TrainingConfig:
     perturbed_dims: float = 5.0           # trust region: coordinates moved per candidate, on average
     retest_iterations: int = 0            # the last N iterations re-run the incumbent (best GP mean) instead of asking
     primitives: str = "guided"            # PRIMITIVES: guided (Table 1 + extension) or paper (eq. 4-7, Table 1)
-    pairing: str = "common"               # PAIRINGS: common (paired against the start; needs one) or fresh poses
+    pairing: str = "fresh"                # PAIRINGS: fresh poses, or common (paired against the start; needs one)
     start_share: float = 0.2              # common pairing: the share of iterations that run the start on the pool
 
     @classmethod
