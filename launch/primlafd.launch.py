@@ -43,7 +43,7 @@ def generate_launch_description():
         Node(package="primlafd_ros", executable="impedance_controller", parameters=[arm],
              condition=UnlessCondition(arg["in_loop_controller"])),
         Node(package="primlafd_ros", executable="primitive_policy",
-             parameters=[{**arm, "use_sim_time": True, "time_limit": arg["time_limit"]}]),
+             parameters=[{**arm, "use_sim_time": True, "lockstep": True, "time_limit": arg["time_limit"]}]),
         Node(package="primlafd_ros", executable="bag_recorder",
              parameters=[{"output_dir": arg["out"], "use_sim_time": True}]),
         Node(package="primlafd_ros", executable="optimizer",

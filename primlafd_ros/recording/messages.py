@@ -49,16 +49,36 @@ def torques(msg: Float64MultiArray, n: int) -> np.ndarray:
 
 
 ANSWERS = "answers_stamp_ns="
+TARGET = "target_stamp_ns="
 
 
-def torque_command(tau, answers=None) -> Float64MultiArray:
+def _labels(n: int, **stamps) -> list:
+    """Layout dimensions that carry stamps (``<name>=<ns>`` labels; size and stride = n)."""
+    return [MultiArrayDimension(label=f"{label}{ns}", size=n, stride=n) for label, ns in stamps.items()]
+
+
+def torque_command(tau, answers=None, target_ns: int | None = None) -> Float64MultiArray:
     """A torque command; ``answers`` (a joint_states header stamp) labels the state it was
     computed from, so a lock-step simulator can tell an answer to its latest state from a late
-    one (std_msgs/MultiArrayDimension label ``answers_stamp_ns=<ns>``; size and stride = n)."""
+    one (std_msgs/MultiArrayDimension label ``answers_stamp_ns=<ns>``; size and stride = n);
+    ``target_ns`` labels the policy target it was computed with (``target_stamp_ns=<ns>``, the
+    second dimension: the stamp of the tick that target answers)."""
     msg = Float64MultiArray(data=[float(v) for v in tau])
     if answers is not None:
         n = len(msg.data)
-        msg.layout.dim = [MultiArrayDimension(label=f"{ANSWERS}{stamp_ns(answers)}", size=n, stride=n)]
+        msg.layout.dim = _labels(n, **{ANSWERS: stamp_ns(answers)})
+        if target_ns is not None:
+            msg.layout.dim += _labels(n, **{TARGET: int(target_ns)})
+    return msg
+
+
+def stiffness_command(stiffness, stamp_ns_: int | None = None) -> Float64MultiArray:
+    """A target stiffness (6 values); ``stamp_ns_`` labels the tick it belongs to (the stamp of
+    the target pose published with it: ``target_stamp_ns=<ns>``), so a controller can tell when
+    both halves of a tick's target have arrived (they travel on two topics, in no set order)."""
+    msg = Float64MultiArray(data=[float(v) for v in stiffness])
+    if stamp_ns_ is not None:
+        msg.layout.dim = _labels(len(msg.data), **{TARGET: int(stamp_ns_)})
     return msg
 
 
@@ -66,14 +86,25 @@ def stamp_ns(t: Time) -> int:
     return int(t.sec) * 1_000_000_000 + int(t.nanosec)
 
 
+def labelled_stamp_ns(msg: Float64MultiArray, label: str) -> int | None:
+    """The stamp a command's layout carries under ``label``, or None."""
+    for dim in msg.layout.dim:
+        if dim.label.startswith(label):
+            try:
+                return int(dim.label[len(label):])
+            except ValueError:
+                return None
+    return None
+
+
 def answered_stamp_ns(msg: Float64MultiArray) -> int | None:
     """The joint-state stamp a command says it answers, or None for an unlabelled command."""
-    if msg.layout.dim and msg.layout.dim[0].label.startswith(ANSWERS):
-        try:
-            return int(msg.layout.dim[0].label[len(ANSWERS):])
-        except ValueError:
-            return None
-    return None
+    return labelled_stamp_ns(msg, ANSWERS)
+
+
+def target_stamp_ns(msg: Float64MultiArray) -> int | None:
+    """The tick stamp of the target a torque was computed with (or a stiffness belongs to), or None."""
+    return labelled_stamp_ns(msg, TARGET)
 
 
 def pose_stamped(position, rotation, seconds: float, frame_id: str = "base_link") -> PoseStamped:

@@ -36,7 +36,7 @@ def record_demonstrations(task: str, n: int, out_dir: str | Path, first_seed: in
     common = {"task": task, "tasks_file": tasks_file, "robot": robot_parameter(robot)}
     with Graph(log_dir=logs) as g, RosClient() as c:
         start_robot(g, task, first_seed, tasks_file, robot=robot)
-        g.start("demonstrator", use_sim_time=True, hand=hand, **common)
+        g.start("demonstrator", use_sim_time=True, lockstep=True, hand=hand, **common)
         g.start("bag_recorder", output_dir=str(out), use_sim_time=True, **({"topics": STOCK_TOPICS} if hand else {}))
         recorders = ["bag_recorder"]
         if hand and direct_dir:

@@ -46,6 +46,7 @@ class DemonstratorNode(SkillNode):
     async def on_run(self, request, response):
         if not self.get_parameter("hand").value:
             self.pub_pose, self.pub_k = self.targets
+            self.tick_kind = "target"
             return await self.run_skill(self.make_skill, response)
         if self.skill is not None:        # before touching teach mode: that episode's hand is on the arm
             return self._refuse(response, "an episode is already running")
@@ -53,6 +54,7 @@ class DemonstratorNode(SkillNode):
         if problem:
             return self._refuse(response, problem)
         self.pub_pose, self.pub_k = self.hand
+        self.tick_kind = "hand"            # the bridge waits for the hand's aim, not a controller target
         try:
             return await self.run_skill(self.make_skill, response)
         finally:

@@ -31,7 +31,7 @@ def start_robot(graph: Graph, task: str, seed: int, tasks_file: str = "", lockst
 def start_episode_graph(graph: Graph, task: str, seed: int, tasks_file: str = "", lockstep: bool = True,
                         in_loop_controller: bool = False, robot: RobotDescription | None = None):
     start_robot(graph, task, seed, tasks_file, lockstep, in_loop_controller, robot)
-    graph.start("primitive_policy", use_sim_time=True, task=task, tasks_file=tasks_file, robot=robot_parameter(robot))
+    graph.start("primitive_policy", use_sim_time=True, lockstep=lockstep, task=task, tasks_file=tasks_file, robot=robot_parameter(robot))
 
 
 def run_episode_graph(client: RosClient, params: PrimitiveParams, seed: int | None = None,

@@ -3,7 +3,17 @@
 Subscribes ``joint_states``, ``~/target_pose`` (geometry_msgs/PoseStamped, base frame) and
 ``~/target_stiffness`` (std_msgs/Float64MultiArray: K_x, K_y, K_z, K_roll, K_pitch, K_yaw in the
 target's frame); publishes ``effort_controller/commands`` for every joint state it receives and
-``ee_pose`` (the TCP = peg tip, every ``ee_pose_decimation`` states). With no target for
+``ee_pose`` (the TCP = peg tip, for every ``ee_pose_decimation``-th state since the robot's
+reset, the first included: so a state whose step count is a multiple of it, e.g. each 10 Hz
+policy tick of a lock-stepped simulation, always has its ``ee_pose``; a state sent again, same
+stamp, gets its ``ee_pose`` again).
+
+Lock-step with the policy (issue 32): a target's two halves (pose and stiffness) travel on two
+topics; a stiffness labelled with the target's stamp (``messages.stiffness_command``) pairs them.
+Once both halves of a tick's target are in, the controller answers its latest joint state again
+with it, and every torque carries the stamp of the target it used (``target_stamp_ns``), so a
+lock-stepped simulator steps past a policy tick only on a torque computed from that tick's
+target, as the in-process episode does. With no target for
 ``watchdog_timeout`` seconds of the joint states' time it holds the current pose; a non-finite
 state or torque stops it commanding (``~/fault`` says why) until ``~/reset``.
 
@@ -89,7 +99,10 @@ class ImpedanceControllerNode(Node):
         self.create_service(SetBool, "~/teach", self.on_teach)
         self.stiffness = self.controller.hold_stiffness.copy()
         self.now = 0.0
-        self.count = 0
+        self._index, self._index_time = -1, None   # distinct states since the robot's reset
+        self._pose_stamp = self._stiffness_stamp = None   # the halves of the latest target
+        self.target_stamp_ns = None     # the stamp of the latest target whose halves both arrived
+        self._latest = None             # (q, qd, t, stamp) of the latest joint state (topic path)
         self._reported = None
         self.wrench = None              # the latest F/T reading (over the topic)
         self._limit_seen = None
@@ -137,17 +150,25 @@ class ImpedanceControllerNode(Node):
                 order = self._order[names] = None if np.array_equal(order, np.arange(len(names))) else order
             if order is not None:
                 q, qd = q[order], qd[order]
-        self.control(q, qd, messages.stamp_to_seconds(msg.header.stamp), answers=msg.header.stamp)
+        t = messages.stamp_to_seconds(msg.header.stamp)
+        self._latest = (q, qd, t, msg.header.stamp)
+        self.control(q, qd, t, answers=msg.header.stamp)
 
-    def control(self, q: np.ndarray, qd: np.ndarray, t: float, answers=None, wrench=None) -> np.ndarray | None:
+    def control(self, q: np.ndarray, qd: np.ndarray, t: float, answers=None, wrench=None,
+                again: bool = False) -> np.ndarray | None:
         """One cycle of eq. 2 for the joint state (q, qd) at time t: the torques, or None once
         the controller has stopped commanding. With ``answers`` (the state's stamp) the torques
         are also published, labelled with it (the topic path); ``ee_pose`` every
         ``ee_pose_decimation`` cycles. ``wrench`` is the F/T reading for the wrench limit (the
-        latest from ``ft_sensor/wrench`` if not given)."""
+        latest from ``ft_sensor/wrench`` if not given). ``again``: the same state answered again
+        with a target that arrived since (no ``ee_pose``)."""
         if t < self.now:                       # the robot was reset: forget the old trial's target
             self.controller.reset()
+            self._index, self._index_time = -1, None
+            self._pose_stamp = self._stiffness_stamp = self.target_stamp_ns = None
         self.now = t
+        if t != self._index_time:
+            self._index, self._index_time = self._index + 1, t
         state = self.arm.state(q, qd)
         wrench = self.wrench if wrench is None else wrench
         if wrench is None and self.controller.target is not None:
@@ -166,11 +187,26 @@ class ImpedanceControllerNode(Node):
             self._report(f"stopped commanding: {self.controller.fault}")
             return None
         if answers is not None:
-            self.pub_tau.publish(messages.torque_command(tau, answers=answers))
-        self.count += 1
-        if self.count % self.decimation == 0:
+            self.pub_tau.publish(messages.torque_command(tau, answers=answers, target_ns=self.target_stamp_ns))
+        if not again and self._index % self.decimation == 0:
             self.pub_pose.publish(messages.pose_stamped(state.position, state.rotation, t, self.frame))
         return tau
+
+    def _target_half(self, pose_stamp=None, stiffness_stamp=None) -> None:
+        """One half of a target arrived; once both halves of one stamp are in, answer the latest
+        joint state again with it (topic path; in the bridge's loop the bridge asks again)."""
+        if pose_stamp is not None:
+            self._pose_stamp = pose_stamp
+        if stiffness_stamp is not None:
+            self._stiffness_stamp = stiffness_stamp
+        if self._pose_stamp is None or self._pose_stamp != self._stiffness_stamp \
+                or self._pose_stamp == self.target_stamp_ns:
+            return
+        self.target_stamp_ns = self._pose_stamp
+        if self._latest is not None and hasattr(self, "pub_tau"):
+            q, qd, t, stamp = self._latest
+            if t == self.now:
+                self.control(q, qd, t, answers=stamp, again=True)
 
     def on_target_pose(self, msg: PoseStamped) -> None:
         try:
@@ -179,6 +215,7 @@ class ImpedanceControllerNode(Node):
             self.get_logger().error(f"target pose rejected: {exc}", throttle_duration_sec=1.0)
             return
         self.controller.set_target(Target(p, r), self.stiffness, self.now)
+        self._target_half(pose_stamp=messages.stamp_ns(msg.header.stamp))
 
     def on_target_stiffness(self, msg: Float64MultiArray) -> None:
         try:
@@ -188,6 +225,9 @@ class ImpedanceControllerNode(Node):
             return
         if self.controller.target is not None:
             self.controller.set_target(self.controller.target, self.stiffness, self.controller.target_time)
+        label = messages.target_stamp_ns(msg)
+        if label is not None:
+            self._target_half(stiffness_stamp=label)
 
     def on_stats(self, request, response):
         response.success = True

@@ -11,6 +11,19 @@ Publishes ``joint_states`` (sensor_msgs/JointState), ``ft_sensor/wrench``
   ``late``: stepping on it would put every later torque one step behind its state (a torque in
   flight across a reset did that, and the lag grew by a step per reset until the wrist
   oscillated). Unlabelled commands from other controllers are taken as they come. Until the first torque after a reset the brakes hold the arm and time stands still.
+* the policy in lock-step too (issue 32; lock-step mode, ``policy_period`` > 0, default 0.1 s,
+  and a skill node with ``lockstep:=true`` in the graph: a publisher on ``policy_tick``):
+  simulated time does not pass a policy tick (a state whose time since the reset is a multiple
+  of ``policy_period``) until the skill has answered it: the bridge holds that state until a
+  torque computed from the tick's target has come (``target_stamp_ns``; in the loop: until the
+  hosted controller holds the tick's target, then it asks it again), as the in-process episode
+  sets the target before the torque of the same step. A skill that does not answer within
+  ``policy_timeout`` wall-clock seconds: the step goes on with the last target, counted as a
+  ``policy_miss``. Outside a skill's episode (after a reset, after an episode's end) time stands
+  still at the tick; a skill's ``start`` (on ``policy_tick``) has the held state sent again, and
+  its episode begins on it: a graph episode from a reset is the in-process one. ``policy_tick``
+  (std_msgs/Header) carries the tick's stamp and what answered it: ``start``, ``target`` (the
+  controller's targets), ``hand`` (the simulated person's hand, ``~/hand_target``), ``ended``.
 * real-time (``lockstep:=false``): steps at ``rate`` x wall-clock speed with the latest torque.
 * ``in_loop_controller:=true`` (ros2_control style): the process also hosts the
   ``impedance_controller`` node and calls its control law with every state it steps from, so the
@@ -59,7 +72,7 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64MultiArray
+from std_msgs.msg import Float64MultiArray, Header
 from std_srvs.srv import Trigger
 
 from primlafd_ros.core.primitives import Command
@@ -84,6 +97,8 @@ class MujocoBridge(Node):
         self.declare_parameter("lockstep", True)
         self.declare_parameter("rate", 1.0)
         self.declare_parameter("step_timeout", 1.0)
+        self.declare_parameter("policy_period", 0.1)     # s; 0: the policy follows /clock on its own
+        self.declare_parameter("policy_timeout", 2.0)    # wall-clock s a tick waits for its answer
         self.declare_parameter("tasks_file", "")
         self.declare_parameter("ft_frame_id", "ft_sensor")
         self.declare_parameter("in_loop_controller", False)
@@ -105,6 +120,7 @@ class MujocoBridge(Node):
             self.in_loop = ImpedanceControllerNode(in_loop=True)
         else:
             self.create_subscription(Float64MultiArray, "effort_controller/commands", self.on_command, qos)
+        self.create_subscription(Header, "policy_tick", self.on_policy_tick, qos)
         self.create_service(Trigger, "~/reset", self.on_reset)
         self.create_service(Trigger, "~/stats", self.on_stats)
         self.create_service(Trigger, "~/evaluate", self.on_evaluate)
@@ -115,6 +131,13 @@ class MujocoBridge(Node):
         self.create_subscription(PoseStamped, "~/hand_target", self.on_hand_target, qos)
         self.create_subscription(Float64MultiArray, "~/hand_stiffness", self.on_hand_stiffness, qos)
         self.hand_stiffness = None
+        self._hand_stamps = (None, None)    # stamps of the latest hand target and hand stiffness
+        self.skill_running = False         # a lock-step skill's episode is on (policy_tick)
+        self._tick_answer = (None, None)   # (stamp ns, kind) of the latest tick answered
+        self._at_tick = False              # the published state is a policy tick the gate holds
+        self.policy_misses = 0
+        self._skill_lost = False           # it missed a tick: not waited for until it answers again
+        self._torque_target = None         # target_stamp_ns of the latest torque (topic path)
         self.steps = self.misses = self.rejected = self.stale = self.late = self.overruns = self.resets = 0
         self._published_stamp = None
         self.command_times = deque(maxlen=120_000)   # wall-clock arrival of torques (real-time stats)
@@ -129,6 +152,9 @@ class MujocoBridge(Node):
         self.lockstep = bool(self.get_parameter("lockstep").value)
         self.rate = max(1e-3, float(self.get_parameter("rate").value))
         self.step_timeout = float(self.get_parameter("step_timeout").value)
+        period = float(self.get_parameter("policy_period").value)
+        self.policy_every = int(round(period / self.sim.dt)) if period > 0 else 0
+        self.policy_timeout = float(self.get_parameter("policy_timeout").value)
         self.ft_frame_id = self.get_parameter("ft_frame_id").value
         in_loop = self.in_loop is not None         # fixed at start-up (the hosted node exists or not)
         for topic in ("joint_states", "wrench", "clock"):
@@ -145,6 +171,7 @@ class MujocoBridge(Node):
         info = self.sim.reset(task, int(seed), hole_error=bool(self.get_parameter("hole_error").value))
         self.command = None
         self.hand_stiffness = None             # the reset let go of the hand
+        self.skill_running, self._tick_answer, self._skill_lost = False, (None, None), False
         hole = self.sim.true_hole_pose()      # ground truth, latched: recorded with trials for evaluation
         self.pub_hole.publish(messages.pose_stamped(hole[:3, 3], hole[:3, :3], self.sim.time, "base_link"))
         self.publish_state()
@@ -164,13 +191,79 @@ class MujocoBridge(Node):
         if k % self.clock_decimation == 0:
             self.pub_clock.publish(messages.clock(st.time))
         self._published_at = time.monotonic()
+        self._at_tick = self._policy_gated(k)
         if self.in_loop is not None:
             self._control_in_loop(st)
 
-    def _control_in_loop(self, st) -> None:
+    def _policy_gated(self, k: int) -> bool:
+        """Is step k a policy tick that time may not pass until the skill answers it?"""
+        return (self.lockstep and self.policy_every > 0 and k % self.policy_every == 0
+                and self.count_publishers("policy_tick") > 0)
+
+    def _tick_stamp_ns(self) -> int:
+        return messages.stamp_ns(messages.stamp(self.sim.time))
+
+    def _tick_answered(self) -> bool | None:
+        """At a gated tick: True = its answer is in (step on), False = wait for it, None = no
+        episode is on (hold: time stands still between episodes)."""
+        if not self.skill_running:
+            return None
+        if self._skill_lost:
+            return True              # it missed a tick: time runs on until it answers again
+        stamp, kind = self._tick_answer
+        if stamp != self._tick_stamp_ns():
+            return False
+        if kind == "hand":
+            return self._hand_stamps == (stamp, stamp)
+        if self.in_loop is not None:
+            return self.in_loop.target_stamp_ns == stamp
+        return self._torque_target == stamp
+
+    def on_policy_tick(self, msg: Header) -> None:
+        kind, stamp = msg.frame_id, messages.stamp_ns(msg.stamp)
+        self._skill_lost = False
+        if kind == "start":
+            if self._at_tick and not self.skill_running:
+                self.publish_state()             # the held state again: the episode starts on it
+            return
+        if kind in ("target", "hand"):
+            self.skill_running, self._tick_answer = True, (stamp, kind)
+        elif kind == "ended":
+            self.skill_running, self._tick_answer = False, (stamp, kind)
+        else:
+            self.get_logger().error(f"policy_tick {kind!r} not understood (start | target | hand | ended)",
+                                    throttle_duration_sec=5.0)
+            return
+        if self.lockstep and self.in_loop is None and self._fresh and self._gate():
+            self.advance()
+
+    def _gate(self) -> bool:
+        """Lock-step: may the bridge step from the state it published? Outside a policy tick,
+        yes; at one, once the skill answered it, or after ``policy_timeout`` of an episode (a
+        ``policy_miss``: on with the last target); between episodes never (time stands still;
+        a skill's ``start`` has the state sent again)."""
+        if not self._at_tick:
+            return True
+        answered = self._tick_answered()
+        if answered:
+            if self.in_loop is not None and self._tick_answer[1] == "target":
+                self._control_in_loop(self.sim.state(), again=True)   # with the tick's target
+            return True
+        if answered is None:
+            return False
+        if time.monotonic() - self._published_at > self.policy_timeout:
+            self.policy_misses += 1
+            self._skill_lost = True
+            self.get_logger().warning(f"the skill did not answer the policy tick at {self.sim.time:.3f} s "
+                                      f"within {self.policy_timeout:g} s: stepping on with its last target",
+                                      throttle_duration_sec=5.0)
+            return True
+        return False
+
+    def _control_in_loop(self, st, again: bool = False) -> None:
         """The hosted controller's torque for the state just published; None (it stopped
         commanding: its ``~/fault`` says why) puts the brakes on."""
-        self.command = self.in_loop.control(st.q, st.qd, st.time, wrench=st.wrench)
+        self.command = self.in_loop.control(st.q, st.qd, st.time, wrench=st.wrench, again=again)
         if self.command is not None:
             self._fresh = True
             self.command_times.append(time.monotonic())
@@ -191,6 +284,7 @@ class MujocoBridge(Node):
 
     def on_command(self, msg: Float64MultiArray) -> None:
         answers = messages.answered_stamp_ns(msg)
+        self._torque_target = messages.target_stamp_ns(msg)
         if self.lockstep and answers is not None and answers != self._published_stamp:
             # a late answer to an earlier state (in flight across a reset, or after a miss):
             # stepping on it would leave every later torque one step behind the state
@@ -205,13 +299,16 @@ class MujocoBridge(Node):
             self.get_logger().error(f"{exc}; holding the last torque", throttle_duration_sec=1.0)
             if self.command is None:
                 return
-        if self.lockstep:
+        if self.lockstep and self._gate():
             self.advance()
 
     def on_timeout(self) -> None:
         """Lock-step: no torque in time. Brakes on: re-publish; otherwise hold the last torque."""
         if self.command is None:
             self.publish_state()
+            return
+        if self._at_tick and not self.skill_running:
+            self._published_at = time.monotonic()     # between episodes: time stands still
             return
         self.misses += 1
         self.advance()
@@ -230,7 +327,10 @@ class MujocoBridge(Node):
 
     def on_stats(self, request, response):
         response.success = True
-        stats = {"steps": self.steps, "misses": self.misses, "rejected": self.rejected, "stale": self.stale,
+        stats = {"steps": self.steps, "misses": self.misses, "policy_misses": self.policy_misses,
+                 "policy_lockstep": bool(self.lockstep and self.policy_every > 0
+                                         and self.count_publishers("policy_tick") > 0),
+                 "skill_running": self.skill_running, "rejected": self.rejected, "stale": self.stale,
                  "overruns": self.overruns,
                  "late": self.late, "controller": "in_loop" if self.in_loop is not None else "topic",
                  "time": self.sim.time, "task": self.sim.info.task.name, "seed": self.sim.info.seed,
@@ -257,6 +357,7 @@ class MujocoBridge(Node):
                                     throttle_duration_sec=5.0)
             return
         self.hand_stiffness = k
+        self._hand_stamps = (self._hand_stamps[0], messages.target_stamp_ns(msg))
         if not k.any():
             self.sim.release_hand()
 
@@ -267,6 +368,7 @@ class MujocoBridge(Node):
         try:
             position, rotation = messages.pose_from_msg(msg)
             self.sim.hold_hand(Command(position=position, rotation=rotation, stiffness=self.hand_stiffness))
+            self._hand_stamps = (messages.stamp_ns(msg.header.stamp), self._hand_stamps[1])
         except (ValueError, SimulationError) as exc:
             self.get_logger().error(f"hand_target refused: {exc}", throttle_duration_sec=5.0)
 
@@ -310,7 +412,16 @@ class MujocoBridge(Node):
                 continue
             if self.lockstep and self.in_loop is not None:
                 executor.spin_once(timeout_sec=0.0)           # targets, services; then one step
-                self.advance()
+                if self._gate():
+                    self.advance()
+                else:                                         # a policy tick: its answer, or a start
+                    executor.spin_once(timeout_sec=0.01)
+                continue
+            if self.lockstep and self._fresh:                 # the torque is in; a policy tick holds it
+                if self._gate():
+                    self.advance()
+                else:
+                    executor.spin_once(timeout_sec=0.01)
                 continue
             if self.lockstep:
                 deadline = self._published_at + self.step_timeout

@@ -3,7 +3,16 @@
 run at 10 Hz on the node's clock (sim time with ``use_sim_time``) from ``ee_pose`` and
 ``ft_sensor/wrench``, streaming targets to ``impedance_controller``. One service runs one
 episode and answers when it ends; if ``ee_pose`` stops for ``observation_timeout`` wall-clock
-seconds the episode ends with termination ``no_observations``."""
+seconds the episode ends with termination ``no_observations``.
+
+``lockstep:=true`` (a lock-stepped simulation, issue 32): the skill ticks not on a timer but on
+each observation stamped at a tick (an ``ee_pose`` and a ``ft_sensor/wrench`` of the same
+stamp, a multiple of 0.1 s), with that stamp as its time, and says on ``policy_tick``
+(std_msgs/Header) that it answered (``target``), that its episode ``ended``, or, at the start of
+one, ``start`` (the bridge, holding time between episodes, sends its state again and the
+episode begins on it). The bridge does not step past a tick until it has the answer, so an
+episode from a reset is the in-process one. The stiffness carries the tick's stamp
+(``messages.stiffness_command``) so the controller knows when both halves have come."""
 from __future__ import annotations
 
 import json
@@ -15,7 +24,7 @@ from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.qos import QoSProfile
 from rclpy.task import Future
-from std_msgs.msg import Float64MultiArray, String
+from std_msgs.msg import Float64MultiArray, Header, String
 from std_srvs.srv import Trigger
 
 from primlafd_ros.core.primitives import Observation
@@ -24,6 +33,8 @@ from primlafd_ros.core.tasks import TaskLibrary
 from primlafd_ros.recording import messages
 
 RATE_HZ = 10.0
+TICK_NS = int(round(1e9 / RATE_HZ))
+TICK_TOLERANCE_NS = 1000      # a stamp within 1 us of a multiple of the tick is that tick
 
 
 class SkillNode(Node):
@@ -35,6 +46,8 @@ class SkillNode(Node):
         self.declare_parameter("tasks_file", "")
         self.declare_parameter("robot", "")      # robot description file: the tool the skill works through
         self.declare_parameter("observation_timeout", 2.0)
+        self.declare_parameter("lockstep", False)       # tick on tick-stamped observations (a lock-stepped sim)
+        self.lockstep = bool(self.get_parameter("lockstep").value)
         self.library = TaskLibrary.load(self.get_parameter("tasks_file").value or None)
         self.robot = resolve_robot(self.get_parameter("robot").value)        # resolved once, at start
         qos = QoSProfile(depth=10)
@@ -46,10 +59,17 @@ class SkillNode(Node):
         self.create_subscription(String, "impedance_controller/safety", self.on_safety, qos)
         # its own callback group: the awaiting service must not block the timers and subscriptions
         self.create_service(Trigger, self.SERVICE, self.on_run, callback_group=MutuallyExclusiveCallbackGroup())
-        self.create_timer(1.0 / RATE_HZ, self.on_tick)                                 # node clock
+        self.tick_kind = "target"           # what answers a tick: the controller's targets (or "hand")
+        if self.lockstep:
+            self.pub_tick = self.create_publisher(Header, "policy_tick", qos)
+        else:
+            self.create_timer(1.0 / RATE_HZ, self.on_tick)                             # node clock
         self.create_timer(0.25, self.on_watch, clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.pose = self.wrench = None
         self.pose_wall = 0.0
+        self.pose_ns = self.wrench_ns = None    # stamps of the latest pose and wrench
+        self._armed = False                     # lock-step: observations since this episode's start
+        self._ticked_ns = None                  # the last tick answered
         self._observation_waiter: Future | None = None
         self.skill = None
         self.done: Future | None = None
@@ -67,13 +87,28 @@ class SkillNode(Node):
         try:
             self.pose = messages.pose_from_msg(msg)
             self.pose_wall = time.monotonic()
+            self.pose_ns = messages.stamp_ns(msg.header.stamp)
         except ValueError as exc:
             self.get_logger().error(f"ee_pose ignored: {exc}", throttle_duration_sec=1.0)
+            return
         self._wake_waiter()
+        self._tick_on_observation()
 
     def on_wrench(self, msg: WrenchStamped) -> None:
         self.wrench = msg              # converted at the 10 Hz tick, not for each message
+        self.wrench_ns = messages.stamp_ns(msg.header.stamp)
         self._wake_waiter()
+        self._tick_on_observation()
+
+    def _tick_on_observation(self) -> None:
+        """Lock-step: tick once the pose and the wrench of one tick-stamped state are in."""
+        if not (self.lockstep and self._armed) or self.pose_ns is None or self.pose_ns != self.wrench_ns:
+            return
+        offset = self.pose_ns % TICK_NS
+        if min(offset, TICK_NS - offset) > TICK_TOLERANCE_NS or self.pose_ns == self._ticked_ns:
+            return
+        self._ticked_ns = self.pose_ns
+        self.on_tick(self.pose_ns * 1e-9)
 
     def _observing(self) -> bool:
         return self.pose is not None and self.wrench is not None and \
@@ -115,6 +150,10 @@ class SkillNode(Node):
         termination, primitives, ...} (or refuse: termination ``not_started`` with the error)."""
         if self.skill is not None:
             return self._refuse(response, "an episode is already running")
+        if self.lockstep:                 # the held state, sent again: the episode starts on it
+            self._armed, self._ticked_ns = False, None
+            self.pose_wall = 0.0          # observations count from here on
+            self.pub_tick.publish(Header(frame_id="start"))
         if not await self._wait_for_observations():
             return self._refuse(response, "no ee_pose / ft_sensor/wrench: are impedance_controller "
                                           "and the robot (mujoco_bridge) running?")
@@ -124,8 +163,11 @@ class SkillNode(Node):
             return self._refuse(response, str(exc))
         self.t_start = None
         self.done = Future(executor=self.executor)
+        if self.lockstep:
+            self._armed = True
+            self._tick_on_observation()   # the held state may be in already
         result = await self.done
-        self.skill, self.done = None, None
+        self.skill, self.done, self._armed = None, None, False
         response.success, response.message = bool(result["success"]), json.dumps(result)
         return response
 
@@ -136,10 +178,11 @@ class SkillNode(Node):
     def now(self) -> float:
         return self.get_clock().now().nanoseconds * 1e-9
 
-    def on_tick(self) -> None:
+    def on_tick(self, t: float | None = None) -> None:
+        """One 10 Hz step of the skill at time ``t`` (the node clock's if None)."""
         if self.skill is None or self.done is None or self.done.done():
             return
-        t = self.now()
+        t = self.now() if t is None else t
         if self.t_start is None:
             self.t_start, self.first_pose = t, self.pose
         p, r = self.pose
@@ -148,8 +191,12 @@ class SkillNode(Node):
         if self.skill.done:
             self._finish(self.skill.termination, t)
             return
-        self.pub_k.publish(Float64MultiArray(data=cmd.stiffness.tolist()))
-        self.pub_pose.publish(messages.pose_stamped(cmd.position, cmd.rotation, t))
+        stamp = messages.stamp(t)
+        self.pub_k.publish(messages.stiffness_command(cmd.stiffness, messages.stamp_ns(stamp)))
+        pose = messages.pose_stamped(cmd.position, cmd.rotation, t)
+        self.pub_pose.publish(pose)
+        if self.lockstep:
+            self.pub_tick.publish(Header(stamp=stamp, frame_id=self.tick_kind))
 
     def on_safety(self, msg: String) -> None:
         """The controller hit a safety limit (it backs off and holds): the episode ends with the fault."""
@@ -162,9 +209,10 @@ class SkillNode(Node):
         if self.skill is None or self.done is None or self.done.done() or self.t_start is None or t < self.t_start:
             return
         self.get_logger().warning(f"{reason} ({event.get('detail')}): ending the episode")
+        now = t if self.lockstep else self.now()     # lock-step: the step the limit acted at
         if hasattr(self.skill, "abort"):
-            self.skill.abort(reason, self.now())
-        self._finish(reason, self.now())
+            self.skill.abort(reason, now)
+        self._finish(reason, now)
 
     def on_watch(self) -> None:
         if self.skill is not None and self.done is not None and not self.done.done():
@@ -174,6 +222,8 @@ class SkillNode(Node):
 
     def _finish(self, termination: str, t: float) -> None:
         s = self.skill
+        if self.lockstep:
+            self.pub_tick.publish(Header(stamp=messages.stamp(t), frame_id="ended"))
         self.done.set_result({"success": bool(s.succeeded) and termination == s.termination,
                               "duration_s": t - (self.t_start if self.t_start is not None else t),
                               "termination": termination,
