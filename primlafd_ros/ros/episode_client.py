@@ -18,20 +18,27 @@ from primlafd_ros.ros.graph import Graph
 
 
 def start_robot(graph: Graph, task: str, seed: int, tasks_file: str = "", lockstep: bool = True,
-                in_loop_controller: bool = False, robot: RobotDescription | None = None) -> None:
+                in_loop_controller: bool = False, robot: RobotDescription | None = None,
+                policy_lockstep: bool = True) -> None:
     """The simulated robot (``robot``: its description, None the FANUC) and its impedance
     controller: two processes over DDS (one torque per joint state), or one with the controller in
-    the bridge's loop (``in_loop_controller``)."""
+    the bridge's loop (``in_loop_controller``). ``policy_lockstep=False``: the bridge does not wait
+    for the skill's ticks (``policy_period`` 0; the skill then follows ``/clock`` on its own)."""
     common = {"task": task, "tasks_file": tasks_file, "robot": robot_parameter(robot)}
-    graph.start("mujoco_bridge", seed=seed, lockstep=lockstep, in_loop_controller=in_loop_controller, **common)
+    graph.start("mujoco_bridge", seed=seed, lockstep=lockstep, in_loop_controller=in_loop_controller,
+                policy_period=0.1 if policy_lockstep else 0.0, **common)
     if not in_loop_controller:
         graph.start("impedance_controller", **common)
 
 
 def start_episode_graph(graph: Graph, task: str, seed: int, tasks_file: str = "", lockstep: bool = True,
-                        in_loop_controller: bool = False, robot: RobotDescription | None = None):
-    start_robot(graph, task, seed, tasks_file, lockstep, in_loop_controller, robot)
-    graph.start("primitive_policy", use_sim_time=True, lockstep=lockstep, task=task, tasks_file=tasks_file, robot=robot_parameter(robot))
+                        in_loop_controller: bool = False, robot: RobotDescription | None = None,
+                        policy_lockstep: bool = True):
+    """Robot, controller and ``primitive_policy``; in lock-step the policy too (issue 32: a
+    graph episode from a reset repeats the in-process one), unless ``policy_lockstep=False``."""
+    policy_lockstep = bool(lockstep and policy_lockstep)
+    start_robot(graph, task, seed, tasks_file, lockstep, in_loop_controller, robot, policy_lockstep)
+    graph.start("primitive_policy", use_sim_time=True, lockstep=policy_lockstep, task=task, tasks_file=tasks_file, robot=robot_parameter(robot))
 
 
 def run_episode_graph(client: RosClient, params: PrimitiveParams, seed: int | None = None,
@@ -47,6 +54,7 @@ def run_episode_graph(client: RosClient, params: PrimitiveParams, seed: int | No
     accepted(client.set_parameters("primitive_policy", **{k: float(v) for k, v in params.items()}, **extra),
              "primitive_policy")
     if reset:
+        wait_for_policy_lockstep(client)
         answer = client.call(Trigger, "/mujoco_bridge/reset")
         if not answer.success:
             raise RuntimeError(answer.message)
@@ -68,9 +76,28 @@ def run_episode_graph(client: RosClient, params: PrimitiveParams, seed: int | No
             "final_tip_in_hole": truth["tip_in_hole"] if sim else None, "wall_s": wall, "sim_s": sim_s,
             "rtf": sim_s / wall if sim and wall > 0 else None,
             "misses": stats["misses"] - stats0["misses"] if sim else None, "bag": bag,
+            "policy_misses": stats["policy_misses"] - stats0["policy_misses"] if sim else None,
             "start_error_mm": result.get("start_error_mm"), "start_error_deg": result.get("start_error_deg"),
             "resets": stats["resets"] if sim else None}
 
+
+
+def wait_for_policy_lockstep(client: RosClient, timeout: float = 10.0) -> None:
+    """Before the first reset: a lock-step policy must be seen by the bridge (DDS discovery),
+    or the bridge would not hold the reset's state for it. Once per client."""
+    if getattr(client, "_policy_lockstep_seen", False):
+        return
+    try:
+        wanted = client.get_parameters("primitive_policy", ["lockstep"]).get("lockstep")
+    except (NodeNotAnswering, KeyError, ValueError):
+        wanted = False
+    end = time.monotonic() + timeout
+    while wanted and not json.loads(client.call(Trigger, "/mujoco_bridge/stats").message).get("policy_lockstep"):
+        if time.monotonic() > end:
+            raise RuntimeError(f"mujoco_bridge did not see primitive_policy's policy_tick within {timeout:g} s "
+                               f"(is the bridge's policy_period 0, or the bridge not in lock-step?)")
+        time.sleep(0.05)
+    client._policy_lockstep_seen = True
 
 
 def run_skill(client: RosClient, service: str, timeout: float, wait: float = 5.0) -> dict:
