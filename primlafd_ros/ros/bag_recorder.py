@@ -2,7 +2,9 @@
 cost no deserialisation.
 
 ``~/start`` (Trigger) opens ``output_dir/file_name`` (a name with a timestamp when
-``file_name`` is empty); ``~/stop`` closes the file and answers with its path and message count.
+``file_name`` is empty), once every recorded topic with publishers, and each recorded one of
+``wait_for_topics`` (default the robot's state and the TCP pose), is matched with its
+publishers (up to ``match_timeout`` s, then it records and warns, naming them); ``~/stop`` closes the file and answers with its path and message count.
 The node subscribes to ``topics`` as they appear and keeps its subscriptions between recordings:
 a subscription created at ``~/start`` would miss the first messages until DDS matches it on the
 publisher's side (measured: a demonstration's first 0.5 s lost under load), while one that lives
@@ -44,6 +46,8 @@ class BagRecorder(Node):
         self.declare_parameter("file_name", "")
         self.declare_parameter("topics", DEFAULT_TOPICS)
         self.declare_parameter("flush_period", 0.5)
+        self.declare_parameter("match_timeout", 2.0)    # s ~/start waits for DDS to match new topics
+        self.declare_parameter("wait_for_topics", ["/joint_states", "/ft_sensor/wrench", "/ee_pose"])
         self.create_service(Trigger, "~/start", self.on_start)
         self.create_service(Trigger, "~/stop", self.on_stop)
         self.create_timer(0.2, self.subscribe_new_topics)
@@ -81,6 +85,7 @@ class BagRecorder(Node):
             self.get_logger().error(response.message)
             return response
         self.recording = set(self.get_parameter("topics").value)
+        self._wait_until_matched(float(self.get_parameter("match_timeout").value))
         now = self.get_clock().now().nanoseconds
         for topic in sorted(self.subs):
             last = _drain(self.subs[topic])              # queued while idle: before this recording
@@ -95,6 +100,26 @@ class BagRecorder(Node):
         self._taps_thread.start()
         response.success, response.message = True, str(path)
         return response
+
+    def _wait_until_matched(self, timeout: float) -> None:
+        """Up to ``timeout`` s until every recorded topic that has publishers, and each of
+        ``wait_for_topics`` that is recorded, has a subscription matched with its publishers: in
+        a graph just started a topic is found (and then matched) a moment after it appears, and
+        its first messages would be lost (measured: a demonstration's first 0.2 s of /ee_pose,
+        the first over a fresh graph, the controller then seconds old)."""
+        required = set(self.get_parameter("wait_for_topics").value) & self.recording
+        end = time.monotonic() + timeout
+        while True:
+            self.subscribe_new_topics()
+            behind = sorted(t for t in self.recording if (t in required or self.count_publishers(t) > 0) and
+                            (t not in self.subs or self.subs[t].get_publisher_count() < max(1, self.count_publishers(t))))
+            if not behind:
+                return
+            if time.monotonic() > end:
+                self.get_logger().warning(f"recording without a publisher matched on {', '.join(behind)} "
+                                          f"after {timeout:g} s")
+                return
+            time.sleep(0.01)
 
     def _spin_taps(self) -> None:
         """Take the recording's messages: the C++ EventsExecutor, a fraction of the Python
