@@ -96,30 +96,46 @@ def test_evaluating_several_sets_in_worker_processes_keeps_sets_and_seeds_apart(
     assert pooled[0][1]["primitives"] == here.primitives and pooled[0][1]["final_tip_in_hole"] == here.final_tip_in_hole
 
 
+@pytest.fixture
+def cpu_hog():
+    """A busy process pinned to CPU 0 beside the graph (issue 32: repeats under any load);
+    stopped by PID at teardown, pass or fail."""
+    hog = subprocess.Popen(["taskset", "-c", "0", sys.executable, "-c", "while True:\n    pass\n"])
+    try:
+        yield hog
+    finally:
+        hog.terminate()
+        hog.wait(timeout=10)
+
+
 @pytest.mark.parametrize("task,in_loop,guided", [("round", False, False), ("round", True, False), ("rj45", True, True)],
                          ids=["controller_node", "controller_in_loop", "rj45_guided_search"])
 @pytest.mark.slow
-def test_ros_graph_episode_matches_in_process(runner, tmp_path, task, in_loop, guided):
-    """The same outcome over the node graph as in-process; also with the default preset's guided
-    search and aligning insertion on rj45 (its start: the Table-1 expert values + the extension's)."""
+def test_ros_graph_episode_repeats_the_in_process_one_under_load(runner, tmp_path, task, in_loop, guided, cpu_hog):
+    """Over the node graph, lock-stepped (issue 32), with a CPU hog beside it: the in-process
+    episode's termination and success, its duration within a tick and its TCP within 0.1 mm at
+    every 10 Hz tick (learning.repeatability); also with the default preset's guided search and
+    aligning insertion on rj45 (its start: the Table-1 expert values + the extension's; this case
+    was flaky before the policy was lock-stepped)."""
     pytest.importorskip("rclpy")
-    from primlafd_ros.ros.graph import Graph, ros_environment
-    from primlafd_ros.ros.client import RosClient
-    from primlafd_ros.ros.episode_client import run_episode_graph, start_episode_graph
+    from primlafd_ros.learning.repeatability import compare, tick_positions
+    from primlafd_ros.ros.episode_client import run_episode_ros
+    from primlafd_ros.ros.graph import ros_environment
     params = PrimitiveParams.load(EXPERT_FILE, key=task)
     if guided:
         params = params.replace(search_lead_depth=0.0005, search_dip_depth=0.0004, search_dwell_time=2.0,
                                 alignment_gain=0.5)
     local = runner.run(task, params, 0)
     ros_environment()
-    with Graph(log_dir=tmp_path) as graph, RosClient() as client:
-        start_episode_graph(graph, task, 0, in_loop_controller=in_loop)
-        assert len(graph.nodes) == (2 if in_loop else 3)
-        ros = run_episode_graph(client, params, seed=0, timeout=120)
-        assert all(n.alive() for n in graph.nodes), graph.dead()
+    ros = run_episode_ros(task, params, 0, log_dir=str(tmp_path), bag=str(tmp_path / "episode.mcap"),
+                          in_loop_controller=in_loop)
+    same = compare(local, ros, tick_positions(ros["bag"]["path"]))
+    print(f"  {task}: {same}")
+    assert same["repeats"], same
+    assert same["ticks_compared"] == same["ticks"]
     assert local.success and ros["success"] and ros["policy_success"], ros
     assert ros["termination"] == local.termination == "seated"
-    assert ros["duration_s"] == pytest.approx(local.duration_s, rel=0.10)
+    assert ros["policy_misses"] == 0 and ros["misses"] == 0, ros
     if guided:                                     # the guided search ran on both paths
         assert [p["name"] for p in ros["primitives"]] == [p["name"] for p in local.primitives]
         assert "engagements" in (next(p for p in ros["primitives"] if p["name"] == "search")["detail"] or {})
