@@ -26,6 +26,7 @@ from primlafd_ros.core.parameterisation import Parameterisation
 from primlafd_ros.core.params import TABLE_1_NAMES, PrimitiveParams
 from primlafd_ros.core.search_space import SearchSpace
 from primlafd_ros.core.seeds import evaluation_seeds, training_seed
+from primlafd_ros.core.skill_file import ROS_PARAMETERS_FILE, write_ros_parameters
 from primlafd_ros.core.training_config import TrainingConfig, TrainingError
 from primlafd_ros.core.transfer import SKILL_FILE, Skill
 from primlafd_ros.core.trust_region import TrustRegionOptimizer
@@ -241,8 +242,10 @@ class Training:
               eval_success_rate=h["evaluation"]["success_rate"],
               provenance={"run": str(self.out.resolve()), "selected_iteration": h["selected_iteration"],
                           "first_success_iteration": h["first_success_iteration"],
-                          "search_space": self.space.source, "config": asdict(self.config)}
+                          "search_space": self.space.source, "config": asdict(self.config),
+                          **({"robot": self.provenance["robot"]} if self.provenance.get("robot") else {})}
               ).save(self.out / SKILL_FILE)
+        write_ros_parameters(self.out / ROS_PARAMETERS_FILE, best, self.config.task)   # --params-file
 
     def _trial_record(self, job: TrialJob, o: TrialOutcome) -> dict:
         j = float(self.objective.score_trial(o.success, o.duration_s, o.states))

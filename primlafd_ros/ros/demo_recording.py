@@ -27,7 +27,8 @@ STOCK_TOPICS = ["/joint_states", "/ft_sensor/wrench", "/clock"]   # a real cell'
 
 def record_demonstrations(task: str, n: int, out_dir: str | Path, first_seed: int = DEMO_SEED_BASE,
                           tasks_file: str = "", max_attempts: int | None = None, progress=print,
-                          robot: RobotDescription | None = None, hand: bool = False, direct_dir: str | Path | None = None) -> list[dict]:
+                          robot: RobotDescription | None = None, hand: bool = False, direct_dir: str | Path | None = None,
+                          in_loop_controller: bool = False) -> list[dict]:
     out = Path(out_dir).expanduser().resolve()
     out.mkdir(parents=True, exist_ok=True)
     (out / "logs").mkdir(exist_ok=True)
@@ -35,7 +36,7 @@ def record_demonstrations(task: str, n: int, out_dir: str | Path, first_seed: in
     done, attempt = [], 0
     common = {"task": task, "tasks_file": tasks_file, "robot": robot_parameter(robot)}
     with Graph(log_dir=logs) as g, RosClient() as c:
-        start_robot(g, task, first_seed, tasks_file, robot=robot)
+        start_robot(g, task, first_seed, tasks_file, robot=robot, in_loop_controller=in_loop_controller)
         g.start("demonstrator", use_sim_time=True, lockstep=True, hand=hand, **common)
         g.start("bag_recorder", output_dir=str(out), use_sim_time=True, **({"topics": STOCK_TOPICS} if hand else {}))
         recorders = ["bag_recorder"]

@@ -21,15 +21,34 @@ one further from the nominal pose than ``max_estimate_translation`` (m) / ``max_
 hole frame * ``core.tasks.START_OFFSET``). ``~/retract`` (Trigger) takes the peg out along the
 estimated hole axis and back to the start pose (``core.retraction``); it fails with termination
 ``stuck`` if the peg does not come free.
+
+A learned skill at work (issue 34): ``skill:=FILE`` (a training's ``skill.yaml``,
+``best_params.yaml`` or ``skill_params.yaml``) sets the parameters at start; ``ros2 param set
+skill FILE`` loads another while the node runs; a file of another task, trained on another arm,
+missing, or with a parameter out of its range is refused by name and the node keeps its skill
+(``core.skill_file``). With ``hole_estimate_max_age`` > 0 each insertion takes the hole pose from
+the latest ``hole_pose_estimate`` (PoseStamped, the cell's perception) received within that many
+wall-clock seconds, in ``base_frame``; otherwise the insertion is refused, saying why. Every
+episode is counted per skill (``core.production``): ``~/stats`` (Trigger, JSON) and
+``/diagnostics`` (diagnostic_msgs/DiagnosticArray, after each insertion and every second) with
+WARN / ERROR when the success rate over the last ``stats_window`` insertions drops below
+``warn_success_rate`` / ``error_success_rate``. ``retract_after:=true`` runs the retraction after
+each insertion (its outcome in the answer's ``retraction``), so a cell can insert again and
+again with no reset.
 """
 from __future__ import annotations
 
+import json
 import math
+import time
 
 import numpy as np
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PoseStamped
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
+from rclpy.clock import Clock, ClockType
+from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, QoSProfile
 from std_srvs.srv import Trigger
 
@@ -37,9 +56,11 @@ from primlafd_ros.core.params import NAMES, SPECS, ParameterError, PrimitivePara
 from primlafd_ros.core.policy import InsertionPolicy
 from primlafd_ros.core.pose_error import EstimateError, Perturbation, check_estimate
 from primlafd_ros.core.primitives import PolicyConfig
+from primlafd_ros.core.production import LEVEL_NAMES, SkillStats
 from primlafd_ros.core.resources import config_path
 from primlafd_ros.core.retraction import Retraction, pose_distance, start_pose
 from primlafd_ros.core.sensor_mounting import sensor_mounting
+from primlafd_ros.core.skill_file import SkillFileError, read_skill
 from primlafd_ros.core.tasks import START_OFFSET
 from primlafd_ros.recording import messages
 from primlafd_ros.ros import node_main
@@ -77,6 +98,26 @@ class PrimitivePolicyNode(SkillNode):
         self.create_service(Trigger, "~/retract", self.on_retract, callback_group=MutuallyExclusiveCallbackGroup())
         self.estimate = nominal           # what the last episode used (the retraction pulls along its axis)
         self.add_on_set_parameters_callback(self._check_estimate_parameters)
+        # a learned skill at work (issue 34)
+        self.declare_parameter("skill", "")
+        self.declare_parameter("hole_estimate_max_age", 0.0)   # s; 0: the hole_estimate parameter
+        self.declare_parameter("base_frame", "base_link")
+        self.declare_parameter("retract_after", False)
+        self.declare_parameter("stats_window", 20)
+        self.declare_parameter("warn_success_rate", 0.9)
+        self.declare_parameter("error_success_rate", 0.7)
+        self.skill_name = "parameters"
+        self.stats: dict[str, SkillStats] = {}
+        self._perceived = None            # (PoseStamped, monotonic receipt time) from hole_pose_estimate
+        self.create_subscription(PoseStamped, "hole_pose_estimate", self.on_perceived, QoSProfile(depth=1))
+        self.pub_diagnostics = self.create_publisher(DiagnosticArray, "/diagnostics", QoSProfile(depth=10))
+        self.create_service(Trigger, "~/stats", self.on_stats)
+        self.create_timer(1.0, self.publish_diagnostics, clock=Clock(clock_type=ClockType.STEADY_TIME))
+        self.add_on_set_parameters_callback(self._check_skill_parameter)
+        self.add_post_set_parameters_callback(self._apply_skill_parameter)
+        if self.get_parameter("skill").value:
+            skill = read_skill(self.get_parameter("skill").value, self.get_parameter("task").value, self.robot.source)
+            self._load(skill)
 
     def _check_estimate_parameters(self, params) -> SetParametersResult:
         """``ros2 param set`` of a bad estimate (or bound) is refused, naming what is wrong."""
@@ -94,6 +135,94 @@ class PrimitivePolicyNode(SkillNode):
             return SetParametersResult(successful=False, reason=str(exc))
         return SetParametersResult(successful=True)
 
+    # ------------------------------------------------------------------ skills
+    def _check_skill_parameter(self, params) -> SetParametersResult:
+        """``ros2 param set skill FILE``: refused (the node keeps its skill) unless the file fits."""
+        for p in params:
+            if p.name == "skill" and p.value:
+                try:
+                    read_skill(p.value, self.get_parameter("task").value, self.robot.source)
+                except SkillFileError as exc:
+                    return SetParametersResult(successful=False, reason=str(exc))
+        return SetParametersResult(successful=True)
+
+    def _apply_skill_parameter(self, params) -> None:
+        names = {p.name for p in params}
+        if "skill" in names and self.get_parameter("skill").value:
+            self._load(read_skill(self.get_parameter("skill").value, self.get_parameter("task").value,
+                                  self.robot.source))
+        elif names & set(NAMES) and not getattr(self, "_loading", False):
+            self.skill_name = "parameters"     # set one by one: no longer the file's skill
+
+    def _load(self, skill) -> None:
+        self._loading = True
+        try:
+            results = self.set_parameters([Parameter(n, value=float(v)) for n, v in skill.params.items()])
+        finally:
+            self._loading = False
+        bad = [r.reason for r in results if not r.successful]
+        if bad:                                # read_skill checked the ranges: not expected
+            self.get_logger().error(f"skill {skill.source} not fully applied: {'; '.join(bad)}")
+        self.skill_name = skill.source
+        self.get_logger().info(f"skill {skill.source} loaded")
+
+    def current_stats(self) -> SkillStats:
+        if self.skill_name not in self.stats:
+            self.stats[self.skill_name] = SkillStats(self.skill_name, int(self.get_parameter("stats_window").value))
+        return self.stats[self.skill_name]
+
+    def on_stats(self, request, response):
+        response.success = True
+        response.message = json.dumps({"skill": self.skill_name, "task": self.get_parameter("task").value,
+                                       "skills": [s.summary() for s in self.stats.values()]})
+        return response
+
+    def publish_diagnostics(self) -> None:
+        warn, error = (float(self.get_parameter(n).value) for n in ("warn_success_rate", "error_success_rate"))
+        msg = DiagnosticArray()
+        msg.header.stamp = self.get_clock().now().to_msg()
+        for stats in self.stats.values() or [self.current_stats()]:
+            level = stats.level(warn, error)
+            summary = stats.summary()
+            rate = summary["recent_success_rate"]
+            text = ("no insertions yet" if rate is None else
+                    f"{LEVEL_NAMES[level]}: {100 * rate:.0f} % seated over the last {len(stats.recent)}")
+            values = [KeyValue(key=k, value=json.dumps(v) if isinstance(v, dict) else str(v))
+                      for k, v in summary.items()]
+            msg.status.append(DiagnosticStatus(level=bytes([level]), name=f"{self.get_name()}: {stats.skill}",
+                                               message=text, hardware_id=self.get_parameter("task").value,
+                                               values=values))
+        self.pub_diagnostics.publish(msg)
+
+    def on_perceived(self, msg: PoseStamped) -> None:
+        self._perceived = (msg, time.monotonic())
+
+    def _perceived_estimate(self, max_age: float) -> np.ndarray:
+        """The hole pose the cell's perception gave for this insertion; ValueError if there is
+        none recent enough or it is in another frame."""
+        if self._perceived is None:
+            raise ValueError(f"no hole pose on hole_pose_estimate (hole_estimate_max_age {max_age:g} s)")
+        msg, at = self._perceived
+        age = time.monotonic() - at
+        if age > max_age:
+            raise ValueError(f"the latest hole_pose_estimate is {age:.1f} s old (hole_estimate_max_age {max_age:g} s)")
+        frame = self.get_parameter("base_frame").value
+        if msg.header.frame_id != frame:
+            raise ValueError(f"hole_pose_estimate is in frame {msg.header.frame_id!r}; the policy works in {frame!r}")
+        try:
+            position, rotation = messages.pose_from_msg(msg)
+        except ValueError as exc:
+            raise ValueError(f"hole_pose_estimate refused: {exc}") from None
+        pose = np.eye(4)
+        pose[:3, :3], pose[:3, 3] = rotation, position
+        try:
+            check_estimate(self.task().nominal_hole_pose.matrix(), pose,
+                           Perturbation(float(self.get_parameter("max_estimate_translation").value),
+                                        float(self.get_parameter("max_estimate_rotation").value)))
+        except EstimateError as exc:
+            raise ValueError(f"hole_pose_estimate refused: {exc}") from None
+        return pose
+
     def hole_estimate(self) -> np.ndarray:
         """The estimate from ``hole_estimate``, checked against the error the policy was told."""
         return self._estimate_from(self.get_parameter("hole_estimate").value,
@@ -109,7 +238,8 @@ class PrimitivePolicyNode(SkillNode):
     def make_skill(self) -> InsertionPolicy:
         params = PrimitiveParams({n: self.get_parameter(n).value for n in NAMES})
         task = self.task()
-        self.estimate = self.hole_estimate()
+        max_age = float(self.get_parameter("hole_estimate_max_age").value)
+        self.estimate = self._perceived_estimate(max_age) if max_age > 0 else self.hole_estimate()
         self.pub_estimate.publish(messages.pose_stamped(self.estimate[:3, 3], self.estimate[:3, :3], self.now()))
         return InsertionPolicy(params, task, self.config, hole_pose=self.estimate, sensor=sensor_mounting(
             task, self.robot))
@@ -123,6 +253,20 @@ class PrimitivePolicyNode(SkillNode):
             return {}
         dist, angle = pose_distance(*first, self.start())
         return {"start_error_mm": round(dist * 1e3, 3), "start_error_deg": round(math.degrees(angle), 3)}
+
+    async def on_run(self, request, response):
+        """One insertion; counted for the skill; then the retraction with ``retract_after``."""
+        response = await self.run_skill(self.make_skill, response)
+        result = json.loads(response.message)
+        if result.get("termination") == "not_started":
+            return response
+        self.current_stats().record(bool(response.success), result["termination"], result.get("duration_s"))
+        self.publish_diagnostics()
+        if self.get_parameter("retract_after").value:
+            back = json.loads((await self.on_retract(request, Trigger.Response())).message)
+            result["retraction"] = {k: back.get(k) for k in ("success", "termination", "duration_s", "error")}
+            response.message = json.dumps(result)
+        return response
 
     async def on_retract(self, request, response):
         return await self.run_skill(lambda: Retraction(self.estimate, self.start()), response)

@@ -96,8 +96,10 @@ def ensure_demonstrations(config: TrainingConfig, out: Path, model: str | None =
         return False
     if announce:
         announce(f"recording {N_DEMONSTRATIONS} demonstrations of {config.task} over the graph into {out}/demos")
+    # with the controller in the bridge's loop (~4x faster): lock-stepped, the demonstrations are
+    # the same either way (issue 32: to ~1e-10 m at every tick, test_lockstep.py)
     record_demonstrations(config.task, N_DEMONSTRATIONS, Path(out) / "demos", tasks_file=tasks_file,
-                          progress=progress or (lambda row: None), robot=robot)
+                          progress=progress or (lambda row: None), robot=robot, in_loop_controller=True)
     return True
 
 

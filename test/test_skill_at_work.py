@@ -1,0 +1,160 @@
+"""A learned skill at work on a live cell (issue 34): the policy loads a training's skill file,
+takes each insertion's hole pose from the cell's perception, counts what it does per skill
+(``~/stats``, ``/diagnostics``), and inserts again and again with no reset."""
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from primlafd_ros.core.params import PrimitiveParams
+from primlafd_ros.core.production import ERROR, OK, WARN, SkillStats
+from primlafd_ros.core.skill_file import SkillFileError, read_skill, write_ros_parameters
+
+TASK = "round"
+
+
+def _skill(tmp_path: Path, **changes) -> Path:
+    params = PrimitiveParams.load(Path(__file__).resolve().parents[1] / "config" / "expert_params.yaml", key=TASK)
+    doc = {"task": TASK, "hole": [[0.0, 0.0]], "params": params.as_dict(), "objective": "time",
+           "provenance": {"robot": "/somewhere/lrmate200id.yaml"}}
+    doc.update(changes)
+    path = tmp_path / f"skill_{len(list(tmp_path.glob('skill_*')))}.yaml"
+    path.write_text(yaml.safe_dump(doc))
+    return path
+
+
+def test_skill_files_are_read_in_each_form_and_bad_ones_are_refused_by_name(tmp_path):
+    good = read_skill(_skill(tmp_path), TASK, "lrmate200id.yaml")
+    assert good.task == TASK and good.params["insertion_depth"] > 0
+    ros = write_ros_parameters(tmp_path / "skill_params.yaml", good.params, TASK)
+    doc = yaml.safe_load(ros.read_text())
+    assert doc["primitive_policy"]["ros__parameters"]["task"] == TASK
+    assert read_skill(ros, TASK).params == good.params
+    flat = tmp_path / "best_params.yaml"
+    good.params.save(flat)
+    assert read_skill(flat, TASK).params == good.params
+    with pytest.raises(SkillFileError, match="task 'triangle'"):
+        read_skill(_skill(tmp_path, task="triangle"), TASK)
+    with pytest.raises(SkillFileError, match="arm 'ur5e.yaml'"):
+        read_skill(_skill(tmp_path, provenance={"robot": "ur5e.yaml"}), TASK, "lrmate200id.yaml")
+    bad = dict(good.params.as_dict(), insertion_depth=5.0)
+    with pytest.raises(SkillFileError, match="insertion_depth"):
+        read_skill(_skill(tmp_path, params=bad), TASK)
+    with pytest.raises(SkillFileError, match="does not exist"):
+        read_skill(tmp_path / "nothing.yaml", TASK)
+
+
+def test_production_statistics_and_the_health_level():
+    s = SkillStats("skill.yaml", window=4)
+    assert s.level(0.9, 0.7) == OK and s.summary()["insertions"] == 0
+    for ok, why, t in [(True, "seated", 8.0), (True, "seated", 10.0), (False, "time_limit", 20.0),
+                       (False, "fault: wrench_limit", 3.0)]:
+        s.record(ok, why, t)
+    d = s.summary()
+    assert (d["insertions"], d["seated"], d["wrench_faults"]) == (4, 2, 1)
+    assert d["terminations"] == {"seated": 2, "time_limit": 1, "fault: wrench_limit": 1}
+    assert d["seat_time_median_s"] == 9.0 and s.level(0.9, 0.7) == ERROR and s.level(0.9, 0.4) == WARN
+    for _ in range(4):
+        s.record(True, "seated", 9.0)
+    assert s.recent_success_rate == 1.0 and s.level(0.9, 0.7) == OK and s.summary()["seated"] == 6
+
+
+@pytest.mark.slow
+def test_a_trained_skill_inserts_ten_times_on_one_cell_without_a_reset(tmp_path, start_node, ros_client):
+    """Train 2 iterations; a cell (bridge with hole_error:=false, controller, policy with skill:=
+    the result) takes 10 seeded hole estimates on hole_pose_estimate, inserting and retracting
+    with no reset: every insertion answers, the policy's successes equal the ground truth,
+    ~/stats and /diagnostics carry the counts; a stale or wrong-frame estimate, a skill file of
+    another task, out of range or missing are refused by name, and the next insertion works."""
+    from diagnostic_msgs.msg import DiagnosticArray
+    from geometry_msgs.msg import PoseStamped
+    from std_srvs.srv import Trigger
+
+    from primlafd_ros.core.pose_error import Perturbation, estimate_from_error
+    from primlafd_ros.core.tasks import TaskLibrary
+    from primlafd_ros.recording.messages import pose_stamped
+    run = tmp_path / "run"
+    demos = tmp_path / "demos"
+    from primlafd_ros.recording.demonstrations import record_demonstrations_in_process
+    record_demonstrations_in_process(TASK, 2, demos)
+    r = subprocess.run([sys.executable, "-m", "primlafd_ros.cli", "train", "--task", TASK, "--objective", "time",
+                        "--iterations", "2", "--trials", "2", "--eval-trials", "0", "--time-limit", "15",
+                        "--demos", str(demos), "--seed", "9", "--out", str(run), "--quiet", "--json"],
+                       capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stdout + r.stderr
+    skill = run / "skill.yaml"
+    assert (run / "skill_params.yaml").is_file()
+    learned = read_skill(skill, TASK)
+
+    start_node("mujoco_bridge", task=TASK, hole_error=False, in_loop_controller=True)
+    start_node("primitive_policy", task=TASK, use_sim_time=True, lockstep=True, skill=str(skill),
+               hole_estimate_max_age=30.0, time_limit=15.0)
+    c = ros_client
+    c.wait_for_services(["/mujoco_bridge/reset", "/primitive_policy/execute"], 60)
+    got = c.get_parameters("primitive_policy", list(learned.params))
+    assert got == pytest.approx(dict(learned.params.items())), "skill:= set the parameters"
+    diagnostics = []
+    c.node.create_subscription(DiagnosticArray, "/diagnostics", diagnostics.append, 10)
+    estimates = c.node.create_publisher(PoseStamped, "/hole_pose_estimate", 1)
+    assert c.call(Trigger, "/mujoco_bridge/reset").success
+
+    def publish(pose, frame="base_link"):
+        estimates.publish(pose_stamped(pose[:3, 3], pose[:3, :3], 0.0, frame))
+        end = time.monotonic() + 0.5
+        while time.monotonic() < end:
+            c.executor.spin_once(timeout_sec=0.05)
+
+    def insert():
+        return json.loads(c.call(Trigger, "/primitive_policy/execute", timeout=120).message)
+
+    nominal = TaskLibrary.load()[TASK].nominal_hole_pose.matrix()
+    seated = truth = 0
+    for seed in range(20_000, 20_010):
+        publish(estimate_from_error(nominal, Perturbation().sample(seed)))
+        out = insert()
+        assert out["termination"] != "not_started", out
+        really = json.loads(c.call(Trigger, "/mujoco_bridge/evaluate").message)["success"]
+        print(f"  seed {seed}: policy {out['termination']}, ground truth {'seated' if really else 'not seated'}")
+        assert really or not out["success"], f"seed {seed}: the policy called a seat that is not one: {out}"
+        seated, truth = seated + out["success"], truth + really
+        back = json.loads(c.call(Trigger, "/primitive_policy/retract", timeout=120).message)
+        assert back["termination"] == "returned", back
+    # the policy's own call never claims a seat the ground truth denies; it can miss one (a peg
+    # seated as the time ran out: measured 7 called of 9 seated here; BENCHMARKS "A skill at work")
+    assert 1 <= seated <= truth, (seated, truth)
+    stats = json.loads(c.call(Trigger, "/primitive_policy/stats").message)
+    assert stats["skill"] == str(skill)
+    mine = next(s for s in stats["skills"] if s["skill"] == str(skill))
+    assert (mine["insertions"], mine["seated"]) == (10, seated)
+    assert json.loads(c.call(Trigger, "/mujoco_bridge/stats").message)["resets"] == 1
+    end = time.monotonic() + 5
+    while not diagnostics and time.monotonic() < end:
+        c.executor.spin_once(timeout_sec=0.1)
+    status = next(s for s in diagnostics[-1].status if s.name.endswith(str(skill)))
+    values = {kv.key: kv.value for kv in status.values}
+    assert values["insertions"] == "10" and values["seated"] == str(seated)
+
+    # bad input: refused by name, the cell goes on
+    publish(nominal, frame="camera")
+    assert "frame 'camera'" in insert()["error"]
+    c.set_parameters("primitive_policy", hole_estimate_max_age=0.2)
+    time.sleep(0.5)
+    assert "old" in insert()["error"]
+    c.set_parameters("primitive_policy", hole_estimate_max_age=30.0)
+    other = _skill(tmp_path, task="triangle")
+    out_of_range = _skill(tmp_path, params=dict(learned.params.as_dict(), insertion_depth=5.0))
+    for bad, needle in [(other, "task 'triangle'"), (out_of_range, "insertion_depth"),
+                        (tmp_path / "missing.yaml", "does not exist")]:
+        result = c.set_parameters("primitive_policy", skill=str(bad))
+        assert not result[0].successful and needle in result[0].reason, result[0].reason
+    assert c.get_parameters("primitive_policy", ["skill"])["skill"] == str(skill), "it keeps its skill"
+    publish(estimate_from_error(nominal, np.zeros(6)))
+    out = insert()
+    assert out["termination"] != "not_started" and "error" not in (out.get("error") or ""), out
