@@ -80,6 +80,7 @@ def test_a_trained_skill_inserts_ten_times_on_one_cell_without_a_reset(tmp_path,
     from primlafd_ros.core.pose_error import Perturbation, estimate_from_error
     from primlafd_ros.core.tasks import TaskLibrary
     from primlafd_ros.recording.messages import pose_stamped
+    from primlafd_ros.ros.insertion_client import load_skill, run_insertions
     run = tmp_path / "run"
     demos = tmp_path / "demos"
     from primlafd_ros.recording.demonstrations import record_demonstrations_in_process
@@ -115,20 +116,16 @@ def test_a_trained_skill_inserts_ten_times_on_one_cell_without_a_reset(tmp_path,
         return json.loads(c.call(Trigger, "/primitive_policy/execute", timeout=120).message)
 
     nominal = TaskLibrary.load()[TASK].nominal_hole_pose.matrix()
-    seated = truth = 0
-    for seed in range(20_000, 20_010):
-        publish(estimate_from_error(nominal, Perturbation().sample(seed)))
-        out = insert()
-        assert out["termination"] != "not_started", out
-        really = json.loads(c.call(Trigger, "/mujoco_bridge/evaluate").message)["success"]
-        print(f"  seed {seed}: policy {out['termination']}, ground truth {'seated' if really else 'not seated'}")
-        assert really or not out["success"], f"seed {seed}: the policy called a seat that is not one: {out}"
-        seated, truth = seated + out["success"], truth + really
-        back = json.loads(c.call(Trigger, "/primitive_policy/retract", timeout=120).message)
-        assert back["termination"] == "returned", back
+    load_skill(c, str(skill))
+    rows = run_insertions(c, nominal, range(20_000, 20_010), "seeded")["insertions"]
+    for row in rows:
+        print(f"  {row}")
+        assert row["retraction"] == "returned", row
+        assert row["truth_success"] or not row["success"], f"the policy called a seat that is not one: {row}"
+    seated, truth = sum(r["success"] for r in rows), sum(r["truth_success"] for r in rows)
     # the policy's own call never claims a seat the ground truth denies; it can miss one (a peg
     # seated as the time ran out: measured 7 called of 9 seated here; BENCHMARKS "A skill at work")
-    assert 1 <= seated <= truth, (seated, truth)
+    assert len(rows) == 10 and 1 <= seated <= truth, (seated, truth)
     stats = json.loads(c.call(Trigger, "/primitive_policy/stats").message)
     assert stats["skill"] == str(skill)
     mine = next(s for s in stats["skills"] if s["skill"] == str(skill))
@@ -157,4 +154,12 @@ def test_a_trained_skill_inserts_ten_times_on_one_cell_without_a_reset(tmp_path,
     assert c.get_parameters("primitive_policy", ["skill"])["skill"] == str(skill), "it keeps its skill"
     publish(estimate_from_error(nominal, np.zeros(6)))
     out = insert()
-    assert out["termination"] != "not_started" and "error" not in (out.get("error") or ""), out
+    assert out["termination"] != "not_started" and not out.get("error"), out
+    assert json.loads(c.call(Trigger, "/primitive_policy/retract", timeout=120).message)["termination"] == "returned"
+    # the command-line face: a bad skill is one clear line; a good one inserts and prints the statistics
+    cli = [sys.executable, "-m", "primlafd_ros.cli", "insert", "--n", "1", "--json"]
+    refused = subprocess.run(cli + ["--skill", str(other)], capture_output=True, text=True, timeout=120)
+    assert refused.returncode == 2 and "task 'triangle'" in refused.stderr, refused.stdout + refused.stderr
+    done = subprocess.run(cli + ["--skill", str(skill)], capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stdout + done.stderr
+    assert json.loads(done.stdout.strip().splitlines()[-1])["insertions"] == 12

@@ -16,6 +16,7 @@ from primlafd_ros.cli.output import ProgressBar, interrupted
 from primlafd_ros.core.tasks import TaskLibrary
 from primlafd_ros.ros.client import RosClient
 from primlafd_ros.ros.graph import Graph, ros_environment
+from primlafd_ros.ros.insertion_client import InsertionError, load_skill, run_insertions
 from primlafd_ros.ros.training_client import (
     call_optimizer,
     ensure_demonstrations,
@@ -85,4 +86,35 @@ def cmd_training(args) -> int:
         last = follow_training(client, progress=show, start=args.action == "start")
         print(json.dumps(last))
         return 0 if last["state"] == "finished" else 1
+
+
+def cmd_insert(args) -> int:
+    """``primlafd insert``: N insertions with a learned skill on the running cell, then its statistics."""
+    ros_environment()
+    with RosClient() as client:
+        if not client.wait_for_services(["/primitive_policy/execute"], 30):
+            print("no primitive_policy is running (start a graph, the launch file or the cell's nodes)",
+                  file=sys.stderr)
+            return 2
+        task = args.task or client.get_parameters("primitive_policy", ["task"])["task"]
+        nominal = TaskLibrary.load(args.tasks_file)[task].nominal_hole_pose.matrix()
+
+        def show(row):
+            print(json.dumps(row) if args.json else
+                  f"insertion {row['seed']}: {row['termination']} after {row['duration_s']:.1f} s"
+                  + (f" (ground truth: {'seated' if row['truth_success'] else 'not seated'})"
+                     if "truth_success" in row else ""), flush=True)
+        try:
+            load_skill(client, args.skill)
+            out = run_insertions(client, nominal, range(args.first_seed, args.first_seed + args.n), args.hole,
+                                 args.retract, progress=show)
+        except InsertionError as exc:
+            print(f"primlafd insert: {exc}", file=sys.stderr)
+            return 2
+    mine = next((s for s in out["stats"]["skills"] if s["skill"] == out["stats"]["skill"]), {})
+    print(json.dumps(mine) if args.json else
+          f"{mine.get('seated')} of {mine.get('insertions')} seated with {out['stats']['skill']}; "
+          f"time to seat median {mine.get('seat_time_median_s')} s, p90 {mine.get('seat_time_p90_s')} s; "
+          f"terminations {mine.get('terminations')}")
+    return 0
 

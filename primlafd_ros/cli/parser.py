@@ -169,6 +169,21 @@ def build_parser() -> argparse.ArgumentParser:
     _in_loop_argument(s)
     s.set_defaults(handler="graph:cmd_graph")
 
+    s = sub.add_parser("insert", help="insert again and again with a learned skill on the running cell "
+                                      "(primitive_policy up: a graph, the launch file, a real cell)")
+    s.add_argument("--skill", required=True, help="skill.yaml, best_params.yaml or skill_params.yaml of a training")
+    s.add_argument("--n", type=int, default=10, help="insertions")
+    s.add_argument("--first-seed", dest="first_seed", type=int, default=20_000,
+                   help="seeded hole errors from this seed on (--hole seeded)")
+    s.add_argument("--hole", default="seeded", choices=["seeded", "nominal", "topic"],
+                   help="the hole pose per insertion: the nominal pose off by a seeded error, the nominal pose, "
+                        "or what the cell's perception publishes on hole_pose_estimate")
+    s.add_argument("--no-retract", dest="retract", action="store_false", help="no retraction between insertions")
+    s.add_argument("--task", default=None, help="the task (default: primitive_policy's)")
+    s.add_argument("--tasks-file", dest="tasks_file", default=None)
+    s.add_argument("--json", action="store_true", help="one JSON line per insertion and the statistics")
+    s.set_defaults(handler="graph:cmd_insert")
+
     s = sub.add_parser("training", help="start, follow or cancel the training of a running optimizer node")
     s.add_argument("action", choices=["start", "follow", "cancel"])
     s.add_argument("--follow", action="store_true", help="with start: follow the progress until the end")

@@ -1,0 +1,79 @@
+"""Insert again and again with a learned skill on a running cell (issue 34): the orchestrator's
+view. Load the skill on ``primitive_policy`` (``skill`` parameter), then per insertion hand it
+the hole pose on ``hole_pose_estimate`` (here: the task's nominal pose off by a seeded error, as
+``train --cell real`` does, or the nominal pose), call ``~/execute``, read the ground truth where
+the cell is simulated (``/mujoco_bridge/evaluate``, an audit only), and ``~/retract``. No reset:
+the peg goes back to the start pose after each insertion."""
+from __future__ import annotations
+
+import json
+import time
+
+import numpy as np
+from geometry_msgs.msg import PoseStamped
+from rclpy.qos import QoSProfile
+from std_srvs.srv import Trigger
+
+from primlafd_ros.core.pose_error import Perturbation, estimate_from_error
+from primlafd_ros.recording.messages import pose_stamped
+from primlafd_ros.ros.client import RosClient
+
+HOLES = ("seeded", "nominal", "topic")
+
+
+class InsertionError(RuntimeError):
+    """The cell refused the skill, or an insertion could not run."""
+
+
+def load_skill(client: RosClient, skill: str) -> None:
+    result = client.set_parameters("primitive_policy", skill=str(skill))
+    if not result[0].successful:
+        raise InsertionError(f"primitive_policy refused the skill: {result[0].reason}")
+
+
+def run_insertions(client: RosClient, nominal: np.ndarray, seeds, hole: str = "seeded", retract: bool = True,
+                   timeout: float = 120.0, progress=None) -> dict:
+    """One insertion per seed; rows and the policy's ``~/stats`` at the end."""
+    if hole not in HOLES:
+        raise InsertionError(f"unknown hole source {hole!r}: use one of {', '.join(HOLES)}")
+    sim = client.has_service("/mujoco_bridge/evaluate")
+    publisher = None
+    if hole != "topic":
+        publisher = client.node.create_publisher(PoseStamped, "/hole_pose_estimate", QoSProfile(depth=1))
+        if float(client.get_parameters("primitive_policy", ["hole_estimate_max_age"])["hole_estimate_max_age"]) <= 0:
+            client.set_parameters("primitive_policy", hole_estimate_max_age=10.0)
+    rows = []
+    try:
+        for seed in seeds:
+            if publisher is not None:
+                pose = estimate_from_error(nominal, Perturbation().sample(seed)) if hole == "seeded" else nominal
+                publisher.publish(pose_stamped(pose[:3, 3], pose[:3, :3], 0.0, "base_link"))
+                _settle(client, 0.3)            # the policy takes the latest within its age limit
+            out = json.loads(client.call(Trigger, "/primitive_policy/execute", timeout=timeout).message)
+            if out.get("termination") == "not_started":
+                raise InsertionError(f"insertion {seed} refused: {out.get('error')}")
+            row = {"seed": seed, "success": bool(out["success"]), "termination": out["termination"],
+                   "duration_s": out.get("duration_s")}
+            if sim:
+                row["truth_success"] = json.loads(client.call(Trigger, "/mujoco_bridge/evaluate").message)["success"]
+            if retract:
+                back = json.loads(client.call(Trigger, "/primitive_policy/retract", timeout=timeout).message)
+                row["retraction"] = back.get("termination")
+                if back.get("termination") != "returned":
+                    rows.append(row)
+                    raise InsertionError(f"the retraction after insertion {seed} failed ({back.get('termination')}):"
+                                         f" free the peg and start again")
+            rows.append(row)
+            if progress:
+                progress(row)
+    finally:
+        if publisher is not None:
+            client.node.destroy_publisher(publisher)
+    stats = json.loads(client.call(Trigger, "/primitive_policy/stats").message)
+    return {"insertions": rows, "stats": stats}
+
+
+def _settle(client: RosClient, seconds: float) -> None:
+    end = time.monotonic() + seconds
+    while time.monotonic() < end:
+        client.executor.spin_once(timeout_sec=0.05)
