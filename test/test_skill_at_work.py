@@ -86,7 +86,7 @@ def test_a_trained_skill_inserts_ten_times_on_one_cell_without_a_reset(tmp_path,
     from primlafd_ros.recording.demonstrations import record_demonstrations_in_process
     record_demonstrations_in_process(TASK, 2, demos)
     r = subprocess.run([sys.executable, "-m", "primlafd_ros.cli", "train", "--task", TASK, "--objective", "time",
-                        "--iterations", "2", "--trials", "2", "--eval-trials", "0", "--time-limit", "15",
+                        "--iterations", "2", "--trials", "2", "--eval-trials", "0", "--time-limit", "12",
                         "--demos", str(demos), "--seed", "9", "--out", str(run), "--quiet", "--json"],
                        capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stdout + r.stderr
@@ -96,7 +96,7 @@ def test_a_trained_skill_inserts_ten_times_on_one_cell_without_a_reset(tmp_path,
 
     start_node("mujoco_bridge", task=TASK, hole_error=False, in_loop_controller=True)
     start_node("primitive_policy", task=TASK, use_sim_time=True, lockstep=True, skill=str(skill),
-               hole_estimate_max_age=30.0, time_limit=15.0)
+               hole_estimate_max_age=30.0, time_limit=12.0)
     c = ros_client
     c.wait_for_services(["/mujoco_bridge/reset", "/primitive_policy/execute"], 60)
     got = c.get_parameters("primitive_policy", list(learned.params))

@@ -31,7 +31,8 @@ def cmd_demos_record(args) -> int:
         from primlafd_ros.ros.demo_recording import record_demonstrations
         rows = record_demonstrations(args.task, args.n, args.out, args.first_seed, args.tasks_file or "",
                                      progress=(lambda s: None) if args.json else print, robot=args.robot,
-                                     hand=args.hand, direct_dir=args.direct_out)
+                                     hand=args.hand, direct_dir=args.direct_out,
+                                     in_loop_controller=args.in_loop_controller)
     if args.hand:
         summary = {"task": args.task, "recordings": len(rows), "out": str(args.out), "topics": "stock",
                    "mode": "in-process" if args.in_process else "ros", "wall_s": round(time.perf_counter() - t, 1)}

@@ -123,6 +123,7 @@ def build_parser() -> argparse.ArgumentParser:
                         "teach mode; the bags hold only /joint_states, /ft_sensor/wrench, /clock (for 'demos capture')")
     d.add_argument("--direct-out", default=None, metavar="DIR",
                    help="with --hand over the graph: also record the same demonstrations the direct way into DIR")
+    _in_loop_argument(d)
     d.add_argument("--json", action="store_true")
     d.set_defaults(handler="demos:cmd_demos_record")
     d = dsub.add_parser("capture", help="demonstration bags from kinesthetic teaching recordings (joint states + wrench)")
