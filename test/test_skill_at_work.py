@@ -152,10 +152,12 @@ def test_a_trained_skill_inserts_ten_times_on_one_cell_without_a_reset(tmp_path,
         result = c.set_parameters("primitive_policy", skill=str(bad))
         assert not result[0].successful and needle in result[0].reason, result[0].reason
     assert c.get_parameters("primitive_policy", ["skill"])["skill"] == str(skill), "it keeps its skill"
+    c.set_parameters("primitive_policy", retract_after=True)      # the retraction comes with the answer
     publish(estimate_from_error(nominal, np.zeros(6)))
     out = insert()
     assert out["termination"] != "not_started" and not out.get("error"), out
-    assert json.loads(c.call(Trigger, "/primitive_policy/retract", timeout=120).message)["termination"] == "returned"
+    assert out["retraction"]["termination"] == "returned", out
+    c.set_parameters("primitive_policy", retract_after=False)
     # the command-line face: a bad skill is one clear line; a good one inserts and prints the statistics
     cli = [sys.executable, "-m", "primlafd_ros.cli", "insert", "--n", "1", "--json"]
     refused = subprocess.run(cli + ["--skill", str(other)], capture_output=True, text=True, timeout=120)
