@@ -37,10 +37,11 @@ from primlafd_ros.sim.episode import EpisodeRunner  # noqa: E402
 
 
 def live(task: str, skill: Path, seeds: list[int]) -> list[dict]:
+    from std_srvs.srv import Trigger
+
     from primlafd_ros.ros.client import RosClient
     from primlafd_ros.ros.graph import Graph
     from primlafd_ros.ros.insertion_client import load_skill, run_insertions
-    from std_srvs.srv import Trigger
     logs = tempfile.mkdtemp(prefix="skill_at_work_")
     with Graph(log_dir=logs) as graph, RosClient() as client:
         graph.start("mujoco_bridge", task=task, hole_error=False, in_loop_controller=True)

@@ -158,6 +158,16 @@ def test_resuming_with_another_configuration_is_refused(tmp_path):
         Training(_config(task="triangle"), TimeObjective(), SyntheticTrials(), tmp_path).run()
 
 
+def test_resuming_on_another_arm_is_refused(tmp_path):
+    Training(_config(iterations=2), TimeObjective(), SyntheticTrials(), tmp_path,
+             provenance={"robot": "/a/sim_assets/lrmate200id.yaml"}).run()
+    with pytest.raises(TrainingError, match="arm 'lrmate200id.yaml', not 'ur5e.yaml'"):
+        Training(_config(iterations=2), TimeObjective(), SyntheticTrials(), tmp_path,
+                 provenance={"robot": "/b/ur5e.yaml"}).run()
+    Training(_config(iterations=2), TimeObjective(), SyntheticTrials(), tmp_path,        # another checkout: same arm
+             provenance={"robot": "/elsewhere/sim_assets/lrmate200id.yaml"}).run()
+
+
 @pytest.mark.parametrize("kw, words", [({"iterations": 0}, "iterations must be a positive integer"),
                                        ({"objective": "speed"}, "unknown objective"),
                                        ({"seed": 1000}, "run seed"),

@@ -77,7 +77,7 @@ def test_a_trained_skill_inserts_ten_times_on_one_cell_without_a_reset(tmp_path,
     from geometry_msgs.msg import PoseStamped
     from std_srvs.srv import Trigger
 
-    from primlafd_ros.core.pose_error import Perturbation, estimate_from_error
+    from primlafd_ros.core.pose_error import estimate_from_error
     from primlafd_ros.core.tasks import TaskLibrary
     from primlafd_ros.recording.messages import pose_stamped
     from primlafd_ros.ros.insertion_client import load_skill, run_insertions

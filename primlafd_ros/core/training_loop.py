@@ -130,6 +130,11 @@ class Training:
             diff = {k: (old.get(k), v) for k, v in self.config.identity().items() if old.get(k) != v}
             raise TrainingError(f"{self.out} holds a training of another configuration "
                                 f"({diff or 'search space differs'}): use another output directory")
+        then_arm, now_arm = (h.get("provenance") or {}).get("robot"), self.provenance.get("robot")
+        if then_arm and now_arm and Path(then_arm).name != Path(now_arm).name:
+            raise TrainingError(f"{self.out} holds a training on the arm {Path(then_arm).name!r}, not "
+                                f"{Path(now_arm).name!r}: resume it with the robot it began with, or use another "
+                                f"output directory")
         now = None if self.initial_params is None else self.initial_params.as_dict()
         if h.get("initial_params") != now:
             raise TrainingError(f"{self.out} was started from other initial parameters (other demonstrations?): "
