@@ -124,7 +124,7 @@ def test_a_trained_skill_inserts_ten_times_on_one_cell_without_a_reset(tmp_path,
         assert row["truth_success"] or not row["success"], f"the policy called a seat that is not one: {row}"
     seated, truth = sum(r["success"] for r in rows), sum(r["truth_success"] for r in rows)
     # the policy's own call never claims a seat the ground truth denies; it can miss one (a peg
-    # seated as the time ran out: measured 7 called of 9 seated here; BENCHMARKS "A skill at work")
+    # seated as the time ran out: measured 5 called of 6 seated here, 7 of 9 with 15 s episodes)
     assert len(rows) == 10 and 1 <= seated <= truth, (seated, truth)
     stats = json.loads(c.call(Trigger, "/primitive_policy/stats").message)
     assert stats["skill"] == str(skill)
