@@ -203,10 +203,9 @@ class ImpedanceControllerNode(Node):
                 or self._pose_stamp == self.target_stamp_ns:
             return
         self.target_stamp_ns = self._pose_stamp
-        if self._latest is not None and hasattr(self, "pub_tau"):
+        if self._latest is not None:                 # set on the topic path only
             q, qd, t, stamp = self._latest
-            if t == self.now:
-                self.control(q, qd, t, answers=stamp, again=True)
+            self.control(q, qd, t, answers=stamp, again=True)
 
     def on_target_pose(self, msg: PoseStamped) -> None:
         try:

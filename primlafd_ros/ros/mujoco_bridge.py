@@ -195,13 +195,13 @@ class MujocoBridge(Node):
         if self.in_loop is not None:
             self._control_in_loop(st)
 
+    def _policy_lockstep(self) -> bool:
+        """Lock-step with a lock-step skill in the graph (a publisher on ``policy_tick``)."""
+        return self.lockstep and self.policy_every > 0 and self.count_publishers("policy_tick") > 0
+
     def _policy_gated(self, k: int) -> bool:
         """Is step k a policy tick that time may not pass until the skill answers it?"""
-        return (self.lockstep and self.policy_every > 0 and k % self.policy_every == 0
-                and self.count_publishers("policy_tick") > 0)
-
-    def _tick_stamp_ns(self) -> int:
-        return messages.stamp_ns(messages.stamp(self.sim.time))
+        return self.policy_every > 0 and k % self.policy_every == 0 and self._policy_lockstep()
 
     def _tick_answered(self) -> bool | None:
         """At a gated tick: True = its answer is in (step on), False = wait for it, None = no
@@ -211,7 +211,7 @@ class MujocoBridge(Node):
         if self._skill_lost:
             return True              # it missed a tick: time runs on until it answers again
         stamp, kind = self._tick_answer
-        if stamp != self._tick_stamp_ns():
+        if stamp != self._published_stamp:      # a tick's joint state is always published
             return False
         if kind == "hand":
             return self._hand_stamps == (stamp, stamp)
@@ -328,8 +328,7 @@ class MujocoBridge(Node):
     def on_stats(self, request, response):
         response.success = True
         stats = {"steps": self.steps, "misses": self.misses, "policy_misses": self.policy_misses,
-                 "policy_lockstep": bool(self.lockstep and self.policy_every > 0
-                                         and self.count_publishers("policy_tick") > 0),
+                 "policy_lockstep": bool(self._policy_lockstep()),
                  "skill_running": self.skill_running, "rejected": self.rejected, "stale": self.stale,
                  "overruns": self.overruns,
                  "late": self.late, "controller": "in_loop" if self.in_loop is not None else "topic",

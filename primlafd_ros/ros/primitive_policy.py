@@ -109,6 +109,8 @@ class PrimitivePolicyNode(SkillNode):
         self.skill_name = "parameters"
         self.stats: dict[str, SkillStats] = {}
         self._perceived = None            # (PoseStamped, monotonic receipt time) from hole_pose_estimate
+        self._pending_skill = None        # the skill file the parameter check read, for the post-set callback
+        self._loading = False             # _load is setting the parameters (not one by one by a user)
         self.create_subscription(PoseStamped, "hole_pose_estimate", self.on_perceived, QoSProfile(depth=1))
         self.pub_diagnostics = self.create_publisher(DiagnosticArray, "/diagnostics", QoSProfile(depth=10))
         self.create_service(Trigger, "~/stats", self.on_stats)
@@ -141,7 +143,7 @@ class PrimitivePolicyNode(SkillNode):
         for p in params:
             if p.name == "skill" and p.value:
                 try:
-                    read_skill(p.value, self.get_parameter("task").value, self.robot.source)
+                    self._pending_skill = read_skill(p.value, self.get_parameter("task").value, self.robot.source)
                 except SkillFileError as exc:
                     return SetParametersResult(successful=False, reason=str(exc))
         return SetParametersResult(successful=True)
@@ -149,9 +151,8 @@ class PrimitivePolicyNode(SkillNode):
     def _apply_skill_parameter(self, params) -> None:
         names = {p.name for p in params}
         if "skill" in names and self.get_parameter("skill").value:
-            self._load(read_skill(self.get_parameter("skill").value, self.get_parameter("task").value,
-                                  self.robot.source))
-        elif names & set(NAMES) and not getattr(self, "_loading", False):
+            self._load(self._pending_skill)          # as the check read it
+        elif names & set(NAMES) and not self._loading:
             self.skill_name = "parameters"     # set one by one: no longer the file's skill
 
     def _load(self, skill) -> None:
@@ -211,28 +212,26 @@ class PrimitivePolicyNode(SkillNode):
             raise ValueError(f"hole_pose_estimate is in frame {msg.header.frame_id!r}; the policy works in {frame!r}")
         try:
             position, rotation = messages.pose_from_msg(msg)
-        except ValueError as exc:
+            est = np.eye(4)
+            est[:3, :3], est[:3, 3] = rotation, position
+            return self._within(est, *self._bounds())
+        except (ValueError, EstimateError) as exc:
             raise ValueError(f"hole_pose_estimate refused: {exc}") from None
-        pose = np.eye(4)
-        pose[:3, :3], pose[:3, 3] = rotation, position
-        try:
-            check_estimate(self.task().nominal_hole_pose.matrix(), pose,
-                           Perturbation(float(self.get_parameter("max_estimate_translation").value),
-                                        float(self.get_parameter("max_estimate_rotation").value)))
-        except EstimateError as exc:
-            raise ValueError(f"hole_pose_estimate refused: {exc}") from None
-        return pose
+
+    def _bounds(self) -> tuple[float, float]:
+        return (float(self.get_parameter("max_estimate_translation").value),
+                float(self.get_parameter("max_estimate_rotation").value))
 
     def hole_estimate(self) -> np.ndarray:
         """The estimate from ``hole_estimate``, checked against the error the policy was told."""
-        return self._estimate_from(self.get_parameter("hole_estimate").value,
-                                   float(self.get_parameter("max_estimate_translation").value),
-                                   float(self.get_parameter("max_estimate_rotation").value))
+        return self._estimate_from(self.get_parameter("hole_estimate").value, *self._bounds())
 
     def _estimate_from(self, vector, max_translation: float, max_rotation: float) -> np.ndarray:
-        est = messages.pose_from_vector(vector, "hole_estimate")
-        bounds = Perturbation(max_translation, max_rotation)
-        check_estimate(self.task().nominal_hole_pose.matrix(), est, bounds)
+        return self._within(messages.pose_from_vector(vector, "hole_estimate"), max_translation, max_rotation)
+
+    def _within(self, est: np.ndarray, max_translation: float, max_rotation: float) -> np.ndarray:
+        """``est`` (4x4) if it is within the error the policy was told, else EstimateError naming the axis."""
+        check_estimate(self.task().nominal_hole_pose.matrix(), est, Perturbation(max_translation, max_rotation))
         return est
 
     def make_skill(self) -> InsertionPolicy:
