@@ -1,5 +1,12 @@
-"""Conversion between ROS messages and the core/sim objects, in one place."""
+"""Conversion between ROS messages and the core/sim objects, in one place.
+
+The 1 kHz messages (joint states, wrench, torque command) can be filled into a message the
+caller keeps (``out=``): a publisher serialises the message when it publishes, so one object
+serves every cycle and the loop allocates no message (issue 36). Their double arrays are set as
+``array('d')``, which the generated setters take without checking each element."""
 from __future__ import annotations
+
+from array import array
 
 import numpy as np
 from builtin_interfaces.msg import Time
@@ -11,31 +18,41 @@ from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 from primlafd_ros.core.transforms import matrix_from_quaternion, quaternion_from_matrix
 
 
-def stamp(seconds: float) -> Time:
+def stamp(seconds: float, out: Time | None = None) -> Time:
     ns = int(round(seconds * 1e9))
-    return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+    if out is None:
+        return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+    out.sec, out.nanosec = ns // 1_000_000_000, ns % 1_000_000_000
+    return out
+
+
+def doubles(values) -> array:
+    """``values`` (a numpy vector or a sequence of numbers) as the ``array('d')`` a message field takes."""
+    return array("d", np.ascontiguousarray(values, dtype=float).tobytes())
 
 
 def stamp_to_seconds(t: Time) -> float:
     return t.sec + t.nanosec * 1e-9
 
 
-def joint_state(state, names) -> JointState:
-    msg = JointState()
-    msg.header.stamp = stamp(state.time)
-    msg.name = list(names)
-    msg.position = state.q.tolist()
-    msg.velocity = state.qd.tolist()
-    msg.effort = state.effort.tolist()
+def joint_state(state, names, out: JointState | None = None) -> JointState:
+    """The joint state message of ``state``; ``out``: fill that message (its names are kept
+    once set)."""
+    msg = out if out is not None else JointState()
+    stamp(state.time, msg.header.stamp)
+    if out is None or len(msg.name) != len(names):
+        msg.name = list(names)
+    msg.position, msg.velocity, msg.effort = doubles(state.q), doubles(state.qd), doubles(state.effort)
     return msg
 
 
-def wrench(state, frame_id: str) -> WrenchStamped:
-    msg = WrenchStamped()
-    msg.header.stamp = stamp(state.time)
-    msg.header.frame_id = frame_id
+def wrench(state, frame_id: str, out: WrenchStamped | None = None) -> WrenchStamped:
+    msg = out if out is not None else WrenchStamped()
+    stamp(state.time, msg.header.stamp)
+    if msg.header.frame_id != frame_id:
+        msg.header.frame_id = frame_id
     f, t = msg.wrench.force, msg.wrench.torque
-    f.x, f.y, f.z, t.x, t.y, t.z = (float(v) for v in state.wrench)
+    f.x, f.y, f.z, t.x, t.y, t.z = state.wrench.tolist()
     return msg
 
 
@@ -57,18 +74,25 @@ def _labels(n: int, **stamps) -> list:
     return [MultiArrayDimension(label=f"{label}{ns}", size=n, stride=n) for label, ns in stamps.items()]
 
 
-def torque_command(tau, answers=None, target_ns: int | None = None) -> Float64MultiArray:
+def torque_command(tau, answers=None, target_ns: int | None = None,
+                   out: Float64MultiArray | None = None) -> Float64MultiArray:
     """A torque command; ``answers`` (a joint_states header stamp) labels the state it was
     computed from, so a lock-step simulator can tell an answer to its latest state from a late
     one (std_msgs/MultiArrayDimension label ``answers_stamp_ns=<ns>``; size and stride = n);
     ``target_ns`` labels the policy target it was computed with (``target_stamp_ns=<ns>``, the
-    second dimension: the stamp of the tick that target answers)."""
-    msg = Float64MultiArray(data=[float(v) for v in tau])
-    if answers is not None:
-        n = len(msg.data)
-        msg.layout.dim = _labels(n, **{ANSWERS: stamp_ns(answers)})
-        if target_ns is not None:
-            msg.layout.dim += _labels(n, **{TARGET: int(target_ns)})
+    second dimension: the stamp of the tick that target answers). ``out``: fill that message."""
+    msg = out if out is not None else Float64MultiArray()
+    msg.data = doubles(tau)
+    n = len(msg.data)
+    stamps = {} if answers is None else {ANSWERS: stamp_ns(answers)}
+    if answers is not None and target_ns is not None:
+        stamps[TARGET] = int(target_ns)
+    dims = msg.layout.dim
+    if len(dims) != len(stamps):
+        msg.layout.dim = dims = _labels(n, **stamps)
+    else:
+        for dim, (label, ns) in zip(dims, stamps.items()):
+            dim.label, dim.size, dim.stride = f"{label}{ns}", n, n
     return msg
 
 

@@ -25,14 +25,13 @@ import threading
 import time
 from pathlib import Path
 
-import rclpy
-from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile
 from std_srvs.srv import Trigger
 
 from primlafd_ros.recording.bags import BagWriter, message_class
 from primlafd_ros.ros import node_main
+from primlafd_ros.ros.side_node import SideNode
 
 DEFAULT_TOPICS = ["/joint_states", "/ft_sensor/wrench", "/ee_pose", "/impedance_controller/target_pose",
                   "/impedance_controller/target_stiffness", "/primitive_policy/state", "/demonstrator/state",
@@ -53,9 +52,7 @@ class BagRecorder(Node):
         self.create_timer(0.2, self.subscribe_new_topics)
         self.writer: BagWriter | None = None
         # the subscriptions' own node: spun only while recording (no remapping: one name per process)
-        self.taps = Node(f"{self.get_name()}_taps", context=self.context, use_global_arguments=False,
-                         start_parameter_services=False)
-        self._stop_taps, self._taps_thread = threading.Event(), None
+        self.taps = SideNode(self, "_taps")
         self._writing = threading.Lock()        # the writer: the taps thread writes, this one adds topics
         self.subs = {}
         self.types: dict[str, str] = {}
@@ -95,9 +92,7 @@ class BagRecorder(Node):
                 self.writer.add_topic(topic, self.types[topic])
                 if self.latched.get(topic) is not None:
                     self.writer.write(topic, self.latched[topic], now)
-        self._stop_taps.clear()
-        self._taps_thread = threading.Thread(target=self._spin_taps, name="taps", daemon=True)
-        self._taps_thread.start()
+        self.taps.start()          # the recording's messages: in the side node's EventsExecutor thread
         response.success, response.message = True, str(path)
         return response
 
@@ -121,18 +116,6 @@ class BagRecorder(Node):
                 return
             time.sleep(0.01)
 
-    def _spin_taps(self) -> None:
-        """Take the recording's messages: the C++ EventsExecutor, a fraction of the Python
-        executor's cost per message (ARCHITECTURE.md, "Measured facts"), in a thread of its own."""
-        executor = EventsExecutor(context=self.context)
-        executor.add_node(self.taps)
-        try:
-            while not self._stop_taps.is_set() and rclpy.ok(context=self.context):
-                executor.spin_once(timeout_sec=0.05)
-        finally:
-            executor.remove_node(self.taps)
-            executor.shutdown()
-
     def subscribe_new_topics(self) -> None:
         wanted = set(self.get_parameter("topics").value)
         for topic, types in self.get_topic_names_and_types():
@@ -151,7 +134,7 @@ class BagRecorder(Node):
                 with self._writing:
                     if self.writer is not None and topic in self.recording:
                         self.writer.add_topic(topic, type_name)
-                self.subs[topic] = self.taps.create_subscription(
+                self.subs[topic] = self.taps.node.create_subscription(
                     _msg_class(type_name), topic, lambda data, t=topic: self.on_message(t, data), qos, raw=True)
 
     def on_message(self, topic: str, data: bytes) -> None:
@@ -162,10 +145,7 @@ class BagRecorder(Node):
                 self.writer.write(topic, data, self.get_clock().now().nanoseconds)
 
     def _close(self) -> dict:
-        self._stop_taps.set()
-        if self._taps_thread is not None:
-            self._taps_thread.join()
-            self._taps_thread = None
+        self.taps.stop()
         info = {"path": str(self.writer.path), "messages": self.writer.count}
         self.writer.close()
         self.writer = None
@@ -181,7 +161,7 @@ class BagRecorder(Node):
     def destroy_node(self):
         if self.writer is not None:    # SIGINT / SIGTERM: finish the file
             self._close()
-        self.taps.destroy_node()
+        self.taps.destroy()
         super().destroy_node()
 
 

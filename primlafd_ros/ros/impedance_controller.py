@@ -33,6 +33,8 @@ state it steps from; no ``joint_states`` subscription and no torque topic, the s
 from __future__ import annotations
 
 import json
+import time
+from collections import deque
 
 import numpy as np
 from geometry_msgs.msg import PoseStamped, WrenchStamped
@@ -49,7 +51,7 @@ from primlafd_ros.core.robot_description import robot_from_parameters
 from primlafd_ros.core.safety import LimitError, SafetyLimits
 from primlafd_ros.core.tasks import TaskLibrary
 from primlafd_ros.recording import messages
-from primlafd_ros.ros import node_main
+from primlafd_ros.ros import node_main, realtime
 from primlafd_ros.sim.arm_model import MujocoArmModel
 
 
@@ -105,6 +107,10 @@ class ImpedanceControllerNode(Node):
         self._latest = None             # (q, qd, t, stamp) of the latest joint state (topic path)
         self._reported = None
         self.wrench = None              # the latest F/T reading (over the topic)
+        self._tau_msg = Float64MultiArray()
+        self.cycle_times = deque(maxlen=60_000)   # s from a joint state's callback to its torque published
+        # realtime_priority, cpu_affinity (off by default); hosted in the bridge, the bridge's own decide
+        realtime.configure(self, enabled=not in_loop)
         self._limit_seen = None
 
     def _limits(self, changed: dict) -> SafetyLimits:
@@ -131,15 +137,16 @@ class ImpedanceControllerNode(Node):
         self.wrench = np.array([w.force.x, w.force.y, w.force.z, w.torque.x, w.torque.y, w.torque.z])
 
     def on_joint_state(self, msg: JointState) -> None:
-        q, qd = np.asarray(msg.position, dtype=float), np.asarray(msg.velocity, dtype=float)
+        started = time.perf_counter()
+        q, qd = np.array(msg.position, dtype=float), np.array(msg.velocity, dtype=float)
         if q.shape != (self.arm.model.nq,) or qd.shape != q.shape:
             self._report(f"joint_states has {q.size} positions / {qd.size} velocities, the robot description "
                          f"{self.robot.source} has {self.arm.model.nq} joints {list(self.robot.joint_names)}")
             return
         if msg.name:                     # a driver may list the joints in any order: map them by name
             names = tuple(msg.name)
-            order = self._order.get(names)
-            if order is None:
+            order = self._order.get(names, False)
+            if order is False:
                 try:
                     self.robot.check_joint_names(names)
                 except ValueError as exc:
@@ -153,6 +160,7 @@ class ImpedanceControllerNode(Node):
         t = messages.stamp_to_seconds(msg.header.stamp)
         self._latest = (q, qd, t, msg.header.stamp)
         self.control(q, qd, t, answers=msg.header.stamp)
+        self.cycle_times.append(time.perf_counter() - started)
 
     def control(self, q: np.ndarray, qd: np.ndarray, t: float, answers=None, wrench=None,
                 again: bool = False) -> np.ndarray | None:
@@ -186,8 +194,8 @@ class ImpedanceControllerNode(Node):
         if tau is None:
             self._report(f"stopped commanding: {self.controller.fault}")
             return None
-        if answers is not None:
-            self.pub_tau.publish(messages.torque_command(tau, answers=answers, target_ns=self.target_stamp_ns))
+        if answers is not None:             # one message, filled each cycle (no allocation at 1 kHz)
+            self.pub_tau.publish(messages.torque_command(tau, answers, self.target_stamp_ns, out=self._tau_msg))
         if not again and self._index % self.decimation == 0:
             self.pub_pose.publish(messages.pose_stamped(state.position, state.rotation, t, self.frame))
         return tau
@@ -231,8 +239,18 @@ class ImpedanceControllerNode(Node):
     def on_stats(self, request, response):
         response.success = True
         response.message = json.dumps({**self.controller.counts, "limit": self.controller.limit,
-                                       "limits": self.controller.limits.__dict__})
+                                       "limits": self.controller.limits.__dict__,
+                                       "scheduling": realtime.scheduling(), "cycle": self._cycle_stats()})
         return response
+
+    def _cycle_stats(self) -> dict:
+        """The controller's own share of the 1 ms: its callback's time per joint state (the last
+        ``cycle_times.maxlen``), p50 / p99 / max in ms."""
+        if not self.cycle_times:
+            return {"cycles": 0}
+        ms = 1e3 * np.asarray(self.cycle_times)
+        return {"cycles": int(ms.size), "ms_p50": float(np.percentile(ms, 50)),
+                "ms_p99": float(np.percentile(ms, 99)), "ms_max": float(ms.max())}
 
     def on_teach(self, request, response):
         """Enter (data: true) or leave teach mode: a hand guides the arm; leaving holds the pose."""

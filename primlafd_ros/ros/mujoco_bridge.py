@@ -10,7 +10,8 @@ Publishes ``joint_states`` (sensor_msgs/JointState), ``ft_sensor/wrench``
   are; ``messages.torque_command``) that answers an earlier state is dropped and counted as
   ``late``: stepping on it would put every later torque one step behind its state (a torque in
   flight across a reset did that, and the lag grew by a step per reset until the wrist
-  oscillated). Unlabelled commands from other controllers are taken as they come. Until the first torque after a reset the brakes hold the arm and time stands still.
+  oscillated). Unlabelled commands from other controllers are taken as they come. Until the
+  first torque after a reset the brakes hold the arm and time stands still.
 * the policy in lock-step too (issue 32; lock-step mode, ``policy_period`` > 0, default 0.1 s,
   and a skill node with ``lockstep:=true`` in the graph: a publisher on ``policy_tick``):
   simulated time does not pass a policy tick (a state whose time since the reset is a multiple
@@ -24,7 +25,9 @@ Publishes ``joint_states`` (sensor_msgs/JointState), ``ft_sensor/wrench``
   its episode begins on it: a graph episode from a reset is the in-process one. ``policy_tick``
   (std_msgs/Header) carries the tick's stamp and what answered it: ``start``, ``target`` (the
   controller's targets), ``hand`` (the simulated person's hand, ``~/hand_target``), ``ended``.
-* real-time (``lockstep:=false``): steps at ``rate`` x wall-clock speed with the latest torque.
+* real-time (``lockstep:=false``, issue 36): steps at ``rate`` x wall-clock speed with the latest
+  torque; ``/clock`` at 100 Hz by default; ``realtime_priority`` / ``cpu_affinity`` (off by
+  default; ``realtime``) put the process at SCHED_FIFO; a torque over 5 ms late is logged.
 * ``in_loop_controller:=true`` (ros2_control style): the process also hosts the
   ``impedance_controller`` node and calls its control law with every state it steps from, so the
   1 kHz loop makes no DDS round trip; ``effort_controller/commands`` is then not subscribed.
@@ -33,9 +36,9 @@ Publishes ``joint_states`` (sensor_msgs/JointState), ``ft_sensor/wrench``
   ``joint_states``, ``ft_sensor/wrench`` and ``/clock`` are then published at 100 Hz by default
   (as ros2_control's broadcasters commonly are), not at the 1 kHz of the loop.
 * ``joint_states_decimation``, ``wrench_decimation``, ``clock_decimation``: publish every N-th
-  step; 0 (default) = every step over the topic, every ``IN_LOOP_DECIMATION``-th with the
-  controller in the loop. Over the topic every joint state is published (the controller answers
-  each one).
+  step; 0 (default) = every step (``/clock`` in real time: every 10th), every
+  ``IN_LOOP_DECIMATION``-th with the controller in the loop (over the topic the controller
+  answers each joint state: all are published).
 
 The simulated person's hand (kinesthetic teaching, with the controller in teach mode): on the
 teaching handle, above the F/T sensor (which therefore reads only the contact). ``~/hand_wrench``
@@ -49,12 +52,10 @@ unknown task is refused with a message and the current trial goes on. ``hole_err
 puts the hole at its nominal pose (a real cell's fixture: the seeded error then goes to the
 policy's estimate, issue 21); ``~/stats`` counts the ``resets``. ``~/jam`` (Trigger) is fault
 injection for tests of a real cell's recovery: the peg is welded to the plate where it is, until
-the next reset. ``~/stats`` (Trigger)
-answers JSON counters: steps, misses, rejected commands, sim time; in real-time mode also
-``stale`` (steps taken with no new torque since the last: missed deadlines), ``overruns``
-(steps begun more than one period after their tick: the loop itself too slow) and the torques'
-arrival period p50/p99. ``~/evaluate`` (Trigger) is
-the simulation's ground truth for evaluation only (a real cell has none): success = the peg
+the next reset. ``~/stats`` (Trigger) answers JSON counters: steps, misses, rejected commands,
+sim time, the scheduling; in real-time mode also ``stale`` and ``overruns`` and, since the last
+reset, ``trial`` (``realtime.LoopTiming``: stale, overruns, torque period p50 / p99 / max, gaps
+over 2 and 5 ms). ``~/evaluate`` (Trigger) is the simulation's ground truth for evaluation only (a real cell has none): success = the peg
 seated in the true hole, the tip position in the true hole frame and the true hole pose, which
 ``~/hole_pose`` (PoseStamped, latched) also publishes at every reset.
 """
@@ -62,7 +63,6 @@ from __future__ import annotations
 
 import json
 import time
-from collections import deque
 
 import numpy as np
 import rclpy
@@ -78,9 +78,8 @@ from std_srvs.srv import Trigger
 from primlafd_ros.core.primitives import Command
 from primlafd_ros.core.robot_description import resolve_robot
 from primlafd_ros.core.tasks import TaskError, TaskLibrary
-from primlafd_ros.core.transforms import quaternion_from_matrix
 from primlafd_ros.recording import messages
-from primlafd_ros.ros import node_main
+from primlafd_ros.ros import node_main, realtime
 from primlafd_ros.ros.impedance_controller import ImpedanceControllerNode
 from primlafd_ros.sim.simulator import SimulationError, Simulator
 
@@ -113,6 +112,7 @@ class MujocoBridge(Node):
         self.pub_joints = self.create_publisher(JointState, "joint_states", qos)
         self.pub_wrench = self.create_publisher(WrenchStamped, "ft_sensor/wrench", qos)
         self.pub_clock = self.create_publisher(Clock, "/clock", qos)
+        self._out = {"joints": JointState(), "wrench": WrenchStamped(), "clock": Clock()}
         self.pub_hole = self.create_publisher(PoseStamped, "~/hole_pose",
                                               QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL))
         self.in_loop = None
@@ -138,13 +138,14 @@ class MujocoBridge(Node):
         self.policy_misses = 0
         self._skill_lost = False           # it missed a tick: not waited for until it answers again
         self._torque_target = None         # target_stamp_ns of the latest torque (topic path)
-        self.steps = self.misses = self.rejected = self.stale = self.late = self.overruns = self.resets = 0
+        self.steps = self.misses = self.rejected = self.late = self.resets = 0
+        self.timing = realtime.LoopTiming()    # real time: stale steps, overruns, the torques' arrival
         self._published_stamp = None
-        self.command_times = deque(maxlen=120_000)   # wall-clock arrival of torques (real-time stats)
         self._fresh = False
         self.command = None            # last accepted torque; None = brakes on
         self._cache_parameters()
         self.add_post_set_parameters_callback(lambda _params: self._cache_parameters())
+        realtime.configure(self, enabled=not self.lockstep)    # real-time mode only, off by default
         self._reset_trial(self.get_parameter("task").value, self.get_parameter("seed").value)
 
     def _cache_parameters(self) -> None:
@@ -159,7 +160,10 @@ class MujocoBridge(Node):
         in_loop = self.in_loop is not None         # fixed at start-up (the hosted node exists or not)
         for topic in ("joint_states", "wrench", "clock"):
             n = int(self.get_parameter(f"{topic}_decimation").value)
-            n = n if n > 0 else (IN_LOOP_DECIMATION if in_loop else 1)
+            # real time: /clock at 100 Hz (the 10 Hz policy's timer needs no more; each /clock costs
+            # every use_sim_time node a callback in its Python executor)
+            default = IN_LOOP_DECIMATION if in_loop or (topic == "clock" and not self.lockstep) else 1
+            n = n if n > 0 else default
             if topic == "joint_states" and n > 1 and not in_loop:
                 self.get_logger().warning("joint_states_decimation applies with in_loop_controller only: a "
                                           "controller over the topic answers every state; publishing all of them")
@@ -170,6 +174,7 @@ class MujocoBridge(Node):
     def _reset_trial(self, task: str, seed: int) -> str:
         info = self.sim.reset(task, int(seed), hole_error=bool(self.get_parameter("hole_error").value))
         self.command = None
+        self.timing.reset(self.steps)
         self.hand_stiffness = None             # the reset let go of the hand
         self.skill_running, self._tick_answer, self._skill_lost = False, (None, None), False
         hole = self.sim.true_hole_pose()      # ground truth, latched: recorded with trials for evaluation
@@ -182,14 +187,16 @@ class MujocoBridge(Node):
         waits for them), then the wrench and ``/clock``, each every ``*_decimation`` steps."""
         st = self.sim.state()
         k = int(round(st.time / self.sim.dt))        # steps since the reset
+        out = self._out                               # one message per topic, filled each step
         if k % self.joint_states_decimation == 0:
-            joints = messages.joint_state(st, self.sim.joint_names)
+            joints = messages.joint_state(st, self.sim.joint_names, out=out["joints"])
             self.pub_joints.publish(joints)
             self._published_stamp = messages.stamp_ns(joints.header.stamp)
         if k % self.wrench_decimation == 0:
-            self.pub_wrench.publish(messages.wrench(st, self.ft_frame_id))
+            self.pub_wrench.publish(messages.wrench(st, self.ft_frame_id, out=out["wrench"]))
         if k % self.clock_decimation == 0:
-            self.pub_clock.publish(messages.clock(st.time))
+            messages.stamp(st.time, out["clock"].clock)
+            self.pub_clock.publish(out["clock"])
         self._published_at = time.monotonic()
         self._at_tick = self._policy_gated(k)
         if self.in_loop is not None:
@@ -266,11 +273,11 @@ class MujocoBridge(Node):
         self.command = self.in_loop.control(st.q, st.qd, st.time, wrench=st.wrench, again=again)
         if self.command is not None:
             self._fresh = True
-            self.command_times.append(time.monotonic())
+            self.timing.command(time.monotonic())
 
     def advance(self) -> None:
         if not self.lockstep and self.command is not None:
-            self.stale += 0 if self._fresh else 1     # real-time: stepped with no new torque
+            self.timing.stale += 0 if self._fresh else 1     # real-time: stepped with no new torque
         self._fresh = False
         try:
             self.sim.step(self.command)
@@ -293,7 +300,10 @@ class MujocoBridge(Node):
         try:
             self.command = messages.torques(msg, len(self.sim.joint_names))
             self._fresh = True
-            self.command_times.append(time.monotonic())
+            gap = self.timing.command(time.monotonic())
+            if gap is not None and not self.lockstep:
+                self.get_logger().warning(f"no torque for {1e3 * gap:.1f} ms (sim {self.sim.time:.3f} s): the arm "
+                                          f"was held on a stale one", throttle_duration_sec=1.0)
         except ValueError as exc:
             self.rejected += 1
             self.get_logger().error(f"{exc}; holding the last torque", throttle_duration_sec=1.0)
@@ -329,15 +339,12 @@ class MujocoBridge(Node):
         response.success = True
         stats = {"steps": self.steps, "misses": self.misses, "policy_misses": self.policy_misses,
                  "policy_lockstep": bool(self._policy_lockstep()),
-                 "skill_running": self.skill_running, "rejected": self.rejected, "stale": self.stale,
-                 "overruns": self.overruns,
+                 "skill_running": self.skill_running, "rejected": self.rejected, "stale": self.timing.stale,
+                 "overruns": self.timing.overruns,
                  "late": self.late, "controller": "in_loop" if self.in_loop is not None else "topic",
                  "time": self.sim.time, "task": self.sim.info.task.name, "seed": self.sim.info.seed,
-                 "brakes": self.command is None, "resets": self.resets}
-        if len(self.command_times) > 2:
-            period = np.diff(np.asarray(self.command_times))
-            stats.update(command_period_p50=float(np.percentile(period, 50)),
-                         command_period_p99=float(np.percentile(period, 99)), commands=len(period) + 1)
+                 "brakes": self.command is None, "resets": self.resets, "scheduling": realtime.scheduling()}
+        stats.update(self.timing.periods(), trial=self.timing.trial(self.steps))
         response.message = json.dumps(stats)
         return response
 
@@ -378,12 +385,8 @@ class MujocoBridge(Node):
         return response
 
     def on_evaluate(self, request, response):
-        response.success = self.sim.success()
-        hole = self.sim.true_hole_pose()
-        response.message = json.dumps({"success": response.success, "time": self.sim.time,
-                                       "tip_in_hole": self.sim.tip_in_true_hole().tolist(),
-                                       "hole_xyz": hole[:3, 3].tolist(),
-                                       "hole_quaternion": quaternion_from_matrix(hole[:3, :3]).tolist()})
+        truth = self.sim.ground_truth()
+        response.success, response.message = truth["success"], json.dumps(truth)
         return response
 
     # ------------------------------------------------------------------ loop
@@ -431,7 +434,7 @@ class MujocoBridge(Node):
             else:
                 period = self.sim.dt / self.rate
                 if now >= next_tick:
-                    self.overruns += now - next_tick > period
+                    self.timing.overruns += now - next_tick > period
                     self.advance()
                     next_tick = max(next_tick + period, now - 10 * period)
                     continue

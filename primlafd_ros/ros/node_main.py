@@ -2,6 +2,7 @@
 SIGINT/SIGTERM, and turn a bad startup parameter into one clear line instead of a traceback."""
 from __future__ import annotations
 
+import gc
 import signal
 import sys
 from typing import Callable
@@ -35,6 +36,11 @@ def run(make_node: Callable[[], Node], name: str, args=None) -> None:
     try:
         node = make_node()
         executor.add_node(node)
+        if getattr(make_node, "EVENTS_EXECUTOR", False):
+            # the 1 kHz loop: what exists after start-up is never collected again, so a full
+            # collection walks only what the loop made since (issue 36: milliseconds otherwise)
+            gc.collect()
+            gc.freeze()
         spin = getattr(node, "spin", None)
         if callable(spin):
             spin(executor)

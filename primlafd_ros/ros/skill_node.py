@@ -1,7 +1,10 @@
 """What the policy and the demonstrator nodes share: a skill object with
 ``step(observation, t) -> Command``, ``done``, ``termination``, ``succeeded`` and ``active``,
-run at 10 Hz on the node's clock (sim time with ``use_sim_time``) from ``ee_pose`` and
-``ft_sensor/wrench``, streaming targets to ``impedance_controller``. One service runs one
+run at 10 Hz on the node's clock (sim time with ``use_sim_time``) from the latest ``ee_pose`` and
+``ft_sensor/wrench``, streaming targets to ``impedance_controller``. Those two arrive at 100 Hz and
+1 kHz: they are taken on a side node in a thread of its own (``side_node``), so that a 1 kHz
+sensor costs the policy's process a fraction of a core, not most of one (issue 36: on a 2-core
+machine that core is the real-time controller's). One service runs one
 episode and answers when it ends; if ``ee_pose`` stops for ``observation_timeout`` wall-clock
 seconds the episode ends with termination ``no_observations``.
 
@@ -31,6 +34,7 @@ from primlafd_ros.core.primitives import Observation
 from primlafd_ros.core.robot_description import resolve_robot
 from primlafd_ros.core.tasks import TaskLibrary
 from primlafd_ros.recording import messages
+from primlafd_ros.ros.side_node import SideNode
 
 RATE_HZ = 10.0
 TICK_NS = int(round(1e9 / RATE_HZ))
@@ -54,8 +58,17 @@ class SkillNode(Node):
         self.pub_pose = self.create_publisher(PoseStamped, "impedance_controller/target_pose", qos)
         self.pub_k = self.create_publisher(Float64MultiArray, "impedance_controller/target_stiffness", qos)
         self.pub_state = self.create_publisher(String, "~/state", qos)
-        self.create_subscription(PoseStamped, "ee_pose", self.on_pose, qos)
-        self.create_subscription(WrenchStamped, "ft_sensor/wrench", self.on_wrench, qos)
+        if self.lockstep:            # each tick-stamped observation drives a tick: on this node's executor
+            self.sensors = None
+            self.create_subscription(PoseStamped, "ee_pose", self.on_pose, qos)
+            self.create_subscription(WrenchStamped, "ft_sensor/wrench", self.on_wrench, qos)
+        else:                        # the latest of each is all the 10 Hz tick reads: kept off this executor
+            self.sensors = SideNode(self, "_sensors")
+            self.sensors.node.create_subscription(PoseStamped, self.sensors.resolve("ee_pose"), self.on_pose, qos)
+            self.sensors.node.create_subscription(WrenchStamped, self.sensors.resolve("ft_sensor/wrench"),
+                                                  self.on_wrench, qos)
+            # the sensors' thread wakes an episode waiting for observations through this executor
+            self._observations_in = self.create_guard_condition(self._wake_waiter)
         self.create_subscription(String, "impedance_controller/safety", self.on_safety, qos)
         # its own callback group: the awaiting service must not block the timers and subscriptions
         self.create_service(Trigger, self.SERVICE, self.on_run, callback_group=MutuallyExclusiveCallbackGroup())
@@ -74,6 +87,13 @@ class SkillNode(Node):
         self.skill = None
         self.done: Future | None = None
         self.t_start = None
+        if self.sensors is not None:
+            self.sensors.start()
+
+    def destroy_node(self):
+        if self.sensors is not None:
+            self.sensors.destroy()
+        super().destroy_node()
 
     def task(self):
         return self.library[self.get_parameter("task").value]
@@ -91,14 +111,19 @@ class SkillNode(Node):
         except ValueError as exc:
             self.get_logger().error(f"ee_pose ignored: {exc}", throttle_duration_sec=1.0)
             return
-        self._wake_waiter()
-        self._tick_on_observation()
+        self._observed()
 
     def on_wrench(self, msg: WrenchStamped) -> None:
         self.wrench = msg              # converted at the 10 Hz tick, not for each message
         self.wrench_ns = messages.stamp_ns(msg.header.stamp)
-        self._wake_waiter()
-        self._tick_on_observation()
+        self._observed()
+
+    def _observed(self) -> None:
+        if self.lockstep:
+            self._wake_waiter()
+            self._tick_on_observation()
+        elif self._observation_waiter is not None:      # the sensors' thread: wake this node's executor
+            self._observations_in.trigger()
 
     def _tick_on_observation(self) -> None:
         """Lock-step: tick once the pose and the wrench of one tick-stamped state are in."""

@@ -19,6 +19,7 @@ from primlafd_ros.core.pose_error import Perturbation
 from primlafd_ros.core.retraction import start_pose
 from primlafd_ros.core.robot_description import RobotDescription, resolve_robot
 from primlafd_ros.core.tasks import START_OFFSET, Pose, Task, TaskLibrary
+from primlafd_ros.core.transforms import quaternion_from_matrix
 from primlafd_ros.sim import compiled_cycle
 from primlafd_ros.sim.ft_sensor import ForceTorqueSensor
 from primlafd_ros.sim.scene import SceneInfo, build_scene
@@ -308,6 +309,13 @@ class Simulator:
     def success(self) -> bool:
         """The task's success condition, evaluated against the true hole pose."""
         return self._require().task.is_seated(self.tip_in_true_hole())
+
+    def ground_truth(self) -> dict:
+        """What only a simulation knows, for evaluation (JSON-ready): seated in the true hole, the
+        time, the tip in the true hole frame, the true hole pose."""
+        hole = self.true_hole_pose()
+        return {"success": self.success(), "time": self.time, "tip_in_hole": self.tip_in_true_hole().tolist(),
+                "hole_xyz": hole[:3, 3].tolist(), "hole_quaternion": quaternion_from_matrix(hole[:3, :3]).tolist()}
 
 
 def solve_ik(model: mujoco.MjModel, site: int, target: np.ndarray, q0: np.ndarray | None = None,
