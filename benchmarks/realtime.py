@@ -15,8 +15,11 @@ commit ``--before`` (default the last one before issue 36) as a user had them, w
 of this checkout (it is the instrument: its ``trial`` statistics) set as it was
 (``/clock`` every step, no priority); ``after`` runs everything from this checkout with its
 defaults; ``after_priority`` the same with the bridge and the controller at SCHED_FIFO priority
-50 (``realtime_priority``; needs root or rtprio). Each graph's first episode is a warm-up (DDS matching), not counted. Rows go to
---out as JSON lines; --table prints the summary.
+50 (``realtime_priority``; needs root or rtprio). Each graph's first episode is a warm-up (DDS
+matching), not counted. ``--bare-loop S``: first, the machine's own floor: a Python loop that
+only sleeps to each 1 ms tick, S seconds at normal scheduling and at SCHED_FIFO 50, its lateness
+(what no controller on this machine can beat). Rows go to --out as JSON lines; --table prints
+the summary.
 
     .venv/bin/python benchmarks/realtime.py --variants before,after --out results/bench_realtime.jsonl
     .venv/bin/python benchmarks/realtime.py --variants after --rates 0.5 --out results/bench_realtime.jsonl
@@ -113,15 +116,62 @@ def run_config(variant: str, rate: float, recorder: bool, task: str, seeds: list
     print(f"logs: {work / 'logs'}", file=sys.stderr)
 
 
+BARE_LOOP = """
+import json, os, sys, time
+prio = int(sys.argv[2])
+if prio:
+    os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(prio))
+late, t, end = [], time.monotonic() + 1e-3, time.monotonic() + float(sys.argv[1])
+while t < end:
+    d = t - time.monotonic()
+    if d > 0:
+        time.sleep(d)
+    late.append(time.monotonic() - t)
+    t += 1e-3
+late.sort()
+n = len(late)
+print(json.dumps({"ticks": n, "late_ms_p50": 1e3 * late[n // 2], "late_ms_p99": 1e3 * late[int(0.99 * n)],
+                  "late_ms_max": 1e3 * late[-1], "late_over_1ms": sum(x > 1e-3 for x in late),
+                  "late_over_2ms": sum(x > 2e-3 for x in late), "late_over_5ms": sum(x > 5e-3 for x in late)}))
+"""
+
+
+def bare_loop(seconds: float, out) -> None:
+    """The machine's floor: a loop that only sleeps to each 1 ms tick, at normal scheduling and at
+    SCHED_FIFO 50 (if allowed), and how late it wakes."""
+    for prio in (0, PRIORITY):
+        run = subprocess.run([sys.executable, "-c", BARE_LOOP, str(seconds), str(prio)], capture_output=True,
+                             text=True)
+        if run.returncode:
+            print(f"bare loop at priority {prio}: {run.stderr.strip().splitlines()[-1]}", file=sys.stderr)
+            continue
+        row = {"variant": "bare_loop", "priority": prio, "seconds": seconds, **json.loads(run.stdout)}
+        print(json.dumps(row), flush=True)
+        out.write(json.dumps(row) + "\n")
+
+
 def table(path: Path) -> None:
     rows = [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
+    bare = [r for r in rows if r["variant"] == "bare_loop"]
+    rows = [r for r in rows if r["variant"] != "bare_loop"]
+    if bare:
+        print("| the machine's floor: a 1 kHz loop that only sleeps | ticks | late p50 / p99 / max, ms "
+              "| late > 1 ms | > 2 ms | > 5 ms |")
+        print("|---|---:|---|---:|---:|---:|")
+        for r in bare:
+            print(f"| {'SCHED_FIFO ' + str(r['priority']) if r['priority'] else 'normal scheduling'} | {r['ticks']} | "
+                  f"{r['late_ms_p50']:.3f} / {r['late_ms_p99']:.3f} / {r['late_ms_max']:.2f} | {r['late_over_1ms']} | "
+                  f"{r['late_over_2ms']} | {r['late_over_5ms']} |")
+        print()
     groups: dict = {}
     for r in rows:
         groups.setdefault((r["variant"], r["rate"], r["recorder"]), []).append(r)
     print("| nodes | rate | recorder | episodes | stale steps | overruns | command period p50 / p99 / max, ms "
           "| gaps > 2 ms | gaps > 5 ms | same outcome as lock-step | CPU: bridge / controller / policy, cores |")
     print("|---|---:|---|---:|---:|---:|---|---:|---:|---:|---|")
-    for (variant, rate, recorder), rs in sorted(groups.items(), key=lambda kv: (kv[0][0] != "before", kv[0][1] != 1.0, kv[0][2])):
+    order = {"before": 0, "after": 1, "after_priority": 2}
+    for (variant, rate, recorder), rs in sorted(groups.items(),
+                                                key=lambda kv: (kv[0][1] != 1.0, kv[0][2], order.get(kv[0][0], 3))):
         steps = sum(r["steps"] for r in rs)
         stale = sum(r["stale"] for r in rs)
         med = statistics.median
@@ -131,7 +181,8 @@ def table(path: Path) -> None:
         print(f"| {variant} | {rate:g} | {'yes' if recorder else 'no'} | {len(rs)} | {stale} of {steps} "
               f"({100 * stale / max(1, steps):.2f} %) | {sum(r['overruns'] for r in rs)} | "
               f"{med(r['command_period_ms_p50'] for r in rs):.2f} / {med(r['command_period_ms_p99'] for r in rs):.2f}"
-              f" (worst {max(r['command_period_ms_p99'] for r in rs):.2f}) / {max(r['command_period_ms_max'] for r in rs):.1f} | "
+              f" (worst {max(r['command_period_ms_p99'] for r in rs):.2f}) / "
+              f"{max(r['command_period_ms_max'] for r in rs):.1f} | "
               f"{sum(r['gaps_over_2ms'] for r in rs)} | {sum(r['gaps_over_5ms'] for r in rs)} | "
               f"{sum(r['same_outcome'] for r in rs)} of {len(rs)} | "
               f"{cpu('mujoco_bridge'):.2f} / {cpu('impedance_controller'):.2f} / {cpu('primitive_policy'):.2f} |")
@@ -147,6 +198,8 @@ def main() -> None:
                     "comma-separated (interleaved per task)")
     ap.add_argument("--before", default=BEFORE, help="the commit whose controller and policy are 'before'")
     ap.add_argument("--out", default="results/bench_realtime.jsonl")
+    ap.add_argument("--bare-loop", type=float, default=0.0, metavar="S",
+                    help="first the machine's floor: a sleeping 1 kHz loop for S s, normal and SCHED_FIFO")
     ap.add_argument("--table")
     args = ap.parse_args()
     if args.table:
@@ -158,6 +211,8 @@ def main() -> None:
     seeds = parse_seeds(args.seeds)
     try:
         with open(args.out, "a") as out:
+            if args.bare_loop > 0:
+                bare_loop(args.bare_loop, out)
             for rate in (float(r) for r in args.rates.split(",")):
                 for task in args.tasks.split(","):
                     for variant in variants:

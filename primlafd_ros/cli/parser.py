@@ -96,6 +96,13 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--seed", type=int, default=0, help="hole-pose perturbation seed")
     s.add_argument("--ros", action="store_true", help="over the node graph (bridge, controller, policy processes)")
     _in_loop_argument(s)
+    s.add_argument("--real-time", dest="real_time", action="store_true",
+                   help="with --ros: the bridge paces the wall clock (a real arm does not wait) instead of lock-step; "
+                        "prints the controller's timing as the driver saw it")
+    s.add_argument("--rate", type=float, default=1.0, help="with --real-time: sim s per wall s (default 1)")
+    s.add_argument("--realtime-priority", dest="realtime_priority", type=int, default=50,
+                   help="with --real-time: SCHED_FIFO priority of the bridge and the controller where the OS allows "
+                        "(default 50, ros2_control's; 0: normal scheduling)")
     s.add_argument("--bag", default=None, metavar="OUT.mcap", help="record the episode's topics to an MCAP bag")
     s.add_argument("--json", action="store_true")
     s.set_defaults(handler="run:cmd_episode")

@@ -6,7 +6,7 @@ import json
 import os
 
 from primlafd_ros.cli.common import check_bag_path, open_engine
-from primlafd_ros.cli.output import felt
+from primlafd_ros.cli.output import felt, loop_line
 from primlafd_ros.core.params import named_params
 from primlafd_ros.core.pose_error import Perturbation
 from primlafd_ros.core.seeds import parse_seeds
@@ -47,10 +47,13 @@ def cmd_episode(args) -> int:
         # lazy: rclpy is the optional ros extra; the in-process episode runs without it
         from primlafd_ros.ros.episode_client import run_episode_ros
         r = run_episode_ros(args.task, params, args.seed, tasks_file=args.tasks_file or "", bag=args.bag,
-                            in_loop_controller=args.in_loop_controller, robot=args.robot)
+                            in_loop_controller=args.in_loop_controller, robot=args.robot, real_time=args.real_time,
+                            rate=args.rate, realtime_priority=args.realtime_priority)
         out = {k: r[k] for k in ("task", "seed", "success", "duration_s", "termination", "rtf", "wall_s",
                                  "policy_success", "misses", "primitives", "final_tip_in_hole")}
-        out["mode"] = "ros"
+        out["mode"] = "ros, real time" if args.real_time else "ros"
+        if args.real_time:
+            out["loop"], out["scheduling"] = r["loop"], r["scheduling"]
         out["in_loop_controller"] = args.in_loop_controller
         if args.bag:
             out["bag"] = r["bag"]
@@ -78,6 +81,8 @@ def cmd_episode(args) -> int:
             print(f"  {p['name']:10s} {p['t_enter']:6.2f} -> {t_exit:>6s} s  {p['reason'] or ''}{felt(p)}")
         tip = [round(v * 1e3, 2) for v in out["final_tip_in_hole"]]
         print(f"  final peg tip in the true hole frame: {tip} mm")
+        if out.get("loop"):
+            print("  " + loop_line(out["loop"], out["scheduling"]))
         if out.get("bag"):
             print(f"  bag: {out['bag']['path']} ({out['bag']['messages']} messages)")
     return 0

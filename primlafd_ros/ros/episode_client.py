@@ -19,25 +19,31 @@ from primlafd_ros.ros.graph import Graph
 
 def start_robot(graph: Graph, task: str, seed: int, tasks_file: str = "", lockstep: bool = True,
                 in_loop_controller: bool = False, robot: RobotDescription | None = None,
-                policy_lockstep: bool = True) -> None:
+                policy_lockstep: bool = True, rate: float = 1.0, realtime_priority: int = 0) -> None:
     """The simulated robot (``robot``: its description, None the FANUC) and its impedance
     controller: two processes over DDS (one torque per joint state), or one with the controller in
     the bridge's loop (``in_loop_controller``). ``policy_lockstep=False``: the bridge does not wait
-    for the skill's ticks (``policy_period`` 0; the skill then follows ``/clock`` on its own)."""
+    for the skill's ticks (``policy_period`` 0; the skill then follows ``/clock`` on its own).
+    Real time (``lockstep=False``): the bridge paces ``rate`` x the wall clock, and it and the
+    controller run at SCHED_FIFO ``realtime_priority`` where allowed (0: normal scheduling)."""
     common = {"task": task, "tasks_file": tasks_file, "robot": robot_parameter(robot)}
+    rt = {} if lockstep else {"realtime_priority": int(realtime_priority)}
     graph.start("mujoco_bridge", seed=seed, lockstep=lockstep, in_loop_controller=in_loop_controller,
-                policy_period=0.1 if policy_lockstep else 0.0, **common)
+                policy_period=0.1 if policy_lockstep else 0.0, **common,
+                **({} if lockstep else {"rate": float(rate), **rt}))
     if not in_loop_controller:
-        graph.start("impedance_controller", **common)
+        graph.start("impedance_controller", **common, **rt)
 
 
 def start_episode_graph(graph: Graph, task: str, seed: int, tasks_file: str = "", lockstep: bool = True,
                         in_loop_controller: bool = False, robot: RobotDescription | None = None,
-                        policy_lockstep: bool = True):
+                        policy_lockstep: bool = True, rate: float = 1.0, realtime_priority: int = 0):
     """Robot, controller and ``primitive_policy``; in lock-step the policy too (issue 32: a
-    graph episode from a reset repeats the in-process one), unless ``policy_lockstep=False``."""
+    graph episode from a reset repeats the in-process one), unless ``policy_lockstep=False``;
+    real time (``lockstep=False``): ``rate`` and ``realtime_priority`` as :func:`start_robot`."""
     policy_lockstep = bool(lockstep and policy_lockstep)
-    start_robot(graph, task, seed, tasks_file, lockstep, in_loop_controller, robot, policy_lockstep)
+    start_robot(graph, task, seed, tasks_file, lockstep, in_loop_controller, robot, policy_lockstep, rate,
+                realtime_priority)
     graph.start("primitive_policy", use_sim_time=True, lockstep=policy_lockstep, task=task, tasks_file=tasks_file, robot=robot_parameter(robot))
 
 
@@ -78,7 +84,9 @@ def run_episode_graph(client: RosClient, params: PrimitiveParams, seed: int | No
             "misses": stats["misses"] - stats0["misses"] if sim else None, "bag": bag,
             "policy_misses": stats["policy_misses"] - stats0["policy_misses"] if sim else None,
             "start_error_mm": result.get("start_error_mm"), "start_error_deg": result.get("start_error_deg"),
-            "resets": stats["resets"] if sim else None}
+            "resets": stats["resets"] if sim else None,
+            # real time: the loop's timing since the reset (realtime.LoopTiming), its scheduling
+            "loop": stats.get("trial") if sim else None, "scheduling": stats.get("scheduling") if sim else None}
 
 
 
@@ -125,12 +133,16 @@ def accepted(results, node: str) -> None:
 
 def run_episode_ros(task: str, params: PrimitiveParams, seed: int, tasks_file: str = "",
                     log_dir: str | None = None, bag: str | None = None, in_loop_controller: bool = False,
-                    robot: RobotDescription | None = None) -> dict:
+                    robot: RobotDescription | None = None, real_time: bool = False, rate: float = 1.0,
+                    realtime_priority: int = 0) -> dict:
     """Start the three nodes (two with ``in_loop_controller``; and ``bag_recorder`` for
-    ``bag``), run one episode, stop them."""
+    ``bag``), run one episode, stop them. ``real_time``: the bridge paces the wall clock
+    (``rate``; ``realtime_priority`` as :func:`start_robot`) instead of lock-step."""
     log_dir = log_dir or tempfile.mkdtemp(prefix="primlafd_graph_")
     with Graph(log_dir=log_dir) as graph, RosClient() as client:
-        start_episode_graph(graph, task, seed, tasks_file, in_loop_controller=in_loop_controller, robot=robot)
+        start_episode_graph(graph, task, seed, tasks_file, lockstep=not real_time,
+                            in_loop_controller=in_loop_controller, robot=robot, rate=rate,
+                            realtime_priority=realtime_priority)
         if bag:
             bag_path = Path(bag).expanduser().resolve()
             graph.start("bag_recorder", output_dir=str(bag_path.parent), use_sim_time=True)

@@ -14,7 +14,6 @@ priority that loop would starve every other process of its core.
 from __future__ import annotations
 
 import os
-from collections import deque
 
 import numpy as np
 
@@ -38,7 +37,8 @@ def parse_cpus(text: str) -> list[int]:
     available = sorted(os.sched_getaffinity(0))
     unknown = [c for c in cpus if c not in available]
     if unknown:
-        raise ValueError(f"cpu_affinity {text!r} names CPUs {unknown} this process may not use (it may use {available})")
+        raise ValueError(f"cpu_affinity {text!r} names CPUs {unknown} this process may not use "
+                         f"(it may use {available})")
     return cpus
 
 
@@ -100,48 +100,72 @@ def configure(node, enabled: bool = True) -> None:
 
 
 GAP_WARNING = 0.005          # s: a torque this late after the last one is worth a (throttled) warning
+BIN = 1e-5                   # s: the period histogram's resolution (10 us)
+BINS = 2000                  # up to 20 ms; longer gaps count in the last bin (their maximum is kept)
 
 
 class LoopTiming:
     """A driver's view of its controller on the wall clock (``mujoco_bridge`` in real-time mode):
     ``stale`` steps (taken with no new torque since the last: a missed deadline), ``overruns``
     (steps begun more than a period after their tick: the driver's own loop too slow), and the
-    torques' arrival times, since the last :meth:`reset` (a trial)."""
+    period between torques, since the last :meth:`reset` (a trial). O(1) per torque and no
+    allocation (a histogram of 10 us bins, the maximum and the gap counts kept as they come):
+    reading the statistics in the loop's own thread costs it no deadline."""
 
-    def __init__(self, keep: int = 120_000):
+    def __init__(self):
         self.stale = self.overruns = 0
-        self.command_times: deque = deque(maxlen=keep)     # wall-clock arrival of torques since the reset
+        self.histogram = [0] * BINS
         self._start = (0, 0, 0)                             # steps, stale, overruns at the reset
+        self.reset(0)
 
     def reset(self, steps: int) -> None:
-        self.command_times.clear()
+        self.histogram[:] = [0] * BINS
+        self.commands = self.gaps_over_2ms = self.gaps_over_5ms = 0
+        self.max_period = 0.0
+        self.last = None
         self._start = (steps, self.stale, self.overruns)
 
     def command(self, now: float) -> float | None:
         """A torque arrived at wall time ``now``: the gap since the last one if over GAP_WARNING."""
-        last = self.command_times[-1] if self.command_times else None
-        self.command_times.append(now)
-        return now - last if last is not None and now - last > GAP_WARNING else None
+        last, self.last = self.last, now
+        self.commands += 1
+        if last is None:
+            return None
+        period = now - last
+        self.histogram[min(BINS - 1, int(period / BIN))] += 1
+        if period > self.max_period:
+            self.max_period = period
+        if period > 0.002:
+            self.gaps_over_2ms += 1
+            if period > GAP_WARNING:
+                self.gaps_over_5ms += 1
+                return period
+        return None
+
+    def percentile(self, q: float) -> float:
+        """The q-th percentile of the period, s (to the bin's upper edge; the maximum beyond the last)."""
+        counts = np.asarray(self.histogram)
+        total = int(counts.sum())
+        if not total:
+            return float("nan")
+        i = int(np.searchsorted(np.cumsum(counts), q / 100.0 * total))
+        return self.max_period if i >= BINS - 1 else min((i + 1) * BIN, self.max_period)
 
     def periods(self) -> dict:
-        """The arrival period's p50 / p99 in s (the ``~/stats`` keys of old)."""
-        if len(self.command_times) <= 2:
+        """The period's p50 / p99 in s since the reset (``~/stats``' keys of old)."""
+        if self.commands <= 2:
             return {}
-        period = np.diff(np.asarray(self.command_times))
-        return {"command_period_p50": float(np.percentile(period, 50)),
-                "command_period_p99": float(np.percentile(period, 99)), "commands": len(period) + 1}
+        return {"command_period_p50": self.percentile(50), "command_period_p99": self.percentile(99),
+                "commands": self.commands}
 
     def trial(self, steps: int) -> dict:
-        """Since the reset: steps, stale, overruns, and the arrival period p50 / p99 / max in ms
-        with the gaps over 2 and 5 ms (the last ``keep`` torques)."""
+        """Since the reset: steps, stale, overruns, and the period p50 / p99 / max in ms with the
+        gaps over 2 and 5 ms."""
         steps0, stale0, overruns0 = self._start
-        times = np.asarray(self.command_times)
         out = {"steps": steps - steps0, "stale": self.stale - stale0, "overruns": self.overruns - overruns0,
-               "commands": int(times.size)}
-        if times.size > 2:
-            period = 1e3 * np.diff(times)
-            out.update(command_period_ms_p50=float(np.percentile(period, 50)),
-                       command_period_ms_p99=float(np.percentile(period, 99)),
-                       command_period_ms_max=float(period.max()),
-                       gaps_over_2ms=int(np.sum(period > 2.0)), gaps_over_5ms=int(np.sum(period > 5.0)))
+               "commands": self.commands}
+        if self.commands > 2:
+            out.update(command_period_ms_p50=1e3 * self.percentile(50), command_period_ms_p99=1e3 * self.percentile(99),
+                       command_period_ms_max=1e3 * float(self.max_period), gaps_over_2ms=self.gaps_over_2ms,
+                       gaps_over_5ms=self.gaps_over_5ms)
         return out
