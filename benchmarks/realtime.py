@@ -64,6 +64,11 @@ def before_tree(rev: str) -> Path:
     return out
 
 
+def steal_seconds() -> float:
+    """CPU time the hypervisor gave to others while this VM's CPUs wanted it (/proc/stat 'steal')."""
+    return int(Path("/proc/stat").read_text().split("\n", 1)[0].split()[8]) / os.sysconf("SC_CLK_TCK")
+
+
 def cpu_seconds(pid: int) -> float:
     fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
     return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
@@ -96,7 +101,7 @@ def run_config(variant: str, rate: float, recorder: bool, task: str, seeds: list
         client.wait_for_services(services, 60)
         procs = {p.name: p.pid for p in robot.nodes + nodes.nodes}
         for i, seed in enumerate([seeds[0], *seeds]):
-            c0, w0 = {n: cpu_seconds(pid) for n, pid in procs.items()}, time.monotonic()
+            c0, w0, s0 = {n: cpu_seconds(pid) for n, pid in procs.items()}, time.monotonic(), steal_seconds()
             g = run_episode_graph(client, params, seed, bag_file=f"{task}_{seed}_{i}.mcap" if recorder else None)
             trial = json.loads(client.call(Trigger, "/mujoco_bridge/stats").message)["trial"]
             wall = time.monotonic() - w0
@@ -109,7 +114,8 @@ def run_config(variant: str, rate: float, recorder: bool, task: str, seeds: list
                    "duration_s": round(g["duration_s"] or 0.0, 3),
                    "lockstep_termination": ref.termination, "lockstep_success": bool(ref.success),
                    "same_outcome": g["termination"] == ref.termination and g["success"] == bool(ref.success),
-                   **trial, "stale_share": round(trial["stale"] / max(1, trial["steps"]), 5), "cpu": cpu}
+                   **trial, "stale_share": round(trial["stale"] / max(1, trial["steps"]), 5), "cpu": cpu,
+                   "steal_s": round(steal_seconds() - s0, 2)}
             print(json.dumps(row), flush=True)
             out.write(json.dumps(row) + "\n")
             out.flush()

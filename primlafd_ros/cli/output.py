@@ -53,9 +53,8 @@ def interrupted(*_):
 
 def loop_line(loop: dict, scheduling: dict | None) -> str:
     """A real-time episode's 1 kHz loop as its driver saw it (``realtime.LoopTiming.trial``)."""
-    steps = max(1, loop.get("steps", 0))
-    text = (f"real-time loop: {loop.get('stale', 0)} of {steps} steps stale ({100 * loop.get('stale', 0) / steps:.2f} %), "
-            f"{loop.get('overruns', 0)} overruns")
+    steps, stale = max(1, loop.get("steps", 0)), loop.get("stale", 0)
+    text = f"real-time loop: {stale} of {steps} steps stale ({100 * stale / steps:.2f} %), {loop.get('overruns', 0)} overruns"
     if "command_period_ms_p50" in loop:
         text += (f"; torque period p50 {loop['command_period_ms_p50']:.2f} / p99 {loop['command_period_ms_p99']:.2f} / "
                  f"max {loop['command_period_ms_max']:.1f} ms, {loop['gaps_over_2ms']} gaps > 2 ms, "
