@@ -104,6 +104,8 @@ def run_config(variant: str, rate: float, recorder: bool, task: str, seeds: list
             c0, w0, s0 = {n: cpu_seconds(pid) for n, pid in procs.items()}, time.monotonic(), steal_seconds()
             g = run_episode_graph(client, params, seed, bag_file=f"{task}_{seed}_{i}.mcap" if recorder else None)
             trial = json.loads(client.call(Trigger, "/mujoco_bridge/stats").message)["trial"]
+            # the controller's own time per cycle (its last 60,000; absent before issue 36)
+            cycle = json.loads(client.call(Trigger, "/impedance_controller/stats").message).get("cycle")
             wall = time.monotonic() - w0
             cpu = {n: round((cpu_seconds(pid) - c0[n]) / wall, 3) for n, pid in procs.items()}
             if i == 0:
@@ -115,7 +117,7 @@ def run_config(variant: str, rate: float, recorder: bool, task: str, seeds: list
                    "lockstep_termination": ref.termination, "lockstep_success": bool(ref.success),
                    "same_outcome": g["termination"] == ref.termination and g["success"] == bool(ref.success),
                    **trial, "stale_share": round(trial["stale"] / max(1, trial["steps"]), 5), "cpu": cpu,
-                   "steal_s": round(steal_seconds() - s0, 2)}
+                   "steal_s": round(steal_seconds() - s0, 2), "controller_cycle": cycle}
             print(json.dumps(row), flush=True)
             out.write(json.dumps(row) + "\n")
             out.flush()
@@ -172,26 +174,35 @@ def table(path: Path) -> None:
     groups: dict = {}
     for r in rows:
         groups.setdefault((r["variant"], r["rate"], r["recorder"]), []).append(r)
-    print("| nodes | rate | recorder | episodes | stale steps | overruns | command period p50 / p99 / max, ms "
-          "| gaps > 2 ms | gaps > 5 ms | same outcome as lock-step | CPU: bridge / controller / policy, cores |")
-    print("|---|---:|---|---:|---:|---:|---|---:|---:|---:|---|")
+    print("| nodes | rate | recorder | episodes (steal < 0.1 s) | stale steps | overruns "
+          "| command period p50 / p99 (worst) / max, ms | gaps > 2 ms | gaps > 5 ms | same outcome as lock-step "
+          "| CPU: bridge / controller / policy, cores | steal, s |")
+    print("|---|---:|---|---:|---:|---:|---|---:|---:|---:|---|---:|")
     order = {"before": 0, "after": 1, "after_priority": 2}
     for (variant, rate, recorder), rs in sorted(groups.items(),
                                                 key=lambda kv: (kv[0][1] != 1.0, kv[0][2], order.get(kv[0][0], 3))):
-        steps = sum(r["steps"] for r in rs)
-        stale = sum(r["stale"] for r in rs)
-        med = statistics.median
+        for subset, label in ((rs, f"{len(rs)}"), ([r for r in rs if r.get("steal_s", 0) < 0.1], None)):
+            if not subset or (label is None and len(subset) == len(rs)):
+                continue
+            print(_row(variant if label else "", rate, recorder, subset, label or f"({len(subset)})"))
+    print()
 
-        def cpu(name):
-            return med(r["cpu"].get(name, 0.0) for r in rs)
-        print(f"| {variant} | {rate:g} | {'yes' if recorder else 'no'} | {len(rs)} | {stale} of {steps} "
-              f"({100 * stale / max(1, steps):.2f} %) | {sum(r['overruns'] for r in rs)} | "
-              f"{med(r['command_period_ms_p50'] for r in rs):.2f} / {med(r['command_period_ms_p99'] for r in rs):.2f}"
-              f" (worst {max(r['command_period_ms_p99'] for r in rs):.2f}) / "
-              f"{max(r['command_period_ms_max'] for r in rs):.1f} | "
-              f"{sum(r['gaps_over_2ms'] for r in rs)} | {sum(r['gaps_over_5ms'] for r in rs)} | "
-              f"{sum(r['same_outcome'] for r in rs)} of {len(rs)} | "
-              f"{cpu('mujoco_bridge'):.2f} / {cpu('impedance_controller'):.2f} / {cpu('primitive_policy'):.2f} |")
+
+def _row(variant: str, rate: float, recorder: bool, rs: list, episodes: str) -> str:
+    med = statistics.median
+    steps, stale = sum(r["steps"] for r in rs), sum(r["stale"] for r in rs)
+
+    def cpu(name):
+        return med(r["cpu"].get(name, 0.0) for r in rs)
+    return (f"| {variant} | {rate:g} | {'yes' if recorder else 'no'} | {episodes} | {stale} of {steps} "
+            f"({100 * stale / max(1, steps):.2f} %) | {sum(r['overruns'] for r in rs)} | "
+            f"{med(r['command_period_ms_p50'] for r in rs):.2f} / {med(r['command_period_ms_p99'] for r in rs):.2f}"
+            f" ({max(r['command_period_ms_p99'] for r in rs):.2f}) / "
+            f"{max(r['command_period_ms_max'] for r in rs):.1f} | "
+            f"{sum(r['gaps_over_2ms'] for r in rs)} | {sum(r['gaps_over_5ms'] for r in rs)} | "
+            f"{sum(r['same_outcome'] for r in rs)} of {len(rs)} | "
+            f"{cpu('mujoco_bridge'):.2f} / {cpu('impedance_controller'):.2f} / {cpu('primitive_policy'):.2f} | "
+            f"{sum(r.get('steal_s', 0) for r in rs):.2f} |")
 
 
 def main() -> None:
