@@ -15,8 +15,11 @@ from primlafd_ros.sim.episode import EpisodeRunner
 
 #: the stale share a real-time episode must stay under in this test, with SCHED_FIFO granted
 #: (measured: 0.2-1 % typically, BENCHMARKS "Real time"; 8.7 % once, just after a bootstrap on a
-#: busy host; 33-77 % before issue 36)
-STALE_BOUND_FIFO = 0.15
+#: busy host; 33-77 % before issue 36) ...
+STALE_BOUND_FIFO = 0.10
+#: ... and while the hypervisor takes more than STEAL_QUIET s of the VM's CPUs (11.7 % measured
+#: with 0.91 s of steal in an 8 s episode: the gaps follow the steal, BENCHMARKS "Real time")
+STALE_BOUND_FIFO_STOLEN, STEAL_QUIET = 0.25, 0.2
 #: and without it (no root, no rtprio: normal scheduling, measured 25 %; 40-47 % before)
 STALE_BOUND_NORMAL = 0.6
 
@@ -85,7 +88,7 @@ def test_a_real_time_episode_seats_and_the_controller_keeps_its_deadline(capsys)
     assert (r["termination"], r["success"]) == (reference.termination, bool(reference.success)) == ("seated", True), r
     assert loop["steps"] > 5000 and loop["commands"] > 0.9 * loop["steps"], loop
     fifo = scheduling["policy"] == "SCHED_FIFO"
-    bound = STALE_BOUND_FIFO if fifo else STALE_BOUND_NORMAL
+    bound = (STALE_BOUND_FIFO if steal < STEAL_QUIET else STALE_BOUND_FIFO_STOLEN) if fifo else STALE_BOUND_NORMAL
     assert loop["stale"] / loop["steps"] < bound, (scheduling, loop, f"steal {steal:.2f} s")
     if not fifo:
         pytest.skip(f"SCHED_FIFO not allowed here: only the normal-scheduling bound was checked ({loop})")
