@@ -121,8 +121,8 @@ def ros_realtime(seconds, in_loop=False):
             "missed_deadlines": s1["stale"] - s0["stale"],
             "missed_fraction": round((s1["stale"] - s0["stale"]) / max(1, steps), 4),
             "overruns": s1["overruns"] - s0["overruns"],
-            "command_period_ms_p50": round(1e3 * s1["command_period_p50"], 3),
-            "command_period_ms_p99": round(1e3 * s1["command_period_p99"], 3)}
+            "command_period_ms_p50": round(s1["trial"]["command_period_ms_p50"], 3),
+            "command_period_ms_p99": round(s1["trial"]["command_period_ms_p99"], 3)}
 
 
 def main():

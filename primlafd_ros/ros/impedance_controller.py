@@ -34,7 +34,6 @@ from __future__ import annotations
 
 import json
 import time
-from collections import deque
 
 import numpy as np
 from geometry_msgs.msg import PoseStamped, WrenchStamped
@@ -108,7 +107,7 @@ class ImpedanceControllerNode(Node):
         self._reported = None
         self.wrench = None              # the latest F/T reading (over the topic)
         self._tau_msg = Float64MultiArray()
-        self.cycle_times = deque(maxlen=60_000)   # s from a joint state's callback to its torque published
+        self.cycle_times = realtime.Durations()   # from a joint state's callback to its torque published
         # realtime_priority, cpu_affinity (off by default); hosted in the bridge, the bridge's own decide
         realtime.configure(self, enabled=not in_loop)
         self._limit_seen = None
@@ -160,7 +159,7 @@ class ImpedanceControllerNode(Node):
         t = messages.stamp_to_seconds(msg.header.stamp)
         self._latest = (q, qd, t, msg.header.stamp)
         self.control(q, qd, t, answers=msg.header.stamp)
-        self.cycle_times.append(time.perf_counter() - started)
+        self.cycle_times.add(time.perf_counter() - started)
 
     def control(self, q: np.ndarray, qd: np.ndarray, t: float, answers=None, wrench=None,
                 again: bool = False) -> np.ndarray | None:
@@ -244,13 +243,9 @@ class ImpedanceControllerNode(Node):
         return response
 
     def _cycle_stats(self) -> dict:
-        """The controller's own share of the 1 ms: its callback's time per joint state (the last
-        ``cycle_times.maxlen``), p50 / p99 / max in ms."""
-        if not self.cycle_times:
-            return {"cycles": 0}
-        ms = 1e3 * np.asarray(self.cycle_times)
-        return {"cycles": int(ms.size), "ms_p50": float(np.percentile(ms, 50)),
-                "ms_p99": float(np.percentile(ms, 99)), "ms_max": float(ms.max())}
+        """The controller's own share of the 1 ms: its callback's time per joint state since it
+        started, p50 / p99 / max in ms."""
+        return {"cycles": self.cycle_times.count, **self.cycle_times.summary_ms("cycle")}
 
     def on_teach(self, request, response):
         """Enter (data: true) or leave teach mode: a hand guides the arm; leaving holds the pose."""

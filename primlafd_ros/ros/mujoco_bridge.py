@@ -55,9 +55,10 @@ injection for tests of a real cell's recovery: the peg is welded to the plate wh
 the next reset. ``~/stats`` (Trigger) answers JSON counters: steps, misses, rejected commands,
 sim time, the scheduling; in real-time mode also ``stale`` and ``overruns`` and, since the last
 reset, ``trial`` (``realtime.LoopTiming``: stale, overruns, torque period p50 / p99 / max, gaps
-over 2 and 5 ms). ``~/evaluate`` (Trigger) is the simulation's ground truth for evaluation only (a real cell has none): success = the peg
-seated in the true hole, the tip position in the true hole frame and the true hole pose, which
-``~/hole_pose`` (PoseStamped, latched) also publishes at every reset.
+over 2 and 5 ms). ``~/evaluate`` (Trigger) is the simulation's ground truth for evaluation only
+(a real cell has none; ``Simulator.ground_truth``): success = the peg seated in the true hole,
+the tip in the true hole frame and the true hole pose, which ``~/hole_pose`` (PoseStamped,
+latched) also publishes at every reset.
 """
 from __future__ import annotations
 
@@ -344,7 +345,7 @@ class MujocoBridge(Node):
                  "late": self.late, "controller": "in_loop" if self.in_loop is not None else "topic",
                  "time": self.sim.time, "task": self.sim.info.task.name, "seed": self.sim.info.seed,
                  "brakes": self.command is None, "resets": self.resets, "scheduling": realtime.scheduling()}
-        stats.update(self.timing.periods(), trial=self.timing.trial(self.steps))
+        stats["trial"] = self.timing.trial(self.steps)
         response.message = json.dumps(stats)
         return response
 

@@ -17,6 +17,8 @@ import os
 
 import numpy as np
 
+from primlafd_ros.core.params import ParameterError
+
 PRIORITY_RANGE = (0, 99)      # 0: normal scheduling; 1-99: SCHED_FIFO priority (ros2_control's default: 50)
 
 
@@ -81,8 +83,6 @@ def configure(node, enabled: bool = True) -> None:
     """Declare ``realtime_priority`` (0) and ``cpu_affinity`` ("") on ``node`` and apply them
     (where ``enabled``: the real-time loop). A bad value stops the node's start naming it
     (ParameterError); what the OS does not allow is a warning."""
-    from primlafd_ros.core.params import ParameterError
-
     priority = node.declare_parameter("realtime_priority", 0).value
     cpus = node.declare_parameter("cpu_affinity", "").value
     try:
@@ -100,30 +100,60 @@ def configure(node, enabled: bool = True) -> None:
 
 
 GAP_WARNING = 0.005          # s: a torque this late after the last one is worth a (throttled) warning
-BIN = 1e-5                   # s: the period histogram's resolution (10 us)
-BINS = 2000                  # up to 20 ms; longer gaps count in the last bin (their maximum is kept)
+
+
+class Durations:
+    """Durations kept for the 1 kHz loop's statistics: O(1) per value, no allocation (a histogram
+    of 10 us bins up to 20 ms, longer ones in the last bin, and the maximum), so that reading
+    them in the loop's own thread costs it no deadline."""
+    BIN, BINS = 1e-5, 2000
+
+    def __init__(self):
+        self.histogram = [0] * self.BINS
+        self.reset()
+
+    def reset(self) -> None:
+        self.histogram[:] = [0] * self.BINS
+        self.count, self.max = 0, 0.0
+
+    def add(self, seconds: float) -> None:
+        self.histogram[min(self.BINS - 1, int(seconds / self.BIN))] += 1
+        self.count += 1
+        if seconds > self.max:
+            self.max = seconds
+
+    def percentile(self, q: float) -> float:
+        """The q-th percentile, s (to its bin's upper edge; the maximum beyond the last bin)."""
+        if not self.count:
+            return float("nan")
+        i = int(np.searchsorted(np.cumsum(self.histogram), q / 100.0 * self.count))
+        return self.max if i >= self.BINS - 1 else min((i + 1) * self.BIN, self.max)
+
+    def summary_ms(self, prefix: str) -> dict:
+        """``{prefix}_ms_p50``, ``_p99``, ``_max`` (empty while nothing was added)."""
+        if not self.count:
+            return {}
+        return {f"{prefix}_ms_p50": 1e3 * self.percentile(50), f"{prefix}_ms_p99": 1e3 * self.percentile(99),
+                f"{prefix}_ms_max": 1e3 * float(self.max)}
 
 
 class LoopTiming:
     """A driver's view of its controller on the wall clock (``mujoco_bridge`` in real-time mode):
     ``stale`` steps (taken with no new torque since the last: a missed deadline), ``overruns``
     (steps begun more than a period after their tick: the driver's own loop too slow), and the
-    period between torques, since the last :meth:`reset` (a trial). O(1) per torque and no
-    allocation (a histogram of 10 us bins, the maximum and the gap counts kept as they come):
-    reading the statistics in the loop's own thread costs it no deadline."""
+    period between torques (:class:`Durations`) with the gaps over 2 and 5 ms, since the last
+    :meth:`reset` (a trial)."""
 
     def __init__(self):
         self.stale = self.overruns = 0
-        self.histogram = [0] * BINS
-        self._start = (0, 0, 0)                             # steps, stale, overruns at the reset
+        self.periods = Durations()
         self.reset(0)
 
     def reset(self, steps: int) -> None:
-        self.histogram[:] = [0] * BINS
+        self.periods.reset()
         self.commands = self.gaps_over_2ms = self.gaps_over_5ms = 0
-        self.max_period = 0.0
         self.last = None
-        self._start = (steps, self.stale, self.overruns)
+        self._start = (steps, self.stale, self.overruns)    # steps, stale, overruns at the reset
 
     def command(self, now: float) -> float | None:
         """A torque arrived at wall time ``now``: the gap since the last one if over GAP_WARNING."""
@@ -132,31 +162,13 @@ class LoopTiming:
         if last is None:
             return None
         period = now - last
-        self.histogram[min(BINS - 1, int(period / BIN))] += 1
-        if period > self.max_period:
-            self.max_period = period
+        self.periods.add(period)
         if period > 0.002:
             self.gaps_over_2ms += 1
             if period > GAP_WARNING:
                 self.gaps_over_5ms += 1
                 return period
         return None
-
-    def percentile(self, q: float) -> float:
-        """The q-th percentile of the period, s (to the bin's upper edge; the maximum beyond the last)."""
-        counts = np.asarray(self.histogram)
-        total = int(counts.sum())
-        if not total:
-            return float("nan")
-        i = int(np.searchsorted(np.cumsum(counts), q / 100.0 * total))
-        return self.max_period if i >= BINS - 1 else min((i + 1) * BIN, self.max_period)
-
-    def periods(self) -> dict:
-        """The period's p50 / p99 in s since the reset (``~/stats``' keys of old)."""
-        if self.commands <= 2:
-            return {}
-        return {"command_period_p50": self.percentile(50), "command_period_p99": self.percentile(99),
-                "commands": self.commands}
 
     def trial(self, steps: int) -> dict:
         """Since the reset: steps, stale, overruns, and the period p50 / p99 / max in ms with the
@@ -165,7 +177,6 @@ class LoopTiming:
         out = {"steps": steps - steps0, "stale": self.stale - stale0, "overruns": self.overruns - overruns0,
                "commands": self.commands}
         if self.commands > 2:
-            out.update(command_period_ms_p50=1e3 * self.percentile(50), command_period_ms_p99=1e3 * self.percentile(99),
-                       command_period_ms_max=1e3 * float(self.max_period), gaps_over_2ms=self.gaps_over_2ms,
+            out.update(self.periods.summary_ms("command_period"), gaps_over_2ms=self.gaps_over_2ms,
                        gaps_over_5ms=self.gaps_over_5ms)
         return out
