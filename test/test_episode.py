@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -108,26 +109,44 @@ def cpu_hog():
         hog.wait(timeout=10)
 
 
-@pytest.mark.parametrize("task,in_loop,guided", [("round", False, False), ("round", True, False), ("rj45", True, True)],
-                         ids=["controller_node", "controller_in_loop", "rj45_guided_search"])
+GUIDED = {"search_lead_depth": 0.0005, "search_dip_depth": 0.0004, "search_dwell_time": 2.0, "alignment_gain": 0.5}
+#: the triangle's demonstration start with the recovery on: at development pose 6034 its insertion
+#: stalls on a catch, the recovery gives it up and the search goes on and seats (test_recovery.py)
+RECOVERING = {**GUIDED, "recovery_attempts": 0.0, "stall_time": 1.0, "recovery_lift": 0.004, "recovery_yaw": 0.035}
+
+
+def _graph_case_params(task: str, variant: str) -> PrimitiveParams:
+    if variant == "recovery":
+        from primlafd_ros.core.yamlio import read_yaml
+        start = read_yaml(Path(__file__).resolve().parents[1] / "results" / "start_coverage_1.75.yaml", "start",
+                          ValueError)
+        return PrimitiveParams({**start[task], **RECOVERING})
+    params = PrimitiveParams.load(EXPERT_FILE, key=task)
+    return params.replace(**GUIDED) if variant == "guided" else params
+
+
+@pytest.mark.parametrize("task,in_loop,variant,seed", [
+    ("round", False, "paper", 0), ("round", True, "paper", 0), ("rj45", True, "guided", 0),
+    ("triangle", True, "recovery", 6034)], ids=["controller_node", "controller_in_loop", "rj45_guided_search",
+                                                "triangle_recovery"])
 @pytest.mark.slow
-def test_ros_graph_episode_repeats_the_in_process_one_under_load(runner, tmp_path, task, in_loop, guided, cpu_hog):
+def test_ros_graph_episode_repeats_the_in_process_one_under_load(runner, tmp_path, task, in_loop, variant, seed,
+                                                                 cpu_hog):
     """Over the node graph, lock-stepped (issue 32), with a CPU hog beside it: the in-process
     episode's termination and success, its duration within a tick and its TCP within 0.1 mm at
     every 10 Hz tick (learning.repeatability); also with the default preset's guided search and
     aligning insertion on rj45 (its start: the Table-1 expert values + the extension's; this case
-    was flaky before the policy was lock-stepped)."""
+    was flaky before the policy was lock-stepped), and with the recovery (issue 33: a stall, the
+    back-off, the search again) on the triangle's start at a pose where it stalls."""
     pytest.importorskip("rclpy")
     from primlafd_ros.learning.repeatability import compare, tick_positions
     from primlafd_ros.ros.episode_client import run_episode_ros
     from primlafd_ros.ros.graph import ros_environment
-    params = PrimitiveParams.load(EXPERT_FILE, key=task)
-    if guided:
-        params = params.replace(search_lead_depth=0.0005, search_dip_depth=0.0004, search_dwell_time=2.0,
-                                alignment_gain=0.5)
-    local = runner.run(task, params, 0)
+    params = _graph_case_params(task, variant)
+    guided = variant != "paper"
+    local = runner.run(task, params, seed)
     ros_environment()
-    ros = run_episode_ros(task, params, 0, log_dir=str(tmp_path), bag=str(tmp_path / "episode.mcap"),
+    ros = run_episode_ros(task, params, seed, log_dir=str(tmp_path), bag=str(tmp_path / "episode.mcap"),
                           in_loop_controller=in_loop)
     same = compare(local, ros, tick_positions(ros["bag"]["path"]))
     print(f"  {task}: {same}")
@@ -139,6 +158,11 @@ def test_ros_graph_episode_repeats_the_in_process_one_under_load(runner, tmp_pat
     if guided:                                     # the guided search ran on both paths
         assert [p["name"] for p in ros["primitives"]] == [p["name"] for p in local.primitives]
         assert "engagements" in (next(p for p in ros["primitives"] if p["name"] == "search")["detail"] or {})
+    if variant == "recovery":                      # the recovery ran on both paths, with the same exits
+        assert [(p["name"], p["reason"]) for p in ros["primitives"]] == \
+            [(p["name"], p["reason"]) for p in local.primitives]
+        assert ("insertion", "stalled") in [(p["name"], p["reason"]) for p in local.primitives]
+        assert ("recovery", "search_again") in [(p["name"], p["reason"]) for p in local.primitives]
 
 
 def _cli(*args):

@@ -210,18 +210,38 @@ def test_an_interrupted_experiment_stops_its_workers_and_resumes(tmp_path):
 
 
 # ---------------------------------------------------------------------------------------------- Ray
+def _preset_part(text: str, preset: str) -> list[str]:
+    """A table's lines for one preset: table.csv's rows naming it, table.md's section under its heading."""
+    lines = text.splitlines()
+    if any(line.startswith("## preset") for line in lines):
+        part, inside = [], False
+        for line in lines:
+            if line.startswith("## "):
+                inside = line.startswith(f"## preset `{preset}`")
+            if inside:
+                part.append(line)
+        assert part, f"no section for preset {preset}"
+        return part
+    head = lines[0].split(",")
+    i = head.index("preset")
+    return [line for line in lines[1:] if line.split(",")[i] == preset]
+
+
 def test_the_quick_experiment_on_a_ray_cluster_gives_the_pool_s_table(experiment, ray_cluster, tmp_path):
     """The same jobs as Ray tasks on a head and a second node process: the same table, every job
-    in a process other than the driver's, on both nodes' workers."""
+    in a process other than the driver's, on both nodes' workers. (The default preset's half of
+    the quick experiment — its demonstrations, learning and transfer jobs —, to keep the suite
+    short; the engine does not know presets.)"""
     import dataclasses
     import os
     cfg, out, _, _ = experiment
-    on_ray = dataclasses.replace(cfg, engine="ray", address=ray_cluster.address, workers=0)
+    on_ray = dataclasses.replace(cfg, engine="ray", address=ray_cluster.address, workers=0, presets=("default",))
     summary = run_experiment(on_ray, tmp_path / "ray", log=lambda *_: None)
-    assert summary["failed"] == {} and summary["ran"] == len(plan(cfg))
-    assert (tmp_path / "ray" / "table.md").read_text() == (out / "table.md").read_text()
-    assert (tmp_path / "ray" / "table.csv").read_text() == (out / "table.csv").read_text()
-    pids = {json.loads((tmp_path / "ray" / j.key / "result.json").read_text())["pid"] for j in plan(cfg)}
+    assert summary["failed"] == {} and summary["ran"] == len(plan(on_ray)) == len(plan(cfg)) - 2 * 2 * len(cfg.tasks)
+    for name in ("table.csv", "table.md"):      # the default preset's rows and section, as in process
+        assert _preset_part((tmp_path / "ray" / name).read_text(), "default") == \
+            _preset_part((out / name).read_text(), "default"), name
+    pids = {json.loads((tmp_path / "ray" / j.key / "result.json").read_text())["pid"] for j in plan(on_ray)}
     assert os.getpid() not in pids and len(pids) >= 2, pids          # two nodes: at least two workers
     timing = json.loads((tmp_path / "ray" / "timing.json").read_text())
     assert timing["sessions"][-1]["engine"] == "ray" and timing["sessions"][-1]["workers"] == 2

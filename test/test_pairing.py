@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from primlafd_ros.core.objectives import TimeObjective
-from primlafd_ros.core.pairing import Pool
+from primlafd_ros.core.pairing import Pool, most_promising, records, select
 from primlafd_ros.core.params import PrimitiveParams
 from primlafd_ros.core.resources import config_path
 from primlafd_ros.core.seeds import training_seed
@@ -94,8 +94,45 @@ def test_common_pairing_runs_the_start_on_the_pool_then_candidates_on_its_poses(
         assert set(seeds) <= set(pool)
         d = sum(w * (t["success"] - start_ok[t["seed"]]) for w, t in zip(it["paired"]["weights"], it["trials"]))
         assert it["told"] == pytest.approx(d) and it["paired"]["start_objectives"] == [start_j[s] for s in seeds]
-    # the last racing_iterations re-run the incumbent (the best GP mean), still on pool poses
-    assert h["racing_iterations"] == 2 and all(it["retest_of"] for it in its[-2:])
+    # the last racing_iterations verify the most promising candidate on its untried pool seats
+    # (a candidate that won a failure and lost no seat), or ask on where none is
+    assert h["racing_iterations"] == 2
+    pool_ = Pool.from_trials([t for it in its[:n] for t in it["trials"]])
+    for k in range(len(its) - 2, len(its)):
+        nxt = most_promising(records(its[:k], n, pool_), pool_)
+        assert its[k]["retest_of"] == (None if nxt is None else nxt.iteration)
+        if nxt is not None:
+            todo = sorted(nxt.untried_seats(pool_), key=lambda s: pool_.objective[s])
+            assert [t["seed"] for t in its[k]["trials"]][:len(todo)] == todo[:2]
+    assert h["selected_iteration"] == select(records(its, n, pool_), pool_)
+
+
+def test_a_candidate_is_the_skill_only_once_it_has_kept_every_seat_of_the_start_in_the_pool():
+    """The rule that replaces the best GP mean of D (the winner's curse of run seed 30's rj45: a
+    candidate that won the pool's one failure and kept the 4 seats it was checked on)."""
+    trials = [{"seed": 100 + k, "objective": -10.0 - (k == 7) - 2 * (k == 12), "success": k != 3} for k in range(16)]
+    pool = Pool.from_trials(trials)
+
+    def it(i, seeds_ok, retest_of=None):
+        return {"iteration": i, "retest_of": retest_of, "trials": [{"seed": s, "success": ok} for s, ok in seeds_ok]}
+
+    start = [it(i + 1, [(100 + 2 * i, True), (101 + 2 * i, 2 * i + 1 != 3)]) for i in range(8)]
+    curse = start + [it(9, [(103, True), (100, True)]), it(10, [(101, True), (102, True)], retest_of=9),
+                     it(11, [(104, True), (105, True)], retest_of=9), it(12, [(106, False), (107, True)])]
+    recs = records(curse, 8, pool)
+    assert recs[9].won(pool) == [103] and not recs[9].lost(pool) and len(recs[9].untried_seats(pool)) == 10
+    assert recs[9].promising(pool) and not recs[9].verified(pool) and not recs[12].won(pool)
+    assert select(recs, pool) == 1                                  # not verified: the start
+    assert most_promising(recs, pool).iteration == 9
+    seeds, w = pool.draw_seats(recs[9], 2)                        # the start's hardest seats first (lowest J)
+    assert seeds == [112, 107] and w == pytest.approx([15 / 16 / 2] * 2)
+    # every seat met and kept: the skill; one seat lost: out for good
+    rest = [s for s in recs[9].untried_seats(pool)]
+    done = curse + [it(13 + k, [(s, True) for s in rest[2 * k:2 * k + 2]], retest_of=9) for k in range(5)]
+    assert records(done, 8, pool)[9].verified(pool) and select(records(done, 8, pool), pool) == 9
+    lost = curse + [it(13, [(rest[0], False), (rest[1], True)], retest_of=9)]
+    assert not records(lost, 8, pool)[9].promising(pool) and select(records(lost, 8, pool), pool) == 1
+    assert most_promising(records(lost, 8, pool), pool) is None
 
 
 def test_a_killed_paired_training_resumes_with_the_same_poses_and_proposals(tmp_path):

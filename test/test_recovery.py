@@ -185,3 +185,23 @@ def test_in_real_physics_a_stalled_start_recovers_and_seats():
     assert after.success and any(p["reason"] == "stalled" for p in after.primitives)
     assert any(p["reason"] == "search_again" for p in after.primitives)
     assert isinstance(GuidedSearch, type) and isinstance(Recovery, type)
+
+
+@pytest.mark.slow
+def test_in_real_physics_the_sweep_reaches_a_far_corner_of_the_pose_error_and_seats():
+    """The search's coverage (issue 33): rj45 at hand-check pose 14210, the hole 4.63 / 4.64 mm and
+    4.0 deg off in x / y / yaw (a corner of the +-5 mm square, 6.5 mm out): the start's sweep
+    (amplitude read off the demonstrations, 1.75 x their spread) reaches it and the plug seats.
+    The issue expected a corner the sweep never reaches; measured, the sweep spans beyond +-5 mm
+    corners included, and rj45's misses are the yaw (BENCHMARKS "Skills that do not give up")."""
+    from primlafd_ros.sim.episode import EpisodeRunner
+    runner = EpisodeRunner()
+    r = runner.run("rj45", start("rj45"), 14210, record=True)
+    x, y = runner.sim.hole_perturbation()[:2]
+    assert abs(x) > 0.0045 and abs(y) > 0.0045, (x, y)
+    search = np.array([p for p, name in zip(r.trajectory.position, r.trajectory.primitive) if name == "search"])
+    assert len(search), "the search ran"
+    print("rj45 14210", r.termination, round(r.duration_s, 1), "hole off", round(x * 1e3, 2), round(y * 1e3, 2), "mm")
+    assert r.success and r.termination == "seated", r.summary()
+    # the trajectory is in the true hole's frame: the search began > 6 mm from its axis and swept onto it
+    assert np.hypot(*search[0, :2]) > 0.006 and np.hypot(*search[-1, :2]) < 0.001, (search[0], search[-1])

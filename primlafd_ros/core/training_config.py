@@ -18,15 +18,15 @@ KERNELS = ("isotropic", "ard")
 PRESETS = {
     "default": {"optimizer": "trust_region", "parameterisation": "feasible", "progress": True,
                 "initial_design": "demonstrations", "selection": "confident", "primitives": "guided",
-                # common pairing is built and tested but not the default: measured at run seed 30 it
-                # named an rj45 skill worse than its start (23 vs 29 of 40; BENCHMARKS, issue 33)
-                "pairing": "fresh"},
+                # common poses, a challenger named only once verified against the start (:mod:`.pairing`)
+                "pairing": "common"},
     "paper": {"optimizer": "gp", "parameterisation": "linear", "progress": False, "initial_design": "random",
               "selection": "best_objective", "primitives": "paper", "pairing": "fresh"},
 }
-#: which hole poses a training's trials meet (:mod:`.pairing`): ``fresh`` (the paper's and the
-#: default's: every trial a new one) or ``common`` (the demonstration start on a pool of poses first, then every candidate
-#: on poses of that pool, its objective told as its paired difference to the start's)
+#: which hole poses a training's trials meet (:mod:`.pairing`): ``fresh`` (the paper's: every trial
+#: a new one) or ``common`` (the default's: the demonstration start on a pool of poses first, then every
+#: candidate on poses of that pool, its objective told as its paired difference to the start's, and the
+#: skill a candidate verified on every seat of the start's pool, else the start)
 PAIRINGS = ("fresh", "common")
 #: which primitives a configuration learns: ``guided`` (the 21 of Table 1 and the extension: the
 #: search that feels for the opening, the insertion the torque aligns) or ``paper`` (eq. 4-7, Table 1)

@@ -21,7 +21,7 @@ from typing import Callable, Sequence
 import numpy as np
 
 from primlafd_ros.core.bo import BayesianOptimizer
-from primlafd_ros.core.pairing import Pool
+from primlafd_ros.core.pairing import Pool, most_promising, records, select
 from primlafd_ros.core.parameterisation import Parameterisation
 from primlafd_ros.core.params import TABLE_1_NAMES, PrimitiveParams
 from primlafd_ros.core.search_space import SearchSpace
@@ -176,21 +176,29 @@ class Training:
                 else:
                     h["pool_closed"] = True
             in_pool = cfg.paired and i <= h["start_iterations"]
+            pool = self._pool(h) if cfg.paired and not in_pool else None
+            verify = None
+            if pool is not None and i > cfg.iterations - retests:
+                # verify the most promising candidate on the pool seats it has not met (:mod:`.pairing`)
+                verify = most_promising(records(h["iterations"], h["start_iterations"], pool), pool)
             if in_pool and i > 1:
                 retest_of = 1                            # the start again, on the pool's next poses
                 params = PrimitiveParams(h["iterations"][0]["params"])
-            elif i > cfg.iterations - retests:
+            elif verify is not None:
+                retest_of = verify.iteration
+                params = PrimitiveParams(h["iterations"][retest_of - 1]["params"])
+            elif i > cfg.iterations - retests and pool is None:
                 # re-run the incumbent: its repeats average the trial noise out of the GP mean that
                 # names the skill; a lucky incumbent drops and the next best gets re-run
                 retest_of = opt.recommend() + 1
                 params = PrimitiveParams(h["iterations"][retest_of - 1]["params"])
             else:
-                params = opt.ask()
+                params = opt.ask()             # (common pairing, nothing left to verify: the race asks on)
             t_it = time.perf_counter()
             paired = None
-            if cfg.paired and not in_pool:
-                pool = Pool.from_trials([t for it in h["iterations"][:h["start_iterations"]] for t in it["trials"]])
-                seeds, weights = pool.draw(i - h["start_iterations"] - 1, cfg.trials_per_iteration)
+            if pool is not None:
+                seeds, weights = pool.draw_seats(verify, cfg.trials_per_iteration) if verify is not None else \
+                    pool.draw(i - h["start_iterations"] - 1, cfg.trials_per_iteration)
                 paired = {"weights": weights, "start_objectives": [pool.objective[s] for s in seeds],
                           "start_successes": [pool.success[s] for s in seeds]}
             else:
@@ -218,7 +226,12 @@ class Training:
             self._save(h)
             self.progress(self._event(h, "training"))
         if h["status"] == "running" and h["iterations"]:
-            if cfg.selection == "confident":
+            if cfg.paired and len(h["iterations"]) > h["start_iterations"]:
+                pool = self._pool(h)       # a verified candidate, else the start (:func:`.pairing.select`)
+                recs = records(h["iterations"], h["start_iterations"], pool)
+                h["selected_iteration"] = select(recs, pool)
+                h["verification"] = [r.summary(pool) for r in recs.values() if r.won(pool)]
+            elif cfg.selection == "confident":
                 # against the demonstration start (iteration 1); with no start nothing can beat the
                 # best GP mean by a margin, so that is the skill
                 start = self.initial_params is not None and cfg.initial_design == "demonstrations"
@@ -241,6 +254,10 @@ class Training:
         event = self._event(h, h["status"])
         self.progress(event)
         return event
+
+    @staticmethod
+    def _pool(h: dict) -> Pool:
+        return Pool.from_trials([t for it in h["iterations"][:h["start_iterations"]] for t in it["trials"]])
 
     def _write_skill(self, best: PrimitiveParams, h: dict) -> None:
         Skill(task=self.config.task, hole=self.hole, params=best, objective=self.config.objective,
