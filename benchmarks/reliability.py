@@ -16,6 +16,12 @@ sim time to seat (median, p90) per task and arm.
     .venv/bin/python benchmarks/reliability.py --seeds 6000-6039 --out /tmp/rel_dev.jsonl      # development poses
     .venv/bin/python benchmarks/reliability.py --table results/bench_reliability.jsonl
     .venv/bin/python benchmarks/reliability.py --learned /tmp/runs33 --out results/bench_reliability_learned.jsonl
+    .venv/bin/python benchmarks/reliability.py --pairing-report results/issue33_verified
+
+``--pairing-report DIR`` reads the common-pairing trainings' histories under DIR (``history.json``
+or ``*history.json.gz``) and prints, per run, how the candidates fared on the start's pool: of
+their trials on the start's failure poses how many seated, of those on its seats how many failed,
+and what the verification (core/pairing.py) made of them.
 """
 from __future__ import annotations
 
@@ -154,6 +160,41 @@ def table(path) -> None:
         print(f"| **all** | {a} | {ok}/{n} ({100 * ok / max(1, n):.1f} %) |")
 
 
+def pairing_report(directory) -> None:
+    """Per run: the pool, the candidates' outcomes on the start's failures and seats, the verification."""
+    import gzip
+
+    from primlafd_ros.core.pairing import Pool, records
+    files = sorted(Path(directory).rglob("history.json")) + sorted(Path(directory).rglob("*history.json.gz"))
+    print("| task | run seed | pool (start's failures) | candidates' trials on those failures: seated | "
+          "on the start's seats: failed | candidates that won a failure, lost no seat | verified | selected |")
+    print("|---|---:|---:|---:|---:|---:|---:|---:|")
+    total = [0, 0, 0, 0]
+    for f in files:
+        h = json.loads(gzip.open(f, "rt").read() if f.suffix == ".gz" else f.read_text())
+        n = h["start_iterations"]
+        pool = Pool.from_trials([t for it in h["iterations"][:n] for t in it["trials"]])
+        won = lost = on_fail = on_seat = 0
+        for it in h["iterations"][n:]:
+            for t in it["trials"]:
+                if int(t["seed"]) not in pool.success:
+                    continue
+                if pool.success[int(t["seed"])]:
+                    on_seat, lost = on_seat + 1, lost + (not t["success"])
+                else:
+                    on_fail, won = on_fail + 1, won + bool(t["success"])
+        for k, v in enumerate((won, on_fail, lost, on_seat)):
+            total[k] += v
+        recs = records(h["iterations"], n, pool).values()
+        clean = sum(1 for r in recs if r.won(pool) and not r.lost(pool))
+        print(f"| {h['config']['task']} | {h['config']['seed']} | {len(pool.seeds)} ({len(pool.failures)}) | "
+              f"{won}/{on_fail} | {lost}/{on_seat} | {clean} of {len(recs)} | "
+              f"{sum(r.verified(pool) for r in recs)} | {h['selected_iteration']} |")
+    w, nf, lo, ns = total
+    print(f"| **all** | | | **{w}/{nf} ({100 * w / max(1, nf):.0f} %)** | "
+          f"**{lo}/{ns} ({100 * lo / max(1, ns):.0f} %)** | | | |")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--tasks", default="all")
@@ -165,8 +206,11 @@ def main() -> None:
     ap.add_argument("--table", metavar="ROWS", help="print the table of a rows file and exit")
     ap.add_argument("--learned", metavar="RUNS", help="the start against the learned skills of the runs under RUNS")
     ap.add_argument("--learned-table", metavar="ROWS", help="print the table of a --learned rows file and exit")
+    ap.add_argument("--pairing-report", metavar="DIR", help="how the candidates of common-pairing runs fared, and exit")
     args = ap.parse_args()
-    if args.learned_table:
+    if args.pairing_report:
+        pairing_report(args.pairing_report)
+    elif args.learned_table:
         learned_table(args.learned_table)
     elif args.learned:
         learned(args)

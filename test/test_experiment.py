@@ -15,7 +15,7 @@ from primlafd_ros.core.resources import config_path
 
 #: config/experiment_quick.yaml as shipped (4 tasks, both presets, all four methods, L = 2), with
 #: fewer iterations and evaluation trials so that the suite stays fast
-QUICK_OVERRIDES = {"iterations": 2, "evaluation_trials": 2, "seeds": [1], "workers": 2}
+QUICK_OVERRIDES = {"iterations": 2, "evaluation_trials": 1, "seeds": [1], "workers": 2}
 #: a smaller one for the tests that need their own experiment
 TINY = {"tasks": ["triangle", "rectangle"], "presets": ["default", "paper"], "methods": ["time", "lfd", "nosim", "full"],
         "seeds": [1], "iterations": 2, "trials_per_iteration": 2, "evaluation_trials": 2, "demonstrations": 10,
@@ -53,7 +53,7 @@ def test_every_job_ran_and_every_output_is_written(experiment):
             for task in cfg.tasks:
                 run = out / "runs" / preset / "seed1" / method / task
                 bags = list((run / "bags").glob("*.mcap"))
-                assert len(bags) == 2 * 2 + 2, f"{run}: a bag per training and evaluation trial"
+                assert len(bags) == 2 * 2 + cfg.evaluation_trials, f"{run}: a bag per training and evaluation trial"
     report = (out / "REPORT.md").read_text()
     for claim in ("LfD beats Time", "Time finds no success", "LfD reaches a successful trial on all tasks",
                   "Full needs fewer iterations", "Full beats NoSim"):
