@@ -65,7 +65,7 @@ class TrainingConfig:
     perturbed_dims: float = 5.0           # trust region: coordinates moved per candidate, on average
     retest_iterations: int = 0            # the last N iterations re-run the incumbent (best GP mean) instead of asking
     primitives: str = "guided"            # PRIMITIVES: guided (Table 1 + extension) or paper (eq. 4-7, Table 1)
-    pairing: str = "fresh"                # PAIRINGS: fresh poses, or common (paired against the start; needs one)
+    pairing: str = "common"               # PAIRINGS: common (paired against the start; needs one), or fresh poses
     start_share: float = 0.2              # common pairing: the share of iterations that run the start on the pool
 
     @classmethod
