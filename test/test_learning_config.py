@@ -248,11 +248,15 @@ def test_confident_selection_is_the_default_and_names_the_start_when_trials_are_
             return [TrialOutcome(success=bool(j.seed % 2), duration_s=10.0 if j.seed % 2 else 20.0,
                                  termination="seated" if j.seed % 2 else "time_limit") for j in jobs]
 
-    cfg = TrainingConfig(task="round", objective="time", iterations=12, evaluation_trials=2, initial_points=4)
-    Training(cfg, TimeObjective(), CoinFlips(), tmp_path, initial_params=PrimitiveParams.mid_range()).run()
-    h = json.loads((tmp_path / "history.json").read_text())
-    ev = json.loads((tmp_path / "evaluation.json").read_text())
-    assert h["selected_iteration"] == 1 == ev["selected_iteration"] and ev["selection"] == "confident"
-    assert ev["params"] == pytest.approx(PrimitiveParams.mid_range().as_dict())
+    # fresh poses: the confident rule; the default's common poses: the verified rule (core.pairing)
+    for pairing, rule in (("fresh", "confident"), ("common", "verified")):
+        cfg = TrainingConfig(task="round", objective="time", iterations=12, evaluation_trials=2, initial_points=4,
+                             pairing=pairing)
+        out = tmp_path / pairing
+        Training(cfg, TimeObjective(), CoinFlips(), out, initial_params=PrimitiveParams.mid_range()).run()
+        h = json.loads((out / "history.json").read_text())
+        ev = json.loads((out / "evaluation.json").read_text())
+        assert h["selected_iteration"] == 1 == ev["selected_iteration"] and ev["selection"] == rule
+        assert ev["params"] == pytest.approx(PrimitiveParams.mid_range().as_dict())
     with pytest.raises(ValueError, match="selection 'confident' needs optimizer 'trust_region'"):
         TrainingConfig(task="round", optimizer="gp", initial_design="random")

@@ -1,8 +1,10 @@
 """The training loop of §4.2 (:class:`Training`): N iterations x T trials: an iteration's
 objective is the mean J over its T trials, each on a freshly sampled hole pose (:mod:`.seeds`);
-the learned skill is chosen by ``selection`` (the paper's: the iterate with the best J; the
-default: the demonstration start unless the GP is sure an iterate beats it,
-:meth:`.TrustRegionOptimizer.recommend_over`), then evaluated on fresh poses. The trials
+the learned skill is chosen by ``selection`` (the paper's: the iterate with the best J; with
+fresh poses and a demonstration start: the start unless the GP is sure an iterate beats it,
+:meth:`.TrustRegionOptimizer.recommend_over`) or, with the default's common poses, is a
+candidate verified on every seat of the start's pool, else the start (:func:`.pairing.select`);
+then it is evaluated on fresh poses. The trials
 themselves are run by a callable (in-process or over the node graph), so this loop is the same
 for both. The history is JSON, written atomically after every iteration; a run resumes from it
 with no trial lost or repeated (an interrupted iteration is run again from its start, its
@@ -293,7 +295,7 @@ class Training:
         trials = [self._trial_record(j, o) for j, o in zip(jobs, outcomes)]
         ok = [t for t in trials if t["success"]]
         doc = {"task": cfg.task, "best_iteration": h["best_iteration"], "selected_iteration": h["selected_iteration"],
-               "selection": cfg.selection, "params": best.as_dict(), "seeds": seeds,
+               "selection": "verified" if cfg.paired else cfg.selection, "params": best.as_dict(), "seeds": seeds,
                "trials": trials, "successes": len(ok), "success_rate": len(ok) / len(trials) if trials else None,
                "mean_duration_s": float(np.mean([t["duration_s"] for t in ok])) if ok else None}
         _write_json(path, doc)
