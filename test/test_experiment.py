@@ -140,7 +140,7 @@ def test_bad_configuration_is_a_clear_error(tmp_path, change, message, capsys):
 def test_shipped_configurations_load():
     full = ExperimentConfig.load(config_path("experiment.yaml"))
     assert len(full.tasks) == 8 and full.iterations == 40 and full.evaluation_trials == 20 and full.L == 3
-    assert set(full.presets) == {"paper", "default"} and full.methods == ("time", "lfd", "nosim", "full")
+    assert set(full.presets) == {"paper", "default", "learner"} and full.methods == ("time", "lfd", "nosim", "full")
     quick = ExperimentConfig.load(config_path("experiment_quick.yaml"))
     assert len(quick.tasks) < 8 and quick.iterations < 40
 

@@ -2,6 +2,7 @@
 feasible coordinates, the trust-region optimiser, the LfD progress terms and the presets."""
 from __future__ import annotations
 
+import dataclasses
 import json
 
 import numpy as np
@@ -153,7 +154,10 @@ def test_presets_name_the_default_and_the_paper_configurations():
     assert default == TrainingConfig(task="round")                         # the default is the default
     assert (paper.optimizer, paper.parameterisation, paper.progress) == ("gp", "linear", False)
     assert TrainingConfig.preset("default", task="round", progress=False).progress is False
-    assert set(PRESETS) == {"default", "paper"}
+    assert set(PRESETS) == {"default", "paper", "learner"}
+    learner = TrainingConfig.preset("learner", task="round")        # the default's learner, no start (issue 35)
+    assert dataclasses.replace(learner, initial_design="demonstrations", pairing="common") == default
+    assert not learner.paired and not learner.paper_exits
     with pytest.raises(ValueError, match="unknown preset 'fast'"):
         TrainingConfig.preset("fast", task="round")
     with pytest.raises(ValueError, match="unknown optimizer 'cmaes'"):

@@ -30,10 +30,11 @@ def _training_arguments(s) -> None:
     s.add_argument("--space", default=None, help="search-space YAML (name: [low, high]); default Table 1")
     s.add_argument("--model", default=None, help="LfD objective model (JSON from 'demos fit')")
     s.add_argument("--demos", default=None, help="directory of demonstration bags (default: record 10 into OUT/demos)")
-    s.add_argument("--preset", default="default", choices=["default", "paper"],
+    s.add_argument("--preset", default="default", choices=["default", "paper", "learner"],
                    help="learning configuration: the product's (the guided search and aligning insertion, trust-region "
                         "BO started from parameters read off the demonstrations, feasible coordinates, progress-aware "
-                        "LfD) or the paper's (eq. 4-7, global GP-EI, linear coordinates, eq. 8 as is)")
+                        "LfD), the paper's (eq. 4-7 ending only by their exits, global GP-EI, linear coordinates, eq. 8 "
+                        "as is) or learner (the product's from a random initial design, no demonstration start)")
     s.add_argument("--primitives", default=None, choices=["guided", "paper"],
                    help="override the preset's primitives: guided (Table 1 + the guided search's extension) or the "
                         "paper's eq. 4-7 (Table 1 alone)")

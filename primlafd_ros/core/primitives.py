@@ -4,9 +4,13 @@ Each primitive is a desired-trajectory generator f, an exit condition h and a st
 (expressed in the task frame = the *nominal* hole frame, z up, origin on the plate's top face):
 
 1. free-space alignment (eq. 4): linear interpolation u(x_enter, x_target) to ``approach_height``
-   above the nominal hole, k = k_max; exits when ||x - x_target|| < sigma.
+   above the nominal hole, k = k_max; exits when ||x - x_target|| < sigma (the default preset also
+   on ``alignment_timeout``).
 2. move until contact (eq. 5): u(x_enter, x_enter - [0, 0, delta]), k = k_max; exits when the
-   contact force along the task z exceeds eta.
+   contact force along the task z exceeds eta (the default preset also ``no_contact``: nothing
+   felt ``contact_settle`` after the trajectory's end). ``PolicyConfig.paper_exits`` (the paper
+   preset) keeps only the paper's exits: a primitive whose condition never fires holds its last
+   target until the episode's time limit.
 3. Lissajous search (eq. 6): x_enter + [A sin(2 pi a n1/T t), B sin(2 pi b n1/T t), -gamma,
    0, 0, phi sin(2 pi n2/T t)], a = 7, b = 6, phi = 6 deg, k = k_search; exits when the peg has
    dropped more than zeta below its entry height.
@@ -56,6 +60,10 @@ class PolicyConfig:
     time_limit: float = 20.0           # s, the whole episode
     rate: float = 10.0                 # Hz
     k_max: tuple = tuple(K_MAX)
+    #: True: a primitive ends only by its exit condition of eq. 4-7 (the paper preset, issue 35): an
+    #: alignment that never reaches sigma, a move that never feels eta, hold their last target to
+    #: the time limit; False (the default preset's): also ``alignment_timeout`` and ``no_contact``
+    paper_exits: bool = False
 
 
 @dataclass(frozen=True)
@@ -154,7 +162,7 @@ class FreeSpaceAlignment(Primitive):
     def exit(self, obs):
         if np.linalg.norm(obs.position - self.goal) < self.c.alignment_tolerance and abs(yaw_of(obs.rotation)) < math.radians(1.0):
             return "aligned"
-        if obs.t - self.t0 > self.c.alignment_timeout:
+        if not self.c.paper_exits and obs.t - self.t0 > self.c.alignment_timeout:
             return "alignment_timeout"
         return None
 
@@ -173,6 +181,8 @@ class MoveUntilContact(Primitive):
     def exit(self, obs):
         if obs.force[2] > self.eta:
             return "contact"
+        if self.c.paper_exits:              # eq. 5's only exit: the target x_enter - delta is held
+            return None
         travel = self.delta / self.c.contact_speed if self.c.contact_speed > 0 else 0.0
         if obs.t - self.t0 > travel + self.c.contact_settle:
             return "no_contact"

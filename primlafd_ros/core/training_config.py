@@ -14,7 +14,8 @@ OPTIMIZERS = ("trust_region", "gp")
 #: the GP kernels of the paper's optimiser (:class:`.bo.BayesianOptimizer`)
 KERNELS = ("isotropic", "ard")
 
-#: named learning configurations: ``default`` is the product's, ``paper`` the paper-faithful one
+#: named learning configurations: ``default`` is the product's, ``paper`` the paper-faithful one,
+#: ``learner`` the default's learner without the demonstration start
 PRESETS = {
     "default": {"optimizer": "trust_region", "parameterisation": "feasible", "progress": True,
                 "initial_design": "demonstrations", "selection": "confident", "primitives": "guided",
@@ -23,6 +24,10 @@ PRESETS = {
     "paper": {"optimizer": "gp", "parameterisation": "linear", "progress": False, "initial_design": "random",
               "selection": "best_objective", "primitives": "paper", "pairing": "fresh"},
 }
+#: the experiment's third arm (issue 35): the default's primitives, optimiser and objective from a
+#: random initial design (no demonstration start), so that the objectives and the transfer decide
+#: when the first success comes; no start, so fresh poses and the best GP mean as the skill
+PRESETS["learner"] = {**PRESETS["default"], "initial_design": "random", "pairing": "fresh"}
 #: which hole poses a training's trials meet (:mod:`.pairing`): ``fresh`` (the paper's: every trial
 #: a new one) or ``common`` (the default's: the demonstration start on a pool of poses first, then every
 #: candidate on poses of that pool, its objective told as its paired difference to the start's, and the
@@ -131,6 +136,12 @@ class TrainingConfig:
             raise ValueError(f"unknown primitives {self.primitives!r}; use one of {', '.join(PRIMITIVES)}")
         check_run_seed(self.seed)
         training_seed(self.seed, self.iterations, self.trials_per_iteration - 1, self.trials_per_iteration)
+
+    @property
+    def paper_exits(self) -> bool:
+        """Whether its primitives end only by the exit conditions of eq. 4-7 (the paper's primitives;
+        :attr:`.primitives.PolicyConfig.paper_exits`)."""
+        return self.primitives == "paper"
 
     @property
     def paired(self) -> bool:

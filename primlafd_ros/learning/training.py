@@ -106,8 +106,8 @@ def trial_outcome(bag_path: str | Path, success: bool, duration_s: float, termin
 
 
 def _run_trial(job) -> TrialOutcome:
-    task, tasks_file, time_limit, vector, seed, bag_path, robot = job
-    runner = worker_runner(tasks_file, time_limit, robot)
+    task, tasks_file, time_limit, vector, seed, bag_path, robot, paper_exits = job
+    runner = worker_runner(tasks_file, time_limit, robot, paper_exits)
     Path(bag_path).parent.mkdir(parents=True, exist_ok=True)
     bag = EpisodeBag(bag_path, runner.sim.joint_names, full_rate=False)
     t = time.perf_counter()
@@ -123,14 +123,15 @@ class InProcessTrials:
     in ``workers`` local processes, or on the ``engine`` given (:mod:`primlafd_ros.learning.engine`)."""
 
     def __init__(self, task: str, run_dir: str | Path, time_limit: float, tasks_file=None, workers: int = 1,
-                 engine=None, robot: RobotDescription | None = None):
+                 engine=None, robot: RobotDescription | None = None, paper_exits: bool = False):
         self.task, self.run_dir, self.time_limit = task, Path(run_dir), float(time_limit)
+        self.paper_exits = bool(paper_exits)      # PolicyConfig.paper_exits: primitives end only by eq. 4-7
         self.tasks_file, self.workers, self.robot = tasks_file, max(1, int(workers)), robot
         self.engine, self._own = engine, None
 
     def __call__(self, jobs: Sequence[TrialJob]) -> list[TrialOutcome]:
         work = [(self.task, self.tasks_file, self.time_limit, j.params.vector(), j.seed, str(self.run_dir / j.bag),
-                 self.robot) for j in jobs]
+                 self.robot, self.paper_exits) for j in jobs]
         engine = self.engine
         if engine is None:
             if self.workers == 1 or len(work) == 1:
@@ -161,7 +162,8 @@ def train_in_process(config: TrainingConfig, out_dir: str | Path, space=None, mo
     objective, provenance, initial = make_objective(config, out, model, demos, tasks_file=tasks_file, robot=robot)
     provenance["mode"] = "in-process"
     provenance["robot"] = (robot or resolve_robot()).source
-    with InProcessTrials(config.task, out, config.episode_time_limit, tasks_file, workers, engine, robot) as trials:
+    with InProcessTrials(config.task, out, config.episode_time_limit, tasks_file, workers, engine, robot,
+                         paper_exits=config.paper_exits) as trials:
         summary = Training(config, objective, trials, out, space, progress, provenance=provenance,
                            initial_params=initial, hole=task.hole).run()
     summary["setup_s"] = round(time.perf_counter() - t - summary["wall_s"], 1)

@@ -168,6 +168,10 @@ class OptimizerNode(Node):
                 if {graph, policy["task"], control} != {task}:
                     raise TrainingError(f"the graph runs task {graph!r} (policy {policy['task']!r}, controller "
                                         f"{control!r}), not {task!r}: start it for {task}")
+                if bool(policy["paper_exits"]) != cfg.paper_exits:
+                    raise TrainingError(f"the policy's paper_exits is {bool(policy['paper_exits'])}, but primitives "
+                                        f"{cfg.primitives!r} need {cfg.paper_exits}: start primitive_policy with "
+                                        f"paper_exits:={str(cfg.paper_exits).lower()}")
                 cfg = dataclasses.replace(cfg, task=task, episode_time_limit=float(policy["time_limit"]))
                 objective, provenance, initial = make_objective(cfg, out, self.p("objective_model") or None,
                                                                 self.p("demos_dir") or None, record=_no_recording)
@@ -185,12 +189,12 @@ class OptimizerNode(Node):
             self.publish_progress({"state": "failed", "error": message, "out": str(out)})
 
     def _graph_settings(self, client):
-        """(bridge task, policy {task, time_limit}, controller task). A node that does not answer
+        """(bridge task, policy {task, time_limit, paper_exits}, controller task). A node that does not answer
         (restarting, say) is waited for up to ``recovery_timeout`` once, as a trial's would be."""
         real = self.p("cell") == "real"
         for attempt in range(2):
             try:
-                policy = client.get_parameters("primitive_policy", ["task", "time_limit"])
+                policy = client.get_parameters("primitive_policy", ["task", "time_limit", "paper_exits"])
                 # a real cell has no bridge: its robot driver runs no task
                 bridge = policy["task"] if real and not client.has_service("/mujoco_bridge/reset") else \
                     client.get_parameters("mujoco_bridge", ["task"])["task"]

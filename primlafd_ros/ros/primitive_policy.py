@@ -81,6 +81,9 @@ class PrimitivePolicyNode(SkillNode):
     def __init__(self, **kwargs):
         super().__init__("primitive_policy", **kwargs)
         self.declare_parameter("time_limit", PolicyConfig.time_limit)
+        self.declare_parameter("paper_exits", PolicyConfig.paper_exits, ParameterDescriptor(
+            description="end a primitive only by its exit condition of eq. 4-7 (the paper preset); false: also the "
+                        "default preset's alignment_timeout and no_contact", read_only=True))
         defaults = default_params(self.get_parameter("task").value)
         for name in NAMES:
             s = SPECS[name]
@@ -88,7 +91,8 @@ class PrimitivePolicyNode(SkillNode):
             self.declare_parameter(name, defaults[name], ParameterDescriptor(
                 description=f"{s.symbol} [{s.unit}]: {s.description} ({where})",
                 floating_point_range=[FloatingPointRange(from_value=s.low, to_value=s.high, step=0.0)]))
-        self.config = PolicyConfig(time_limit=float(self.get_parameter("time_limit").value))
+        self.config = PolicyConfig(time_limit=float(self.get_parameter("time_limit").value),
+                                   paper_exits=bool(self.get_parameter("paper_exits").value))
         nominal = self.task().nominal_hole_pose.matrix()
         self.declare_parameter("hole_estimate", messages.pose_vector(nominal))
         self.declare_parameter("max_estimate_translation", Perturbation.max_translation)

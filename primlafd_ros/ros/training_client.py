@@ -30,8 +30,8 @@ def start_training_graph(graph: Graph, config: TrainingConfig, out: str | Path, 
     common = {"task": config.task, "tasks_file": tasks_file}
     out = str(Path(out).expanduser().resolve())
     start_robot(graph, config.task, 0, tasks_file, in_loop_controller=in_loop_controller, robot=robot)
-    graph.start("primitive_policy", use_sim_time=True, lockstep=True, time_limit=float(config.episode_time_limit), robot=robot_parameter(robot),
-                **common)
+    graph.start("primitive_policy", use_sim_time=True, lockstep=True, time_limit=float(config.episode_time_limit),
+                paper_exits=config.paper_exits, robot=robot_parameter(robot), **common)
     graph.start("bag_recorder", output_dir=out, use_sim_time=True)
     graph.start("optimizer", objective=config.objective, iterations=config.iterations,
                 trials_per_iteration=config.trials_per_iteration, seed=config.seed,

@@ -174,11 +174,12 @@ _RUNNERS: dict = {}
 
 
 def worker_runner(tasks_file=None, time_limit: float | None = None,
-                  robot: RobotDescription | None = None) -> EpisodeRunner:
-    """One runner per (task library, episode time limit, robot description) in this process, kept
-    between jobs (a worker process is handed the description; its file names it)."""
-    key = (tasks_file, time_limit, None if robot is None else robot.source)
+                  robot: RobotDescription | None = None, paper_exits: bool = False) -> EpisodeRunner:
+    """One runner per (task library, episode time limit, robot description, exits) in this
+    process, kept between jobs (a worker process is handed the description; its file names it)."""
+    key = (tasks_file, time_limit, None if robot is None else robot.source, bool(paper_exits))
     if key not in _RUNNERS:
-        config = PolicyConfig() if time_limit is None else PolicyConfig(time_limit=float(time_limit))
+        limit = {} if time_limit is None else {"time_limit": float(time_limit)}
+        config = PolicyConfig(**limit, paper_exits=bool(paper_exits))
         _RUNNERS[key] = EpisodeRunner(Simulator(TaskLibrary.load(tasks_file), description=robot), config)
     return _RUNNERS[key]
