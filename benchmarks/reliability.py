@@ -173,7 +173,7 @@ def pairing_report(directory) -> None:
     for f in files:
         h = json.loads(gzip.open(f, "rt").read() if f.suffix == ".gz" else f.read_text())
         n = h["start_iterations"]
-        pool = Pool.from_trials([t for it in h["iterations"][:n] for t in it["trials"]])
+        pool = Pool.from_history(h)
         won = lost = on_fail = on_seat = 0
         for it in h["iterations"][n:]:
             for t in it["trials"]:

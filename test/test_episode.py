@@ -5,7 +5,6 @@ from __future__ import annotations
 import json
 import subprocess
 import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -110,17 +109,12 @@ def cpu_hog():
 
 
 GUIDED = {"search_lead_depth": 0.0005, "search_dip_depth": 0.0004, "search_dwell_time": 2.0, "alignment_gain": 0.5}
-#: the triangle's demonstration start with the recovery on: at development pose 6034 its insertion
-#: stalls on a catch, the recovery gives it up and the search goes on and seats (test_recovery.py)
-RECOVERING = {**GUIDED, "recovery_attempts": 0.0, "stall_time": 1.0, "recovery_lift": 0.004, "recovery_yaw": 0.035}
 
 
 def _graph_case_params(task: str, variant: str) -> PrimitiveParams:
-    if variant == "recovery":
-        from primlafd_ros.core.yamlio import read_yaml
-        start = read_yaml(Path(__file__).resolve().parents[1] / "results" / "start_coverage_1.75.yaml", "start",
-                          ValueError)
-        return PrimitiveParams({**start[task], **RECOVERING})
+    if variant == "recovery":      # the task's demonstration start with the recovery on (test_recovery.py)
+        from test_recovery import start
+        return start(task)
     params = PrimitiveParams.load(EXPERT_FILE, key=task)
     return params.replace(**GUIDED) if variant == "guided" else params
 

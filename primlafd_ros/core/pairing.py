@@ -63,6 +63,11 @@ class Pool:
         return cls(tuple(int(t["seed"]) for t in trials), {int(t["seed"]): float(t["objective"]) for t in trials},
                    {int(t["seed"]): bool(t["success"]) for t in trials})
 
+    @classmethod
+    def from_history(cls, history: dict) -> "Pool":
+        """From a common-pairing training's ``history.json``: its first ``start_iterations``' trials."""
+        return cls.from_trials([t for it in history["iterations"][:history["start_iterations"]] for t in it["trials"]])
+
     @property
     def failures(self) -> list[int]:
         return [s for s in self.seeds if not self.success[s]]

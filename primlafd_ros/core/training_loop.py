@@ -178,7 +178,7 @@ class Training:
                 else:
                     h["pool_closed"] = True
             in_pool = cfg.paired and i <= h["start_iterations"]
-            pool = self._pool(h) if cfg.paired and not in_pool else None
+            pool = Pool.from_history(h) if cfg.paired and not in_pool else None
             verify = None
             if pool is not None and i > cfg.iterations - retests:
                 # verify the most promising candidate on the pool seats it has not met (:mod:`.pairing`)
@@ -229,9 +229,9 @@ class Training:
             self.progress(self._event(h, "training"))
         if h["status"] == "running" and h["iterations"]:
             if cfg.paired and len(h["iterations"]) > h["start_iterations"]:
-                pool = self._pool(h)       # a verified candidate, else the start (:func:`.pairing.select`)
+                pool = Pool.from_history(h)    # a verified candidate, else the start (:func:`.pairing.select`)
                 recs = records(h["iterations"], h["start_iterations"], pool)
-                h["selected_iteration"] = select(recs, pool)
+                h["selected_iteration"], h["selection"] = select(recs, pool), "verified"
                 h["verification"] = [r.summary(pool) for r in recs.values() if r.won(pool)]
             elif cfg.selection == "confident":
                 # against the demonstration start (iteration 1); with no start nothing can beat the
@@ -256,10 +256,6 @@ class Training:
         event = self._event(h, h["status"])
         self.progress(event)
         return event
-
-    @staticmethod
-    def _pool(h: dict) -> Pool:
-        return Pool.from_trials([t for it in h["iterations"][:h["start_iterations"]] for t in it["trials"]])
 
     def _write_skill(self, best: PrimitiveParams, h: dict) -> None:
         Skill(task=self.config.task, hole=self.hole, params=best, objective=self.config.objective,
@@ -295,7 +291,7 @@ class Training:
         trials = [self._trial_record(j, o) for j, o in zip(jobs, outcomes)]
         ok = [t for t in trials if t["success"]]
         doc = {"task": cfg.task, "best_iteration": h["best_iteration"], "selected_iteration": h["selected_iteration"],
-               "selection": "verified" if cfg.paired else cfg.selection, "params": best.as_dict(), "seeds": seeds,
+               "selection": h.get("selection", cfg.selection), "params": best.as_dict(), "seeds": seeds,
                "trials": trials, "successes": len(ok), "success_rate": len(ok) / len(trials) if trials else None,
                "mean_duration_s": float(np.mean([t["duration_s"] for t in ok])) if ok else None}
         _write_json(path, doc)
