@@ -1,18 +1,28 @@
 """The paper preset's primitives end only by the exit conditions of eq. 4-7 (issue 35): a move that
 never feels eta holds its target to the time limit, and the trial's J (eq. 8) counts every state;
-the default preset keeps its early exits (``no_contact``, ``alignment_timeout``)."""
+the default preset keeps its early exits (``no_contact``, ``alignment_timeout``). A skill file
+says which exits it was learned with; ``evaluate``, ``episode`` and the policy node use them, and
+the graph runs a paper trial as the in-process path does."""
 from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
+import yaml
 
 from primlafd_ros.core.objectives import LfdObjective
 from primlafd_ros.core.params import PrimitiveParams
 from primlafd_ros.core.primitives import FreeSpaceAlignment, MoveUntilContact, PolicyConfig, TaskObservation
 from primlafd_ros.core.resources import config_path
-from primlafd_ros.core.training_config import TrainingConfig
+from primlafd_ros.core.skill_file import SkillFileError, check_exits, read_skill, write_ros_parameters
+from primlafd_ros.core.training_config import TrainingConfig, TrainingError
 from primlafd_ros.learning.training import _run_trial
 
+REPO = Path(__file__).resolve().parents[1]
 EXPERT = PrimitiveParams.load(config_path("expert_params.yaml"), key="round")
 
 
@@ -24,6 +34,8 @@ def test_the_presets_choose_the_exits():
     assert TrainingConfig.preset("paper", task="round").paper_exits
     assert not TrainingConfig.preset("default", task="round").paper_exits
     assert TrainingConfig.preset("default", task="round", primitives="paper").paper_exits   # eq. 4-7 exactly
+    assert TrainingConfig.preset("paper", task="round", episode_time_limit=8.0).policy() == \
+        PolicyConfig(time_limit=8.0, paper_exits=True)
 
 
 @pytest.mark.parametrize("paper", [False, True])
@@ -49,7 +61,8 @@ def test_in_physics_a_move_that_never_touches_runs_to_the_time_limit_and_j_count
     limit = 8.0
 
     def trial(p, seed, paper, name):
-        return _run_trial(("round", None, limit, p.vector(), seed, str(tmp_path / f"{name}.mcap"), None, paper))
+        policy = PolicyConfig(time_limit=limit, paper_exits=paper)
+        return _run_trial(("round", None, policy, p.vector(), seed, str(tmp_path / f"{name}.mcap"), None))
 
     paper = trial(params, 3, True, "paper")
     default = trial(params, 3, False, "default")
@@ -65,3 +78,75 @@ def test_in_physics_a_move_that_never_touches_runs_to_the_time_limit_and_j_count
     per_state = float(model.marginal_logpdf(s[:1])[0]) + float(model.conditional_logpdf(s[1:], s[:-1]).sum())
     assert model.score_trial(False, paper.duration_s, s) == pytest.approx(per_state)      # every state, summed
     assert model.score_trial(False, paper.duration_s, s[:len(default.states)]) != pytest.approx(per_state)
+
+
+def _skill_yaml(tmp_path, primitives: str, limit: float = 20.0):
+    """A skill.yaml as training writes it (its provenance holds the run's TrainingConfig)."""
+    cfg = TrainingConfig.preset(primitives, task="round", episode_time_limit=limit)
+    doc = {"task": "round", "hole": [[0.0, 0.0]], "params": EXPERT.as_dict(),
+           "provenance": {"config": {"episode_time_limit": cfg.episode_time_limit, "primitives": cfg.primitives}}}
+    path = tmp_path / f"skill_{primitives}.yaml"
+    path.write_text(yaml.safe_dump(doc))
+    return path
+
+
+def test_a_skill_file_says_which_exits_it_was_learned_with(tmp_path):
+    paper = read_skill(_skill_yaml(tmp_path, "paper", 8.0), "round")
+    assert paper.policy == PolicyConfig(time_limit=8.0, paper_exits=True)
+    assert read_skill(_skill_yaml(tmp_path, "default"), "round").policy == PolicyConfig()
+    ros = read_skill(write_ros_parameters(tmp_path / "skill_params.yaml", EXPERT, "round", paper.policy), "round")
+    assert ros.policy == paper.policy and ros.params == EXPERT             # the --params-file carries them
+    flat = tmp_path / "best_params.yaml"
+    EXPERT.save(flat)
+    assert read_skill(flat, "round").policy is None                        # the file does not say
+    check_exits(paper, PolicyConfig(paper_exits=True))
+    with pytest.raises(SkillFileError, match="paper_exits:=true"):
+        check_exits(paper, PolicyConfig())
+
+
+@pytest.mark.slow
+def test_evaluate_and_episode_run_a_paper_skill_with_its_exits(tmp_path):
+    """``primlafd evaluate --params skill.yaml`` of a paper skill: the paper's exits and the
+    skill's time limit (a never-touching skill runs to it), unless ``--exits`` says otherwise."""
+    skill = _skill_yaml(tmp_path, "paper", 8.0)
+    doc = yaml.safe_load(skill.read_text())
+    doc["params"] = EXPERT.replace(contact_displacement=0.002).as_dict()
+    skill.write_text(yaml.safe_dump(doc))
+
+    def cli(*args):
+        r = subprocess.run([sys.executable, "-m", "primlafd_ros.cli", *args, "--json"], capture_output=True,
+                           text=True, cwd=REPO, timeout=300)
+        assert r.returncode == 0, r.stderr
+        return json.loads(r.stdout.strip().splitlines()[-1])
+
+    ev = cli("evaluate", "--task", "round", "--params", str(skill), "--seeds", "3", "--workers", "1")
+    assert ev["exits"] == "paper" and ev["time_limit_s"] == 8.0 and ev["failures"] == {"3": "time_limit"}
+    ep = cli("episode", "--task", "round", "--params", str(skill), "--seed", "3", "--exits", "default")
+    assert ep["exits"] == "default" and ep["termination"] == "no_contact"
+
+
+def test_over_the_graph_a_paper_trial_runs_to_its_limit_and_the_graph_refuses_other_exits(start_node, ros_client,
+                                                                                         tmp_path):
+    """``primitive_policy`` with ``paper_exits:=true``: the never-touching trial of the physics test
+    above runs its 8 s as in-process; the node refuses a skill learned with the default's exits, and
+    the optimizer refuses to train the default's primitives on it, each naming ``paper_exits``."""
+    pytest.importorskip("rclpy")
+    from primlafd_ros.ros.episode_client import run_episode_graph
+    from primlafd_ros.ros.training_client import follow_training
+    limit, params = 8.0, EXPERT.replace(contact_displacement=0.002)
+    start_node("mujoco_bridge", task="round", seed=3, in_loop_controller=True)
+    start_node("primitive_policy", task="round", use_sim_time=True, time_limit=limit, paper_exits=True)
+    start_node("optimizer", task="round", objective="time", initial_design="random",   # the default preset: guided
+               iterations=2, trials_per_iteration=1, evaluation_trials=1, output_dir=str(tmp_path / "run"))
+    ros_client.wait_for_services(["/primitive_policy/execute", "/mujoco_bridge/reset", "/optimizer/start_training"],
+                                 30)
+    graph = run_episode_graph(ros_client, params, seed=3, timeout=180)
+    here = _run_trial(("round", None, PolicyConfig(time_limit=limit, paper_exits=True), params.vector(), 3,
+                       str(tmp_path / "here.mcap"), None))
+    assert graph["termination"] == here.termination == "time_limit", graph
+    assert graph["duration_s"] == pytest.approx(here.duration_s, abs=0.11)
+    [res] = ros_client.set_parameters("primitive_policy", skill=str(_skill_yaml(tmp_path, "default")))
+    assert not res.successful and "paper_exits:=false" in res.reason
+    with pytest.raises(TrainingError, match="paper_exits"):
+        follow_training(ros_client, timeout=60)
+    assert not (tmp_path / "run" / "history.json").exists()               # refused before any trial

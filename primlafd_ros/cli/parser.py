@@ -104,6 +104,9 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--realtime-priority", dest="realtime_priority", type=int, default=50,
                    help="with --real-time: SCHED_FIFO priority of the bridge and the controller where the OS allows "
                         "(default 50, ros2_control's; 0: normal scheduling)")
+    s.add_argument("--exits", choices=("skill", "paper", "default"), default="skill",
+                   help="what ends a primitive: as the --params skill file was learned (default; the default preset's "
+                        "where the file does not say), the paper's (eq. 4-7 only) or the default preset's")
     s.add_argument("--bag", default=None, metavar="OUT.mcap", help="record the episode's topics to an MCAP bag")
     s.add_argument("--json", action="store_true")
     s.set_defaults(handler="run:cmd_episode")
@@ -113,6 +116,9 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--params", default="expert", help="expert | mid | a parameter YAML file")
     s.add_argument("--seeds", default="0-19")
     s.add_argument("--workers", type=int, default=0, help="processes (default: one per core)")
+    s.add_argument("--exits", choices=("skill", "paper", "default"), default="skill",
+                   help="what ends a primitive: as the --params skill file was learned (default; the default preset's "
+                        "where the file does not say), the paper's (eq. 4-7 only) or the default preset's")
     _engine_arguments(s)
     s.add_argument("--json", action="store_true")
     s.set_defaults(handler="run:cmd_evaluate")

@@ -2,14 +2,16 @@
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import json
 import os
 
 from primlafd_ros.cli.common import check_bag_path, open_engine
 from primlafd_ros.cli.output import felt, loop_line
-from primlafd_ros.core.params import named_params
 from primlafd_ros.core.pose_error import Perturbation
+from primlafd_ros.core.primitives import PolicyConfig
 from primlafd_ros.core.seeds import parse_seeds
+from primlafd_ros.core.skill_file import SkillFile, named_skill
 from primlafd_ros.core.tasks import TaskLibrary
 from primlafd_ros.learning.evaluation import evaluate
 from primlafd_ros.recording.episode_bag import EpisodeBag
@@ -37,10 +39,25 @@ def cmd_robot(args) -> int:
     return 0
 
 
+def policy_for(args, skill: SkillFile) -> PolicyConfig:
+    """The primitives' settings for ``--params`` and ``--exits``: a skill file's own (the time limit
+    and exits it was learned under, :attr:`.skill_file.SkillFile.policy`), else the defaults;
+    ``--exits paper|default`` overrides its exits."""
+    policy = skill.policy or PolicyConfig()
+    if args.exits != "skill":
+        policy = dataclasses.replace(policy, paper_exits=args.exits == "paper")
+    return policy
+
+
+def exits_name(policy: PolicyConfig) -> str:
+    return "paper" if policy.paper_exits else "default"
+
+
 def cmd_episode(args) -> int:
     lib = TaskLibrary.load(args.tasks_file)
     lib[args.task]
-    params = named_params(args.params, args.task)
+    skill = named_skill(args.params, args.task)
+    params, policy = skill.params, policy_for(args, skill)
     if args.bag:
         check_bag_path(args.bag)
     if args.ros:
@@ -48,7 +65,7 @@ def cmd_episode(args) -> int:
         from primlafd_ros.ros.episode_client import run_episode_ros
         r = run_episode_ros(args.task, params, args.seed, tasks_file=args.tasks_file or "", bag=args.bag,
                             in_loop_controller=args.in_loop_controller, robot=args.robot, real_time=args.real_time,
-                            rate=args.rate, realtime_priority=args.realtime_priority)
+                            rate=args.rate, realtime_priority=args.realtime_priority, policy=policy)
         out = {k: r[k] for k in ("task", "seed", "success", "duration_s", "termination", "rtf", "wall_s",
                                  "policy_success", "misses", "primitives", "final_tip_in_hole")}
         out["mode"] = "ros, real time" if args.real_time else "ros"
@@ -63,18 +80,20 @@ def cmd_episode(args) -> int:
         if args.bag:
             recorder = EpisodeBag(args.bag, sim.joint_names)
         try:
-            res = EpisodeRunner(sim).run(args.task, params, args.seed, on_step=recorder)
+            res = EpisodeRunner(sim, policy).run(args.task, params, args.seed, on_step=recorder)
         finally:
             bag = recorder.close() if recorder else None
         out = res.summary()
         out["mode"] = "in-process"
         if bag:
             out["bag"] = bag
+    out["exits"] = exits_name(policy)
     if args.json:
         print(json.dumps(out))
     else:
         verdict = "SUCCESS" if out["success"] else "failure"
-        print(f"{args.task} seed {args.seed} ({out['mode']}): {verdict} after {out['duration_s']:.2f} s sim "
+        print(f"{args.task} seed {args.seed} ({out['mode']}, {out['exits']} exits): {verdict} after "
+              f"{out['duration_s']:.2f} s sim "
               f"(termination: {out['termination']}), {out['rtf']:.1f}x real time")
         for p in out["primitives"]:
             t_exit = "-" if p["t_exit"] is None else f"{p['t_exit']:.2f}"
@@ -95,24 +114,28 @@ def cmd_evaluate(args) -> int:
         lib[n]
     seeds = parse_seeds(args.seeds)
     workers = args.workers or os.cpu_count() or 1
-    params = {n: named_params(args.params, n) for n in names}     # a bad file: an error before any work
+    skills = {n: named_skill(args.params, n) for n in names}     # a bad file: an error before any work
+    params = {n: s.params for n, s in skills.items()}
+    policy = policy_for(args, skills[names[0]])                   # one file: the same settings for every task
     engine = open_engine(args)
     with engine or contextlib.nullcontext():
         for n in names:
-            _print_evaluation(args, n, evaluate(n, params[n], seeds, workers, args.tasks_file, engine, args.robot))
+            rows = evaluate(n, params[n], seeds, workers, args.tasks_file, engine, args.robot, policy)
+            _print_evaluation(args, n, rows, policy)
     return 0
 
 
-def _print_evaluation(args, n: str, rows: list) -> None:
+def _print_evaluation(args, n: str, rows: list, policy: PolicyConfig) -> None:
     ok = [r for r in rows if r["success"]]
     out = {"task": n, "params": args.params, "seeds": args.seeds, "successes": len(ok), "trials": len(rows),
            "success_rate": len(ok) / len(rows),
            "mean_duration_s": round(sum(r["duration_s"] for r in ok) / len(ok), 2) if ok else None,
            "failures": {str(r["seed"]): r["termination"] for r in rows if not r["success"]},
+           "exits": exits_name(policy), "time_limit_s": policy.time_limit,
            "rtf_median": round(sorted(r["sim_s"] / r["wall_s"] for r in rows)[len(rows) // 2], 1)}
     print(json.dumps(out) if args.json else
           f"{n:14s} {out['successes']:3d}/{out['trials']}  mean time {out['mean_duration_s']} s  "
-          f"failures {out['failures'] or '-'}")
+          f"failures {out['failures'] or '-'}  ({out['exits']} exits)")
 
 
 def cmd_sim_bench(args) -> int:

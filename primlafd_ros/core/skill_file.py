@@ -4,7 +4,8 @@ parameters file training writes beside them (``skill_params.yaml``: ``primitive_
 ros__parameters:``, so ``ros2 run ... --ros-args --params-file`` takes it).
 
 ``read_skill(path, task, robot)`` gives the parameters and what the file says about where they
-fit; a missing or unreadable file, a parameter that is unknown or out of its range (Table 1 and
+fit and how they were trained (the policy's time limit and exits, ``SkillFile.policy``: a skill
+learned under the paper's primitives ends its primitives only by eq. 4-7's exits); a missing or unreadable file, a parameter that is unknown or out of its range (Table 1 and
 the extension), a skill of another task or one trained on another arm is refused by name
 (:class:`SkillFileError`).
 """
@@ -15,7 +16,8 @@ from pathlib import Path
 
 import yaml
 
-from primlafd_ros.core.params import ParameterError, PrimitiveParams
+from primlafd_ros.core.params import ParameterError, PrimitiveParams, named_params
+from primlafd_ros.core.primitives import PolicyConfig
 from primlafd_ros.core.yamlio import read_yaml
 
 NODE = "primitive_policy"
@@ -32,6 +34,7 @@ class SkillFile:
     task: str | None          # the task it was learned on, where the file says
     robot: str | None         # the robot description it was trained with, where the file says
     source: str
+    policy: PolicyConfig | None = None   # the settings it was trained under, where the file says
 
 
 def _robot_name(source: str | None) -> str | None:
@@ -52,14 +55,19 @@ def read_skill(path: str | Path, task: str | None = None, robot: str | None = No
     if NODE in doc and isinstance(doc[NODE], dict) and "ros__parameters" in doc[NODE]:
         values = dict(doc[NODE]["ros__parameters"] or {})
         file_task, file_robot = values.pop("task", None), None
+        trained = {k: values.pop(k) for k in POLICY_PARAMETERS if k in values}
         for other in ("skill", "use_sim_time", "lockstep"):
             values.pop(other, None)
     elif "params" in doc:                                   # skill.yaml
         values = doc["params"]
         file_task = doc.get("task")
         file_robot = (doc.get("provenance") or {}).get("robot")
+        config = (doc.get("provenance") or {}).get("config") or {}
+        trained = {} if not isinstance(config, dict) else {
+            **({"time_limit": config["episode_time_limit"]} if "episode_time_limit" in config else {}),
+            **({"paper_exits": config["primitives"] == "paper"} if "primitives" in config else {})}
     else:                                                   # best_params.yaml
-        values, file_task, file_robot = doc, None, None
+        values, file_task, file_robot, trained = doc, None, None, {}
     if not isinstance(values, dict):
         raise SkillFileError(f"skill file {path}: its parameters are not a mapping of names to values")
     try:
@@ -71,12 +79,57 @@ def read_skill(path: str | Path, task: str | None = None, robot: str | None = No
     if robot is not None and file_robot is not None and _robot_name(file_robot) != _robot_name(robot):
         raise SkillFileError(f"skill file {path} was trained on the arm {_robot_name(file_robot)!r}, this node "
                              f"drives {_robot_name(robot)!r}")
-    return SkillFile(params, None if file_task is None else str(file_task), file_robot, str(path))
+    return SkillFile(params, None if file_task is None else str(file_task), file_robot, str(path),
+                     _policy(trained, path))
 
 
-def write_ros_parameters(path: str | Path, params: PrimitiveParams, task: str) -> Path:
-    """``params`` as a ROS 2 parameters file for ``primitive_policy`` (``--params-file``)."""
-    values = {"task": task, **{n: float(v) for n, v in params.items()}}
+def named_skill(spec: str, task: str) -> SkillFile:
+    """What ``--params`` names (``primlafd episode``, ``evaluate``): ``expert``, ``mid`` or a file of
+    :func:`.params.named_params`; a skill file (``skill.yaml``, the ROS parameters file) is read as
+    :func:`read_skill` reads it, its policy settings with it."""
+    if spec not in ("expert", "mid") and Path(spec).is_file():
+        doc = read_yaml(spec, "parameter file", SkillFileError)
+        if isinstance(doc, dict) and ("params" in doc or NODE in doc):
+            return read_skill(spec, task)
+    return SkillFile(named_params(spec, task), None, None, str(spec))
+
+
+POLICY_PARAMETERS = ("time_limit", "paper_exits")   # primitive_policy's parameters that set its PolicyConfig
+
+
+def _policy(trained: dict, path) -> PolicyConfig | None:
+    if not trained:
+        return None
+    limit = trained.get("time_limit", PolicyConfig.time_limit)
+    exits = trained.get("paper_exits", PolicyConfig.paper_exits)
+    if isinstance(limit, bool) or not isinstance(limit, (int, float)) or not limit > 0:
+        raise SkillFileError(f"skill file {path}: its episode time limit must be a positive number of seconds, "
+                             f"got {limit!r}")
+    if not isinstance(exits, bool):
+        raise SkillFileError(f"skill file {path}: paper_exits must be true or false, got {exits!r}")
+    return PolicyConfig(time_limit=float(limit), paper_exits=exits)
+
+
+def check_exits(skill: SkillFile, policy: PolicyConfig) -> None:
+    """Refuse (by name) a skill learned with other exits than ``policy``'s: a skill of the paper's
+    primitives run with the default's early exits (or the reverse) is not the skill that was learned."""
+    if skill.policy is not None and skill.policy.paper_exits != policy.paper_exits:
+        want = str(skill.policy.paper_exits).lower()
+        raise SkillFileError(f"skill file {skill.source} was learned with paper_exits {want}, this policy runs "
+                             f"paper_exits {str(policy.paper_exits).lower()}: start primitive_policy with "
+                             f"paper_exits:={want}")
+
+
+def policy_parameters(policy: PolicyConfig) -> dict:
+    """``primitive_policy``'s parameters for ``policy`` (those of :data:`POLICY_PARAMETERS`)."""
+    return {"time_limit": float(policy.time_limit), "paper_exits": bool(policy.paper_exits)}
+
+
+def write_ros_parameters(path: str | Path, params: PrimitiveParams, task: str,
+                         policy: PolicyConfig | None = None) -> Path:
+    """``params`` as a ROS 2 parameters file for ``primitive_policy`` (``--params-file``); with
+    ``policy`` (the training's), also the time limit and exits it was learned under."""
+    values = {"task": task, **(policy_parameters(policy) if policy else {}), **{n: float(v) for n, v in params.items()}}
     path = Path(path)
     path.write_text(yaml.safe_dump({NODE: {"ros__parameters": values}}, sort_keys=False))
     return path

@@ -7,6 +7,7 @@ from dataclasses import asdict, dataclass
 
 from primlafd_ros.core.parameterisation import PARAMETERISATIONS
 from primlafd_ros.core.params import NAMES, TABLE_1_NAMES
+from primlafd_ros.core.primitives import PolicyConfig
 from primlafd_ros.core.seeds import check_run_seed, training_seed
 
 OBJECTIVES = ("lfd", "time")
@@ -142,6 +143,10 @@ class TrainingConfig:
         """Whether its primitives end only by the exit conditions of eq. 4-7 (the paper's primitives;
         :attr:`.primitives.PolicyConfig.paper_exits`)."""
         return self.primitives == "paper"
+
+    def policy(self) -> PolicyConfig:
+        """The primitives' fixed settings its trials run with (both paths, and the skill's evaluation)."""
+        return PolicyConfig(time_limit=float(self.episode_time_limit), paper_exits=self.paper_exits)
 
     @property
     def paired(self) -> bool:

@@ -265,7 +265,8 @@ class Training:
                           "search_space": self.space.source, "config": asdict(self.config),
                           **({"robot": self.provenance["robot"]} if self.provenance.get("robot") else {})}
               ).save(self.out / SKILL_FILE)
-        write_ros_parameters(self.out / ROS_PARAMETERS_FILE, best, self.config.task)   # --params-file
+        write_ros_parameters(self.out / ROS_PARAMETERS_FILE, best, self.config.task,   # --params-file
+                             self.config.policy())
 
     def _trial_record(self, job: TrialJob, o: TrialOutcome) -> dict:
         j = float(self.objective.score_trial(o.success, o.duration_s, o.states))

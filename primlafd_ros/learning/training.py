@@ -16,6 +16,7 @@ from primlafd_ros.core.demo_prior import DemoSignals, estimate, in_nominal
 from primlafd_ros.core.objectives import LfdObjective, TimeObjective
 from primlafd_ros.core.parameterisation import Parameterisation
 from primlafd_ros.core.params import PrimitiveParams
+from primlafd_ros.core.primitives import PolicyConfig
 from primlafd_ros.core.robot_description import RobotDescription, resolve_robot
 from primlafd_ros.core.search_space import SearchSpace
 from primlafd_ros.core.tasks import TaskLibrary
@@ -106,8 +107,8 @@ def trial_outcome(bag_path: str | Path, success: bool, duration_s: float, termin
 
 
 def _run_trial(job) -> TrialOutcome:
-    task, tasks_file, time_limit, vector, seed, bag_path, robot, paper_exits = job
-    runner = worker_runner(tasks_file, time_limit, robot, paper_exits)
+    task, tasks_file, policy, vector, seed, bag_path, robot = job
+    runner = worker_runner(tasks_file, robot, policy)
     Path(bag_path).parent.mkdir(parents=True, exist_ok=True)
     bag = EpisodeBag(bag_path, runner.sim.joint_names, full_rate=False)
     t = time.perf_counter()
@@ -122,16 +123,15 @@ class InProcessTrials:
     """``run_trials(jobs)`` for :class:`core.training_loop.Training`: episodes in this process (``workers`` = 1),
     in ``workers`` local processes, or on the ``engine`` given (:mod:`primlafd_ros.learning.engine`)."""
 
-    def __init__(self, task: str, run_dir: str | Path, time_limit: float, tasks_file=None, workers: int = 1,
-                 engine=None, robot: RobotDescription | None = None, paper_exits: bool = False):
-        self.task, self.run_dir, self.time_limit = task, Path(run_dir), float(time_limit)
-        self.paper_exits = bool(paper_exits)      # PolicyConfig.paper_exits: primitives end only by eq. 4-7
+    def __init__(self, task: str, run_dir: str | Path, policy: PolicyConfig, tasks_file=None, workers: int = 1,
+                 engine=None, robot: RobotDescription | None = None):
+        self.task, self.run_dir, self.policy = task, Path(run_dir), policy    # TrainingConfig.policy()
         self.tasks_file, self.workers, self.robot = tasks_file, max(1, int(workers)), robot
         self.engine, self._own = engine, None
 
     def __call__(self, jobs: Sequence[TrialJob]) -> list[TrialOutcome]:
-        work = [(self.task, self.tasks_file, self.time_limit, j.params.vector(), j.seed, str(self.run_dir / j.bag),
-                 self.robot, self.paper_exits) for j in jobs]
+        work = [(self.task, self.tasks_file, self.policy, j.params.vector(), j.seed, str(self.run_dir / j.bag),
+                 self.robot) for j in jobs]
         engine = self.engine
         if engine is None:
             if self.workers == 1 or len(work) == 1:
@@ -162,8 +162,7 @@ def train_in_process(config: TrainingConfig, out_dir: str | Path, space=None, mo
     objective, provenance, initial = make_objective(config, out, model, demos, tasks_file=tasks_file, robot=robot)
     provenance["mode"] = "in-process"
     provenance["robot"] = (robot or resolve_robot()).source
-    with InProcessTrials(config.task, out, config.episode_time_limit, tasks_file, workers, engine, robot,
-                         paper_exits=config.paper_exits) as trials:
+    with InProcessTrials(config.task, out, config.policy(), tasks_file, workers, engine, robot) as trials:
         summary = Training(config, objective, trials, out, space, progress, provenance=provenance,
                            initial_params=initial, hole=task.hole).run()
     summary["setup_s"] = round(time.perf_counter() - t - summary["wall_s"], 1)

@@ -11,7 +11,9 @@ from pathlib import Path
 from std_srvs.srv import Trigger
 
 from primlafd_ros.core.params import PrimitiveParams
+from primlafd_ros.core.primitives import PolicyConfig
 from primlafd_ros.core.robot_description import RobotDescription, robot_parameter
+from primlafd_ros.core.skill_file import policy_parameters
 from primlafd_ros.recording.messages import pose_vector
 from primlafd_ros.ros.client import NodeNotAnswering, RosClient
 from primlafd_ros.ros.graph import Graph
@@ -37,14 +39,17 @@ def start_robot(graph: Graph, task: str, seed: int, tasks_file: str = "", lockst
 
 def start_episode_graph(graph: Graph, task: str, seed: int, tasks_file: str = "", lockstep: bool = True,
                         in_loop_controller: bool = False, robot: RobotDescription | None = None,
-                        policy_lockstep: bool = True, rate: float = 1.0, realtime_priority: int = 0):
+                        policy_lockstep: bool = True, rate: float = 1.0, realtime_priority: int = 0,
+                        policy: PolicyConfig | None = None):
     """Robot, controller and ``primitive_policy``; in lock-step the policy too (issue 32: a
     graph episode from a reset repeats the in-process one), unless ``policy_lockstep=False``;
-    real time (``lockstep=False``): ``rate`` and ``realtime_priority`` as :func:`start_robot`."""
+    real time (``lockstep=False``): ``rate`` and ``realtime_priority`` as :func:`start_robot`;
+    ``policy``: the primitives' time limit and exits (default :class:`PolicyConfig`)."""
     policy_lockstep = bool(lockstep and policy_lockstep)
     start_robot(graph, task, seed, tasks_file, lockstep, in_loop_controller, robot, policy_lockstep, rate,
                 realtime_priority)
-    graph.start("primitive_policy", use_sim_time=True, lockstep=policy_lockstep, task=task, tasks_file=tasks_file, robot=robot_parameter(robot))
+    graph.start("primitive_policy", use_sim_time=True, lockstep=policy_lockstep, task=task, tasks_file=tasks_file,
+                robot=robot_parameter(robot), **policy_parameters(policy or PolicyConfig()))
 
 
 def run_episode_graph(client: RosClient, params: PrimitiveParams, seed: int | None = None,
@@ -134,15 +139,16 @@ def accepted(results, node: str) -> None:
 def run_episode_ros(task: str, params: PrimitiveParams, seed: int, tasks_file: str = "",
                     log_dir: str | None = None, bag: str | None = None, in_loop_controller: bool = False,
                     robot: RobotDescription | None = None, real_time: bool = False, rate: float = 1.0,
-                    realtime_priority: int = 0) -> dict:
+                    realtime_priority: int = 0, policy: PolicyConfig | None = None) -> dict:
     """Start the three nodes (two with ``in_loop_controller``; and ``bag_recorder`` for
     ``bag``), run one episode, stop them. ``real_time``: the bridge paces the wall clock
-    (``rate``; ``realtime_priority`` as :func:`start_robot`) instead of lock-step."""
+    (``rate``; ``realtime_priority`` as :func:`start_robot`) instead of lock-step. ``policy``: the
+    primitives' time limit and exits (a skill file's, :attr:`.skill_file.SkillFile.policy`)."""
     log_dir = log_dir or tempfile.mkdtemp(prefix="primlafd_graph_")
     with Graph(log_dir=log_dir) as graph, RosClient() as client:
         start_episode_graph(graph, task, seed, tasks_file, lockstep=not real_time,
                             in_loop_controller=in_loop_controller, robot=robot, rate=rate,
-                            realtime_priority=realtime_priority)
+                            realtime_priority=realtime_priority, policy=policy)
         if bag:
             bag_path = Path(bag).expanduser().resolve()
             graph.start("bag_recorder", output_dir=str(bag_path.parent), use_sim_time=True)

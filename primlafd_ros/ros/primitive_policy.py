@@ -60,7 +60,7 @@ from primlafd_ros.core.production import LEVEL_NAMES, SkillStats
 from primlafd_ros.core.resources import config_path
 from primlafd_ros.core.retraction import Retraction, pose_distance, start_pose
 from primlafd_ros.core.sensor_mounting import sensor_mounting
-from primlafd_ros.core.skill_file import SkillFileError, read_skill
+from primlafd_ros.core.skill_file import SkillFileError, check_exits, read_skill
 from primlafd_ros.core.tasks import START_OFFSET
 from primlafd_ros.recording import messages
 from primlafd_ros.ros import node_main
@@ -122,8 +122,7 @@ class PrimitivePolicyNode(SkillNode):
         self.add_on_set_parameters_callback(self._check_skill_parameter)
         self.add_post_set_parameters_callback(self._apply_skill_parameter)
         if self.get_parameter("skill").value:
-            skill = read_skill(self.get_parameter("skill").value, self.get_parameter("task").value, self.robot.source)
-            self._load(skill)
+            self._load(self._read_skill(self.get_parameter("skill").value))
 
     def _check_estimate_parameters(self, params) -> SetParametersResult:
         """``ros2 param set`` of a bad estimate (or bound) is refused, naming what is wrong."""
@@ -147,10 +146,16 @@ class PrimitivePolicyNode(SkillNode):
         for p in params:
             if p.name == "skill" and p.value:
                 try:
-                    self._pending_skill = read_skill(p.value, self.get_parameter("task").value, self.robot.source)
+                    self._pending_skill = self._read_skill(p.value)
                 except SkillFileError as exc:
                     return SetParametersResult(successful=False, reason=str(exc))
         return SetParametersResult(successful=True)
+
+    def _read_skill(self, path):
+        """The skill file, refused unless it fits this node's task, arm and exits."""
+        skill = read_skill(path, self.get_parameter("task").value, self.robot.source)
+        check_exits(skill, self.config)
+        return skill
 
     def _apply_skill_parameter(self, params) -> None:
         names = {p.name for p in params}

@@ -12,6 +12,7 @@ from rclpy.qos import DurabilityPolicy, QoSProfile
 from std_srvs.srv import Trigger
 
 from primlafd_ros.core.robot_description import RobotDescription, robot_parameter
+from primlafd_ros.core.skill_file import policy_parameters
 from primlafd_ros.core.training_config import TrainingConfig, TrainingError
 from primlafd_ros.recording.demonstrations import N_DEMONSTRATIONS
 from primlafd_ros.ros.client import RosClient
@@ -30,8 +31,8 @@ def start_training_graph(graph: Graph, config: TrainingConfig, out: str | Path, 
     common = {"task": config.task, "tasks_file": tasks_file}
     out = str(Path(out).expanduser().resolve())
     start_robot(graph, config.task, 0, tasks_file, in_loop_controller=in_loop_controller, robot=robot)
-    graph.start("primitive_policy", use_sim_time=True, lockstep=True, time_limit=float(config.episode_time_limit),
-                paper_exits=config.paper_exits, robot=robot_parameter(robot), **common)
+    graph.start("primitive_policy", use_sim_time=True, lockstep=True, **policy_parameters(config.policy()),
+                robot=robot_parameter(robot), **common)
     graph.start("bag_recorder", output_dir=out, use_sim_time=True)
     graph.start("optimizer", objective=config.objective, iterations=config.iterations,
                 trials_per_iteration=config.trials_per_iteration, seed=config.seed,

@@ -173,13 +173,14 @@ def run_episode(task: str, params: PrimitiveParams, seed: int, sim: Simulator | 
 _RUNNERS: dict = {}
 
 
-def worker_runner(tasks_file=None, time_limit: float | None = None,
-                  robot: RobotDescription | None = None, paper_exits: bool = False) -> EpisodeRunner:
-    """One runner per (task library, episode time limit, robot description, exits) in this
-    process, kept between jobs (a worker process is handed the description; its file names it)."""
-    key = (tasks_file, time_limit, None if robot is None else robot.source, bool(paper_exits))
+def worker_runner(tasks_file=None, robot: RobotDescription | None = None,
+                  policy: PolicyConfig | None = None) -> EpisodeRunner:
+    """One runner per (task library, robot description, policy settings) in this process, kept
+    between jobs (a worker process is handed the description; its file names it). ``policy``: the
+    primitives' fixed settings (the episode's time limit, which exits end a primitive); default
+    :class:`PolicyConfig`."""
+    policy = policy or PolicyConfig()
+    key = (tasks_file, None if robot is None else robot.source, policy)
     if key not in _RUNNERS:
-        limit = {} if time_limit is None else {"time_limit": float(time_limit)}
-        config = PolicyConfig(**limit, paper_exits=bool(paper_exits))
-        _RUNNERS[key] = EpisodeRunner(Simulator(TaskLibrary.load(tasks_file), description=robot), config)
+        _RUNNERS[key] = EpisodeRunner(Simulator(TaskLibrary.load(tasks_file), description=robot), policy)
     return _RUNNERS[key]
