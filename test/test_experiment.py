@@ -109,6 +109,11 @@ def test_rerun_redoes_nothing_and_a_lost_result_reruns_only_its_job(experiment):
     assert hist.read_text() == before
     timing = json.loads((out / "timing.json").read_text())
     assert [s["jobs_run"] for s in timing["sessions"]] == [len(plan(cfg)), 0, 1]
+    arms = timing["arms"]                                  # per arm: its jobs and their own wall times
+    assert set(arms) == {*cfg.presets, "demonstrations"} and sum(a["jobs"] for a in arms.values()) == len(plan(cfg))
+    walls = [json.loads(r.read_text())["wall_s"] for r in (out / "runs" / "paper").rglob("result.json")]
+    assert arms["paper"]["job_wall_s"] == pytest.approx(sum(walls), abs=0.1 * len(walls))
+    assert "Per arm" in (out / "REPORT.md").read_text()
 
 
 def test_another_configuration_in_the_same_directory_is_refused(experiment, tmp_path):

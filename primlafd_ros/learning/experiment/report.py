@@ -13,7 +13,7 @@ import numpy as np
 
 from primlafd_ros.core.significance import bootstrap_interval, sign_test
 from primlafd_ros.learning.experiment.config import LABELS, ExperimentConfig
-from primlafd_ros.learning.experiment.results import RunRow, cells, load_timing, read_rows
+from primlafd_ros.learning.experiment.results import RunRow, arm_timing, cells, load_timing, read_rows
 from primlafd_ros.learning.experiment.tables import (
     write_curves,
     write_figure,
@@ -140,11 +140,17 @@ def write_report(cfg: ExperimentConfig, cs: dict, rows: list[RunRow], out: Path)
     wall = sum(s["wall_s"] for s in timing["sessions"])
     sessions = ", ".join(f"{s['jobs_run']} jobs in {s['wall_s']:.0f} s on {s['workers']} "
                          f"{'Ray CPUs' if s.get('engine') == 'ray' else 'processes'}" for s in timing["sessions"])
+    arms = timing.get("arms") or {}
+    total = sum(a["job_wall_s"] for a in arms.values()) or 1.0
+    per_arm = "; ".join(f"`{k}` {a['jobs']} jobs, {a['job_wall_s']:.0f} s ({100 * a['job_wall_s'] / total:.0f} %)"
+                        for k, a in arms.items())
     lines = ["# Prim-LAfD experiment: does each claim of the paper hold here?", "",
              f"Configuration: {json.dumps(cfg.as_dict())}", "",
              f"Wall time: {wall:.0f} s over {len(timing['sessions'])} session(s) "
              f"({sessions}); "
              f"{os.cpu_count()} cores.", "",
+             *([f"Per arm, the sum of its jobs' own wall times (process-seconds; an arm's share of the wall "
+                f"time): {per_arm}.", ""] if arms else []),
              "Every number comes from the runs' own `history.json` (OUT/runs/<preset>/seed<s>/<method>/<task>/); "
              "the table is `table.md`, the figure `figure.png`. Seeds: training trials, evaluation poses and "
              "demonstrations are drawn from disjoint seed ranges (core/seeds.py).", ""]
@@ -176,8 +182,17 @@ def write_report(cfg: ExperimentConfig, cs: dict, rows: list[RunRow], out: Path)
     return str(out / "REPORT.md")
 
 
+def write_timing(cfg: ExperimentConfig, out: Path) -> str:
+    """``timing.json``: the sessions (the runner's) and, per arm, its jobs' own wall times."""
+    timing = load_timing(out)
+    timing["arms"] = arm_timing(cfg, out)
+    (out / "timing.json").write_text(json.dumps(timing, indent=1))
+    return str(out / "timing.json")
+
+
 def write_outputs(cfg: ExperimentConfig, out: Path) -> list[str]:
     rows = read_rows(cfg, out)
+    write_timing(cfg, out)
     cs = cells(cfg, rows)
     paths = list(write_table(cfg, cs, out))
     paths.append(write_figure(cfg, cs, out))

@@ -20,6 +20,21 @@ def load_timing(out: Path) -> dict:
     return json.loads(p.read_text()) if p.exists() else {"sessions": []}
 
 
+def arm_timing(cfg: ExperimentConfig, out: Path) -> dict:
+    """Per preset (arm) and for the demonstrations: how many jobs finished and the sum of their own
+    wall times (``result.json``'s ``wall_s``: process-seconds; an arm's share of the sessions' wall
+    is about this over the workers). A job resumed after an interruption counts its last attempt."""
+    arms: dict = {}
+    for j in plan(cfg):
+        p = out / j.key / "result.json"
+        if not p.is_file():
+            continue
+        arm = arms.setdefault("demonstrations" if j.kind == "demos" else j.preset, {"jobs": 0, "job_wall_s": 0.0})
+        arm["jobs"] += 1
+        arm["job_wall_s"] = round(arm["job_wall_s"] + float(json.loads(p.read_text()).get("wall_s", 0.0)), 1)
+    return arms
+
+
 @dataclass
 class RunRow:
     """One run, as read from its own history.json."""

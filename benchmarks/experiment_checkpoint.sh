@@ -1,0 +1,30 @@
+#!/bin/bash
+# A long experiment carried across sessions (issue 35's regeneration): what is finished, and the
+# histories of the runs under way, packed into the repository, and unpacked to resume.
+#   benchmarks/experiment_checkpoint.sh pack   OUT DEST   # OUT: the --out of primlafd experiment
+#   benchmarks/experiment_checkpoint.sh unpack DEST OUT   # then rerun the same primlafd experiment
+# DEST gets demos.tar.gz (the recorded demonstrations, written once) and runs.tar.gz (every run's
+# history, result, evaluation, skill files; the trial bags left out except the first run seed's
+# LfD evaluation bag eval_00.mcap, which the experiment's search-trace figures read), with
+# experiment.json and timing.json beside them. A run unpacked half done resumes from its history.
+set -euo pipefail
+mode=${1:?pack or unpack}; src=${2:?}; dst=${3:?}
+case "$mode" in
+pack)
+  mkdir -p "$dst"
+  cp "$src/experiment.json" "$dst/"
+  [ -f "$src/timing.json" ] && cp "$src/timing.json" "$dst/"
+  [ -f "$dst/demos.tar.gz" ] || tar -C "$src" -czf "$dst/demos.tar.gz" demos
+  (cd "$src" && { find runs -type f ! -path '*/bags/*'; find runs -path '*/seed0/lfd/*/bags/eval_00.mcap'; } \
+      | sort | tar -czf "$dst/runs.tar.gz.tmp" --mtime='2026-01-01' --owner=0 --group=0 -T -)
+  mv "$dst/runs.tar.gz.tmp" "$dst/runs.tar.gz"
+  echo "packed $(tar tzf "$dst/runs.tar.gz" | grep -c /result.json) finished runs into $dst" ;;
+unpack)
+  mkdir -p "$dst"
+  cp "$src/experiment.json" "$dst/"
+  [ -f "$src/timing.json" ] && cp "$src/timing.json" "$dst/"
+  tar -C "$dst" -xzf "$src/demos.tar.gz"
+  tar -C "$dst" -xzf "$src/runs.tar.gz"
+  echo "unpacked into $dst: rerun primlafd experiment with --out $dst to resume" ;;
+*) echo "usage: $0 pack OUT DEST | unpack DEST OUT" >&2; exit 2 ;;
+esac
