@@ -9,6 +9,7 @@
 # experiment.json and timing.json beside them. A run unpacked half done resumes from its history.
 set -euo pipefail
 mode=${1:?pack or unpack}; src=${2:?}; dst=${3:?}
+mkdir -p "$dst"; src=$(realpath "$src"); dst=$(realpath "$dst")
 case "$mode" in
 pack)
   mkdir -p "$dst"
