@@ -150,3 +150,17 @@ def test_over_the_graph_a_paper_trial_runs_to_its_limit_and_the_graph_refuses_ot
     with pytest.raises(TrainingError, match="paper_exits"):
         follow_training(ros_client, timeout=60)
     assert not (tmp_path / "run" / "history.json").exists()               # refused before any trial
+
+
+def test_a_trial_that_never_touched_is_classed_so_under_either_exits():
+    """benchmarks/experiment_endings.py's measure of how the paper preset's skills end."""
+    from primlafd_ros.learning.failures import classify
+    aligned = {"name": "alignment", "reason": "aligned", "t_exit": 1.6}
+    row = {"success": False, "final_tip_in_hole": [0.0, 0.0, 0.01]}
+    held = [aligned, {"name": "contact", "reason": None, "t_exit": None}]              # the paper's exits
+    ended = [aligned, {"name": "contact", "reason": "no_contact", "t_exit": 2.8}]      # the default's
+    assert classify({**row, "termination": "time_limit", "primitives": held}) == "never_touched"
+    assert classify({**row, "termination": "no_contact", "primitives": ended}) == "never_touched"
+    touched = [aligned, {"name": "contact", "reason": "contact", "t_exit": 2.2}, {"name": "search", "reason": None}]
+    assert classify({**row, "termination": "time_limit", "primitives": touched}) == "never_engaged"
+    assert classify({**row, "termination": "time_limit", "primitives": [{"name": "alignment", "reason": None}]}) == "time"

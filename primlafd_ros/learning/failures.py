@@ -9,14 +9,15 @@ something the policy sees.
 | ``found_stalled``  | ended with the tip inside the hole's opening, partly in (deeper than ``PARTLY_IN``), not seated |
 | ``jammed``         | felt an opening (an engagement, a search exit or a recovery) but ended outside it: caught on an edge or a wrong drop |
 | ``never_engaged``  | the search ran and never felt the opening                             |
-| ``time``           | anything else (alignment or contact never finished, ...)               |
+| ``never_touched``  | the move until contact (eq. 5) never felt eta: ``no_contact``, or under the paper's exits held x_enter - delta to the time limit (issue 35) |
+| ``time``           | anything else (the alignment never reached sigma, ...)                 |
 """
 from __future__ import annotations
 
 from collections import Counter
 
 PARTLY_IN = 0.001          # m below the true top face: the tip is in the opening
-CLASSES = ("seated", "never_engaged", "found_stalled", "jammed", "wrench_fault", "time")
+CLASSES = ("seated", "never_engaged", "found_stalled", "jammed", "wrench_fault", "never_touched", "time")
 
 
 def felt_opening(primitives: list[dict]) -> bool:
@@ -43,6 +44,8 @@ def classify(row: dict) -> str:
         return "jammed"
     if any(p["name"] == "search" for p in prims):
         return "never_engaged"
+    if any(p["name"] == "contact" for p in prims) and not any(p.get("reason") == "contact" for p in prims):
+        return "never_touched"
     return "time"
 
 
