@@ -128,12 +128,12 @@ def test_evaluate_and_episode_run_a_paper_skill_with_its_exits(tmp_path):
 def test_over_the_graph_a_paper_trial_runs_to_its_limit_and_the_graph_refuses_other_exits(start_node, ros_client,
                                                                                          tmp_path):
     """``primitive_policy`` with ``paper_exits:=true``: the never-touching trial of the physics test
-    above runs its 8 s as in-process; the node refuses a skill learned with the default's exits, and
+    above runs to its limit (4 s here) as in-process; the node refuses a skill learned with the default's exits, and
     the optimizer refuses to train the default's primitives on it, each naming ``paper_exits``."""
     pytest.importorskip("rclpy")
     from primlafd_ros.ros.episode_client import run_episode_graph
     from primlafd_ros.ros.training_client import follow_training
-    limit, params = 8.0, EXPERT.replace(contact_displacement=0.002)
+    limit, params = 4.0, EXPERT.replace(contact_displacement=0.002)
     start_node("mujoco_bridge", task="round", seed=3, in_loop_controller=True)
     start_node("primitive_policy", task="round", use_sim_time=True, time_limit=limit, paper_exits=True)
     start_node("optimizer", task="round", objective="time", initial_design="random",   # the default preset: guided
@@ -161,6 +161,7 @@ def test_a_trial_that_never_touched_is_classed_so_under_either_exits():
     ended = [aligned, {"name": "contact", "reason": "no_contact", "t_exit": 2.8}]      # the default's
     assert classify({**row, "termination": "time_limit", "primitives": held}) == "never_touched"
     assert classify({**row, "termination": "no_contact", "primitives": ended}) == "never_touched"
-    touched = [aligned, {"name": "contact", "reason": "contact", "t_exit": 2.2}, {"name": "search", "reason": None}]
+    touched = [aligned, {"name": "contact", "reason": "contact", "t_exit": 2.2},
+               {"name": "search", "reason": None}]
     assert classify({**row, "termination": "time_limit", "primitives": touched}) == "never_engaged"
     assert classify({**row, "termination": "time_limit", "primitives": [{"name": "alignment", "reason": None}]}) == "time"

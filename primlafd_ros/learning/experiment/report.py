@@ -167,14 +167,21 @@ def write_report(cfg: ExperimentConfig, cs: dict, rows: list[RunRow], out: Path)
         lines.append("")
     lines += ["## How to read this", "",
               "- `paper` is the paper's method as written (skopt GP-EI over the Table-1 box, eq. 8 summed over the "
-              "trajectory, random initial points, best-J skill); `default` is this package's learning "
-              "configuration (trust region, demonstration start, feasible coordinates, progress terms, GP-mean "
-              "skill). Both see the same demonstrations, hole poses and evaluation poses.",
+              "trajectory, random initial points, best-J skill, a primitive ended only by its exit of eq. 4-7); "
+              "`default` is this package's learning configuration (guided primitives with their early exits, "
+              "trust region, demonstration start, feasible coordinates, progress terms, the verified or GP-mean "
+              "skill); `learner` is `default` from a random initial design (no demonstration start, fresh "
+              "poses), so that the objective and the transfer decide when the first success comes. All see the "
+              "same demonstrations, hole poses and evaluation poses.",
               "- A claim that does not hold is a finding about this simulated cell and this implementation, "
               "not something tuned away: nothing is set per task.",
               "- Terminations: `seated` is a success; `no_contact` the move-until-contact primitive ran its "
-              "displacement without touching; `time_limit` the episode's 20 s ran out (mostly still searching); "
-              "others are named after the primitive that ended the episode (core/primitives.py).", ""]
+              "displacement without touching (the default's exit; under the paper's exits such a trial holds "
+              "x_enter - delta and ends `time_limit`); `time_limit` the episode's 20 s ran out; others are named "
+              "after the primitive that ended the episode (core/primitives.py). Which `time_limit` trials never "
+              "touched: benchmarks/experiment_endings.py.",
+              "- Iterations to the first success per method and task, with 95 % intervals over the run seeds: "
+              "`table.md` (second table of each preset).", ""]
     findings = out / "FINDINGS.md"
     if findings.exists():
         lines += ["## Findings (hand-written, from this run)", "", findings.read_text().strip(), ""]
