@@ -5,9 +5,10 @@ ros__parameters:``, so ``ros2 run ... --ros-args --params-file`` takes it).
 
 ``read_skill(path, task, robot)`` gives the parameters and what the file says about where they
 fit and how they were trained (the policy's time limit and exits, ``SkillFile.policy``: a skill
-learned under the paper's primitives ends its primitives only by eq. 4-7's exits); a missing or unreadable file, a parameter that is unknown or out of its range (Table 1 and
-the extension), a skill of another task or one trained on another arm is refused by name
-(:class:`SkillFileError`).
+learned under the paper's primitives ends its primitives only by eq. 4-7's exits); a missing or
+unreadable file, a parameter that is unknown or out of its range (Table 1 and the extension), a
+skill of another task or one trained on another arm is refused by name (:class:`SkillFileError`),
+and :func:`check_exits` refuses one learned with other exits than a policy's.
 """
 from __future__ import annotations
 

@@ -9,7 +9,7 @@ something the policy sees.
 | ``found_stalled``  | ended with the tip inside the hole's opening, partly in (deeper than ``PARTLY_IN``), not seated |
 | ``jammed``         | felt an opening (an engagement, a search exit or a recovery) but ended outside it: caught on an edge or a wrong drop |
 | ``never_engaged``  | the search ran and never felt the opening                             |
-| ``never_touched``  | the move until contact (eq. 5) never felt eta: ``no_contact``, or under the paper's exits held x_enter - delta to the time limit (issue 35) |
+| ``never_touched``  | eq. 5's move never felt eta: ``no_contact``, or (paper exits) held x_enter - delta to the end |
 | ``time``           | anything else (the alignment never reached sigma, ...)                 |
 """
 from __future__ import annotations
