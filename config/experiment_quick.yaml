@@ -1,7 +1,7 @@
 # A few minutes on two cores: four shapes, fewer iterations, a shorter evaluation. Same code path
 # as config/experiment.yaml. Run: primlafd experiment --config config/experiment_quick.yaml --out DIR
 tasks: [triangle, rectangle, parallelogram, hexadecagon]
-presets: [paper, default]
+presets: [paper, default, learner]   # the arms of config/experiment.yaml
 methods: [time, lfd, nosim, full]
 seeds: [0]
 iterations: 6

@@ -13,9 +13,10 @@ from primlafd_ros.cli import main
 from primlafd_ros.learning.experiment import ExperimentConfig, ExperimentError, plan, run_experiment
 from primlafd_ros.core.resources import config_path
 
-#: config/experiment_quick.yaml as shipped (4 tasks, both presets, all four methods, L = 2), with
-#: fewer iterations and evaluation trials so that the suite stays fast
-QUICK_OVERRIDES = {"iterations": 2, "evaluation_trials": 1, "seeds": [1], "workers": 2}
+#: config/experiment_quick.yaml as shipped (4 tasks, all four methods, L = 2), with fewer
+#: iterations and evaluation trials and two of its three arms (learner is default's code path from
+#: another initial design) so that the suite stays fast
+QUICK_OVERRIDES = {"iterations": 2, "evaluation_trials": 1, "seeds": [1], "workers": 2, "presets": ["paper", "default"]}
 #: a smaller one for the tests that need their own experiment
 TINY = {"tasks": ["triangle", "rectangle"], "presets": ["default", "paper"], "methods": ["time", "lfd", "nosim", "full"],
         "seeds": [1], "iterations": 2, "trials_per_iteration": 2, "evaluation_trials": 2, "demonstrations": 10,
@@ -147,6 +148,7 @@ def test_shipped_configurations_load():
     assert len(full.tasks) == 8 and full.iterations == 40 and full.evaluation_trials == 20 and full.L == 3
     assert set(full.presets) == {"paper", "default", "learner"} and full.methods == ("time", "lfd", "nosim", "full")
     quick = ExperimentConfig.load(config_path("experiment_quick.yaml"))
+    assert quick.presets == full.presets                       # the quick check runs the same arms
     assert len(quick.tasks) < 8 and quick.iterations < 40
 
 
