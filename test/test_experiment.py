@@ -13,10 +13,11 @@ from primlafd_ros.cli import main
 from primlafd_ros.learning.experiment import ExperimentConfig, ExperimentError, plan, run_experiment
 from primlafd_ros.core.resources import config_path
 
-#: config/experiment_quick.yaml as shipped (4 tasks, all four methods, L = 2), with fewer
-#: iterations and evaluation trials and two of its three arms (learner is default's code path from
-#: another initial design) so that the suite stays fast
-QUICK_OVERRIDES = {"iterations": 2, "evaluation_trials": 1, "seeds": [1], "workers": 2, "presets": ["paper", "default"]}
+#: config/experiment_quick.yaml (all four methods), with fewer iterations and evaluation trials,
+#: three of its four tasks (L = 1: Full one source, NoSim two) and two of its three arms (learner
+#: is default's code path from another initial design) so that the suite stays fast
+QUICK_OVERRIDES = {"iterations": 2, "evaluation_trials": 1, "seeds": [1], "workers": 2, "presets": ["paper", "default"],
+                   "tasks": ["triangle", "rectangle", "parallelogram"], "L": 1}
 #: a smaller one for the tests that need their own experiment
 TINY = {"tasks": ["triangle", "rectangle"], "presets": ["default", "paper"], "methods": ["time", "lfd", "nosim", "full"],
         "seeds": [1], "iterations": 2, "trials_per_iteration": 2, "evaluation_trials": 2, "demonstrations": 10,
@@ -33,7 +34,7 @@ def _write(tmp: Path, d: dict) -> Path:
 def experiment(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("experiment")
     cfg = ExperimentConfig.load(config_path("experiment_quick.yaml"), **QUICK_OVERRIDES)
-    assert len(cfg.tasks) == 4 and cfg.L == 2 and set(cfg.presets) == {"paper", "default"}
+    assert len(cfg.tasks) == 3 and cfg.L == 1 and set(cfg.presets) == {"paper", "default"}
     out = tmp / "out"
     log = []
     summary = run_experiment(cfg, out, log=log.append)
@@ -237,18 +238,22 @@ def _preset_part(text: str, preset: str) -> list[str]:
 def test_the_quick_experiment_on_a_ray_cluster_gives_the_pool_s_table(experiment, ray_cluster, tmp_path):
     """The same jobs as Ray tasks on a head and a second node process: the same table, every job
     in a process other than the driver's, on both nodes' workers. (The default preset's half of
-    the quick experiment — its demonstrations, learning and transfer jobs —, to keep the suite
-    short; the engine does not know presets.)"""
+    the quick experiment — its learning and transfer jobs, from the pool's demonstrations —, to keep
+    the suite short; the engine does not know presets.)"""
     import dataclasses
     import os
+    import shutil
     cfg, out, _, _ = experiment
     on_ray = dataclasses.replace(cfg, engine="ray", address=ray_cluster.address, workers=0, presets=("default",))
+    shutil.copytree(out / "demos", tmp_path / "ray" / "demos")       # finished: not redone
     summary = run_experiment(on_ray, tmp_path / "ray", log=lambda *_: None)
-    assert summary["failed"] == {} and summary["ran"] == len(plan(on_ray)) == len(plan(cfg)) - 2 * 2 * len(cfg.tasks)
+    learning = [j for j in plan(on_ray) if j.kind != "demos"]
+    assert summary["failed"] == {} and summary["ran"] == len(learning) == len(plan(cfg)) - 2 * 2 * len(cfg.tasks) \
+        - len(cfg.tasks)
     for name in ("table.csv", "table.md"):      # the default preset's rows and section, as in process
         assert _preset_part((tmp_path / "ray" / name).read_text(), "default") == \
             _preset_part((out / name).read_text(), "default"), name
-    pids = {json.loads((tmp_path / "ray" / j.key / "result.json").read_text())["pid"] for j in plan(on_ray)}
+    pids = {json.loads((tmp_path / "ray" / j.key / "result.json").read_text())["pid"] for j in learning}
     assert os.getpid() not in pids and len(pids) >= 2, pids          # two nodes: at least two workers
     timing = json.loads((tmp_path / "ray" / "timing.json").read_text())
     assert timing["sessions"][-1]["engine"] == "ray" and timing["sessions"][-1]["workers"] == 2
