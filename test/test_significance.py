@@ -58,6 +58,21 @@ def test_claim_verdicts_follow_the_stated_rule(lfd, time, verdict):
     assert "sign test" in c["rule"] and "(8 x 3 pairs)" in c["rule"]
 
 
+def test_full_adapts_in_ten_holds_only_on_runs_that_succeeded():
+    """A short run whose Full never succeeds (none counted as iterations + 1 = 3) does not 'adapt
+    in <= 10 iterations'; one whose Full succeeds at iteration 2 everywhere does."""
+    tasks = ("round", "triangle", "parallelogram", "rectangle")
+    cfg = ExperimentConfig(tasks=tasks, presets=("default",), seeds=(0, 1, 2), iterations=2, L=1).validated()
+    claim = "Full adapts in as few as 15 iterations on average (target here: median <= 10)"
+    never = {c["claim"]: c for c in claims(cfg, _cells(cfg, (None, 0.0), (None, 0.0)), "default")}[claim]
+    assert never["verdict"] == NOT_SHOWN and "no run succeeded" in never["evidence"], never
+    fast = {c["claim"]: c for c in claims(cfg, _cells(cfg, (2, 0.9), (2, 0.9)), "default")}[claim]
+    assert fast["verdict"] == HOLDS, fast
+    slow = ExperimentConfig(tasks=tasks, presets=("default",), seeds=(0, 1, 2), iterations=40, L=1).validated()
+    late = {c["claim"]: c for c in claims(slow, _cells(slow, (None, 0.0), (None, 0.0)), "default")}[claim]
+    assert late["verdict"] == FAILS, late
+
+
 def test_the_table_gives_each_cell_its_mean_sd_and_95_percent_interval_over_seeds(tmp_path):
     import csv
     from primlafd_ros.learning.experiment import write_table

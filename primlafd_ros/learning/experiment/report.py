@@ -110,12 +110,13 @@ def claims(cfg: ExperimentConfig, cs: dict, preset: str) -> list[dict]:
         firsts = [f for t in T for f in c("full", t).counted_firsts]
         med = float(np.median(firsts))
         mlo, mhi = bootstrap_interval(firsts, np.median)
-        holds = HOLDS if mhi <= 10 else FAILS if mlo > 10 else NOT_SHOWN
+        # the interval's top must be a success: with 10 or fewer iterations "none" counts <= 10
+        holds = HOLDS if mhi <= min(10, cfg.iterations) else FAILS if mlo > 10 else NOT_SHOWN
         found = [f for f in firsts if f <= cfg.iterations]
         res.append({"claim": "Full adapts in as few as 15 iterations on average (target here: median <= 10)",
                     "rule": "median over tasks x seeds of Full's iterations to the first success (none: "
-                            f"{cfg.iterations + 1}); holds when its bootstrap 95 % interval lies at or below 10, "
-                            "does not hold when it lies above",
+                            f"{cfg.iterations + 1}); holds when its bootstrap 95 % interval lies at or below 10 "
+                            "(and within the successes), does not hold when it lies above",
                     "verdict": holds, "holds": holds == HOLDS,
                     "evidence": f"median {med:.1f} (95 % bootstrap {mlo:.1f} .. {mhi:.1f}) over {len(firsts)} runs"
                                 + (f", mean {statistics.fmean(found):.1f} over the {len(found)} that succeeded"
