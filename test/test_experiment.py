@@ -16,8 +16,8 @@ from primlafd_ros.core.resources import config_path
 #: config/experiment_quick.yaml (all four methods), with fewer iterations and evaluation trials,
 #: three of its four tasks (L = 1: Full one source, NoSim two) and two of its three arms (learner
 #: is default's code path from another initial design) so that the suite stays fast
-QUICK_OVERRIDES = {"iterations": 2, "evaluation_trials": 1, "seeds": [1], "workers": 2, "presets": ["paper", "default"],
-                   "tasks": ["triangle", "rectangle", "parallelogram"], "L": 1}
+QUICK_OVERRIDES = {"iterations": 2, "evaluation_trials": 1, "seeds": [1], "workers": 2,
+                   "presets": ["paper", "default"], "tasks": ["triangle", "rectangle", "parallelogram"], "L": 1}
 #: a smaller one for the tests that need their own experiment
 TINY = {"tasks": ["triangle", "rectangle"], "presets": ["default", "paper"], "methods": ["time", "lfd", "nosim", "full"],
         "seeds": [1], "iterations": 2, "trials_per_iteration": 2, "evaluation_trials": 2, "demonstrations": 10,
@@ -60,6 +60,10 @@ def test_every_job_ran_and_every_output_is_written(experiment):
     for claim in ("LfD beats Time", "Time finds no success", "LfD reaches a successful trial on all tasks",
                   "Full needs fewer iterations", "Full beats NoSim"):
         assert report.count(claim) == 2, claim             # judged once per preset
+    # both presets' 2 iterations are chosen before the objective has a say (the paper's 10 random
+    # points, the default's demonstration start), the same for every task under the paper's
+    assert report.count("LfD and Time ran the same parameters for their first 2-2 iterations") == 2
+    assert report.count("the 3 pairs hold 1 independent initial designs") == 1
 
 
 def test_table_numbers_are_the_runs_own_history(experiment):

@@ -13,7 +13,14 @@ import numpy as np
 
 from primlafd_ros.core.significance import bootstrap_interval, sign_test
 from primlafd_ros.learning.experiment.config import LABELS, ExperimentConfig
-from primlafd_ros.learning.experiment.results import RunRow, arm_timing, cells, load_timing, read_rows
+from primlafd_ros.learning.experiment.results import (
+    RunRow,
+    arm_timing,
+    cells,
+    load_timing,
+    read_rows,
+    shared_iterations,
+)
 from primlafd_ros.learning.experiment.tables import (
     write_curves,
     write_figure,
@@ -136,6 +143,29 @@ def _share(t: dict) -> str:
     return ", ".join(f"{k} {100 * v / n:.0f} %" for k, v in t.items()) + f" (of {n})" if n else "-"
 
 
+def _shared_start(cfg: ExperimentConfig, rows: list[RunRow], preset: str) -> str:
+    """Which LfD-Time first successes tie by construction: both came while the two runs still ran
+    the same parameters (measured from the histories, not assumed from the configuration)."""
+    by = {(r.method, r.task, r.seed): r for r in rows if r.preset == preset}
+    pairs = [(by[("lfd", t, s)], by[("time", t, s)]) for t in cfg.tasks for s in cfg.seeds
+             if ("lfd", t, s) in by and ("time", t, s) in by]
+    if not pairs:
+        return ""
+    shared = [shared_iterations(a, b) for a, b in pairs]
+    inside = sum(a.first_success_iteration is not None and a.first_success_iteration == b.first_success_iteration
+                 <= n for (a, b), n in zip(pairs, shared))
+    same_across = all(by[("lfd", t, s)].iteration_params[:1] == by[("lfd", cfg.tasks[0], s)].iteration_params[:1]
+                      for t in cfg.tasks for s in cfg.seeds if ("lfd", t, s) in by and ("lfd", cfg.tasks[0], s) in by)
+    return (f"Shared start: LfD and Time ran the same parameters for their first {min(shared)}-{max(shared)} "
+            f"iterations (median {float(np.median(shared)):.0f}: the initial design or the demonstration start, "
+            f"chosen before either objective has a say); in {inside} of {len(pairs)} pairs both first succeeded "
+            "there, a tie by construction."
+            + (" At a run seed every task also starts from the same parameters and meets the same hole poses "
+               f"(trial seeds do not name the task): the {len(pairs)} pairs hold {len(cfg.seeds)} independent "
+               "initial designs, and the sign tests' p-values are optimistic for it." if same_across and
+               len(cfg.tasks) > 1 else ""))
+
+
 def write_report(cfg: ExperimentConfig, cs: dict, rows: list[RunRow], out: Path) -> str:
     timing = load_timing(out)
     wall = sum(s["wall_s"] for s in timing["sessions"])
@@ -159,6 +189,7 @@ def write_report(cfg: ExperimentConfig, cs: dict, rows: list[RunRow], out: Path)
         lines += [f"## preset `{p}`", ""]
         for r in claims(cfg, cs, p):
             lines += [f"- **{r['claim']}** — {r['verdict']} here. {r['evidence']}. (rule: {r['rule']})"]
+        lines += ["", _shared_start(cfg, rows, p)]
         lines += ["", "How the trials ended (what a failing method gets wrong):", "",
                   "| method | training trials | the learned skills' evaluation trials |", "|---|---|---|"]
         for m in cfg.methods:

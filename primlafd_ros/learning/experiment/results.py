@@ -47,6 +47,7 @@ class RunRow:
     cumulative_successes: list     # after each iteration
     evaluation_terminations: dict  # how the learned skill's evaluation trials ended
     training_terminations: dict    # how the training trials ended
+    iteration_params: list = None  # each iteration's parameter set, in order
 
 
 def read_rows(cfg: ExperimentConfig, out: Path) -> list[RunRow]:
@@ -67,8 +68,19 @@ def read_rows(cfg: ExperimentConfig, out: Path) -> list[RunRow]:
         ev_trials = json.loads(ev_file.read_text()).get("trials", []) if ev_file.exists() else []
         rows.append(RunRow(j.preset, j.method, j.task, j.seed, first, ev.get("success_rate"), cum,
                            _tally(t["termination"] for t in ev_trials),
-                           _tally(t["termination"] for it in its for t in it["trials"])))
+                           _tally(t["termination"] for it in its for t in it["trials"]), [it["params"] for it in its]))
     return rows
+
+
+def shared_iterations(a: RunRow, b: RunRow) -> int:
+    """How many leading iterations two runs ran with the same parameters (the same random initial
+    design or demonstration start: what their objectives did not choose)."""
+    n = 0
+    for pa, pb in zip(a.iteration_params or [], b.iteration_params or []):
+        if pa != pb:
+            break
+        n += 1
+    return n
 
 
 def _tally(names) -> dict:
