@@ -19,6 +19,7 @@ import yaml
 
 from primlafd_ros.core.params import ParameterError, PrimitiveParams, named_params
 from primlafd_ros.core.primitives import PolicyConfig
+from primlafd_ros.core.training_config import ends_by_paper_exits
 from primlafd_ros.core.yamlio import read_yaml
 
 NODE = "primitive_policy"
@@ -66,7 +67,7 @@ def read_skill(path: str | Path, task: str | None = None, robot: str | None = No
         config = (doc.get("provenance") or {}).get("config") or {}
         trained = {} if not isinstance(config, dict) else {
             **({"time_limit": config["episode_time_limit"]} if "episode_time_limit" in config else {}),
-            **({"paper_exits": config["primitives"] == "paper"} if "primitives" in config else {})}
+            **({"paper_exits": ends_by_paper_exits(config["primitives"])} if "primitives" in config else {})}
     else:                                                   # best_params.yaml
         values, file_task, file_robot, trained = doc, None, None, {}
     if not isinstance(values, dict):

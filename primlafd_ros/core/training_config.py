@@ -37,6 +37,12 @@ PAIRINGS = ("fresh", "common")
 #: which primitives a configuration learns: ``guided`` (the 21 of Table 1 and the extension: the
 #: search that feels for the opening, the insertion the torque aligns) or ``paper`` (eq. 4-7, Table 1)
 PRIMITIVES = {"guided": NAMES, "paper": TABLE_1_NAMES}
+
+
+def ends_by_paper_exits(primitives: str) -> bool:
+    """Whether primitives ``primitives`` end only by the exit conditions of eq. 4-7 (the paper's;
+    :attr:`.primitives.PolicyConfig.paper_exits`). A skill file's provenance is read by it too."""
+    return primitives == "paper"
 SELECTIONS = ("confident", "model", "best_objective")
 INITIAL_DESIGNS = ("demonstrations", "random")
 
@@ -140,9 +146,8 @@ class TrainingConfig:
 
     @property
     def paper_exits(self) -> bool:
-        """Whether its primitives end only by the exit conditions of eq. 4-7 (the paper's primitives;
-        :attr:`.primitives.PolicyConfig.paper_exits`)."""
-        return self.primitives == "paper"
+        """Whether its primitives end only by the exit conditions of eq. 4-7 (:func:`ends_by_paper_exits`)."""
+        return ends_by_paper_exits(self.primitives)
 
     def policy(self) -> PolicyConfig:
         """The primitives' fixed settings its trials run with (both paths, and the skill's evaluation)."""

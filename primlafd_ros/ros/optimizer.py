@@ -38,6 +38,7 @@ from std_srvs.srv import SetBool, Trigger
 
 from primlafd_ros.core.params import ParameterError
 from primlafd_ros.core.search_space import SearchSpace
+from primlafd_ros.core.skill_file import POLICY_PARAMETERS
 from primlafd_ros.core.tasks import TaskError, TaskLibrary
 from primlafd_ros.core.training_config import OVERRIDABLE, TrainingConfig, TrainingError
 from primlafd_ros.core.training_loop import Training, ensure_writable
@@ -194,7 +195,7 @@ class OptimizerNode(Node):
         real = self.p("cell") == "real"
         for attempt in range(2):
             try:
-                policy = client.get_parameters("primitive_policy", ["task", "time_limit", "paper_exits"])
+                policy = client.get_parameters("primitive_policy", ["task", *POLICY_PARAMETERS])
                 # a real cell has no bridge: its robot driver runs no task
                 bridge = policy["task"] if real and not client.has_service("/mujoco_bridge/reset") else \
                     client.get_parameters("mujoco_bridge", ["task"])["task"]
