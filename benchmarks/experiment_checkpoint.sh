@@ -6,7 +6,7 @@
 # DEST gets demos.tar.gz (the recorded demonstrations, written once) and runs.tar.gz (every run's
 # history, result, evaluation, skill files; the trial bags left out except the first run seed's
 # LfD evaluation bag eval_00.mcap, which the experiment's search-trace figures read), with
-# experiment.json and timing.json beside them. A run unpacked half done resumes from its history.
+# experiment.json, timing.json and endings.jsonl (benchmarks/experiment_endings.py) beside them. A run unpacked half done resumes from its history.
 set -euo pipefail
 mode=${1:?pack or unpack}; src=${2:?}; dst=${3:?}
 mkdir -p "$dst"; src=$(realpath "$src"); dst=$(realpath "$dst")
@@ -15,6 +15,7 @@ pack)
   mkdir -p "$dst"
   cp "$src/experiment.json" "$dst/"
   [ -f "$src/timing.json" ] && cp "$src/timing.json" "$dst/"
+  [ -f "$src/endings.jsonl" ] && cp "$src/endings.jsonl" "$dst/"
   [ -f "$dst/demos.tar.gz" ] || tar -C "$src" -czf "$dst/demos.tar.gz" demos
   (cd "$src" && { find runs -type f ! -path '*/bags/*'; find runs -path '*/seed0/lfd/*/bags/eval_00.mcap'; } \
       | sort | tar -czf "$dst/runs.tar.gz.tmp" --mtime='2026-01-01' --owner=0 --group=0 -T -)
@@ -24,6 +25,7 @@ unpack)
   mkdir -p "$dst"
   cp "$src/experiment.json" "$dst/"
   [ -f "$src/timing.json" ] && cp "$src/timing.json" "$dst/"
+  [ -f "$src/endings.jsonl" ] && cp "$src/endings.jsonl" "$dst/"
   tar -C "$dst" -xzf "$src/demos.tar.gz"
   tar -C "$dst" -xzf "$src/runs.tar.gz"
   echo "unpacked into $dst: rerun primlafd experiment with --out $dst to resume" ;;

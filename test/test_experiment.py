@@ -114,12 +114,49 @@ def test_rerun_redoes_nothing_and_a_lost_result_reruns_only_its_job(experiment):
     assert (out / "runs/paper/seed1/time/rectangle/result.json").exists()
     assert hist.read_text() == before
     timing = json.loads((out / "timing.json").read_text())
-    assert [s["jobs_run"] for s in timing["sessions"]] == [len(plan(cfg)), 0, 1]
+    # the rerun with nothing left rewrote the outputs and is not a sitting
+    assert [s["jobs_run"] for s in timing["sessions"]] == [len(plan(cfg)), 1]
     arms = timing["arms"]                                  # per arm: its jobs and their own wall times
     assert set(arms) == {*cfg.presets, "demonstrations"} and sum(a["jobs"] for a in arms.values()) == len(plan(cfg))
     walls = [json.loads(r.read_text())["wall_s"] for r in (out / "runs" / "paper").rglob("result.json")]
     assert arms["paper"]["job_wall_s"] == pytest.approx(sum(walls), abs=0.1 * len(walls))
     assert "Per arm" in (out / "REPORT.md").read_text()
+
+
+def test_the_endings_of_skills_and_training_trials_are_classed_reproduced_and_reported(experiment):
+    """benchmarks/experiment_endings.py's work: each paper LfD skill re-run on its evaluation poses
+    seats what the evaluation did; a run's training trials re-run seat what the history says, each
+    classed with its J; a second call re-runs nothing; REPORT prints both tables for the preset."""
+    from primlafd_ros.learning.experiment.endings import ENDINGS_FILE, add_endings, training_endings
+    from primlafd_ros.learning.experiment.report import write_report
+    from primlafd_ros.learning.experiment.results import cells, read_rows
+    from primlafd_ros.learning.failures import CLASSES
+    cfg, out, _, _ = experiment
+    path = out / ENDINGS_FILE
+    try:
+        skills = add_endings(out, "paper", ["lfd"])
+        assert len(skills) == len(cfg.tasks) and all(r["reproduced"] and r["exits"] == "paper" for r in skills)
+        assert all(sum(r["classes"].values()) == cfg.evaluation_trials and set(r["classes"]) <= set(CLASSES)
+                   for r in skills)
+        lines = path.read_text().splitlines()
+        assert add_endings(out, "paper", ["lfd"]) == skills and path.read_text().splitlines() == lines
+        run = out / "runs" / "paper" / "seed1" / "time" / cfg.tasks[0]
+        row = training_endings(run)
+        h = json.loads((run / "history.json").read_text())
+        told = [t["objective"] for it in h["iterations"] for t in it["trials"]]
+        assert row["reproduced"] and [t["objective"] for t in row["per_trial"]] == told
+        with open(path, "a") as f:
+            f.write(json.dumps({"preset": "paper", **row}) + "\n")
+        rows = read_rows(cfg, out)
+        report = Path(write_report(cfg, cells(cfg, rows), rows, out)).read_text()
+        paper = report[report.index("## preset `paper`"):report.index("## preset `default`")]
+        assert "How the learned skills' evaluation episodes end" in paper and f"| lfd | {len(cfg.tasks)} |" in paper
+        assert "Where the objective sends the search" in paper and "| time | (reproduced) | 1/1 runs" in paper
+        assert "evaluation episodes end" not in report[report.index("## preset `default`"):]
+    finally:
+        path.unlink(missing_ok=True)
+        rows = read_rows(cfg, out)
+        write_report(cfg, cells(cfg, rows), rows, out)
 
 
 def test_another_configuration_in_the_same_directory_is_refused(experiment, tmp_path):

@@ -10,7 +10,6 @@ import sys
 import time
 
 import pytest
-
 from conftest import REPO
 
 pytest.importorskip("rclpy")
@@ -94,20 +93,18 @@ def test_the_readme_graph_example_records_its_demonstrations_and_trains(tmp_path
         assert len(sorted((out / "demos").glob("*.mcap"))) == 10
         follow = subprocess.Popen(cli + ["training", "start", "--follow", "--json"], stdout=subprocess.PIPE,
                                   stderr=subprocess.PIPE, text=True, cwd=REPO)
-        events = []
+        # cancelled while the first iteration runs (its first trial's bag is being written): the
+        # optimizer stops after that iteration, and the follow sees it finished, then cancelled
         deadline = time.monotonic() + 240
-        while time.monotonic() < deadline:
-            line = follow.stdout.readline()
-            if not line:
-                break
-            events.append(json.loads(line))
-            if events[-1].get("state") == "training":      # under way: it stops after the current iteration
-                break
-        assert events and events[-1]["state"] == "training", (events, follow.stderr.read() if follow.poll() else "")
+        while not (out / "bags" / "iter_001_trial_1.mcap").exists():
+            assert time.monotonic() < deadline and follow.poll() is None, follow.stderr.read() if follow.poll() else ""
+            time.sleep(0.2)
         cancel = subprocess.run(cli + ["training", "cancel"], capture_output=True, text=True, cwd=REPO, timeout=60)
         assert cancel.returncode == 0, cancel.stdout + cancel.stderr
-        rest, _ = follow.communicate(timeout=240)
-        assert json.loads(rest.strip().splitlines()[-1])["state"] == "cancelled", rest
+        rest, err = follow.communicate(timeout=240)
+        events = [json.loads(line) for line in rest.strip().splitlines()]
+        states = [e["state"] for e in events]          # each event, then the result line
+        assert states[-1] == "cancelled" and "training" in states, (events, err)
         history = json.loads((out / "history.json").read_text())
         assert history["iterations"] and history["provenance"]["n_demonstrations"] == 10
     finally:

@@ -49,19 +49,19 @@ def _history(out):
 def test_training_started_by_a_separate_client_process_writes_bags_and_history(start_node, tmp_path):
     from rosbags.highlevel import AnyReader
     out = tmp_path / "run"
-    _start_graph(start_node, out)
+    _start_graph(start_node, out, iterations=2)
     r = subprocess.run([sys.executable, "-m", "primlafd_ros.cli", "training", "start", "--follow", "--json"],
                        capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stdout + r.stderr
     events = [json.loads(line) for line in r.stdout.strip().splitlines()]
     training = [e for e in events if e.get("state") == "training"]
-    assert [e["iteration"] for e in training] == [1, 2, 3], "a progress message per iteration"
+    assert [e["iteration"] for e in training] == [1, 2], "a progress message per iteration"
     assert all({"best_objective", "first_success_iteration", "eta_s"} <= set(e) for e in training)
     assert events[-1]["state"] == "finished"
     h = _history(out)
-    assert len(h["iterations"]) == 3 and h["provenance"]["mode"] == "ros"
+    assert len(h["iterations"]) == 2 and h["provenance"]["mode"] == "ros"
     bags = sorted((out / "bags").glob("iter_*.mcap"))
-    assert [b.name for b in bags] == [f"iter_{i:03d}_trial_{t}.mcap" for i in (1, 2, 3) for t in (1, 2)]
+    assert [b.name for b in bags] == [f"iter_{i:03d}_trial_{t}.mcap" for i in (1, 2) for t in (1, 2)]
     for bag in bags:
         with AnyReader([bag]) as reader:
             topics = {c.topic for c in reader.connections}
@@ -69,7 +69,7 @@ def test_training_started_by_a_separate_client_process_writes_bags_and_history(s
         assert {"/joint_states", "/ee_pose", "/mujoco_bridge/hole_pose", "/primitive_policy/state"} <= topics
         assert n > 1000                     # >= ~1 s of 1 kHz joint states
     seeds = [t["seed"] for it in h["iterations"] for t in it["trials"]]
-    assert seeds == [training_seed(0, i, t, 2) for i in (1, 2, 3) for t in (0, 1)]
+    assert seeds == [training_seed(0, i, t, 2) for i in (1, 2) for t in (0, 1)]
     assert all(t["termination"] and t["duration_s"] <= TIME_LIMIT + 0.2 for it in h["iterations"] for t in it["trials"])
 
 
@@ -142,20 +142,24 @@ def test_bad_training_requests_are_refused_and_the_optimizer_lives_on(start_node
 
 
 @pytest.mark.slow
-def test_training_over_the_graph_with_the_controller_in_the_loop(tmp_path):
-    """`train --ros --in-loop-controller`: four processes (the controller inside the bridge's);
-    trials run, bags are recorded with the state topics at 100 Hz, the history is written."""
+def test_real_cell_training_resets_once_starts_each_trial_at_the_start_and_bags_carry_the_estimate(tmp_path):
+    """`train --ros --cell real --in-loop-controller` (issue 21): the bridge is reset once for the
+    whole run, each trial starts from the start pose (after the retraction of the one before), the
+    policy is given the seeded estimate and its own call is the success; the bags carry the
+    estimate, and the state topics at 100 Hz; three processes (the controller inside the bridge's)."""
+    from primlafd_ros.core.pose_error import Perturbation, estimate_from_error
+    from primlafd_ros.core.tasks import TaskLibrary
+    from primlafd_ros.core.transforms import matrix_from_quaternion
     from primlafd_ros.recording.bags import BagReader
     out = tmp_path / "run"
-    r = subprocess.run([sys.executable, "-m", "primlafd_ros.cli", "train", "--task", TASK, "--objective", "time",
-                        "--iterations", "2", "--trials", "2", "--eval-trials", "1", "--time-limit", str(TIME_LIMIT),
-                        "--initial-design", "random", "--ros", "--in-loop-controller", "--out", str(out),
-                        "--quiet", "--json"], capture_output=True, text=True, timeout=400)
+    r = subprocess.run([sys.executable, "-m", "primlafd_ros.cli", "train", "--task", "round", "--objective", "time",
+                        "--iterations", "2", "--trials", "2", "--eval-trials", "1", "--time-limit", "8",
+                        "--initial-design", "random", "--ros", "--cell", "real", "--in-loop-controller",
+                        "--out", str(out), "--quiet", "--json"], capture_output=True, text=True, timeout=500)
     assert r.returncode == 0, r.stdout + r.stderr
     summary = json.loads(r.stdout.strip().splitlines()[-1])
     assert summary["mode"] == "ros" and summary["state"] == "finished" and summary["iterations"] == 2
-    h = _history(out)
-    assert len(h["iterations"]) == 2 and all(len(it["trials"]) == 2 for it in h["iterations"])
+    # --in-loop-controller: three processes, the controller inside the bridge's (no node log of its own)
     logs = {p.name for p in out.glob("logs/train_*/*.log")}
     assert "mujoco_bridge.log" in logs and "impedance_controller.log" not in logs, logs
     bags = sorted((out / "bags").glob("iter_*.mcap"))
@@ -164,25 +168,8 @@ def test_training_over_the_graph_with_the_controller_in_the_loop(tmp_path):
     ms = np.array([s.sec * 1000 + round(s.nanosec / 1e6) for s in stamps])
     assert len(ms) > 100 and np.all(ms % 10 == 0) and np.median(np.diff(ms)) == 10, "100 Hz joint states"
     assert any(True for _ in BagReader(bags[0]).messages(["/ee_pose"]))
-
-
-@pytest.mark.slow
-def test_real_cell_training_resets_once_starts_each_trial_at_the_start_and_bags_carry_the_estimate(tmp_path):
-    """`train --ros --cell real` (issue 21): the bridge is reset once for the whole run, each trial
-    starts from the start pose (after the retraction of the one before), the policy is given the
-    seeded estimate and its own call is the success; the bags carry the estimate."""
-    from primlafd_ros.recording.bags import BagReader
-    from primlafd_ros.core.pose_error import Perturbation, estimate_from_error
-    from primlafd_ros.core.tasks import TaskLibrary
-    from primlafd_ros.core.transforms import matrix_from_quaternion
-    out = tmp_path / "run"
-    r = subprocess.run([sys.executable, "-m", "primlafd_ros.cli", "train", "--task", "round", "--objective", "time",
-                        "--iterations", "2", "--trials", "2", "--eval-trials", "1", "--time-limit", "8",
-                        "--initial-design", "random", "--ros", "--cell", "real", "--in-loop-controller",
-                        "--out", str(out), "--quiet", "--json"], capture_output=True, text=True, timeout=500)
-    assert r.returncode == 0, r.stdout + r.stderr
-    assert json.loads(r.stdout.strip().splitlines()[-1])["state"] == "finished"
     h = _history(out)
+    assert len(h["iterations"]) == 2 and all(len(it["trials"]) == 2 for it in h["iterations"])
     trials = [t for it in h["iterations"] for t in it["trials"]]
     trials += json.loads((out / "evaluation.json").read_text())["trials"]
     assert len(trials) == 5

@@ -13,6 +13,7 @@ import numpy as np
 
 from primlafd_ros.core.significance import bootstrap_interval, sign_test
 from primlafd_ros.learning.experiment.config import LABELS, ExperimentConfig
+from primlafd_ros.learning.experiment.endings import endings_sections
 from primlafd_ros.learning.experiment.results import (
     RunRow,
     arm_timing,
@@ -197,6 +198,7 @@ def write_report(cfg: ExperimentConfig, cs: dict, rows: list[RunRow], out: Path)
             lines.append(f"| {LABELS[m]} | {_share(_merge(r.training_terminations for r in rs))} | "
                          f"{_share(_merge(r.evaluation_terminations for r in rs))} |")
         lines.append("")
+        lines += endings_sections(out, p)
     lines += ["## How to read this", "",
               "- `paper` is the paper's method as written (skopt GP-EI over the Table-1 box, eq. 8 summed over the "
               "trajectory, random initial points, best-J skill, a primitive ended only by its exit of eq. 4-7); "
@@ -211,7 +213,8 @@ def write_report(cfg: ExperimentConfig, cs: dict, rows: list[RunRow], out: Path)
               "displacement without touching (the default's exit; under the paper's exits such a trial holds "
               "x_enter - delta and ends `time_limit`); `time_limit` the episode's 20 s ran out; others are named "
               "after the primitive that ended the episode (core/primitives.py). Which `time_limit` trials never "
-              "touched: benchmarks/experiment_endings.py.",
+              "touched, searched or jammed: the endings tables, where `benchmarks/experiment_endings.py` has "
+              "classed the runs (OUT/endings.jsonl).",
               "- Iterations to the first success per method and task, with 95 % intervals over the run seeds: "
               "`table.md` (second table of each preset).", ""]
     findings = out / "FINDINGS.md"

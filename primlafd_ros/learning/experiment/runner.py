@@ -128,11 +128,12 @@ def run_experiment(cfg: ExperimentConfig, out: str | Path, log=print, engine=Non
         wall = time.perf_counter() - t0
         if own is not None:
             own.close()
-        timing["sessions"].append({"jobs_run": len(done) - finished_before, "wall_s": round(wall, 1),
-                                   "workers": engine.slots if engine else cfg.workers or os.cpu_count() or 1,
-                                   "engine": engine.name if engine else cfg.engine,
-                                   "date": time.strftime("%Y-%m-%d %H:%M:%S")})
-        (out / "timing.json").write_text(json.dumps(timing, indent=1))
+        if todo:         # a rerun with nothing left only rewrites the outputs: not a sitting
+            timing["sessions"].append({"jobs_run": len(done) - finished_before, "wall_s": round(wall, 1),
+                                       "workers": engine.slots if engine else cfg.workers or os.cpu_count() or 1,
+                                       "engine": engine.name if engine else cfg.engine,
+                                       "date": time.strftime("%Y-%m-%d %H:%M:%S")})
+            (out / "timing.json").write_text(json.dumps(timing, indent=1))
     outputs = write_outputs(cfg, out) if not failed else []
     if failed:
         log(f"experiment: {len(failed)} job(s) failed or could not start; rerun the same command to retry them:")
