@@ -64,6 +64,21 @@ def test_every_job_ran_and_every_output_is_written(experiment):
     # points, the default's demonstration start), the same for every task under the paper's
     assert report.count("LfD and Time ran the same parameters for their first 2-2 iterations") == 2
     assert report.count("the 3 pairs hold 1 independent initial designs") == 1
+    assert report.count("First points across tasks") == 2 and "LfD 0.000" in report   # the paper's shared design
+
+
+def test_first_point_spread_is_zero_for_one_shared_first_point_and_grows_with_their_distance():
+    from primlafd_ros.core.params import SPECS
+    from primlafd_ros.learning.experiment.results import RunRow, first_point_spread
+    lo, hi = SPECS["search_amplitude_x"].low, SPECS["search_amplitude_x"].high
+
+    def row(task, seed, x):
+        return RunRow("learner", "nosim", task, seed, None, 0.0, [], {}, {}, [{"search_amplitude_x": x}])
+    same = [row(t, 0, 0.5 * (lo + hi)) for t in ("round", "triangle", "rj45")]
+    assert first_point_spread(same, "learner", "nosim") == 0.0
+    apart = [row("round", 0, lo), row("triangle", 0, hi), row("round", 1, lo), row("triangle", 1, lo)]
+    assert first_point_spread(apart, "learner", "nosim") == pytest.approx(0.5)     # median of 1.0 and 0.0
+    assert first_point_spread(apart, "learner", "full") is None
 
 
 def test_table_numbers_are_the_runs_own_history(experiment):

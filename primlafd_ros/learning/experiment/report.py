@@ -18,6 +18,7 @@ from primlafd_ros.learning.experiment.results import (
     RunRow,
     arm_timing,
     cells,
+    first_point_spread,
     load_timing,
     read_rows,
     shared_iterations,
@@ -167,6 +168,25 @@ def _shared_start(cfg: ExperimentConfig, rows: list[RunRow], preset: str) -> str
                len(cfg.tasks) > 1 else ""))
 
 
+def _first_points(cfg: ExperimentConfig, rows: list[RunRow], preset: str) -> str:
+    """Per method: how far apart the tasks' first parameters lie at a run seed, and how many runs first
+    succeed there (a near-zero spread makes those successes one event per seed, not one per task)."""
+    parts = []
+    for m in cfg.methods:
+        spread = first_point_spread(rows, preset, m)
+        rs = [r for r in rows if (r.preset, r.method) == (preset, m)]
+        if spread is None or not rs:
+            continue
+        at_1 = sum(r.first_success_iteration == 1 for r in rs)
+        parts.append(f"{LABELS[m]} {spread:.3f} ({at_1} of {len(rs)} runs first succeed there)")
+    if not parts or len(cfg.tasks) < 2:
+        return ""
+    return ("First points across tasks: rms distance per parameter (unit cube of the full box) between two "
+            "tasks' first parameter sets at the same run seed, median over pairs: " + "; ".join(parts) + ". "
+            "Near 0 means every task tried the same first point, so its successes at iteration 1 are one event "
+            "per seed counted once per task.")
+
+
 def write_report(cfg: ExperimentConfig, cs: dict, rows: list[RunRow], out: Path) -> str:
     timing = load_timing(out)
     wall = sum(s["wall_s"] for s in timing["sessions"])
@@ -190,7 +210,7 @@ def write_report(cfg: ExperimentConfig, cs: dict, rows: list[RunRow], out: Path)
         lines += [f"## preset `{p}`", ""]
         for r in claims(cfg, cs, p):
             lines += [f"- **{r['claim']}** — {r['verdict']} here. {r['evidence']}. (rule: {r['rule']})"]
-        lines += ["", _shared_start(cfg, rows, p)]
+        lines += ["", _shared_start(cfg, rows, p), "", _first_points(cfg, rows, p)]
         lines += ["", "How the trials ended (what a failing method gets wrong):", "",
                   "| method | training trials | the learned skills' evaluation trials |", "|---|---|---|"]
         for m in cfg.methods:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 import statistics
 from collections import Counter
 from dataclasses import dataclass
@@ -10,6 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
+from primlafd_ros.core.params import SPECS
 from primlafd_ros.learning.experiment.config import ExperimentConfig, ExperimentError
 from primlafd_ros.learning.experiment.plan import plan
 
@@ -81,6 +83,24 @@ def shared_iterations(a: RunRow, b: RunRow) -> int:
             break
         n += 1
     return n
+
+
+def first_point_spread(rows: list[RunRow], preset: str, method: str) -> float | None:
+    """How far apart different tasks' first parameter sets lie at one run seed: the rms distance per
+    parameter on the unit cube of the full box (core/params.py), median over the task pairs of every
+    seed. Near 0: every task tried the same first point, so its successes there are one event."""
+    by_seed: dict = {}
+    for r in rows:
+        if (r.preset, r.method) == (preset, method) and r.iteration_params:
+            by_seed.setdefault(r.seed, []).append(r.iteration_params[0])
+    d = []
+    for firsts in by_seed.values():
+        for i, a in enumerate(firsts):
+            for b in firsts[:i]:
+                keys = [k for k in a if k in b and k in SPECS]
+                u = [(a[k] - b[k]) / (SPECS[k].high - SPECS[k].low) for k in keys]
+                d.append(math.sqrt(sum(x * x for x in u) / len(u)) if u else 0.0)
+    return float(np.median(d)) if d else None
 
 
 def _tally(names) -> dict:
