@@ -142,7 +142,7 @@ def test_the_endings_of_skills_and_training_trials_are_classed_reproduced_and_re
     """benchmarks/experiment_endings.py's work: each paper LfD skill re-run on its evaluation poses
     seats what the evaluation did; a run's training trials re-run seat what the history says, each
     classed with its J; a second call re-runs nothing; REPORT prints both tables for the preset."""
-    from primlafd_ros.learning.experiment.endings import ENDINGS_FILE, add_endings, training_endings
+    from primlafd_ros.learning.experiment.endings import ENDINGS_FILE, add_endings
     from primlafd_ros.learning.experiment.report import write_report
     from primlafd_ros.learning.experiment.results import cells, read_rows
     from primlafd_ros.learning.failures import CLASSES
@@ -155,18 +155,17 @@ def test_the_endings_of_skills_and_training_trials_are_classed_reproduced_and_re
                    for r in skills)
         lines = path.read_text().splitlines()
         assert add_endings(out, "paper", ["lfd"]) == skills and path.read_text().splitlines() == lines
-        run = out / "runs" / "paper" / "seed1" / "time" / cfg.tasks[0]
-        row = training_endings(run)
-        h = json.loads((run / "history.json").read_text())
-        told = [t["objective"] for it in h["iterations"] for t in it["trials"]]
-        assert row["reproduced"] and [t["objective"] for t in row["per_trial"]] == told
-        with open(path, "a") as f:
-            f.write(json.dumps({"preset": "paper", **row}) + "\n")
+        trained = add_endings(out, "paper", ["time"], training=True)
+        assert len(trained) == len(cfg.tasks)
+        for row in trained:
+            h = json.loads((out / row["run"] / "history.json").read_text())
+            told = [t["objective"] for it in h["iterations"] for t in it["trials"]]
+            assert row["reproduced"] and [t["objective"] for t in row["per_trial"]] == told
         rows = read_rows(cfg, out)
         report = Path(write_report(cfg, cells(cfg, rows), rows, out)).read_text()
         paper = report[report.index("## preset `paper`"):report.index("## preset `default`")]
         assert "How the learned skills' evaluation episodes end" in paper and f"| lfd | {len(cfg.tasks)} |" in paper
-        assert "Where the objective sends the search" in paper and "| time | (reproduced) | 1/1 runs" in paper
+        assert "Where the objective sends the search" in paper and f"| time | (reproduced) | {len(cfg.tasks)}/{len(cfg.tasks)} runs" in paper
         assert "evaluation episodes end" not in report[report.index("## preset `default`"):]
     finally:
         path.unlink(missing_ok=True)

@@ -40,13 +40,18 @@ def _name(run: Path) -> dict:
             "seed": int(run.parents[1].name[4:])}
 
 
+def _evaluation_and_skill(run: Path):
+    """A finished run's ``evaluation.json`` and its skill file, read for the run's task."""
+    from primlafd_ros.core.skill_file import read_skill
+    ev = json.loads((run / "evaluation.json").read_text())
+    return ev, read_skill(run / "skill.yaml", ev["task"])
+
+
 def skill_endings(run: Path, workers: int = 1) -> dict:
     """One run's skill on its evaluation poses: per-episode classes, and whether the successes
     equal the run's own evaluation."""
-    from primlafd_ros.core.skill_file import read_skill
     from primlafd_ros.learning.evaluation import evaluate_jobs
-    ev = json.loads((run / "evaluation.json").read_text())
-    skill = read_skill(run / "skill.yaml", ev["task"])
+    ev, skill = _evaluation_and_skill(run)
     rows = evaluate_jobs([(ev["task"], skill.params, s) for s in ev["seeds"]], workers, policy=skill.policy)
     return {**_name(run), "task": ev["task"], "trials": "skill",
             "exits": "paper" if skill.policy and skill.policy.paper_exits else "default",
@@ -59,11 +64,10 @@ def skill_endings(run: Path, workers: int = 1) -> dict:
 def training_endings(run: Path, workers: int = 1) -> dict:
     """One run's training trials re-run: per trial its class and the J the optimiser was told."""
     from primlafd_ros.core.params import PrimitiveParams
-    from primlafd_ros.core.skill_file import read_skill
     from primlafd_ros.learning.evaluation import evaluate_jobs
     h = json.loads((run / "history.json").read_text())
-    task = json.loads((run / "evaluation.json").read_text())["task"]
-    skill = read_skill(run / "skill.yaml", task)
+    ev, skill = _evaluation_and_skill(run)
+    task = ev["task"]
     trials = [(PrimitiveParams(it["params"]), t) for it in h["iterations"] for t in it["trials"]]
     rows = evaluate_jobs([(task, p, t["seed"]) for p, t in trials], workers, policy=skill.policy)
     per = [{"class": classify(r), "objective": t["objective"], "success": t["success"],
