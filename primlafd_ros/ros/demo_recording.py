@@ -18,7 +18,7 @@ from std_srvs.srv import Trigger
 
 from primlafd_ros.core.robot_description import RobotDescription, robot_parameter
 from primlafd_ros.ros.client import NodeNotAnswering, RosClient
-from primlafd_ros.ros.episode_client import accepted, run_skill, start_robot, started
+from primlafd_ros.ros.episode_client import accepted, run_skill, start_robot, started, wait_for_policy_lockstep
 from primlafd_ros.ros.graph import Graph
 
 DEMO_SEED_BASE = 10_000
@@ -51,6 +51,7 @@ def record_demonstrations(task: str, n: int, out_dir: str | Path, first_seed: in
                 names = {"bag_recorder": f"{task}_{'teach' if hand else 'demo'}_{len(done):02d}.mcap",
                          "direct_recorder": f"{task}_demo_{len(done):02d}.mcap"}
                 accepted(c.set_parameters("mujoco_bridge", seed=seed), "mujoco_bridge")
+                wait_for_policy_lockstep(c, "demonstrator")
                 started(c.call(Trigger, "/mujoco_bridge/reset", timeout=30), "mujoco_bridge")
                 truth = json.loads(c.call(Trigger, "/mujoco_bridge/evaluate").message)
                 accepted(c.set_parameters("demonstrator", seed=attempt, hole_xyz=[float(v) for v in truth["hole_xyz"]],

@@ -95,22 +95,26 @@ def run_episode_graph(client: RosClient, params: PrimitiveParams, seed: int | No
 
 
 
-def wait_for_policy_lockstep(client: RosClient, timeout: float = 10.0) -> None:
-    """Before the first reset: a lock-step policy must be seen by the bridge (DDS discovery),
-    or the bridge would not hold the reset's state for it. Once per client."""
-    if getattr(client, "_policy_lockstep_seen", False):
+def wait_for_policy_lockstep(client: RosClient, node: str = "primitive_policy", timeout: float = 10.0) -> None:
+    """Before the first reset: a lock-step skill node (``node``: the policy, the demonstrator) must
+    be seen by the bridge (DDS discovery), or the bridge would not hold the reset's state for it
+    and simulated time would run on before the skill starts (measured under load: a first
+    demonstration that began 1.4 s after its reset). Once per client and node."""
+    seen = getattr(client, "_policy_lockstep_seen", set())
+    client._policy_lockstep_seen = seen
+    if node in seen:
         return
     try:
-        wanted = client.get_parameters("primitive_policy", ["lockstep"]).get("lockstep")
+        wanted = client.get_parameters(node, ["lockstep"]).get("lockstep")
     except (NodeNotAnswering, KeyError, ValueError):
         wanted = False
     end = time.monotonic() + timeout
     while wanted and not json.loads(client.call(Trigger, "/mujoco_bridge/stats").message).get("policy_lockstep"):
         if time.monotonic() > end:
-            raise RuntimeError(f"mujoco_bridge did not see primitive_policy's policy_tick within {timeout:g} s "
+            raise RuntimeError(f"mujoco_bridge did not see {node}'s policy_tick within {timeout:g} s "
                                f"(is the bridge's policy_period 0, or the bridge not in lock-step?)")
         time.sleep(0.05)
-    client._policy_lockstep_seen = True
+    seen.add(node)
 
 
 def run_skill(client: RosClient, service: str, timeout: float, wait: float = 5.0) -> dict:
