@@ -26,6 +26,16 @@ os.environ["AMENT_PREFIX_PATH"] = os.pathsep.join(
 if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
     signal.signal(signal.SIGINT, signal.default_int_handler)
 
+
+def _terminated(signum, frame):
+    """SIGTERM (a CI timeout, a user's ``kill``) ends the run as Ctrl-C does, so that every
+    fixture's teardown still stops what it started: Python's default would exit at once, and the
+    nodes and Ray processes started in sessions of their own would outlive the suite."""
+    raise KeyboardInterrupt(f"pytest received signal {signum}")
+
+
+signal.signal(signal.SIGTERM, _terminated)
+
 REPO = Path(__file__).resolve().parent.parent
 _DOMAINS = iter(range(10_000))
 
