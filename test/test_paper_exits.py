@@ -165,3 +165,20 @@ def test_a_trial_that_never_touched_is_classed_so_under_either_exits():
                {"name": "search", "reason": None}]
     assert classify({**row, "termination": "time_limit", "primitives": touched}) == "never_engaged"
     assert classify({**row, "termination": "time_limit", "primitives": [{"name": "alignment", "reason": None}]}) == "time"
+
+
+def test_the_training_endings_table_gives_lfd_log_p_per_state_only_for_the_summed_objective():
+    """Eq. 8 summed ranks a full-length failure against a short success by how many states each
+    has; the REPORT's per-state column takes that away: (J - B * success) / the 10 Hz states."""
+    from primlafd_ros.learning.experiment.endings import log_p_per_state, training_table
+    seated = {"class": "seated", "objective": -500.0, "success": True, "duration_s": 10.0}
+    jammed = {"class": "jammed", "objective": -1400.0, "success": False, "duration_s": 20.0}
+    assert log_p_per_state(seated) == pytest.approx(-6.0)           # (-500 - 100) / 100 states
+    assert log_p_per_state(jammed) == pytest.approx(-7.0)           # -1400 / 200: J ranks it lower, per state it is close
+    rows = [{"method": "lfd", "per_trial": [seated, jammed], "reproduced": True},
+            {"method": "time", "per_trial": [{**jammed, "objective": -30.0}], "reproduced": True}]
+    summed = training_table(rows, summed_lfd=True).splitlines()
+    assert summed[2].startswith("| lfd | seated | 1 |") and summed[2].endswith("| -6.00 |")
+    assert next(l for l in summed if l.startswith("| lfd | jammed")).endswith("| -7.00 |")
+    assert next(l for l in summed if l.startswith("| time | jammed")).endswith("| – |")
+    assert all(not l.endswith("-6.00 |") for l in training_table(rows).splitlines())   # progress J: no column value

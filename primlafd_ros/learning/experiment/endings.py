@@ -19,6 +19,9 @@ import statistics
 from collections import Counter
 from pathlib import Path
 
+from primlafd_ros.core.demo_prior import RATE_HZ
+from primlafd_ros.core.objectives import LfdObjective
+from primlafd_ros.core.training_config import PRESETS
 from primlafd_ros.learning.failures import CLASSES, classify
 
 ENDINGS_FILE = "endings.jsonl"
@@ -119,10 +122,20 @@ def skills_table(rows: list[dict]) -> str:
     return "\n".join(lines)
 
 
-def training_table(rows: list[dict]) -> str:
-    """Per method and class: the share of training trials, their duration and the J they were told."""
+def log_p_per_state(trial: dict, bonus: float = LfdObjective().success_bonus) -> float:
+    """An LfD trial's eq. 8 sum per state: (J - B * success) / its 10 Hz states. Under the summed
+    objective a full 20 s failure collects ~200 terms and a success ends early: the per-state
+    value says how demonstration-like the states were, whatever the trial's length."""
+    states = max(1, round(RATE_HZ * trial["duration_s"]))
+    return (trial["objective"] - (bonus if trial["success"] else 0.0)) / states
+
+
+def training_table(rows: list[dict], summed_lfd: bool = False) -> str:
+    """Per method and class: the share of training trials, their duration and the J they were
+    told; with ``summed_lfd`` (eq. 8 summed, the paper's J) LfD's log p per state too."""
     lines = ["| method | class | training trials | share | duration, s (median) | J, median | "
-             "J, 10th-90th percentile |", "|---|---|---:|---:|---:|---:|---|"]
+             "J, 10th-90th percentile | log p per 10 Hz state (median; LfD, eq. 8 summed) |",
+             "|---|---|---:|---:|---:|---:|---|---:|"]
     for m in dict.fromkeys(r["method"] for r in rows):
         per = [t for r in rows if r["method"] == m for t in r["per_trial"]]
         for c in CLASSES:
@@ -133,9 +146,11 @@ def training_table(rows: list[dict]) -> str:
             q = statistics.quantiles(js, n=10) if len(js) > 1 else [js[0]] * 9
             lines.append(f"| {m} | {c} | {len(ts)} | {100 * len(ts) / len(per):.0f} % | "
                          f"{statistics.median(t['duration_s'] for t in ts):.1f} | {statistics.median(js):.0f} | "
-                         f"{q[0]:.0f} .. {q[-1]:.0f} |")
+                         f"{q[0]:.0f} .. {q[-1]:.0f} | "
+                         + (f"{statistics.median(log_p_per_state(t) for t in ts):.2f} |"
+                            if summed_lfd and m == "lfd" else "– |"))
         rs = [r for r in rows if r["method"] == m]
-        lines.append(f"| {m} | (reproduced) | {sum(r['reproduced'] for r in rs)}/{len(rs)} runs | | | | |")
+        lines.append(f"| {m} | (reproduced) | {sum(r['reproduced'] for r in rs)}/{len(rs)} runs | | | | | |")
     return "\n".join(lines)
 
 
@@ -151,5 +166,6 @@ def endings_sections(out: Path, preset: str) -> list[str]:
                   skills_table(skills), ""]
     if training:
         lines += ["Where the objective sends the search: the training trials re-run and classed, with the J the "
-                  "optimiser was told for each:", "", training_table(training), ""]
+                  "optimiser was told for each:", "",
+                  training_table(training, summed_lfd=not PRESETS.get(preset, {}).get("progress", True)), ""]
     return lines
