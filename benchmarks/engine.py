@@ -4,7 +4,8 @@ pool and with Ray on this machine, one after the other in one run, and what a jo
 Per engine: the experiment's wall time from a fresh output directory (demonstrations included),
 the engine's start-up, the sum of the jobs' own wall times (``result.json`` ``wall_s``) and the
 scheduling cost per job, ``(wall x slots - sum of job walls) / jobs`` (idle slots while a job
-waits on its inputs count too, equally for both engines). Also the round trip of an empty task
+waits on its inputs count too, equally for both engines), and per arm (preset) its jobs' own wall
+(timing.json's ``arms``). Also the round trip of an empty task
 (submit -> result, median of --empty) on each engine. The two tables must be identical (checked).
 One JSON row per engine to --out.
 
@@ -27,6 +28,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))       # the checkou
 
 from primlafd_ros.learning.engine import open_engine  # noqa: E402
 from primlafd_ros.learning.experiment import ExperimentConfig, plan, run_experiment  # noqa: E402
+from primlafd_ros.learning.experiment.results import arm_timing  # noqa: E402
 from primlafd_ros.core.resources import config_path  # noqa: E402
 
 
@@ -62,7 +64,7 @@ def run(name: str, cfg: ExperimentConfig, out: Path, empty: int) -> dict:
     return {"engine": name, "slots": engine.slots, "jobs": len(results), "startup_s": round(startup, 2),
             "wall_s": round(wall, 1), "sum_job_wall_s": round(job_wall, 1),
             "overhead_per_job_s": round((wall * engine.slots - job_wall) / len(results), 2),
-            "empty_task_round_trip_ms": rt, "cores": os.cpu_count()}
+            "empty_task_round_trip_ms": rt, "cores": os.cpu_count(), "arms": arm_timing(cfg, out)}
 
 
 def main() -> int:
