@@ -101,12 +101,13 @@ def write_table(cfg: ExperimentConfig, cs: dict, out: Path) -> tuple[str, str]:
 def write_figure(cfg: ExperimentConfig, cs: dict, out: Path) -> str:
     """The paper's results figure: learning (Time, LfD) and generalisation (LfD, NoSim, Full),
     iterations to the first success above, success rate below; presets side by side (hatched:
-    paper)."""
+    paper, dotted: learner, solid: the others)."""
     plt = pyplot()
     panels = [("learning", [m for m in ("time", "lfd") if m in cfg.methods]),
               ("generalisation", [m for m in ("lfd", "nosim", "full") if m in cfg.methods])]
     panels = [p for p in panels if p[1] and (p[0] == "learning" or set(p[1]) & set(TRANSFER))]
     colours = {"time": "tab:gray", "lfd": "tab:blue", "nosim": "tab:orange", "full": "tab:green"}
+    style = {"paper": ("//", 0.55), "learner": ("..", 0.75)}      # preset: (hatch, alpha); others solid
     fig, axes = plt.subplots(2, len(panels), figsize=(8 * len(panels), 8), squeeze=False)
     x = np.arange(len(cfg.tasks))
     for col, (title, methods) in enumerate(panels):
@@ -115,13 +116,13 @@ def write_figure(cfg: ExperimentConfig, cs: dict, out: Path) -> str:
         for b, (p, m) in enumerate(bars):
             off = (b - (len(bars) - 1) / 2) * width
             cc = [cs[(p, m, t)] for t in cfg.tasks]
-            hatch = "//" if p == "paper" else None
+            hatch, alpha = style.get(p, (None, 0.95))
             label = f"{LABELS[m]} ({p})"
             firsts = [c.first_for_ranking for c in cc]
             fsd = [(mean_std(c.firsts)[1] or 0.0) for c in cc]
             ax = axes[0, col]
             ax.bar(x + off, firsts, width, yerr=fsd if len(cfg.seeds) > 1 else None, color=colours[m],
-                   alpha=0.55 if p == "paper" else 0.95, hatch=hatch, edgecolor="k", lw=0.4, label=label)
+                   alpha=alpha, hatch=hatch, edgecolor="k", lw=0.4, label=label)
             for xi, c in zip(x, cc):
                 if c.never == len(c.firsts):
                     ax.text(xi + off, cfg.iterations + 1.5, "★", ha="center", fontsize=9)
@@ -129,7 +130,7 @@ def write_figure(cfg: ExperimentConfig, cs: dict, out: Path) -> str:
             rates = [100 * (c.rate_mean or 0.0) for c in cc]
             rsd = [100 * (mean_std(c.rates)[1] or 0.0) for c in cc]
             ax.bar(x + off, rates, width, yerr=rsd if len(cfg.seeds) > 1 else None, color=colours[m],
-                   alpha=0.55 if p == "paper" else 0.95, hatch=hatch, edgecolor="k", lw=0.4, label=label)
+                   alpha=alpha, hatch=hatch, edgecolor="k", lw=0.4, label=label)
         axes[0, col].set(title=f"{title}: iterations to the first success (★: none)",
                          ylim=(0, 1.45 * (cfg.iterations + 2)),    # room for the legend above the bars
                          ylabel="iterations")
@@ -139,7 +140,7 @@ def write_figure(cfg: ExperimentConfig, cs: dict, out: Path) -> str:
             axes[r, col].set_xticks(x, cfg.tasks, rotation=30, ha="right")
             axes[r, col].grid(axis="y", alpha=0.3)
         axes[0, col].legend(fontsize=7, ncol=len(methods), loc="upper center")
-    fig.suptitle(f"Prim-LAfD experiment — run seed(s) {', '.join(map(str, cfg.seeds))}; hatched: preset paper")
+    fig.suptitle(f"Prim-LAfD experiment — run seed(s) {', '.join(map(str, cfg.seeds))}; hatched: preset paper, dotted: learner")
     fig.tight_layout()
     path = out / "figure.png"
     fig.savefig(path, dpi=110)
@@ -152,6 +153,7 @@ def write_curves(cfg: ExperimentConfig, rows: list[RunRow], out: Path) -> str:
     plt = pyplot()
     fig, axes = plt.subplots(1, len(cfg.presets), figsize=(6.5 * len(cfg.presets), 4.5), squeeze=False)
     colours = {"time": "tab:gray", "lfd": "tab:blue", "nosim": "tab:orange", "full": "tab:green"}
+    style = {"paper": ("//", 0.55), "learner": ("..", 0.75)}      # preset: (hatch, alpha); others solid
     for ax, p in zip(axes[0], cfg.presets):
         for m in cfg.methods:
             curves = [r.cumulative_successes for r in rows if (r.preset, r.method) == (p, m)]
