@@ -5,7 +5,7 @@
 #   benchmarks/experiment_checkpoint.sh unpack DEST OUT   # then rerun the same primlafd experiment
 # DEST gets demos.tar.gz (the recorded demonstrations, written once) and runs.tar.gz (every run's
 # history, result, evaluation, skill files; the trial bags left out except the first run seed's
-# LfD evaluation bag eval_01.mcap (its first), which the experiment's search-trace figures read), with
+# (experiment.json's) LfD evaluation bag eval_01.mcap (its first), which the experiment's search-trace figures read), with
 # experiment.json, timing.json and endings.jsonl (benchmarks/experiment_endings.py) beside them. A run unpacked half done resumes from its history.
 set -euo pipefail
 mode=${1:?pack or unpack}; src=${2:?}; dst=${3:?}
@@ -17,7 +17,8 @@ pack)
   [ -f "$src/timing.json" ] && cp "$src/timing.json" "$dst/"
   [ -f "$src/endings.jsonl" ] && cp "$src/endings.jsonl" "$dst/"
   [ -f "$dst/demos.tar.gz" ] || tar -C "$src" -czf "$dst/demos.tar.gz" demos
-  (cd "$src" && { find runs -type f ! -path '*/bags/*'; find runs -path '*/seed0/lfd/*/bags/eval_01.mcap'; } \
+  first=$(python3 -c 'import json, sys; print(json.load(open(sys.argv[1]))["seeds"][0])' "$src/experiment.json")
+  (cd "$src" && { find runs -type f ! -path '*/bags/*'; find runs -path "*/seed$first/lfd/*/bags/eval_01.mcap"; } \
       | sort | tar -czf "$dst/runs.tar.gz.tmp" --mtime='2026-01-01' --owner=0 --group=0 -T -)
   mv "$dst/runs.tar.gz.tmp" "$dst/runs.tar.gz"
   echo "packed $(tar tzf "$dst/runs.tar.gz" | grep -c /result.json) finished runs into $dst" ;;

@@ -7,7 +7,7 @@ exits), the evaluation's first pose seed — into the bag, and checks that it re
 evaluation's own record (success, termination, 10 Hz steps); a run that does not is reported and
 its bag not written. Then rerun the same ``primlafd experiment`` command to redraw the outputs.
 
-    .venv/bin/python benchmarks/experiment_trace_bags.py --out DIR [--config config/experiment.yaml]
+    .venv/bin/python benchmarks/experiment_trace_bags.py --out DIR [--config FILE (default DIR/experiment.json)]
 """
 from __future__ import annotations
 
@@ -18,7 +18,6 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))       # the checkout, not an installed copy
 
-from primlafd_ros.core.resources import config_path  # noqa: E402
 from primlafd_ros.core.skill_file import read_skill  # noqa: E402
 from primlafd_ros.learning.experiment import ExperimentConfig  # noqa: E402
 from primlafd_ros.learning.experiment.plan import Job  # noqa: E402
@@ -46,9 +45,9 @@ def rerecord(run: Path, tasks_file=None) -> dict:
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--out", required=True, help="the experiment's --out")
-    ap.add_argument("--config", default=str(config_path("experiment.yaml")))
+    ap.add_argument("--config", default=None, help="the experiment's configuration (default: OUT/experiment.json)")
     args = ap.parse_args()
-    cfg = ExperimentConfig.load(args.config)
+    cfg = ExperimentConfig.load(args.config or Path(args.out) / "experiment.json")
     bad = 0
     for p in cfg.presets:
         for t in cfg.tasks:

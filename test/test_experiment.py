@@ -173,6 +173,41 @@ def test_the_endings_of_skills_and_training_trials_are_classed_reproduced_and_re
         write_report(cfg, cells(cfg, rows), rows, out)
 
 
+def test_a_checkpoint_keeps_the_trace_bags_and_a_lost_one_is_re_recorded_as_the_evaluation_ran(experiment, tmp_path):
+    """benchmarks/experiment_checkpoint.sh packs every run's files but its trial bags, except the
+    first run seed's LfD evaluation bag that the trace figures read (eval_01.mcap: a checkpoint
+    that looked for eval_00 kept none); benchmarks/experiment_trace_bags.py re-records a lost one
+    from the skill and its evaluation's first pose, and says it reproduced the evaluation."""
+    import subprocess
+    import sys
+    import tarfile
+    cfg, out, _, _ = experiment
+    repo = Path(__file__).resolve().parents[1]
+    subprocess.run(["bash", str(repo / "benchmarks" / "experiment_checkpoint.sh"), "pack", str(out), str(tmp_path / "ck")],
+                   check=True, capture_output=True)
+    with tarfile.open(tmp_path / "ck" / "runs.tar.gz") as tar:
+        bags = sorted(n for n in tar.getnames() if n.endswith(".mcap"))
+    first = cfg.seeds[0]
+    assert bags == sorted(f"runs/{p}/seed{first}/lfd/{t}/bags/eval_01.mcap" for p in cfg.presets for t in cfg.tasks)
+    unpacked = tmp_path / "unpacked"
+    subprocess.run(["bash", str(repo / "benchmarks" / "experiment_checkpoint.sh"), "unpack", str(tmp_path / "ck"),
+                    str(unpacked)], check=True, capture_output=True)
+    lost = unpacked / "runs" / cfg.presets[0] / f"seed{first}" / "lfd" / cfg.tasks[0] / "bags" / "eval_01.mcap"
+    kept = tmp_path / "kept.mcap"
+    lost.replace(kept)
+    run = subprocess.run([sys.executable, str(repo / "benchmarks" / "experiment_trace_bags.py"), "--out", str(unpacked)],
+                         capture_output=True, text=True)
+    assert run.returncode == 0, run.stdout + run.stderr
+    rows = [json.loads(line) for line in run.stdout.splitlines() if line.startswith("{")]
+    assert len(rows) == 1 and rows[0]["reproduced"] and rows[0]["run"].endswith(f"lfd/{cfg.tasks[0]}"), run.stdout
+    from primlafd_ros.recording.ingestion import load_trajectory
+    import numpy as np
+    assert np.array_equal(load_trajectory(lost).states(), load_trajectory(kept).states())   # the same episode
+    again = subprocess.run([sys.executable, str(repo / "benchmarks" / "experiment_trace_bags.py"), "--out", str(unpacked)],
+                           capture_output=True, text=True, check=True)
+    assert not [line for line in again.stdout.splitlines() if line.startswith("{")]   # nothing lost: nothing re-run
+
+
 def test_another_configuration_in_the_same_directory_is_refused(experiment, tmp_path):
     cfg, out, _, _ = experiment
     other = ExperimentConfig.load(config_path("experiment_quick.yaml"), **{**QUICK_OVERRIDES, "iterations": 3})
