@@ -21,7 +21,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))       # the checkou
 from primlafd_ros.core.skill_file import read_skill  # noqa: E402
 from primlafd_ros.learning.experiment import ExperimentConfig  # noqa: E402
 from primlafd_ros.learning.experiment.plan import Job  # noqa: E402
-from primlafd_ros.learning.training import _run_trial  # noqa: E402
+from primlafd_ros.core.training_loop import TrialJob  # noqa: E402
+from primlafd_ros.learning.training import InProcessTrials  # noqa: E402
 
 
 def rerecord(run: Path, tasks_file=None) -> dict:
@@ -30,8 +31,9 @@ def rerecord(run: Path, tasks_file=None) -> dict:
     first = ev["trials"][0]
     bag = run / first["bag"]
     skill = read_skill(run / "skill.yaml", ev["task"])
-    tmp = bag.with_suffix(".tmp.mcap")
-    o = _run_trial((ev["task"], tasks_file, skill.policy, skill.params.vector(), first["seed"], str(tmp), None))
+    tmp = bag.with_suffix(".tmp.mcap")        # the training loop's own trial runner, into a bag beside it
+    o = InProcessTrials(ev["task"], run, skill.policy, tasks_file)([TrialJob(skill.params, first["seed"],
+                                                                             str(tmp.relative_to(run)))])[0]
     same = (o.success == first["success"] and o.termination == first["termination"]
             and len(o.states) == first["steps"])
     if same:

@@ -17,6 +17,11 @@ from primlafd_ros.learning.experiment.results import Cell, RunRow, mean_std
 from primlafd_ros.learning.plots import load_history, plot_search_trace, plot_similarity, pyplot
 
 
+#: a method's colour in every figure; a preset's bars (hatch, alpha), the others solid
+COLOURS = {"time": "tab:gray", "lfd": "tab:blue", "nosim": "tab:orange", "full": "tab:green"}
+PRESET_STYLE = {"paper": ("//", 0.55), "learner": ("..", 0.75)}
+
+
 def _fmt_first(c: Cell) -> str:
     if c.never == len(c.firsts):
         return "★"
@@ -106,8 +111,6 @@ def write_figure(cfg: ExperimentConfig, cs: dict, out: Path) -> str:
     panels = [("learning", [m for m in ("time", "lfd") if m in cfg.methods]),
               ("generalisation", [m for m in ("lfd", "nosim", "full") if m in cfg.methods])]
     panels = [p for p in panels if p[1] and (p[0] == "learning" or set(p[1]) & set(TRANSFER))]
-    colours = {"time": "tab:gray", "lfd": "tab:blue", "nosim": "tab:orange", "full": "tab:green"}
-    style = {"paper": ("//", 0.55), "learner": ("..", 0.75)}      # preset: (hatch, alpha); others solid
     fig, axes = plt.subplots(2, len(panels), figsize=(8 * len(panels), 8), squeeze=False)
     x = np.arange(len(cfg.tasks))
     for col, (title, methods) in enumerate(panels):
@@ -116,12 +119,12 @@ def write_figure(cfg: ExperimentConfig, cs: dict, out: Path) -> str:
         for b, (p, m) in enumerate(bars):
             off = (b - (len(bars) - 1) / 2) * width
             cc = [cs[(p, m, t)] for t in cfg.tasks]
-            hatch, alpha = style.get(p, (None, 0.95))
+            hatch, alpha = PRESET_STYLE.get(p, (None, 0.95))
             label = f"{LABELS[m]} ({p})"
             firsts = [c.first_for_ranking for c in cc]
             fsd = [(mean_std(c.firsts)[1] or 0.0) for c in cc]
             ax = axes[0, col]
-            ax.bar(x + off, firsts, width, yerr=fsd if len(cfg.seeds) > 1 else None, color=colours[m],
+            ax.bar(x + off, firsts, width, yerr=fsd if len(cfg.seeds) > 1 else None, color=COLOURS[m],
                    alpha=alpha, hatch=hatch, edgecolor="k", lw=0.4, label=label)
             for xi, c in zip(x, cc):
                 if c.never == len(c.firsts):
@@ -129,7 +132,7 @@ def write_figure(cfg: ExperimentConfig, cs: dict, out: Path) -> str:
             ax = axes[1, col]
             rates = [100 * (c.rate_mean or 0.0) for c in cc]
             rsd = [100 * (mean_std(c.rates)[1] or 0.0) for c in cc]
-            ax.bar(x + off, rates, width, yerr=rsd if len(cfg.seeds) > 1 else None, color=colours[m],
+            ax.bar(x + off, rates, width, yerr=rsd if len(cfg.seeds) > 1 else None, color=COLOURS[m],
                    alpha=alpha, hatch=hatch, edgecolor="k", lw=0.4, label=label)
         axes[0, col].set(title=f"{title}: iterations to the first success (★: none)",
                          ylim=(0, 1.45 * (cfg.iterations + 2)),    # room for the legend above the bars
@@ -152,8 +155,6 @@ def write_curves(cfg: ExperimentConfig, rows: list[RunRow], out: Path) -> str:
     """Learning curves: training successes so far against iteration, mean over tasks and seeds."""
     plt = pyplot()
     fig, axes = plt.subplots(1, len(cfg.presets), figsize=(6.5 * len(cfg.presets), 4.5), squeeze=False)
-    colours = {"time": "tab:gray", "lfd": "tab:blue", "nosim": "tab:orange", "full": "tab:green"}
-    style = {"paper": ("//", 0.55), "learner": ("..", 0.75)}      # preset: (hatch, alpha); others solid
     for ax, p in zip(axes[0], cfg.presets):
         for m in cfg.methods:
             curves = [r.cumulative_successes for r in rows if (r.preset, r.method) == (p, m)]
@@ -163,8 +164,8 @@ def write_curves(cfg: ExperimentConfig, rows: list[RunRow], out: Path) -> str:
             arr = np.array([c + [c[-1]] * (n - len(c)) for c in curves], dtype=float)
             it = np.arange(1, n + 1)
             style = {"time": "--", "lfd": "-", "nosim": ":", "full": "-."}[m]     # tells overlapping curves apart
-            ax.plot(it, arr.mean(axis=0), style, color=colours[m], lw=1.8, label=LABELS[m])
-            ax.fill_between(it, arr.min(axis=0), arr.max(axis=0), color=colours[m], alpha=0.12)
+            ax.plot(it, arr.mean(axis=0), style, color=COLOURS[m], lw=1.8, label=LABELS[m])
+            ax.fill_between(it, arr.min(axis=0), arr.max(axis=0), color=COLOURS[m], alpha=0.12)
         ax.set(title=f"preset {p}: mean over tasks and seeds (band: min-max)",
                xlabel="iteration", ylabel=f"training successes so far ({cfg.trials_per_iteration} trials per iteration)")
         ax.grid(alpha=0.3)
