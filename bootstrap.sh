@@ -10,6 +10,13 @@ PY=${PYTHON:-python3}
 [ -x .venv/bin/python ] || "$PY" -m venv .venv
 # pinned versions that work together (constraints.txt); ROS 2 Jazzy rclpy + Fast DDS from PyPI
 .venv/bin/python -m pip install --quiet --disable-pip-version-check -c constraints.txt ".[ros,test,ray]"
+# a symlink install, as `colcon build --symlink-install` makes one: the venv keeps the installed
+# ament layout (node launchers in .venv/lib/primlafd_ros/, data files in .venv/share/) but imports
+# the package from this checkout (a .pth puts .venv/checkout/, a link to primlafd_ros/ alone, first
+# on sys.path), so an edit of the code or of config/ takes effect without reinstalling
+SITE=$(.venv/bin/python -I -c 'import sysconfig; print(sysconfig.get_paths()["purelib"])')
+mkdir -p .venv/checkout && ln -sfn "$PWD/primlafd_ros" .venv/checkout/primlafd_ros
+echo "import sys; sys.path.insert(0, '$PWD/.venv/checkout')" > "$SITE/primlafd_ros_checkout.pth"
 # the compiled impedance law also next to the sources, for what runs from the checkout (the tests,
 # the nodes they start); optional like in the install: without a C compiler the numpy law serves
 .venv/bin/python setup.py --quiet build_ext --inplace >/dev/null 2>&1 \

@@ -20,11 +20,11 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))       # the checkout, not an installed copy
 
 from primlafd_ros.core.params import named_params  # noqa: E402
-from primlafd_ros.core.seeds import parse_seeds  # noqa: E402
-from primlafd_ros.core.significance import sign_test  # noqa: E402
+from primlafd_ros.core.learning.seeds import parse_seeds  # noqa: E402
+from primlafd_ros.core.learning.significance import sign_test  # noqa: E402
 from primlafd_ros.learning.evaluation import evaluate_jobs  # noqa: E402
 from primlafd_ros.core.resources import asset_path  # noqa: E402
-from primlafd_ros.core.robot_description import resolve_robot  # noqa: E402
+from primlafd_ros.core.robot.description import resolve_robot  # noqa: E402
 
 ARMS = {"fanuc": None, "ur5e_dh": asset_path("ur5e.yaml"), "ur5e_urdf": asset_path("ur5e.urdf")}
 

@@ -7,7 +7,7 @@ the best few grid points and the base are then evaluated again on *confirmation*
 grid never saw, so the reported ceiling is not the luck of the poses it was chosen on (the best
 of N noisy points is biased up on the poses that chose it).
 
-Both seed ranges come from the hand-check block (0-9,999 of ``core/seeds.py``), never from a
+Both seed ranges come from the hand-check block (0-9,999 of ``core/learning/seeds.py``), never from a
 training or evaluation block. Rows (one per evaluated point and phase) are appended to --out.
 
     .venv/bin/python benchmarks/ceiling.py --task rj45 \\
@@ -30,9 +30,9 @@ import time
 from collections import Counter
 
 from primlafd_ros.core.params import named_params
-from primlafd_ros.core.seeds import parse_seeds
+from primlafd_ros.core.learning.seeds import parse_seeds
 from primlafd_ros.core.params import NAMES, ParameterError
-from primlafd_ros.core.tasks import TaskLibrary
+from primlafd_ros.core.tasks.library import TaskLibrary
 from primlafd_ros.learning.evaluation import evaluate_sets
 
 

@@ -31,7 +31,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 from primlafd_ros.control import compiled_law  # noqa: E402
 from primlafd_ros.sim import compiled_cycle  # noqa: E402
 from primlafd_ros.core.params import PrimitiveParams  # noqa: E402
-from primlafd_ros.core.tasks import TaskLibrary  # noqa: E402
+from primlafd_ros.core.tasks.library import TaskLibrary  # noqa: E402
 from primlafd_ros.sim.episode import EpisodeRunner  # noqa: E402
 from primlafd_ros.core.resources import config_path  # noqa: E402
 from primlafd_ros.sim.bench import controller_cost, episode_physics_cap  # noqa: E402

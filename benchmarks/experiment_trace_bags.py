@@ -18,10 +18,10 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))       # the checkout, not an installed copy
 
-from primlafd_ros.core.skill_file import read_skill  # noqa: E402
+from primlafd_ros.core.learning.skill_file import read_skill  # noqa: E402
 from primlafd_ros.learning.experiment import ExperimentConfig  # noqa: E402
 from primlafd_ros.learning.experiment.plan import Job  # noqa: E402
-from primlafd_ros.core.training_loop import TrialJob  # noqa: E402
+from primlafd_ros.core.learning.training_loop import TrialJob  # noqa: E402
 from primlafd_ros.learning.training import InProcessTrials  # noqa: E402
 
 

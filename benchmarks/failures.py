@@ -16,8 +16,8 @@ import os
 import sys
 
 from primlafd_ros.core.params import named_params
-from primlafd_ros.core.seeds import parse_seeds
-from primlafd_ros.core.tasks import TaskLibrary
+from primlafd_ros.core.learning.seeds import parse_seeds
+from primlafd_ros.core.tasks.library import TaskLibrary
 from primlafd_ros.learning.evaluation import evaluate_sets
 
 

@@ -25,7 +25,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))       # the checkou
 os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
 
 from primlafd_ros.core.params import EXTENSION, EXTENSION_NAMES, PrimitiveParams  # noqa: E402
-from primlafd_ros.core.yamlio import read_yaml  # noqa: E402
+from primlafd_ros.core.resources import read_yaml  # noqa: E402
 from primlafd_ros.learning.evaluation import evaluate_jobs  # noqa: E402
 
 EXTENSION_START = {s.name: (s.low + s.high) / 2 for s in EXTENSION}      # what the demonstration reading gives

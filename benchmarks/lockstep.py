@@ -36,8 +36,8 @@ import yaml  # noqa: E402
 
 from primlafd_ros.core.params import PrimitiveParams  # noqa: E402
 from primlafd_ros.core.resources import config_path  # noqa: E402
-from primlafd_ros.core.seeds import parse_seeds  # noqa: E402
-from primlafd_ros.core.tasks import TaskLibrary  # noqa: E402
+from primlafd_ros.core.learning.seeds import parse_seeds  # noqa: E402
+from primlafd_ros.core.tasks.library import TaskLibrary  # noqa: E402
 from primlafd_ros.learning.repeatability import compare, tick_positions  # noqa: E402
 from primlafd_ros.sim.episode import EpisodeRunner  # noqa: E402
 

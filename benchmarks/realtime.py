@@ -45,7 +45,7 @@ os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
 
 from primlafd_ros.core.params import PrimitiveParams  # noqa: E402
 from primlafd_ros.core.resources import config_path  # noqa: E402
-from primlafd_ros.core.seeds import parse_seeds  # noqa: E402
+from primlafd_ros.core.learning.seeds import parse_seeds  # noqa: E402
 from primlafd_ros.sim.episode import EpisodeRunner  # noqa: E402
 
 BEFORE = "5895da5"      # main before issue 36

@@ -21,7 +21,7 @@ sim time to seat (median, p90) per task and arm.
 ``--pairing-report DIR`` reads the common-pairing trainings' histories under DIR (``history.json``
 or ``*history.json.gz``) and prints, per run, how the candidates fared on the start's pool: of
 their trials on the start's failure poses how many seated, of those on its seats how many failed,
-and what the verification (core/pairing.py) made of them.
+and what the verification (core/learning/pairing.py) made of them.
 """
 from __future__ import annotations
 
@@ -38,10 +38,10 @@ os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
 
 from primlafd_ros.core import params as _params  # noqa: E402
 from primlafd_ros.core.params import PrimitiveParams  # noqa: E402
-from primlafd_ros.core.seeds import parse_seeds  # noqa: E402
-from primlafd_ros.core.significance import sign_test  # noqa: E402
-from primlafd_ros.core.tasks import TaskLibrary  # noqa: E402
-from primlafd_ros.core.training_config import TrainingConfig  # noqa: E402
+from primlafd_ros.core.learning.seeds import parse_seeds  # noqa: E402
+from primlafd_ros.core.learning.significance import sign_test  # noqa: E402
+from primlafd_ros.core.tasks.library import TaskLibrary  # noqa: E402
+from primlafd_ros.core.learning.training_config import TrainingConfig  # noqa: E402
 from primlafd_ros.learning.evaluation import evaluate_jobs  # noqa: E402
 from primlafd_ros.learning.failures import CLASSES, classify  # noqa: E402
 from primlafd_ros.learning.training import demonstration_params  # noqa: E402
@@ -164,7 +164,7 @@ def pairing_report(directory) -> None:
     """Per run: the pool, the candidates' outcomes on the start's failures and seats, the verification."""
     import gzip
 
-    from primlafd_ros.core.pairing import Pool, records
+    from primlafd_ros.core.learning.pairing import Pool, records
     files = sorted(Path(directory).rglob("history.json")) + sorted(Path(directory).rglob("*history.json.gz"))
     print("| task | run seed | pool (start's failures) | candidates' trials on those failures: seated | "
           "on the start's seats: failed | candidates that won a failure, lost no seat | verified | selected |")

@@ -1,4 +1,4 @@
-"""Benchmark (issue 21): how often the cell's safety limits (core/safety.py, the defaults) act, for
+"""Benchmark (issue 21): how often the cell's safety limits (core/control/safety.py, the defaults) act, for
 parameter sets drawn uniformly from Table 1 and for the default preset's skills.
 
 In-process episodes, the limits on as in every mode. ``random``: per task, --sets parameter sets
@@ -27,7 +27,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))       # the checkout, not an installed copy
 
 from primlafd_ros.core.params import EXTENSION, SPECS, TABLE_1_NAMES, PrimitiveParams  # noqa: E402
-from primlafd_ros.core.tasks import TaskLibrary  # noqa: E402
+from primlafd_ros.core.tasks.library import TaskLibrary  # noqa: E402
 
 EXTENSION_START = {s.name: (s.low + s.high) / 2 for s in EXTENSION}
 
@@ -56,7 +56,7 @@ def _episode(job) -> dict:
 
 
 def jobs(tasks, sets: int, poses: int, seed0: int, start_file: Path) -> list:
-    from primlafd_ros.core.yamlio import read_yaml
+    from primlafd_ros.core.resources import read_yaml
     rng = np.random.default_rng(seed0)
     starts = read_yaml(start_file, "start", ValueError)
     out = []

@@ -30,9 +30,9 @@ import numpy as np  # noqa: E402
 import yaml  # noqa: E402
 
 from primlafd_ros.core.params import PrimitiveParams  # noqa: E402
-from primlafd_ros.core.seeds import parse_seeds  # noqa: E402
-from primlafd_ros.core.skill_file import write_ros_parameters  # noqa: E402
-from primlafd_ros.core.tasks import TaskLibrary  # noqa: E402
+from primlafd_ros.core.learning.seeds import parse_seeds  # noqa: E402
+from primlafd_ros.core.learning.skill_file import write_ros_parameters  # noqa: E402
+from primlafd_ros.core.tasks.library import TaskLibrary  # noqa: E402
 from primlafd_ros.sim.episode import EpisodeRunner  # noqa: E402
 
 

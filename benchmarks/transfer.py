@@ -29,9 +29,9 @@ from pathlib import Path
 
 os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
 
-from primlafd_ros.core.training_config import TrainingConfig  # noqa: E402
-from primlafd_ros.core.tasks import TaskLibrary  # noqa: E402
-from primlafd_ros.core.transfer import load_library, transferred_space  # noqa: E402
+from primlafd_ros.core.learning.training_config import TrainingConfig  # noqa: E402
+from primlafd_ros.core.tasks.library import TaskLibrary  # noqa: E402
+from primlafd_ros.core.learning.transfer import load_library, transferred_space  # noqa: E402
 from primlafd_ros.recording.demonstrations import record_demonstrations_in_process  # noqa: E402
 from primlafd_ros.learning.training import N_DEMONSTRATIONS, train_in_process  # noqa: E402
 

@@ -1,6 +1,6 @@
 # FANUC LR Mate 200iD (7 kg payload, 717 mm reach), the package's default arm. The tool it carries
 # (ATI Mini45 wrist F/T sensor, a small parallel gripper, the task's peg) and the control rate are
-# in tool.yaml. Read by primlafd_ros.core.robot_description; sim/scene.py writes the MJCF.
+# in tool.yaml. Read by primlafd_ros.core.robot.description; sim/scene.py writes the MJCF.
 #
 # Kinematics: standard DH (T_i = Rz(q_i + theta_offset) Tz(d) Tx(a) Rx(alpha)), FANUC's published
 # link lengths. Masses are plausible splits of the arm's 25 kg; inertias follow from the capsule

@@ -1,4 +1,4 @@
-# The tool every arm carries unless its robot description says otherwise (core/robot_description.py):
+# The tool every arm carries unless its robot description says otherwise (core/robot/description.py):
 # an ATI Mini45 F/T sensor on the flange, a compact parallel gripper holding the task's peg, and the
 # control rate. A robot YAML may give its own ft_sensor / gripper / control sections.
 ft_sensor:                   # ATI Mini45: 45 mm diameter, 15.7 mm tall, 92 g

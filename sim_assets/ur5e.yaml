@@ -1,5 +1,5 @@
 # Universal Robots UR5e (5 kg payload, 850 mm reach) in the project's DH format
-# (core/robot_description.py: T_i = Rz(q_i + theta_offset) Tz(d) Tx(a) Rx(alpha), angles in deg).
+# (core/robot/description.py: T_i = Rz(q_i + theta_offset) Tz(d) Tx(a) Rx(alpha), angles in deg).
 # It carries the package's tool (tool.yaml: ATI Mini45, gripper, peg) like the FANUC.
 #
 # Sources (published parameters, not measured here):

@@ -1,4 +1,4 @@
-"""The BO loop (core/bo.py, core/training_loop.py, core/training_config.py), its search space and seeds, and in-process training."""
+"""The BO loop (core/learning/bo.py, core/learning/training_loop.py, core/learning/training_config.py), its search space and seeds, and in-process training."""
 from __future__ import annotations
 
 import json
@@ -8,15 +8,15 @@ import sys
 import numpy as np
 import pytest
 
-from primlafd_ros.core.bo import BayesianOptimizer
+from primlafd_ros.core.learning.bo import BayesianOptimizer
 
-from primlafd_ros.core.training_loop import Training, TrialOutcome
+from primlafd_ros.core.learning.training_loop import Training, TrialOutcome
 
-from primlafd_ros.core.training_config import TrainingConfig, TrainingError
-from primlafd_ros.core.objectives import TimeObjective
+from primlafd_ros.core.learning.training_config import TrainingConfig, TrainingError
+from primlafd_ros.core.learning.objectives import TimeObjective
 from primlafd_ros.core.params import HIGH, LOW, NAMES, TABLE_1_NAMES, ParameterError, PrimitiveParams
-from primlafd_ros.core.search_space import SearchSpace
-from primlafd_ros.core.seeds import DEMONSTRATION_BASE, evaluation_seeds, training_seed
+from primlafd_ros.core.learning.search_space import SearchSpace
+from primlafd_ros.core.learning.seeds import DEMONSTRATION_BASE, evaluation_seeds, training_seed
 
 
 # ---------------------------------------------------------------------- the optimiser
@@ -190,7 +190,7 @@ def test_in_process_training_runs_real_episodes_and_scores_them_from_their_bags(
     assert "2/2" in r.stderr and "best J" in r.stderr                      # the progress bar
     h = json.loads((tmp_path / "history.json").read_text())
     assert len(list((tmp_path / "demos").glob("*.mcap"))) == 10
-    from primlafd_ros.core.objectives import LfdObjective
+    from primlafd_ros.core.learning.objectives import LfdObjective
     from primlafd_ros.recording.ingestion import load_trajectory
     model = LfdObjective.load(tmp_path / "objective_model.json")
     for it in h["iterations"]:
@@ -205,7 +205,7 @@ def test_in_process_training_runs_real_episodes_and_scores_them_from_their_bags(
     # the default design starts at the parameters read off the demonstrations; a skill file is left
     start = PrimitiveParams.load(tmp_path / "demo_params.yaml").as_dict()
     assert h["iterations"][0]["params"] == pytest.approx(start, abs=1e-12) and h["initial_params"] == start
-    from primlafd_ros.core.transfer import Skill
+    from primlafd_ros.core.learning.transfer import Skill
     skill = Skill.load(tmp_path / "skill.yaml")
     assert skill.task == "rectangle" and skill.eval_success_rate == out["eval_success_rate"]
     r = subprocess.run([sys.executable, "-m", "primlafd_ros.cli", "plot", str(tmp_path), "--json"],

@@ -16,10 +16,10 @@ import pytest
 
 from primlafd_ros.recording.bags import BagReader, BagWriter
 from primlafd_ros.recording.capture import CaptureError, capture
-from primlafd_ros.core.demonstrator import Demonstrator, HandModel
-from primlafd_ros.core.objectives import LfdObjective
+from primlafd_ros.core.skills.demonstrator import Demonstrator, HandModel
+from primlafd_ros.core.learning.objectives import LfdObjective
 from primlafd_ros.core.params import PrimitiveParams
-from primlafd_ros.core.seeds import DEMONSTRATION_BASE
+from primlafd_ros.core.learning.seeds import DEMONSTRATION_BASE
 from primlafd_ros.sim.episode import EpisodeRunner
 from primlafd_ros.recording.episode_bag import EpisodeBag
 from primlafd_ros.recording.ingestion import load_demonstrations, load_trajectory

@@ -4,11 +4,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from primlafd_ros.core.impedance import ArmState, ImpedanceController, SupervisedController, Target
-from primlafd_ros.core.primitives import K_MAX
+from primlafd_ros.core.control.impedance import ArmState, ImpedanceController, SupervisedController, Target
+from primlafd_ros.core.skills.primitives import K_MAX
 from primlafd_ros.control.compiled_law import make_controller
 from primlafd_ros.sim.arm_model import MujocoArmModel
-from primlafd_ros.core.pose_error import Perturbation
+from primlafd_ros.core.robot.pose_error import Perturbation
 from primlafd_ros.sim.simulator import Simulator
 
 import mujoco
@@ -129,7 +129,7 @@ def _rotation(v):
 def test_orientation_error_near_180_degrees_keeps_the_axis_and_its_sign():
     """Within 1e-6 rad of 180 deg the antisymmetric part vanishes; the axis (also with components
     of both signs) comes from the symmetric part, its sign from what is left of the other."""
-    from primlafd_ros.core.impedance import orientation_error
+    from primlafd_ros.core.control.impedance import orientation_error
     rng = np.random.default_rng(3)
     for _ in range(50):
         n = rng.normal(size=3)

@@ -1,18 +1,18 @@
-"""Parameters read off demonstration bags (core/demo_prior.py): the default initial design."""
+"""Parameters read off demonstration bags (core/learning/demo_prior.py): the default initial design."""
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from primlafd_ros.core.demo_prior import DemonstrationError, DemoSignals, FROM_DEMONSTRATIONS, estimate, segment
-from primlafd_ros.core.demonstrator import HumanModel
-from primlafd_ros.core.parameterisation import Parameterisation
+from primlafd_ros.core.learning.demo_prior import DemonstrationError, DemoSignals, FROM_DEMONSTRATIONS, estimate, segment
+from primlafd_ros.core.skills.demonstrator import HumanModel
+from primlafd_ros.core.learning.parameterisation import Parameterisation
 from primlafd_ros.core.params import HIGH, LOW, NAMES
-from primlafd_ros.core.search_space import SearchSpace
+from primlafd_ros.core.learning.search_space import SearchSpace
 from primlafd_ros.recording.demonstrations import record_demonstrations_in_process
 from primlafd_ros.recording.ingestion import load_trajectory
 from primlafd_ros.learning.training import demonstration_params
-from primlafd_ros.core.training_config import TrainingConfig
+from primlafd_ros.core.learning.training_config import TrainingConfig
 
 
 @pytest.fixture(scope="module")
@@ -23,8 +23,8 @@ def demo_dir(tmp_path_factory):
 
 
 def _signals(path):
-    from primlafd_ros.core.demo_prior import in_nominal
-    from primlafd_ros.core.tasks import TaskLibrary
+    from primlafd_ros.core.learning.demo_prior import in_nominal
+    from primlafd_ros.core.tasks.library import TaskLibrary
     t = load_trajectory(path, signals=True)
     nominal = TaskLibrary.load()["round"].nominal_hole_pose.matrix()
     return DemoSignals(t.position, t.force, t.target_position, t.stiffness,
@@ -51,7 +51,7 @@ def test_real_demonstrations_give_parameters_inside_table_1_that_match_what_the_
     assert params.search_depth == pytest.approx(min(0.02, np.median([g.max() for g in gaps])))
     assert params.search_depth > 2 * np.median([np.median(g) for g in gaps])
     # zeta: how far the peg had dropped when the person began pushing it in (they decide at 2 mm)
-    from primlafd_ros.core.demo_prior import push_start
+    from primlafd_ros.core.learning.demo_prior import push_start
     drops = []
     for d in demos:
         touch, entry = segment(d)
@@ -69,9 +69,9 @@ def test_real_demonstrations_give_parameters_inside_table_1_that_match_what_the_
     shorter, _ = estimate(demos, Parameterisation(SearchSpace.table1(), "feasible"), episode_time_limit=10.0)
     assert shorter.search_frequency == pytest.approx(1 / (10.0 - touch_s - push_s))
     # the search covers where the holes were (seeds 10000+: within +-5 mm of the nominal pose)
-    from primlafd_ros.core.demo_prior import COVERAGE
-    from primlafd_ros.core.pose_error import Perturbation
-    from primlafd_ros.core.seeds import DEMONSTRATION_BASE
+    from primlafd_ros.core.learning.demo_prior import COVERAGE
+    from primlafd_ros.core.robot.pose_error import Perturbation
+    from primlafd_ros.core.learning.seeds import DEMONSTRATION_BASE
     offsets = np.array([Perturbation().sample(DEMONSTRATION_BASE + k)[:2] for k in range(3)])
     # one bound for both axes: the largest horizontal offset, |x| or |y|
     assert params.search_amplitude_x == params.search_amplitude_y

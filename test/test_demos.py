@@ -8,8 +8,8 @@ import sys
 import numpy as np
 import pytest
 
-from primlafd_ros.core.demonstrator import Demonstrator, minimum_jerk
-from primlafd_ros.core.tasks import TaskLibrary
+from primlafd_ros.core.skills.demonstrator import Demonstrator, minimum_jerk
+from primlafd_ros.core.tasks.library import TaskLibrary
 
 LIB = TaskLibrary.load()
 

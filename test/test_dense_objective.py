@@ -4,13 +4,13 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from primlafd_ros.core.demonstrator import Demonstrator
-from primlafd_ros.core.objectives import LfdObjective, TimeObjective
+from primlafd_ros.core.skills.demonstrator import Demonstrator
+from primlafd_ros.core.learning.objectives import LfdObjective, TimeObjective
 from primlafd_ros.core.params import PrimitiveParams
 from primlafd_ros.sim.episode import EpisodeRunner
 from primlafd_ros.recording.ingestion import IngestionConfig, states
 from primlafd_ros.core.resources import config_path
-from primlafd_ros.core.pose_error import Perturbation
+from primlafd_ros.core.robot.pose_error import Perturbation
 from primlafd_ros.sim.simulator import Simulator
 
 TASK = "rectangle"

@@ -46,7 +46,7 @@ def test_seated_is_read_from_the_plate_the_search_felt(runner):
     policy called the peg seated while it stood 2.2 mm short of the seat (ground truth: failed). With
     the plate fitted to the centres of pressure its call matches the ground truth, and the reading
     is the true depth to 0.2 mm."""
-    from primlafd_ros.core import primitives
+    from primlafd_ros.core.skills import primitives
     depths = []
     exit_ = primitives.CompliantInsertion.exit
 

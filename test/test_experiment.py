@@ -355,7 +355,7 @@ def test_a_ray_worker_killed_mid_job_is_retried_and_resumes_with_each_trial_once
     import signal
     import threading
     import time
-    from primlafd_ros.core.seeds import evaluation_seeds, training_seed
+    from primlafd_ros.core.learning.seeds import evaluation_seeds, training_seed
     from primlafd_ros.learning.engine import open_engine
     small = {**TINY, "tasks": ["triangle"], "presets": ["default"], "methods": ["lfd"], "iterations": 4}
     cfg = dataclasses.replace(ExperimentConfig.load(_write(tmp_path, small)), engine="ray",

@@ -7,18 +7,18 @@ import numpy as np
 import pytest
 
 from primlafd_ros.core import params as P
-from primlafd_ros.core.training_config import TrainingConfig
-from primlafd_ros.core.parameterisation import Parameterisation
+from primlafd_ros.core.learning.training_config import TrainingConfig
+from primlafd_ros.core.learning.parameterisation import Parameterisation
 from primlafd_ros.core.params import ParameterError, PrimitiveParams
-from primlafd_ros.core.plate import PlateEstimate
-from primlafd_ros.core.guided import RIGHTING_TIME, AligningInsertion, GuidedSearch, follow_torque, lead_tilt
-from primlafd_ros.core.policy import InsertionPolicy
-from primlafd_ros.core.primitives import CompliantInsertion, LissajousSearch, PolicyConfig, TaskObservation, rot_z
+from primlafd_ros.core.skills.plate import PlateEstimate
+from primlafd_ros.core.skills.guided import RIGHTING_TIME, AligningInsertion, GuidedSearch, follow_torque, lead_tilt
+from primlafd_ros.core.skills.policy import InsertionPolicy
+from primlafd_ros.core.skills.primitives import CompliantInsertion, LissajousSearch, PolicyConfig, TaskObservation, rot_z
 from primlafd_ros.core.transforms import axis_angle
-from primlafd_ros.core.search_space import SearchSpace
-from primlafd_ros.core.tasks import TaskLibrary
+from primlafd_ros.core.learning.search_space import SearchSpace
+from primlafd_ros.core.tasks.library import TaskLibrary
 from primlafd_ros.core.resources import config_path
-from primlafd_ros.core.sensor_mounting import sensor_mounting
+from primlafd_ros.core.robot.sensor_mounting import sensor_mounting
 
 LIB = TaskLibrary.load()
 EXPERT = PrimitiveParams.load(config_path("expert_params.yaml"), key="rj45")

@@ -1,6 +1,7 @@
 """The layer rules of ARCHITECTURE.md, checked over every import in the package (module level and
 inside functions): core is pure; sim knows no ROS; only ros/ and the bag layer touch ROS; nothing
-imports the command line; each room imports only the rooms below it."""
+imports the command line; each room imports only the rooms below it; inside core/ the paper's parts
+(tasks, robot, control, skills, learning) keep the same rule over core/'s few shared modules."""
 from __future__ import annotations
 
 import ast
@@ -20,6 +21,18 @@ ROOMS = {
     "ros": {"core", "control", "sim", "recording", "learning", "ros"},
     "cli": {"core", "control", "sim", "recording", "learning", "ros", "cli"},
 }
+#: core/'s parts and the parts each may import (itself included): "root" is core/'s own shared
+#: modules (params, resources, transforms); the skills know nothing of learning
+CORE_ROOMS = {
+    "root": {"root"},
+    "tasks": {"root", "tasks"},
+    "robot": {"root", "tasks", "robot"},
+    "control": {"root", "control"},
+    "skills": {"root", "tasks", "robot", "control", "skills"},
+    "learning": {"root", "tasks", "robot", "control", "skills", "learning"},
+}
+#: at most this many modules at core/'s root (its __init__ aside)
+CORE_ROOT_MODULES = 4
 #: ROS 2 client library and interface packages (what a machine without ROS lacks)
 ROS_PACKAGES = {"rclpy", "std_msgs", "sensor_msgs", "geometry_msgs", "builtin_interfaces", "rosgraph_msgs",
                 "diagnostic_msgs", "std_srvs", "rcl_interfaces", "tf2_msgs", "visualization_msgs", "ament_index_python",
@@ -55,6 +68,15 @@ def room_of(module: str) -> str | None:
     return parts[1] if len(parts) > 1 and parts[0] == "primlafd_ros" and parts[1] in ROOMS else None
 
 
+def core_room_of(module: str) -> str | None:
+    """The part of core/ that ``module`` (or a name imported from it) lies in; "root" for core/'s
+    own modules; None outside core/."""
+    parts = module.split(".")
+    if parts[:2] != ["primlafd_ros", "core"] or len(parts) < 3:
+        return None
+    return parts[2] if parts[2] in CORE_ROOMS and (PACKAGE / "core" / parts[2]).is_dir() else "root"
+
+
 def violations(module: str, source: str) -> list[str]:
     """What ``source`` (the module ``module``) imports that its room may not."""
     room = room_of(module)
@@ -68,6 +90,9 @@ def violations(module: str, source: str) -> list[str]:
             out.append(f"{where}: a module outside the rooms")
         if target and room and target not in ROOMS[room]:
             out.append(f"{where}: {room}/ may not import {target}/")
+        part, target_part = core_room_of(module), core_room_of(name)
+        if part and target_part and target_part not in CORE_ROOMS[part]:
+            out.append(f"{where}: core/{part}/ may not import core/{target_part}/".replace("core/root/", "core/"))
         if top in ROS_PACKAGES and room not in ("ros", BAG_LAYER):
             out.append(f"{where}: only ros/ and the bag layer ({BAG_LAYER}/) use ROS")
         if top == "rclpy" and room == BAG_LAYER and module != "primlafd_ros.recording.bags":
@@ -96,6 +121,13 @@ def test_every_module_lives_in_a_room():
     assert loose == [], f"modules outside core/ control/ sim/ recording/ learning/ ros/ cli/: {loose}"
 
 
+def test_core_is_in_the_papers_parts():
+    root = sorted(p.name for p in (PACKAGE / "core").glob("*.py") if p.name != "__init__.py")
+    assert len(root) <= CORE_ROOT_MODULES, f"core/'s root holds {len(root)} modules: {root}"
+    parts = sorted(p.name for p in (PACKAGE / "core").iterdir() if p.is_dir() and p.name != "__pycache__")
+    assert parts == sorted(set(CORE_ROOMS) - {"root"}), parts
+
+
 def test_the_package_keeps_its_layer_rules():
     found = [v for module, path in package_modules() for v in violations(module, path.read_text())]
     assert found == [], "\n".join(found)
@@ -114,6 +146,12 @@ def test_the_package_keeps_its_layer_rules():
     ("primlafd_ros.ros.optimizer", "from primlafd_ros.cli.common import load_params", "ros/ may not import cli/"),
     ("primlafd_ros.recording.capture", "import rclpy", "only recording/bags.py uses rclpy"),
     ("primlafd_ros.learning.training", "from primlafd_ros import episode", "a module outside the rooms"),
+    ("primlafd_ros.core.skills.policy", "from primlafd_ros.core.learning.objectives import LfdObjective",
+     "core/skills/ may not import core/learning/"),
+    ("primlafd_ros.core.tasks.library", "from primlafd_ros.core.robot import description",
+     "core/tasks/ may not import core/robot/"),
+    ("primlafd_ros.core.params", "from primlafd_ros.core.control.safety import SafetyLimits",
+     "core/ may not import core/control/"),
 ])
 def test_a_violation_is_named(module, source, needle):
     found = violations(module, source)
@@ -125,7 +163,9 @@ def test_a_violation_is_named(module, source, needle):
     ("primlafd_ros.recording.episode_bag", "from std_msgs.msg import String"),
     ("primlafd_ros.ros.optimizer", "import rclpy\nfrom primlafd_ros.learning.training import make_objective"),
     ("primlafd_ros.cli.run", "from primlafd_ros.ros.episode_client import run_episode_ros"),
-    ("primlafd_ros.core.params", "import numpy as np\nfrom primlafd_ros.core.yamlio import read_yaml"),
+    ("primlafd_ros.core.params", "import numpy as np\nfrom primlafd_ros.core.resources import read_yaml"),
+    ("primlafd_ros.core.learning.training_loop", "from primlafd_ros.core.skills.primitives import PolicyConfig"),
+    ("primlafd_ros.core.skills.policy", "from primlafd_ros.core.robot import sensor_mounting"),
 ])
 def test_what_the_rules_allow_passes(module, source):
     assert violations(module, source) == []

@@ -8,14 +8,14 @@ import json
 import numpy as np
 import pytest
 
-from primlafd_ros.core.training_config import PRESETS, TrainingConfig
+from primlafd_ros.core.learning.training_config import PRESETS, TrainingConfig
 
-from primlafd_ros.core.training_loop import Training
-from primlafd_ros.core.objectives import LfdObjective, TimeObjective
-from primlafd_ros.core.parameterisation import STIFFNESS_POWER, Parameterisation
+from primlafd_ros.core.learning.training_loop import Training
+from primlafd_ros.core.learning.objectives import LfdObjective, TimeObjective
+from primlafd_ros.core.learning.parameterisation import STIFFNESS_POWER, Parameterisation
 from primlafd_ros.core.params import HIGH, LOW, NAMES, TABLE_1_NAMES, PrimitiveParams
-from primlafd_ros.core.search_space import SearchSpace
-from primlafd_ros.core.trust_region import TrustRegionOptimizer
+from primlafd_ros.core.learning.search_space import SearchSpace
+from primlafd_ros.core.learning.trust_region import TrustRegionOptimizer
 
 from test_bo import SyntheticTrials, _sphere
 from test_objectives import _demos
@@ -248,7 +248,7 @@ def test_confident_selection_is_the_default_and_names_the_start_when_trials_are_
 
     class CoinFlips:            # every parameter set succeeds with probability 1/2: nothing to learn
         def __call__(self, jobs):
-            from primlafd_ros.core.training_loop import TrialOutcome
+            from primlafd_ros.core.learning.training_loop import TrialOutcome
             return [TrialOutcome(success=bool(j.seed % 2), duration_s=10.0 if j.seed % 2 else 20.0,
                                  termination="seated" if j.seed % 2 else "time_limit") for j in jobs]
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from primlafd_ros.core.objectives import LfdObjective, TimeObjective
+from primlafd_ros.core.learning.objectives import LfdObjective, TimeObjective
 
 
 def _demos(n=10, steps=44, seed=0):

@@ -1,4 +1,4 @@
-"""Common random poses (issue 33, core/pairing.py): the pool, the stratified draw, the paired
+"""Common random poses (issue 33, core/learning/pairing.py): the pool, the stratified draw, the paired
 difference told to the optimiser, resumption, the paper preset untouched — and, on a synthetic
 world whose success is a pose's difficulty against a skill's reach, that 80 paired trials tell a
 97 % candidate from a 90 % start where 80 fresh ones do not."""
@@ -7,13 +7,13 @@ import json
 import numpy as np
 import pytest
 
-from primlafd_ros.core.objectives import TimeObjective
-from primlafd_ros.core.pairing import Pool, most_promising, records, select
+from primlafd_ros.core.learning.objectives import TimeObjective
+from primlafd_ros.core.learning.pairing import Pool, most_promising, records, select
 from primlafd_ros.core.params import PrimitiveParams
 from primlafd_ros.core.resources import config_path
-from primlafd_ros.core.seeds import training_seed
-from primlafd_ros.core.training_config import TrainingConfig
-from primlafd_ros.core.training_loop import Training, TrialOutcome
+from primlafd_ros.core.learning.seeds import training_seed
+from primlafd_ros.core.learning.training_config import TrainingConfig
+from primlafd_ros.core.learning.training_loop import Training, TrialOutcome
 
 START = PrimitiveParams.load(config_path("expert_params.yaml"), key="round").replace(
     search_lead_depth=0.0005, search_dip_depth=0.0004, search_dwell_time=2.0, alignment_gain=0.5,

@@ -14,12 +14,12 @@ import numpy as np
 import pytest
 import yaml
 
-from primlafd_ros.core.objectives import LfdObjective
+from primlafd_ros.core.learning.objectives import LfdObjective
 from primlafd_ros.core.params import PrimitiveParams
-from primlafd_ros.core.primitives import FreeSpaceAlignment, MoveUntilContact, PolicyConfig, TaskObservation
+from primlafd_ros.core.skills.primitives import FreeSpaceAlignment, MoveUntilContact, PolicyConfig, TaskObservation
 from primlafd_ros.core.resources import config_path
-from primlafd_ros.core.skill_file import SkillFileError, check_exits, read_skill, write_ros_parameters
-from primlafd_ros.core.training_config import TrainingConfig, TrainingError
+from primlafd_ros.core.learning.skill_file import SkillFileError, check_exits, read_skill, write_ros_parameters
+from primlafd_ros.core.learning.training_config import TrainingConfig, TrainingError
 from primlafd_ros.learning.training import _run_trial
 
 REPO = Path(__file__).resolve().parents[1]

@@ -7,11 +7,11 @@ import numpy as np
 import pytest
 from shapely.geometry import Polygon
 
-from primlafd_ros.core import plate as PL
+from primlafd_ros.core.skills import plate as PL
 from primlafd_ros.core.params import PrimitiveParams
-from primlafd_ros.core.plate import PlateEstimate, center_of_pressure
-from primlafd_ros.core.primitives import CompliantInsertion, PolicyConfig, TaskObservation
-from primlafd_ros.core.tasks import TaskLibrary
+from primlafd_ros.core.skills.plate import PlateEstimate, center_of_pressure
+from primlafd_ros.core.skills.primitives import CompliantInsertion, PolicyConfig, TaskObservation
+from primlafd_ros.core.tasks.library import TaskLibrary
 from primlafd_ros.core.transforms import rpy_to_matrix
 from primlafd_ros.core.resources import config_path
 

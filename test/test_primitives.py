@@ -8,13 +8,13 @@ import pytest
 
 from primlafd_ros.core import params as P
 from primlafd_ros.core.params import ParameterError, PrimitiveParams
-from primlafd_ros.core.plate import PlateEstimate
-from primlafd_ros.core.policy import InsertionPolicy
-from primlafd_ros.core.primitives import (CompliantInsertion, FreeSpaceAlignment, LissajousSearch, MoveUntilContact,
+from primlafd_ros.core.skills.plate import PlateEstimate
+from primlafd_ros.core.skills.policy import InsertionPolicy
+from primlafd_ros.core.skills.primitives import (CompliantInsertion, FreeSpaceAlignment, LissajousSearch, MoveUntilContact,
                                           Observation, PolicyConfig, TaskObservation, rot_z)
-from primlafd_ros.core.tasks import TaskLibrary
+from primlafd_ros.core.tasks.library import TaskLibrary
 from primlafd_ros.core.resources import config_path
-from primlafd_ros.core.sensor_mounting import sensor_mounting
+from primlafd_ros.core.robot.sensor_mounting import sensor_mounting
 
 LIB = TaskLibrary.load()
 EXPERT = PrimitiveParams.load(config_path("expert_params.yaml"), key="round")

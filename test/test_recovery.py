@@ -1,4 +1,4 @@
-"""The insertion that does not give up (issue 33, core/recovery.py): the stall on synthetic
+"""The insertion that does not give up (issue 33, core/skills/recovery.py): the stall on synthetic
 observations, the recovery's exits and the resumed search, bad values refused by name, the paper's
 primitives untouched, and one pose in real physics where the start stalled and now seats."""
 import math
@@ -8,17 +8,17 @@ import numpy as np
 import pytest
 
 from primlafd_ros.core import params as P
-from primlafd_ros.core.demo_prior import retries
-from primlafd_ros.core.guided import GuidedSearch
+from primlafd_ros.core.learning.demo_prior import retries
+from primlafd_ros.core.skills.guided import GuidedSearch
 from primlafd_ros.core.params import ParameterError, PrimitiveParams
-from primlafd_ros.core.plate import PlateEstimate
-from primlafd_ros.core.policy import InsertionPolicy
-from primlafd_ros.core.primitives import AVOID_RADIUS, Observation, TaskObservation
-from primlafd_ros.core.recovery import CLEAR_HEIGHT, STALL_PROGRESS, Recovery, StallDetector, dither
+from primlafd_ros.core.skills.plate import PlateEstimate
+from primlafd_ros.core.skills.policy import InsertionPolicy
+from primlafd_ros.core.skills.primitives import AVOID_RADIUS, Observation, TaskObservation
+from primlafd_ros.core.skills.recovery import CLEAR_HEIGHT, STALL_PROGRESS, Recovery, StallDetector, dither
 from primlafd_ros.core.resources import config_path
-from primlafd_ros.core.sensor_mounting import sensor_mounting
-from primlafd_ros.core.tasks import TaskLibrary
-from primlafd_ros.core.yamlio import read_yaml
+from primlafd_ros.core.robot.sensor_mounting import sensor_mounting
+from primlafd_ros.core.tasks.library import TaskLibrary
+from primlafd_ros.core.resources import read_yaml
 
 LIB = TaskLibrary.load()
 EXTENSION_START = {s.name: (s.low + s.high) / 2 for s in P.EXTENSION}

@@ -6,9 +6,9 @@ import math
 import numpy as np
 import pytest
 
-from primlafd_ros.core.pose_error import EstimateError, Perturbation, check_estimate, estimate_from_error
-from primlafd_ros.core.primitives import Observation
-from primlafd_ros.core.retraction import Retraction, RetractionConfig
+from primlafd_ros.core.robot.pose_error import EstimateError, Perturbation, check_estimate, estimate_from_error
+from primlafd_ros.core.skills.primitives import Observation
+from primlafd_ros.core.skills.retraction import Retraction, RetractionConfig
 from primlafd_ros.core.transforms import rpy_to_matrix
 
 HOLE = np.eye(4)

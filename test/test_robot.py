@@ -14,8 +14,8 @@ import numpy as np
 import pytest
 import yaml
 
-from primlafd_ros.core.robot_description import RobotDescriptionError, load_robot
-from primlafd_ros.core.tasks import TaskLibrary
+from primlafd_ros.core.robot.description import RobotDescriptionError, load_robot
+from primlafd_ros.core.tasks.library import TaskLibrary
 from primlafd_ros.core.resources import asset_path
 from primlafd_ros.sim.arm_model import MujocoArmModel
 from primlafd_ros.sim.mjcf_compare import mjcf_differences
@@ -230,8 +230,8 @@ def test_the_controller_names_joint_states_that_do_not_fit_its_robot(start_node,
 
 
 def test_primlafd_robot_prints_the_arm_model_at_the_start_pose():
-    from primlafd_ros.core.retraction import start_pose
-    from primlafd_ros.core.tasks import START_OFFSET
+    from primlafd_ros.core.skills.retraction import start_pose
+    from primlafd_ros.core.tasks.library import START_OFFSET
     r = _cli("--robot", str(UR5E_URDF), "robot", "--task", "rj45", "--json")
     assert r.returncode == 0, r.stderr
     out = json.loads(r.stdout)

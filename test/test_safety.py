@@ -6,10 +6,10 @@ import math
 import numpy as np
 import pytest
 
-from primlafd_ros.core.impedance import ArmState, ImpedanceController, SupervisedController, Target
+from primlafd_ros.core.control.impedance import ArmState, ImpedanceController, SupervisedController, Target
 from primlafd_ros.core.params import PrimitiveParams
-from primlafd_ros.core.primitives import K_MAX
-from primlafd_ros.core.safety import LimitError, SafetyLimits, TargetFilter, wrench_violation
+from primlafd_ros.core.skills.primitives import K_MAX
+from primlafd_ros.core.control.safety import LimitError, SafetyLimits, TargetFilter, wrench_violation
 from primlafd_ros.sim.episode import EpisodeRunner
 from primlafd_ros.core.resources import config_path
 

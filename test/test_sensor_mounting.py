@@ -5,8 +5,8 @@ import mujoco
 import numpy as np
 import pytest
 
-from primlafd_ros.core.sensor_mounting import SensorMounting, sensor_mounting
-from primlafd_ros.core.tasks import TaskLibrary
+from primlafd_ros.core.robot.sensor_mounting import SensorMounting, sensor_mounting
+from primlafd_ros.core.tasks.library import TaskLibrary
 from primlafd_ros.core.transforms import rpy_to_matrix
 from primlafd_ros.sim.scene import build_scene
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from primlafd_ros.core.significance import bootstrap_interval, sign_test, t_interval
+from primlafd_ros.core.learning.significance import bootstrap_interval, sign_test, t_interval
 from primlafd_ros.learning.experiment import FAILS, HOLDS, NOT_SHOWN, Cell, ExperimentConfig, claims
 
 

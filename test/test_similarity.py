@@ -6,9 +6,9 @@ import math
 import numpy as np
 import pytest
 
-from primlafd_ros.core.geometry import GeometryError
-from primlafd_ros.core.similarity import _cost_at_shift, distance, distance_matrix, turning_function
-from primlafd_ros.core.tasks import TaskLibrary
+from primlafd_ros.core.tasks.geometry import GeometryError
+from primlafd_ros.core.tasks.similarity import _cost_at_shift, distance, distance_matrix, turning_function
+from primlafd_ros.core.tasks.library import TaskLibrary
 
 TOL = 1e-9
 

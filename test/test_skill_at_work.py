@@ -14,8 +14,8 @@ import pytest
 import yaml
 
 from primlafd_ros.core.params import PrimitiveParams
-from primlafd_ros.core.production import ERROR, OK, WARN, SkillStats
-from primlafd_ros.core.skill_file import SkillFileError, read_skill, write_ros_parameters
+from primlafd_ros.core.skills.production import ERROR, OK, WARN, SkillStats
+from primlafd_ros.core.learning.skill_file import SkillFileError, read_skill, write_ros_parameters
 
 TASK = "round"
 
@@ -77,8 +77,8 @@ def test_a_trained_skill_inserts_ten_times_on_one_cell_without_a_reset(tmp_path,
     from geometry_msgs.msg import PoseStamped
     from std_srvs.srv import Trigger
 
-    from primlafd_ros.core.pose_error import estimate_from_error
-    from primlafd_ros.core.tasks import TaskLibrary
+    from primlafd_ros.core.robot.pose_error import estimate_from_error
+    from primlafd_ros.core.tasks.library import TaskLibrary
     from primlafd_ros.recording.messages import pose_stamped
     from primlafd_ros.ros.insertion_client import load_skill, run_insertions
     run = tmp_path / "run"

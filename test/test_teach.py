@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from primlafd_ros.control.compiled_law import make_controller
-from primlafd_ros.core.impedance import Target
-from primlafd_ros.core.safety import SafetyLimits
+from primlafd_ros.core.control.impedance import Target
+from primlafd_ros.core.control.safety import SafetyLimits
 from primlafd_ros.sim.arm_model import MujocoArmModel
 from primlafd_ros.sim.simulator import SimulationError, Simulator
 
@@ -74,7 +74,7 @@ def test_a_hand_pressing_past_the_wrench_limit_ends_teaching_and_the_arm_holds(c
     # the handle is above the F/T sensor: a hand pushing in the air is no contact. A hand pulling
     # the peg 40 mm below the plate at 3000 N/m presses it onto the plate: the contact passes
     # 80 N for longer than 50 ms
-    from primlafd_ros.core.primitives import Command
+    from primlafd_ros.core.skills.primitives import Command
     hole = sim.info.task.nominal_hole_pose.matrix()
     sim.hold_hand(Command(position=hole[:3, 3] - [0.0, 0.0, 0.04], rotation=hole[:3, :3],
                           stiffness=np.array([2000.0, 2000.0, 3000.0, 20.0, 20.0, 20.0])))
@@ -85,7 +85,7 @@ def test_a_hand_pressing_past_the_wrench_limit_ends_teaching_and_the_arm_holds(c
 
 def test_a_bad_hand_is_refused_by_name(cell):
     sim, _, _ = cell
-    from primlafd_ros.core.primitives import Command
+    from primlafd_ros.core.skills.primitives import Command
     with pytest.raises(SimulationError, match="hand"):
         sim.apply_hand((1.0, float("nan"), 0.0))
     with pytest.raises(SimulationError, match="hand's aim"):
@@ -124,8 +124,8 @@ def test_the_simulated_person_as_a_hand_in_teach_mode_demonstrates_round():
     """Kinesthetic teaching in simulation: the demonstrator's aims become a hand's pull on the tool
     (HandModel) on the handle above the F/T sensor, the controller only compensates gravity. Every
     demonstration seats, as the direct ones do, and the sensor feels the contact."""
-    from primlafd_ros.core.demonstrator import Demonstrator, HandModel
-    from primlafd_ros.core.seeds import DEMONSTRATION_BASE
+    from primlafd_ros.core.skills.demonstrator import Demonstrator, HandModel
+    from primlafd_ros.core.learning.seeds import DEMONSTRATION_BASE
     from primlafd_ros.sim.episode import EpisodeRunner
     runner = EpisodeRunner()
     peaks = []

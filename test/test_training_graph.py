@@ -14,7 +14,7 @@ import pytest
 
 pytest.importorskip("rclpy")
 
-from primlafd_ros.core.seeds import training_seed  # noqa: E402
+from primlafd_ros.core.learning.seeds import training_seed  # noqa: E402
 
 TASK = "rectangle"
 TIME_LIMIT = 4.0
@@ -147,8 +147,8 @@ def test_real_cell_training_resets_once_starts_each_trial_at_the_start_and_bags_
     whole run, each trial starts from the start pose (after the retraction of the one before), the
     policy is given the seeded estimate and its own call is the success; the bags carry the
     estimate, and the state topics at 100 Hz; three processes (the controller inside the bridge's)."""
-    from primlafd_ros.core.pose_error import Perturbation, estimate_from_error
-    from primlafd_ros.core.tasks import TaskLibrary
+    from primlafd_ros.core.robot.pose_error import Perturbation, estimate_from_error
+    from primlafd_ros.core.tasks.library import TaskLibrary
     from primlafd_ros.core.transforms import matrix_from_quaternion
     from primlafd_ros.recording.bags import BagReader
     out = tmp_path / "run"
@@ -192,7 +192,7 @@ def test_real_cell_training_resets_once_starts_each_trial_at_the_start_and_bags_
 
 
 def test_a_hole_estimate_outside_the_told_error_is_refused_naming_the_axis(start_node, ros_client):
-    from primlafd_ros.core.tasks import TaskLibrary
+    from primlafd_ros.core.tasks.library import TaskLibrary
     from primlafd_ros.recording.messages import pose_vector
     policy = start_node("primitive_policy", task="round")
     nominal = TaskLibrary.load()["round"].nominal_hole_pose.matrix()

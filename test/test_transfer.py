@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 
 from primlafd_ros.core.params import GUIDED_ONLY_LEN, HIGH, LOW, NAMES, PrimitiveParams
-from primlafd_ros.core.tasks import TaskLibrary
-from primlafd_ros.core.transfer import (LibraryError, Skill, load_library, search_space, similar_tasks,
+from primlafd_ros.core.tasks.library import TaskLibrary
+from primlafd_ros.core.learning.transfer import (LibraryError, Skill, load_library, search_space, similar_tasks,
                                         transferred_space)
 
 

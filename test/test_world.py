@@ -13,11 +13,11 @@ import shapely
 from shapely.geometry import Polygon
 from shapely.ops import unary_union
 
-from primlafd_ros.core import geometry
-from primlafd_ros.core.impedance import ImpedanceController, Target
-from primlafd_ros.core.tasks import TaskError, TaskLibrary
+from primlafd_ros.core.tasks import geometry
+from primlafd_ros.core.control.impedance import ImpedanceController, Target
+from primlafd_ros.core.tasks.library import TaskError, TaskLibrary
 from primlafd_ros.sim.arm_model import MujocoArmModel
-from primlafd_ros.core.pose_error import Perturbation
+from primlafd_ros.core.robot.pose_error import Perturbation
 from primlafd_ros.sim.simulator import Simulator, solve_ik
 
 PRINTED = ["round", "triangle", "parallelogram", "rectangle", "hexadecagon", "ellipse"]

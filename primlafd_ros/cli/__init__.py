@@ -1,6 +1,6 @@
 """The ``primlafd`` command: :func:`main` parses the command line (:mod:`.parser`), resolves the
 robot description once (``--robot``, default the FANUC) into the
-:class:`~primlafd_ros.core.robot_description.RobotDescription` every command is handed as
+:class:`~primlafd_ros.core.robot.description.RobotDescription` every command is handed as
 ``args.robot``, and runs the command's handler from its family module (:mod:`.run`,
 :mod:`.tasks`, :mod:`.demos`, :mod:`.learn`, :mod:`.graph`). A user's mistake is one line on
 stderr and exit status 2."""
@@ -10,11 +10,11 @@ import importlib
 import sys
 
 from primlafd_ros.cli.parser import build_parser
-from primlafd_ros.core.geometry import GeometryError
+from primlafd_ros.core.tasks.geometry import GeometryError
 from primlafd_ros.core.params import ParameterError
-from primlafd_ros.core.robot_description import resolve_robot
-from primlafd_ros.core.tasks import TaskError
-from primlafd_ros.core.training_config import TrainingError
+from primlafd_ros.core.robot.description import resolve_robot
+from primlafd_ros.core.tasks.library import TaskError
+from primlafd_ros.core.learning.training_config import TrainingError
 from primlafd_ros.recording.bags import BagError
 
 #: what a user can get wrong: printed as one line, exit status 2 (BagError, TaskError,

@@ -6,7 +6,7 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
-from primlafd_ros.core.training_config import OVERRIDABLE, TrainingConfig
+from primlafd_ros.core.learning.training_config import OVERRIDABLE, TrainingConfig
 
 
 def check_bag_path(path: str) -> None:

@@ -5,8 +5,8 @@ import json
 import sys
 import time
 
-from primlafd_ros.core.objectives import LfdObjective
-from primlafd_ros.core.tasks import TaskLibrary
+from primlafd_ros.core.learning.objectives import LfdObjective
+from primlafd_ros.core.tasks.library import TaskLibrary
 from primlafd_ros.recording.capture import KINESTHETIC_STIFFNESS, capture
 from primlafd_ros.recording.demonstrations import record_demonstrations_in_process
 from primlafd_ros.recording.ingestion import IngestionConfig, load_demonstrations, load_trajectory

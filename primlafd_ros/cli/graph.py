@@ -13,7 +13,7 @@ from pathlib import Path
 
 from primlafd_ros.cli.common import training_config
 from primlafd_ros.cli.output import ProgressBar, interrupted
-from primlafd_ros.core.tasks import TaskLibrary
+from primlafd_ros.core.tasks.library import TaskLibrary
 from primlafd_ros.ros.client import RosClient
 from primlafd_ros.ros.graph import Graph, ros_environment
 from primlafd_ros.ros.insertion_client import InsertionError, load_skill, run_insertions

@@ -9,9 +9,9 @@ from pathlib import Path
 
 from primlafd_ros.cli.common import open_engine, training_config
 from primlafd_ros.cli.output import ProgressBar, interrupted
-from primlafd_ros.core.search_space import SearchSpace
-from primlafd_ros.core.tasks import TaskLibrary
-from primlafd_ros.core.transfer import load_library, transfer
+from primlafd_ros.core.learning.search_space import SearchSpace
+from primlafd_ros.core.tasks.library import TaskLibrary
+from primlafd_ros.core.learning.transfer import load_library, transfer
 from primlafd_ros.learning.experiment import ExperimentConfig, run_experiment
 from primlafd_ros.learning.plots import plot_run
 from primlafd_ros.learning.training import train_in_process

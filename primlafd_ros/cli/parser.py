@@ -78,8 +78,8 @@ def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="primlafd", description="The ``primlafd`` command. Prim-LAfD insertion skills.")
     p.add_argument("--tasks-file", default=None, help="task library YAML (default: config/tasks.yaml)")
     p.add_argument("--robot", dest="robot_file", default=None, metavar="FILE",
-                   help="robot description: the project's DH YAML or a URDF (default: sim_assets/lrmate200id.yaml, "
-                        "the FANUC LR Mate 200iD; sim_assets/ur5e.yaml and ur5e.urdf ship too)")
+                   help="robot description: the project's DH YAML or a URDF, or a shipped one by name (default: lrmate200id, "
+                        "the FANUC LR Mate 200iD; ur5e and ur5e.urdf ship too, from sim_assets/)")
     sub = p.add_subparsers(dest="command", required=True)
 
     s = sub.add_parser("tasks", help="list the task library")

@@ -8,11 +8,11 @@ import os
 
 from primlafd_ros.cli.common import check_bag_path, open_engine
 from primlafd_ros.cli.output import felt, loop_line
-from primlafd_ros.core.pose_error import Perturbation
-from primlafd_ros.core.primitives import PolicyConfig
-from primlafd_ros.core.seeds import parse_seeds
-from primlafd_ros.core.skill_file import SkillFile, named_skill
-from primlafd_ros.core.tasks import TaskLibrary
+from primlafd_ros.core.robot.pose_error import Perturbation
+from primlafd_ros.core.skills.primitives import PolicyConfig
+from primlafd_ros.core.learning.seeds import parse_seeds
+from primlafd_ros.core.learning.skill_file import SkillFile, named_skill
+from primlafd_ros.core.tasks.library import TaskLibrary
 from primlafd_ros.learning.evaluation import evaluate
 from primlafd_ros.recording.episode_bag import EpisodeBag
 from primlafd_ros.sim.arm_check import arm_report

@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import json
 
-from primlafd_ros.core.similarity import distance_matrix
-from primlafd_ros.core.tasks import TaskLibrary
-from primlafd_ros.core.transfer import best_per_task, load_library
+from primlafd_ros.core.tasks.similarity import distance_matrix
+from primlafd_ros.core.tasks.library import TaskLibrary
+from primlafd_ros.core.learning.transfer import best_per_task, load_library
 from primlafd_ros.learning.plots import plot_similarity
 
 

@@ -1,5 +1,5 @@
 /* The 1 kHz part of the impedance law (paper eq. 2) in C: the same arithmetic as
- * primlafd_ros.core.impedance.ImpedanceController.update, without numpy's per-call overhead
+ * primlafd_ros.core.control.impedance.ImpedanceController.update, without numpy's per-call overhead
  * (about twenty small-array operations per cycle there). Optional: primlafd_ros.compiled_law
  * falls back to the numpy law where this extension was not built; test_controller.py checks
  * that both give the same torques.

@@ -15,9 +15,9 @@ import os
 
 import numpy as np
 
-from primlafd_ros.core.impedance import ArmState, ImpedanceController, SupervisedController, Target
-from primlafd_ros.core.primitives import K_MAX
-from primlafd_ros.core.safety import SafetyLimits
+from primlafd_ros.core.control.impedance import ArmState, ImpedanceController, SupervisedController, Target
+from primlafd_ros.core.skills.primitives import K_MAX
+from primlafd_ros.core.control.safety import SafetyLimits
 
 try:
     from primlafd_ros.control import _impedance

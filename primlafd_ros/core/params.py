@@ -39,7 +39,7 @@ import numpy as np
 import yaml
 
 from primlafd_ros.core.resources import config_path
-from primlafd_ros.core.yamlio import read_yaml
+from primlafd_ros.core.resources import read_yaml
 
 AXES = ("x", "y", "z", "roll", "pitch", "yaw")
 

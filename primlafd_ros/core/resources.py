@@ -1,4 +1,5 @@
-"""Where the package's data files (config/, sim_assets/) live.
+"""Where the package's data files (config/, sim_assets/) live, and reading a YAML file with one
+clear error for an unreadable or malformed one.
 
 Looked up in this order: a source checkout (``config/`` beside the ``primlafd_ros`` package:
 editable installs, ``colcon build --symlink-install`` and running from the tree), the install
@@ -12,6 +13,8 @@ from __future__ import annotations
 import sys
 from functools import lru_cache
 from pathlib import Path
+
+import yaml
 
 PACKAGE = "primlafd_ros"
 
@@ -36,3 +39,13 @@ def config_path(name: str) -> Path:
 
 def asset_path(name: str) -> Path:
     return share_dir() / "sim_assets" / name
+
+
+def read_yaml(path: str | Path, what: str, error: type[Exception] = ValueError):
+    """The parsed document; ``error(...)`` naming the file and ``what`` it should have been."""
+    try:
+        return yaml.safe_load(Path(path).read_text())
+    except OSError as exc:
+        raise error(f"cannot read {what} {path}: {exc.strerror}") from None
+    except yaml.YAMLError as exc:
+        raise error(f"{what} {path} is not valid YAML: {exc}") from None

@@ -4,8 +4,8 @@ worker processes (:mod:`.engine`: a local pool or Ray tasks); results in order. 
 from __future__ import annotations
 
 from primlafd_ros.core.params import PrimitiveParams
-from primlafd_ros.core.primitives import PolicyConfig
-from primlafd_ros.core.robot_description import RobotDescription
+from primlafd_ros.core.skills.primitives import PolicyConfig
+from primlafd_ros.core.robot.description import RobotDescription
 from primlafd_ros.learning.engine import LocalEngine
 from primlafd_ros.sim.episode import worker_runner
 

@@ -13,8 +13,8 @@ from pathlib import Path
 
 import numpy as np
 
-from primlafd_ros.core.similarity import turning_function
-from primlafd_ros.core.tasks import TaskLibrary
+from primlafd_ros.core.tasks.similarity import turning_function
+from primlafd_ros.core.tasks.library import TaskLibrary
 from primlafd_ros.recording.ingestion import load_trajectory
 
 PHASE_COLOURS = {"alignment": "tab:gray", "contact": "tab:blue", "search": "tab:orange",

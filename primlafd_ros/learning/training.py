@@ -12,16 +12,16 @@ from typing import Sequence
 
 import numpy as np
 
-from primlafd_ros.core.demo_prior import DemoSignals, estimate, in_nominal
-from primlafd_ros.core.objectives import LfdObjective, TimeObjective
-from primlafd_ros.core.parameterisation import Parameterisation
+from primlafd_ros.core.learning.demo_prior import DemoSignals, estimate, in_nominal
+from primlafd_ros.core.learning.objectives import LfdObjective, TimeObjective
+from primlafd_ros.core.learning.parameterisation import Parameterisation
 from primlafd_ros.core.params import PrimitiveParams
-from primlafd_ros.core.primitives import PolicyConfig
-from primlafd_ros.core.robot_description import RobotDescription, resolve_robot
-from primlafd_ros.core.search_space import SearchSpace
-from primlafd_ros.core.tasks import TaskLibrary
-from primlafd_ros.core.training_config import TrainingConfig
-from primlafd_ros.core.training_loop import Training, TrialJob, TrialOutcome, ensure_writable
+from primlafd_ros.core.skills.primitives import PolicyConfig
+from primlafd_ros.core.robot.description import RobotDescription, resolve_robot
+from primlafd_ros.core.learning.search_space import SearchSpace
+from primlafd_ros.core.tasks.library import TaskLibrary
+from primlafd_ros.core.learning.training_config import TrainingConfig
+from primlafd_ros.core.learning.training_loop import Training, TrialJob, TrialOutcome, ensure_writable
 from primlafd_ros.learning.engine import LocalEngine
 from primlafd_ros.recording.demonstrations import N_DEMONSTRATIONS, ensure_demonstrations
 from primlafd_ros.recording.episode_bag import EpisodeBag

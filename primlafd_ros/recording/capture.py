@@ -42,9 +42,9 @@ import numpy as np
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
-from primlafd_ros.core.robot_description import resolve_robot
-from primlafd_ros.core.sensor_mounting import sensor_mounting
-from primlafd_ros.core.tasks import TaskLibrary
+from primlafd_ros.core.robot.description import resolve_robot
+from primlafd_ros.core.robot.sensor_mounting import sensor_mounting
+from primlafd_ros.core.tasks.library import TaskLibrary
 from primlafd_ros.core.transforms import rotation_from_vector
 from primlafd_ros.recording import messages
 from primlafd_ros.recording.bag_tf import TransformTree

@@ -13,9 +13,9 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
-from primlafd_ros.core.demonstrator import Demonstrator, HandModel
-from primlafd_ros.core.robot_description import RobotDescription
-from primlafd_ros.core.seeds import DEMONSTRATION_BASE
+from primlafd_ros.core.skills.demonstrator import Demonstrator, HandModel
+from primlafd_ros.core.robot.description import RobotDescription
+from primlafd_ros.core.learning.seeds import DEMONSTRATION_BASE
 from primlafd_ros.recording.episode_bag import EpisodeBag
 from primlafd_ros.sim.episode import worker_runner
 

@@ -13,9 +13,9 @@ from pathlib import Path
 import numpy as np
 
 from primlafd_ros.core.resources import config_path
-from primlafd_ros.core.sensor_mounting import SENSOR_AXES_IN_TCP
+from primlafd_ros.core.robot.sensor_mounting import SENSOR_AXES_IN_TCP
 from primlafd_ros.core.transforms import matrix_from_quaternion
-from primlafd_ros.core.yamlio import read_yaml
+from primlafd_ros.core.resources import read_yaml
 from primlafd_ros.recording.bags import BagError, BagReader
 
 COLUMNS = ("x", "y", "z", "roll", "pitch", "yaw")
@@ -139,7 +139,7 @@ def _add_signals(traj: BagTrajectory, reader: BagReader, cfg: IngestionConfig, t
         got[m.topic][0].append(m.log_time_ns)
         got[m.topic][1].append(m.decode())
     # the force on the tool in the base frame needs the tool's orientation at that tick
-    sensor_in_tcp = SENSOR_AXES_IN_TCP        # the robot description's tool (core/sensor_mounting.py)
+    sensor_in_tcp = SENSOR_AXES_IN_TCP        # the robot description's tool (core/robot/sensor_mounting.py)
     base_rot = np.einsum("ij,njk->nik", r_h, traj.rotation)
     w_t, w = got[cfg.wrench_topic]
     iw = _at_ticks(w_t, ticks)

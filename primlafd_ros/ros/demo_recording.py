@@ -16,7 +16,7 @@ from pathlib import Path
 
 from std_srvs.srv import Trigger
 
-from primlafd_ros.core.robot_description import RobotDescription, robot_parameter
+from primlafd_ros.core.robot.description import RobotDescription, robot_parameter
 from primlafd_ros.ros.client import NodeNotAnswering, RosClient
 from primlafd_ros.ros.episode_client import accepted, run_skill, start_robot, started, wait_for_policy_lockstep
 from primlafd_ros.ros.graph import Graph

@@ -20,7 +20,7 @@ from rclpy.qos import QoSProfile
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import SetBool
 
-from primlafd_ros.core.demonstrator import Demonstrator
+from primlafd_ros.core.skills.demonstrator import Demonstrator
 from primlafd_ros.core.transforms import matrix_from_quaternion
 from primlafd_ros.ros import node_main
 from primlafd_ros.ros.skill_node import SkillNode

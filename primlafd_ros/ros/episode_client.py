@@ -11,9 +11,9 @@ from pathlib import Path
 from std_srvs.srv import Trigger
 
 from primlafd_ros.core.params import PrimitiveParams
-from primlafd_ros.core.primitives import PolicyConfig
-from primlafd_ros.core.robot_description import RobotDescription, robot_parameter
-from primlafd_ros.core.skill_file import policy_parameters
+from primlafd_ros.core.skills.primitives import PolicyConfig
+from primlafd_ros.core.robot.description import RobotDescription, robot_parameter
+from primlafd_ros.core.learning.skill_file import policy_parameters
 from primlafd_ros.recording.messages import pose_vector
 from primlafd_ros.ros.client import NodeNotAnswering, RosClient
 from primlafd_ros.ros.graph import Graph

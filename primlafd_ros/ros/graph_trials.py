@@ -29,9 +29,9 @@ from typing import Sequence
 
 from std_srvs.srv import Trigger
 
-from primlafd_ros.core.pose_error import Perturbation, estimate_from_error
-from primlafd_ros.core.training_config import TrainingError
-from primlafd_ros.core.training_loop import TrialJob, TrialOutcome
+from primlafd_ros.core.robot.pose_error import Perturbation, estimate_from_error
+from primlafd_ros.core.learning.training_config import TrainingError
+from primlafd_ros.core.learning.training_loop import TrialJob, TrialOutcome
 from primlafd_ros.learning.training import trial_outcome
 from primlafd_ros.ros.client import NodeNotAnswering, RosClient
 from primlafd_ros.ros.episode_client import accepted, run_episode_graph

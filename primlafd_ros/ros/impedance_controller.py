@@ -45,10 +45,10 @@ from std_msgs.msg import Float64MultiArray, String
 from std_srvs.srv import SetBool, Trigger
 
 from primlafd_ros.control.compiled_law import make_controller
-from primlafd_ros.core.impedance import TEACH_DAMPING, Target
-from primlafd_ros.core.robot_description import robot_from_parameters
-from primlafd_ros.core.safety import LimitError, SafetyLimits
-from primlafd_ros.core.tasks import TaskLibrary
+from primlafd_ros.core.control.impedance import TEACH_DAMPING, Target
+from primlafd_ros.core.robot.description import robot_from_parameters
+from primlafd_ros.core.control.safety import LimitError, SafetyLimits
+from primlafd_ros.core.tasks.library import TaskLibrary
 from primlafd_ros.recording import messages
 from primlafd_ros.ros import node_main, realtime
 from primlafd_ros.sim.arm_model import MujocoArmModel

@@ -14,7 +14,7 @@ from geometry_msgs.msg import PoseStamped
 from rclpy.qos import QoSProfile
 from std_srvs.srv import Trigger
 
-from primlafd_ros.core.pose_error import Perturbation, estimate_from_error
+from primlafd_ros.core.robot.pose_error import Perturbation, estimate_from_error
 from primlafd_ros.recording.messages import pose_stamped
 from primlafd_ros.ros.client import RosClient
 

@@ -76,9 +76,9 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, Header
 from std_srvs.srv import Trigger
 
-from primlafd_ros.core.primitives import Command
-from primlafd_ros.core.robot_description import resolve_robot
-from primlafd_ros.core.tasks import TaskError, TaskLibrary
+from primlafd_ros.core.skills.primitives import Command
+from primlafd_ros.core.robot.description import resolve_robot
+from primlafd_ros.core.tasks.library import TaskError, TaskLibrary
 from primlafd_ros.recording import messages
 from primlafd_ros.ros import node_main, realtime
 from primlafd_ros.ros.impedance_controller import ImpedanceControllerNode

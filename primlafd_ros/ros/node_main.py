@@ -12,9 +12,9 @@ from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 
-from primlafd_ros.core.geometry import GeometryError
+from primlafd_ros.core.tasks.geometry import GeometryError
 from primlafd_ros.core.params import ParameterError
-from primlafd_ros.core.tasks import TaskError
+from primlafd_ros.core.tasks.library import TaskError
 
 STARTUP_ERRORS = (TaskError, GeometryError, ParameterError, FileNotFoundError)
 

@@ -37,11 +37,11 @@ from rclpy.qos import DurabilityPolicy, QoSProfile
 from std_srvs.srv import SetBool, Trigger
 
 from primlafd_ros.core.params import ParameterError
-from primlafd_ros.core.search_space import SearchSpace
-from primlafd_ros.core.skill_file import POLICY_PARAMETERS
-from primlafd_ros.core.tasks import TaskError, TaskLibrary
-from primlafd_ros.core.training_config import OVERRIDABLE, TrainingConfig, TrainingError
-from primlafd_ros.core.training_loop import Training, ensure_writable
+from primlafd_ros.core.learning.search_space import SearchSpace
+from primlafd_ros.core.learning.skill_file import POLICY_PARAMETERS
+from primlafd_ros.core.tasks.library import TaskError, TaskLibrary
+from primlafd_ros.core.learning.training_config import OVERRIDABLE, TrainingConfig, TrainingError
+from primlafd_ros.core.learning.training_loop import Training, ensure_writable
 from primlafd_ros.learning.training import make_objective
 from primlafd_ros.ros import node_main
 from primlafd_ros.ros.client import NodeNotAnswering, RosClient

@@ -53,15 +53,15 @@ from rclpy.qos import DurabilityPolicy, QoSProfile
 from std_srvs.srv import Trigger
 
 from primlafd_ros.core.params import NAMES, SPECS, ParameterError, PrimitiveParams
-from primlafd_ros.core.policy import InsertionPolicy
-from primlafd_ros.core.pose_error import EstimateError, Perturbation, check_estimate
-from primlafd_ros.core.primitives import PolicyConfig
-from primlafd_ros.core.production import LEVEL_NAMES, SkillStats
+from primlafd_ros.core.skills.policy import InsertionPolicy
+from primlafd_ros.core.robot.pose_error import EstimateError, Perturbation, check_estimate
+from primlafd_ros.core.skills.primitives import PolicyConfig
+from primlafd_ros.core.skills.production import LEVEL_NAMES, SkillStats
 from primlafd_ros.core.resources import config_path
-from primlafd_ros.core.retraction import Retraction, pose_distance, start_pose
-from primlafd_ros.core.sensor_mounting import sensor_mounting
-from primlafd_ros.core.skill_file import SkillFileError, check_exits, read_skill
-from primlafd_ros.core.tasks import START_OFFSET
+from primlafd_ros.core.skills.retraction import Retraction, pose_distance, start_pose
+from primlafd_ros.core.robot.sensor_mounting import sensor_mounting
+from primlafd_ros.core.learning.skill_file import SkillFileError, check_exits, read_skill
+from primlafd_ros.core.tasks.library import START_OFFSET
 from primlafd_ros.recording import messages
 from primlafd_ros.ros import node_main
 from primlafd_ros.ros.skill_node import SkillNode

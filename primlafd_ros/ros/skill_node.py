@@ -30,9 +30,9 @@ from rclpy.task import Future
 from std_msgs.msg import Float64MultiArray, Header, String
 from std_srvs.srv import Trigger
 
-from primlafd_ros.core.primitives import Observation
-from primlafd_ros.core.robot_description import resolve_robot
-from primlafd_ros.core.tasks import TaskLibrary
+from primlafd_ros.core.skills.primitives import Observation
+from primlafd_ros.core.robot.description import resolve_robot
+from primlafd_ros.core.tasks.library import TaskLibrary
 from primlafd_ros.recording import messages
 from primlafd_ros.ros.side_node import SideNode
 

@@ -11,9 +11,9 @@ from diagnostic_msgs.msg import DiagnosticStatus
 from rclpy.qos import DurabilityPolicy, QoSProfile
 from std_srvs.srv import Trigger
 
-from primlafd_ros.core.robot_description import RobotDescription, robot_parameter
-from primlafd_ros.core.skill_file import policy_parameters
-from primlafd_ros.core.training_config import TrainingConfig, TrainingError
+from primlafd_ros.core.robot.description import RobotDescription, robot_parameter
+from primlafd_ros.core.learning.skill_file import policy_parameters
+from primlafd_ros.core.learning.training_config import TrainingConfig, TrainingError
 from primlafd_ros.recording.demonstrations import N_DEMONSTRATIONS
 from primlafd_ros.ros.client import RosClient
 from primlafd_ros.ros.demo_recording import record_demonstrations

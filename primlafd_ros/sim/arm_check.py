@@ -7,8 +7,8 @@ import math
 
 import numpy as np
 
-from primlafd_ros.core.robot_description import RobotDescription
-from primlafd_ros.core.tasks import TaskLibrary
+from primlafd_ros.core.robot.description import RobotDescription
+from primlafd_ros.core.tasks.library import TaskLibrary
 from primlafd_ros.sim.arm_model import MujocoArmModel
 from primlafd_ros.sim.simulator import Simulator
 

@@ -15,7 +15,7 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
-from primlafd_ros.core.impedance import ArmState
+from primlafd_ros.core.control.impedance import ArmState
 from primlafd_ros.sim import compiled_cycle
 from primlafd_ros.sim.scene import build_arm
 

@@ -15,8 +15,8 @@ import mujoco
 import numpy as np
 
 from primlafd_ros.control.compiled_law import make_controller
-from primlafd_ros.core.impedance import ImpedanceController, Target
-from primlafd_ros.core.pose_error import Perturbation
+from primlafd_ros.core.control.impedance import ImpedanceController, Target
+from primlafd_ros.core.robot.pose_error import Perturbation
 from primlafd_ros.sim.arm_model import MujocoArmModel
 from primlafd_ros.sim.simulator import Simulator, solve_ik
 

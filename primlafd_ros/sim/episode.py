@@ -12,14 +12,14 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 
 from primlafd_ros.control.compiled_law import make_controller
-from primlafd_ros.core.impedance import Target
+from primlafd_ros.core.control.impedance import Target
 from primlafd_ros.core.params import PrimitiveParams
-from primlafd_ros.core.policy import InsertionPolicy
-from primlafd_ros.core.primitives import Observation, PolicyConfig
-from primlafd_ros.core.robot_description import RobotDescription
-from primlafd_ros.core.safety import WRENCH_FAULT, SafetyLimits
-from primlafd_ros.core.sensor_mounting import sensor_mounting
-from primlafd_ros.core.tasks import TaskLibrary
+from primlafd_ros.core.skills.policy import InsertionPolicy
+from primlafd_ros.core.skills.primitives import Observation, PolicyConfig
+from primlafd_ros.core.robot.description import RobotDescription
+from primlafd_ros.core.control.safety import WRENCH_FAULT, SafetyLimits
+from primlafd_ros.core.robot.sensor_mounting import sensor_mounting
+from primlafd_ros.core.tasks.library import TaskLibrary
 from primlafd_ros.core.transforms import matrix_from_quaternion, quaternion_from_matrix
 from primlafd_ros.sim.arm_model import MujocoArmModel
 from primlafd_ros.sim.simulator import RobotState, Simulator

@@ -17,10 +17,10 @@ from dataclasses import dataclass
 import numpy as np
 from shapely.geometry import Polygon
 
-from primlafd_ros.core import geometry
-from primlafd_ros.core.robot_description import RobotDescription, resolve_robot
-from primlafd_ros.core.sensor_mounting import sensor_mounting
-from primlafd_ros.core.tasks import Task
+from primlafd_ros.core.tasks import geometry
+from primlafd_ros.core.robot.description import RobotDescription, resolve_robot
+from primlafd_ros.core.robot.sensor_mounting import sensor_mounting
+from primlafd_ros.core.tasks.library import Task
 from primlafd_ros.core.transforms import quaternion_from_matrix
 
 PLATE_MARGIN = 0.025   # plate extends this far beyond the hole on every side (m)

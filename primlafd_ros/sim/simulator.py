@@ -13,12 +13,12 @@ from dataclasses import dataclass, field
 import mujoco
 import numpy as np
 
-from primlafd_ros.core.demonstrator import HandModel
-from primlafd_ros.core.impedance import orientation_error
-from primlafd_ros.core.pose_error import Perturbation
-from primlafd_ros.core.retraction import start_pose
-from primlafd_ros.core.robot_description import RobotDescription, resolve_robot
-from primlafd_ros.core.tasks import START_OFFSET, Pose, Task, TaskLibrary
+from primlafd_ros.core.skills.demonstrator import HandModel
+from primlafd_ros.core.control.impedance import orientation_error
+from primlafd_ros.core.robot.pose_error import Perturbation
+from primlafd_ros.core.skills.retraction import start_pose
+from primlafd_ros.core.robot.description import RobotDescription, resolve_robot
+from primlafd_ros.core.tasks.library import START_OFFSET, Pose, Task, TaskLibrary
 from primlafd_ros.core.transforms import quaternion_from_matrix
 from primlafd_ros.sim import compiled_cycle
 from primlafd_ros.sim.ft_sensor import ForceTorqueSensor

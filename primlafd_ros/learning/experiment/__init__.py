@@ -19,7 +19,7 @@ local processes, one per core, or Ray tasks on a cluster) as soon as what they n
 job is finished when its ``result.json`` exists, so a rerun after an interruption redoes nothing
 finished (and an interrupted run, or a Ray task retried after its worker died, resumes from its
 history). With several run seeds, REPORT.md judges each claim over tasks x seeds (paired sign
-test, bootstrap intervals: :mod:`primlafd_ros.core.significance`).
+test, bootstrap intervals: :mod:`primlafd_ros.core.learning.significance`).
 """
 from primlafd_ros.learning.experiment.config import (
                                                      LABELS,

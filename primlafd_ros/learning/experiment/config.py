@@ -5,9 +5,9 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
-from primlafd_ros.core.tasks import TaskLibrary
-from primlafd_ros.core.training_config import PRESETS, TrainingConfig
-from primlafd_ros.core.yamlio import read_yaml
+from primlafd_ros.core.tasks.library import TaskLibrary
+from primlafd_ros.core.learning.training_config import PRESETS, TrainingConfig
+from primlafd_ros.core.resources import read_yaml
 from primlafd_ros.learning.engine import ENGINES
 
 LEARNING = ("time", "lfd")

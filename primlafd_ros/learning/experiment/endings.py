@@ -19,9 +19,9 @@ import statistics
 from collections import Counter
 from pathlib import Path
 
-from primlafd_ros.core.demo_prior import RATE_HZ
-from primlafd_ros.core.objectives import LfdObjective
-from primlafd_ros.core.training_config import PRESETS
+from primlafd_ros.core.learning.demo_prior import RATE_HZ
+from primlafd_ros.core.learning.objectives import LfdObjective
+from primlafd_ros.core.learning.training_config import PRESETS
 from primlafd_ros.learning.failures import CLASSES, classify
 
 ENDINGS_FILE = "endings.jsonl"
@@ -45,7 +45,7 @@ def _name(run: Path) -> dict:
 
 def _evaluation_and_skill(run: Path):
     """A finished run's ``evaluation.json`` and its skill file, read for the run's task."""
-    from primlafd_ros.core.skill_file import read_skill
+    from primlafd_ros.core.learning.skill_file import read_skill
     ev = json.loads((run / "evaluation.json").read_text())
     return ev, read_skill(run / "skill.yaml", ev["task"])
 

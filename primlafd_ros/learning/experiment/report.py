@@ -1,5 +1,5 @@
 """``REPORT.md``: each claim of the paper judged over tasks x seeds (paired sign tests, bootstrap
-intervals: :mod:`primlafd_ros.core.significance`), and :func:`write_outputs`, every output file."""
+intervals: :mod:`primlafd_ros.core.learning.significance`), and :func:`write_outputs`, every output file."""
 from __future__ import annotations
 
 import json
@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-from primlafd_ros.core.significance import bootstrap_interval, sign_test
+from primlafd_ros.core.learning.significance import bootstrap_interval, sign_test
 from primlafd_ros.learning.experiment.config import LABELS, ExperimentConfig
 from primlafd_ros.learning.experiment.endings import endings_sections
 from primlafd_ros.learning.experiment.results import (
@@ -205,7 +205,7 @@ def write_report(cfg: ExperimentConfig, cs: dict, rows: list[RunRow], out: Path)
                 f"time): {per_arm}.", ""] if arms else []),
              "Every number comes from the runs' own `history.json` (OUT/runs/<preset>/seed<s>/<method>/<task>/); "
              "the table is `table.md`, the figure `figure.png`. Seeds: training trials, evaluation poses and "
-             "demonstrations are drawn from disjoint seed ranges (core/seeds.py).", ""]
+             "demonstrations are drawn from disjoint seed ranges (core/learning/seeds.py).", ""]
     for p in cfg.presets:
         lines += [f"## preset `{p}`", ""]
         for r in claims(cfg, cs, p):
@@ -232,7 +232,7 @@ def write_report(cfg: ExperimentConfig, cs: dict, rows: list[RunRow], out: Path)
               "- Terminations: `seated` is a success; `no_contact` the move-until-contact primitive ran its "
               "displacement without touching (the default's exit; under the paper's exits such a trial holds "
               "x_enter - delta and ends `time_limit`); `time_limit` the episode's 20 s ran out; others are named "
-              "after the primitive that ended the episode (core/primitives.py). Which `time_limit` trials never "
+              "after the primitive that ended the episode (core/skills/primitives.py). Which `time_limit` trials never "
               "touched, searched or jammed: the endings tables, where `benchmarks/experiment_endings.py` has "
               "classed the runs (OUT/endings.jsonl).",
               "- Iterations to the first success per method and task, with 95 % intervals over the run seeds: "

@@ -11,10 +11,10 @@ from concurrent.futures import FIRST_COMPLETED, wait
 from dataclasses import fields
 from pathlib import Path
 
-from primlafd_ros.core.robot_description import resolve_robot
-from primlafd_ros.core.tasks import TaskLibrary
-from primlafd_ros.core.training_config import TrainingConfig
-from primlafd_ros.core.transfer import Skill, transfer
+from primlafd_ros.core.robot.description import resolve_robot
+from primlafd_ros.core.tasks.library import TaskLibrary
+from primlafd_ros.core.learning.training_config import TrainingConfig
+from primlafd_ros.core.learning.transfer import Skill, transfer
 from primlafd_ros.learning.engine import open_engine
 from primlafd_ros.learning.experiment.config import (
     ADDED_KEYS,

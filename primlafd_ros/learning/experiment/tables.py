@@ -8,9 +8,9 @@ from pathlib import Path
 
 import numpy as np
 
-from primlafd_ros.core.significance import t_interval
-from primlafd_ros.core.similarity import distance_matrix
-from primlafd_ros.core.tasks import TaskLibrary
+from primlafd_ros.core.learning.significance import t_interval
+from primlafd_ros.core.tasks.similarity import distance_matrix
+from primlafd_ros.core.tasks.library import TaskLibrary
 from primlafd_ros.learning.experiment.config import LABELS, TRANSFER, ExperimentConfig
 from primlafd_ros.learning.experiment.plan import Job
 from primlafd_ros.learning.experiment.results import Cell, RunRow, mean_std

@@ -22,16 +22,16 @@ from typing import Callable, Sequence
 
 import numpy as np
 
-from primlafd_ros.core.bo import BayesianOptimizer
-from primlafd_ros.core.pairing import Pool, most_promising, records, select
-from primlafd_ros.core.parameterisation import Parameterisation
+from primlafd_ros.core.learning.bo import BayesianOptimizer
+from primlafd_ros.core.learning.pairing import Pool, most_promising, records, select
+from primlafd_ros.core.learning.parameterisation import Parameterisation
 from primlafd_ros.core.params import TABLE_1_NAMES, PrimitiveParams
-from primlafd_ros.core.search_space import SearchSpace
-from primlafd_ros.core.seeds import evaluation_seeds, training_seed
-from primlafd_ros.core.skill_file import ROS_PARAMETERS_FILE, write_ros_parameters
-from primlafd_ros.core.training_config import TrainingConfig, TrainingError
-from primlafd_ros.core.transfer import SKILL_FILE, Skill
-from primlafd_ros.core.trust_region import TrustRegionOptimizer
+from primlafd_ros.core.learning.search_space import SearchSpace
+from primlafd_ros.core.learning.seeds import evaluation_seeds, training_seed
+from primlafd_ros.core.learning.skill_file import ROS_PARAMETERS_FILE, write_ros_parameters
+from primlafd_ros.core.learning.training_config import TrainingConfig, TrainingError
+from primlafd_ros.core.learning.transfer import SKILL_FILE, Skill
+from primlafd_ros.core.learning.trust_region import TrustRegionOptimizer
 
 
 def make_optimizer(config: TrainingConfig, space: SearchSpace, initial_params: PrimitiveParams | None = None):

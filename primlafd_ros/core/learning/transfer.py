@@ -22,9 +22,9 @@ import numpy as np
 import yaml
 
 from primlafd_ros.core.params import NAMES, ParameterError, PrimitiveParams
-from primlafd_ros.core.search_space import SearchSpace
-from primlafd_ros.core.similarity import distance, turning_function
-from primlafd_ros.core.yamlio import read_yaml
+from primlafd_ros.core.learning.search_space import SearchSpace
+from primlafd_ros.core.tasks.similarity import distance, turning_function
+from primlafd_ros.core.resources import read_yaml
 
 METHODS = ("full", "nosim")
 SKILL_FILE = "skill.yaml"

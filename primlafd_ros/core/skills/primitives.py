@@ -32,8 +32,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from primlafd_ros.core.params import PrimitiveParams
-from primlafd_ros.core.plate import PlateEstimate
-from primlafd_ros.core.tasks import Task
+from primlafd_ros.core.skills.plate import PlateEstimate
+from primlafd_ros.core.tasks.library import Task
 from primlafd_ros.core.transforms import rpy_to_matrix
 
 # Table-1 maxima: "the highest stiffness values along each axis" (k_max of eq. 4-5)

@@ -3,7 +3,7 @@ tip), and the wrench it measures carried to the TCP.
 
 The sensor reports the wrench the environment applies to the tool at the sensor's origin, in
 the sensor's axes (sim/ft_sensor.py). The primitives (paper §3.2) reason about the force on the
-peg and, for the plate estimate (core/plate.py), the torque about the tip:
+peg and, for the plate estimate (core/skills/plate.py), the torque about the tip:
 
     F_tcp = R F_s,    tau_tcp = R tau_s + o x F_tcp
 
@@ -15,8 +15,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from primlafd_ros.core.robot_description import RobotDescription, resolve_robot
-from primlafd_ros.core.tasks import Task
+from primlafd_ros.core.robot.description import RobotDescription, resolve_robot
+from primlafd_ros.core.tasks.library import Task
 
 #: the sensor's axes in the TCP frame: the peg hangs from the flange turned half a turn about x,
 #: so the TCP's z points from the tip back toward the flange (and the sensor's z toward the peg)

@@ -6,7 +6,7 @@ now and then, lower the peg until they feel the plate, then find the hole by fee
 lightly and wiggling, they slide the peg over the edge they feel toward the opening (their hand
 senses where it is, which the robot's sensors alone do not tell it) until it drops in, and push
 it home. Every demonstration differs (its own seed:
-pace, pauses, estimate, path). Like :class:`~primlafd_ros.core.policy.InsertionPolicy` it is
+pace, pauses, estimate, path). Like :class:`~primlafd_ros.core.skills.policy.InsertionPolicy` it is
 a ``step(observation, t) -> Command`` at 10 Hz, so the same controller and nodes carry it.
 """
 from __future__ import annotations
@@ -16,9 +16,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from primlafd_ros.core.impedance import orientation_error
-from primlafd_ros.core.primitives import K_MAX, Command, Observation, rot_z
-from primlafd_ros.core.tasks import Task
+from primlafd_ros.core.control.impedance import orientation_error
+from primlafd_ros.core.skills.primitives import K_MAX, Command, Observation, rot_z
+from primlafd_ros.core.tasks.library import Task
 
 
 @dataclass(frozen=True)

@@ -14,11 +14,11 @@ from typing import Iterator
 
 import numpy as np
 
-from primlafd_ros.core import geometry
-from primlafd_ros.core.geometry import GeometryError
+from primlafd_ros.core.tasks import geometry
+from primlafd_ros.core.tasks.geometry import GeometryError
 from primlafd_ros.core.resources import config_path
 from primlafd_ros.core.transforms import rpy_to_matrix
-from primlafd_ros.core.yamlio import read_yaml
+from primlafd_ros.core.resources import read_yaml
 
 _TASK_KEYS = {"description", "peg", "hole", "clearance", "depth", "success_tolerance",
               "peg_length", "curve_tolerance", "nominal_hole_pose"}
@@ -145,6 +145,15 @@ def build_task(name: str, spec: dict, defaults: dict | None = None) -> Task:
     return task
 
 
+def _tasks_document(path: Path) -> dict:
+    doc = read_yaml(path, "tasks file", TaskError)
+    if not isinstance(doc, dict) or not isinstance(doc.get("tasks"), dict) or not doc["tasks"]:
+        raise TaskError(f"tasks file {path}: expected a 'tasks:' mapping of name -> task")
+    if not isinstance(doc.get("defaults") or {}, dict):
+        raise TaskError(f"tasks file {path}: 'defaults:' must be a mapping of field -> value")
+    return doc
+
+
 def _accepts(generator: str) -> set[str]:
     fn = geometry.GENERATORS.get(generator)
     return set(inspect.signature(fn).parameters) if fn else set()
@@ -159,11 +168,15 @@ class TaskLibrary:
 
     @classmethod
     def load(cls, path: str | Path | None = None) -> "TaskLibrary":
-        path = Path(path) if path else config_path("tasks.yaml")
-        doc = read_yaml(path, "tasks file", TaskError)
-        if not isinstance(doc, dict) or not isinstance(doc.get("tasks"), dict) or not doc["tasks"]:
-            raise TaskError(f"tasks file {path}: expected a 'tasks:' mapping of name -> task")
+        """The tasks of ``path`` (default: the package's ``config/tasks.yaml``). A user's file
+        inherits the package's ``defaults:`` (depth, clearance, nominal hole pose, ...): its own
+        ``defaults:`` and each task's fields override them key by key."""
+        package = config_path("tasks.yaml")
+        path = Path(path) if path else package
+        doc = _tasks_document(path)
         defaults = doc.get("defaults") or {}
+        if path.resolve() != package.resolve():
+            defaults = {**(_tasks_document(package).get("defaults") or {}), **defaults}
         return cls({str(n): build_task(str(n), spec, defaults) for n, spec in doc["tasks"].items()}, str(path))
 
     def __getitem__(self, name: str) -> Task:

@@ -20,10 +20,10 @@ from skopt.learning import GaussianProcessRegressor
 from skopt.learning.gaussian_process.kernels import ConstantKernel, Matern
 from skopt.space import Real
 
-from primlafd_ros.core.parameterisation import Parameterisation
+from primlafd_ros.core.learning.parameterisation import Parameterisation
 from primlafd_ros.core.params import TABLE_1_NAMES, PrimitiveParams
-from primlafd_ros.core.search_space import SearchSpace
-from primlafd_ros.core.training_config import KERNELS
+from primlafd_ros.core.learning.search_space import SearchSpace
+from primlafd_ros.core.learning.training_config import KERNELS
 
 
 class BayesianOptimizer:

@@ -18,9 +18,9 @@ from pathlib import Path
 import yaml
 
 from primlafd_ros.core.params import ParameterError, PrimitiveParams, named_params
-from primlafd_ros.core.primitives import PolicyConfig
-from primlafd_ros.core.training_config import ends_by_paper_exits
-from primlafd_ros.core.yamlio import read_yaml
+from primlafd_ros.core.skills.primitives import PolicyConfig
+from primlafd_ros.core.learning.training_config import ends_by_paper_exits
+from primlafd_ros.core.resources import read_yaml
 
 NODE = "primitive_policy"
 ROS_PARAMETERS_FILE = "skill_params.yaml"

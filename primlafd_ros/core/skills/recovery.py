@@ -37,8 +37,8 @@ import math
 import numpy as np
 
 from primlafd_ros.core.params import PrimitiveParams
-from primlafd_ros.core.plate import PlateEstimate
-from primlafd_ros.core.primitives import AVOID_RADIUS, PolicyConfig, Primitive, TaskObservation, rot_z  # noqa: F401
+from primlafd_ros.core.skills.plate import PlateEstimate
+from primlafd_ros.core.skills.primitives import AVOID_RADIUS, PolicyConfig, Primitive, TaskObservation, rot_z  # noqa: F401
 
 STALL_PROGRESS = 0.00015    # m: less depth than this gained over stall_time is a stall (see the module docstring)
 RECENTRE_STEP = 0.0005      # m: the retry's sideways move along the lateral contact force

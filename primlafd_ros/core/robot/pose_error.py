@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from primlafd_ros.core.tasks import Pose
+from primlafd_ros.core.tasks.library import Pose
 from primlafd_ros.core.transforms import matrix_to_rpy, rpy_to_matrix
 
 

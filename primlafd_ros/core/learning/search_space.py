@@ -18,7 +18,7 @@ import numpy as np
 import yaml
 
 from primlafd_ros.core.params import HIGH, LOW, NAMES, SPECS, ParameterError, PrimitiveParams
-from primlafd_ros.core.yamlio import read_yaml
+from primlafd_ros.core.resources import read_yaml
 
 
 @dataclass(frozen=True)

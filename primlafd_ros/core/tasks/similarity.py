@@ -31,7 +31,7 @@ from typing import Sequence
 
 import numpy as np
 
-from primlafd_ros.core.geometry import GeometryError, as_polygon
+from primlafd_ros.core.tasks.geometry import GeometryError, as_polygon
 
 TWO_PI = 2 * math.pi
 

@@ -120,7 +120,25 @@ def _resolved(path: str | None) -> RobotDescription:
 def resolve_robot(path: str | Path | None = None) -> RobotDescription:
     """The robot in ``path`` (DH YAML or URDF; ``None`` or ``""``: the FANUC), read once per file:
     what a command line or a node parameter names, resolved once and handed down as this object."""
-    return _resolved(str(Path(path).expanduser().resolve()) if path else None)
+    return _resolved(str(shipped_or_path(path)) if path else None)
+
+
+def shipped_or_path(path: str | Path) -> Path:
+    """``path`` itself where it is a file; else a description the package ships, named as
+    ``ur5e``, ``ur5e.urdf`` or ``sim_assets/ur5e.yaml`` from any directory (a bare name is
+    its YAML); else ``path`` (whose reading then says it is missing)."""
+    given = Path(path).expanduser()
+    if given.is_file():
+        return given.resolve()
+    name = given.name if given.suffix else f"{given.name}.yaml"
+    if given.parent in (Path("."), Path("sim_assets")):
+        try:
+            shipped = asset_path(name)
+        except FileNotFoundError:
+            shipped = None
+        if shipped is not None and shipped.is_file():
+            return shipped.resolve()
+    return given.resolve()
 
 
 def robot_from_parameters(robot: str = "", urdf: str = "") -> RobotDescription:

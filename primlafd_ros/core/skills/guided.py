@@ -26,9 +26,9 @@ import math
 import numpy as np
 
 from primlafd_ros.core.params import PrimitiveParams
-from primlafd_ros.core.plate import PlateEstimate
-from primlafd_ros.core.primitives import CompliantInsertion, LissajousSearch, PolicyConfig, TaskObservation, near, rot_z
-from primlafd_ros.core.tasks import Task
+from primlafd_ros.core.skills.plate import PlateEstimate
+from primlafd_ros.core.skills.primitives import CompliantInsertion, LissajousSearch, PolicyConfig, TaskObservation, near, rot_z
+from primlafd_ros.core.tasks.library import Task
 from primlafd_ros.core.transforms import axis_angle
 
 ENGAGE_RELEASE_TIME = 0.5             # s: an engagement whose dip has gone lasts at least this long

@@ -27,7 +27,7 @@ from __future__ import annotations
 import numpy as np
 
 from primlafd_ros.core.params import HIGH, LOW, NAMES, TABLE_1_NAMES, PrimitiveParams
-from primlafd_ros.core.search_space import SearchSpace
+from primlafd_ros.core.learning.search_space import SearchSpace
 
 PARAMETERISATIONS = ("feasible", "linear")
 STIFFNESS_POWER = 3.0

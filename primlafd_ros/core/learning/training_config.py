@@ -5,10 +5,10 @@ from __future__ import annotations
 import math
 from dataclasses import asdict, dataclass
 
-from primlafd_ros.core.parameterisation import PARAMETERISATIONS
+from primlafd_ros.core.learning.parameterisation import PARAMETERISATIONS
 from primlafd_ros.core.params import NAMES, TABLE_1_NAMES
-from primlafd_ros.core.primitives import PolicyConfig
-from primlafd_ros.core.seeds import check_run_seed, training_seed
+from primlafd_ros.core.skills.primitives import PolicyConfig
+from primlafd_ros.core.learning.seeds import check_run_seed, training_seed
 
 OBJECTIVES = ("lfd", "time")
 OPTIMIZERS = ("trust_region", "gp")

@@ -9,10 +9,10 @@ from __future__ import annotations
 import numpy as np
 from shapely.geometry import Polygon
 
-from primlafd_ros.core.guided import AligningInsertion, GuidedSearch
+from primlafd_ros.core.skills.guided import AligningInsertion, GuidedSearch
 from primlafd_ros.core.params import PrimitiveParams
-from primlafd_ros.core.plate import PlateEstimate, center_of_pressure
-from primlafd_ros.core.primitives import (
+from primlafd_ros.core.skills.plate import PlateEstimate, center_of_pressure
+from primlafd_ros.core.skills.primitives import (
     FACE_MARGIN,
     Command,
     CompliantInsertion,
@@ -24,9 +24,9 @@ from primlafd_ros.core.primitives import (
     PrimitiveRecord,
     TaskObservation,
 )
-from primlafd_ros.core.recovery import Recovery, StallDetector
-from primlafd_ros.core.sensor_mounting import SensorMounting
-from primlafd_ros.core.tasks import Task
+from primlafd_ros.core.skills.recovery import Recovery, StallDetector
+from primlafd_ros.core.robot.sensor_mounting import SensorMounting
+from primlafd_ros.core.tasks.library import Task
 
 
 class InsertionPolicy:

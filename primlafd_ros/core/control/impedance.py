@@ -17,7 +17,7 @@ from functools import cached_property
 
 import numpy as np
 
-from primlafd_ros.core.safety import WRENCH_FAULT, TargetFilter, wrench_violation
+from primlafd_ros.core.control.safety import WRENCH_FAULT, TargetFilter, wrench_violation
 
 
 @dataclass

@@ -19,8 +19,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from primlafd_ros.core.impedance import orientation_error
-from primlafd_ros.core.primitives import K_MAX, Command, Observation, PrimitiveRecord, _interpolate
+from primlafd_ros.core.control.impedance import orientation_error
+from primlafd_ros.core.skills.primitives import K_MAX, Command, Observation, PrimitiveRecord, _interpolate
 from primlafd_ros.core.transforms import axis_angle
 
 

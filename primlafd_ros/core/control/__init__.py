@@ -1,0 +1,1 @@
+"""The Cartesian impedance law (eq. 2) and the cell's safety limits around it."""
