@@ -1,5 +1,5 @@
 #!/bin/bash
-# A long experiment carried across sessions (issue 35's regeneration): what is finished, and the
+# A long experiment carried across sittings of the runner, and across machines: what is finished, and the
 # histories of the runs under way, packed into the repository, and unpacked to resume.
 #   benchmarks/experiment_checkpoint.sh pack   OUT DEST   # OUT: the --out of primlafd experiment
 #   benchmarks/experiment_checkpoint.sh unpack DEST OUT   # then rerun the same primlafd experiment

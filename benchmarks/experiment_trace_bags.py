@@ -1,6 +1,6 @@
 """Re-record the evaluation bag that the experiment's search-trace figures read (issue 35).
 
-A run carried across sessions by ``experiment_checkpoint.sh`` keeps no trial bags; the trace of
+A run carried across sittings of the runner by ``experiment_checkpoint.sh`` keeps no trial bags; the trace of
 each first-run-seed LfD skill (``traces/<preset>_<task>.png``) reads its first evaluation episode,
 ``bags/eval_01.mcap``. This re-runs that episode — the run's skill, its policy (time limit and
 exits), the evaluation's first pose seed — into the bag, and checks that it reproduces the

@@ -1,4 +1,4 @@
-# The best sets of the sixth session's grid (BENCHMARKS.md, 'How high can the connectors go'): the
+# The best sets of the connectors' grid search (benchmarks/ceiling.py, 2026-12-15; BENCHMARKS.md 'The guided search'): the
 # expert with A = B = 8 mm and n2/T = 1.0 (rj45, 28/40 on 5200-5239), A = B = 8 mm (waterproof, 32/40)
 rj45:
   contact_displacement: 0.03

@@ -45,7 +45,7 @@ SLOW_FIXTURES = {"start_node", "ros_client", "ray_cluster", "experiment"}
 
 
 def pytest_collection_modifyitems(config, items):
-    """``pytest -m "not slow"`` is the quick check (README "Developing"): the tests that start
+    """``pytest -m "not slow"`` is the quick check (docs/developing.md): the tests that start
     node graphs, Ray clusters or experiments are marked here; long in-process ones carry
     ``@pytest.mark.slow`` themselves."""
     for item in items:

@@ -13,6 +13,8 @@ from primlafd_ros.cli import main
 from primlafd_ros.learning.experiment import ExperimentConfig, ExperimentError, plan, run_experiment
 from primlafd_ros.core.resources import config_path
 
+REPO = Path(__file__).resolve().parent.parent
+
 #: config/experiment_quick.yaml (all four methods), with fewer iterations and evaluation trials,
 #: three of its four tasks (L = 1: Full one source, NoSim two) and two of its three arms (learner
 #: is default's code path from another initial design) so that the suite stays fast
@@ -130,7 +132,7 @@ def test_rerun_redoes_nothing_and_a_lost_result_reruns_only_its_job(experiment):
     assert hist.read_text() == before
     timing = json.loads((out / "timing.json").read_text())
     # the rerun with nothing left rewrote the outputs and is not a sitting
-    assert [s["jobs_run"] for s in timing["sessions"]] == [len(plan(cfg)), 1]
+    assert [s["jobs_run"] for s in timing["sittings"]] == [len(plan(cfg)), 1]
     arms = timing["arms"]                                  # per arm: its jobs and their own wall times
     assert set(arms) == {*cfg.presets, "demonstrations"} and sum(a["jobs"] for a in arms.values()) == len(plan(cfg))
     walls = [json.loads(r.read_text())["wall_s"] for r in (out / "runs" / "paper").rglob("result.json")]
@@ -346,7 +348,7 @@ def test_the_quick_experiment_on_a_ray_cluster_gives_the_pool_s_table(experiment
     pids = {json.loads((tmp_path / "ray" / j.key / "result.json").read_text())["pid"] for j in learning}
     assert os.getpid() not in pids and len(pids) >= 2, pids          # two nodes: at least two workers
     timing = json.loads((tmp_path / "ray" / "timing.json").read_text())
-    assert timing["sessions"][-1]["engine"] == "ray" and timing["sessions"][-1]["workers"] == 2
+    assert timing["sittings"][-1]["engine"] == "ray" and timing["sittings"][-1]["workers"] == 2
 
 
 def test_a_ray_worker_killed_mid_job_is_retried_and_resumes_with_each_trial_once(ray_cluster, tmp_path):
@@ -436,3 +438,16 @@ def test_train_and_evaluate_run_their_trials_as_ray_tasks_with_the_same_results(
     a, b = (json.loads(line) for line in capsys.readouterr().out.strip().splitlines())
     assert {k: a[k] for k in ("successes", "mean_duration_s", "failures")} == \
            {k: b[k] for k in ("successes", "mean_duration_s", "failures")}
+
+
+def test_timing_written_before_sittings_were_named_so_reads_as_sittings(tmp_path):
+    """``timing.json`` names the runner's sittings; a file from before, which called them
+    ``sessions`` (the committed experiment's), reads the same and is written back renamed."""
+    from primlafd_ros.learning.experiment.results import load_timing
+    old = [{"jobs_run": 8, "wall_s": 191.0, "workers": 2}, {"jobs_run": 12, "wall_s": 1375.0, "workers": 2}]
+    (tmp_path / "timing.json").write_text(json.dumps({"sessions": old, "arms": {}}))
+    timing = load_timing(tmp_path)
+    assert timing["sittings"] == old and "sessions" not in timing
+    assert load_timing(tmp_path / "nowhere") == {"sittings": []}
+    committed = load_timing(REPO / "results" / "experiment")
+    assert sum(s["jobs_run"] for s in committed["sittings"]) == 261 and len(committed["sittings"]) == 6

@@ -193,7 +193,7 @@ def test_in_real_physics_the_sweep_reaches_a_far_corner_of_the_pose_error_and_se
     4.0 deg off in x / y / yaw (a corner of the +-5 mm square, 6.5 mm out): the start's sweep
     (amplitude read off the demonstrations, 1.75 x their spread) reaches it and the plug seats.
     The issue expected a corner the sweep never reaches; measured, the sweep spans beyond +-5 mm
-    corners included, and rj45's misses are the yaw (BENCHMARKS "Skills that do not give up")."""
+    corners included, and rj45's misses are the yaw (BENCHMARKS "The skill")."""
     from primlafd_ros.sim.episode import EpisodeRunner
     runner = EpisodeRunner()
     r = runner.run("rj45", start("rj45"), 14210, record=True)

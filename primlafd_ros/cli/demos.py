@@ -5,6 +5,7 @@ import json
 import sys
 import time
 
+from primlafd_ros.cli.output import objective_scale
 from primlafd_ros.core.learning.objectives import LfdObjective
 from primlafd_ros.core.tasks.library import TaskLibrary
 from primlafd_ros.recording.capture import KINESTHETIC_STIFFNESS, capture
@@ -85,13 +86,17 @@ def cmd_score(args) -> int:
     lib = TaskLibrary.load(args.tasks_file)
     task = lib[args.task]
     model = LfdObjective.load(args.model)
+    if args.progress is not None:
+        model.progress = args.progress
     traj = load_trajectory(args.bag, IngestionConfig.load(args.config))
     t = time.perf_counter()
     success = task.is_seated(traj.position[-1])
     j = model.score(traj.states(), success)
+    scale = objective_scale("lfd", model.progress, model.success_bonus)
     out = {"bag": str(args.bag), "steps": len(traj), "success": success, "log_likelihood": j - (model.success_bonus if success else 0.0),
-           "objective": j, "score_ms": round(1e3 * (time.perf_counter() - t), 3)}
-    print(json.dumps(out) if args.json else f"J = {j:.1f} (log p = {out['log_likelihood']:.1f}, success {success}) "
-          f"over {len(traj)} steps")
+           "objective": j, "progress": model.progress, "scale": scale,
+           "score_ms": round(1e3 * (time.perf_counter() - t), 3)}
+    print(json.dumps(out) if args.json else f"J = {j:.1f} (success {success}, over {len(traj)} states)\n  {scale}" +
+          ("" if model.progress else "; train's default preset scores per state (--progress), near 100 for a seat"))
     return 0
 

@@ -12,7 +12,7 @@ import time
 from pathlib import Path
 
 from primlafd_ros.cli.common import training_config
-from primlafd_ros.cli.output import ProgressBar, interrupted
+from primlafd_ros.cli.output import ProgressBar, interrupted, rounded_times
 from primlafd_ros.core.tasks.library import TaskLibrary
 from primlafd_ros.ros.client import RosClient
 from primlafd_ros.ros.graph import Graph, ros_environment
@@ -100,7 +100,7 @@ def cmd_insert(args) -> int:
         nominal = TaskLibrary.load(args.tasks_file)[task].nominal_hole_pose.matrix()
 
         def show(row):
-            print(json.dumps(row) if args.json else
+            print(json.dumps(rounded_times(row)) if args.json else
                   f"insertion {row['seed']}: {row['termination']} after {row['duration_s']:.1f} s"
                   + (f" (ground truth: {'seated' if row['truth_success'] else 'not seated'})"
                      if "truth_success" in row else ""), flush=True)

@@ -1,4 +1,5 @@
-"""How the commands print: the training's progress bar, what a guided primitive felt."""
+"""How the commands print: the training's progress bar, what a guided primitive felt, times
+rounded for a reader."""
 from __future__ import annotations
 
 import sys
@@ -62,3 +63,29 @@ def loop_line(loop: dict, scheduling: dict | None) -> str:
     if scheduling:
         text += f" (bridge: {scheduling['policy']} {scheduling['priority']})"
     return text
+
+
+#: keys of a command's JSON output that are times in seconds (to the millisecond: the cell's 1 kHz)
+TIME_KEYS = {"t", "t_enter", "t_exit", "duration_s", "sim_s", "mean_duration_s"}
+
+
+def rounded_times(value, digits: int = 3):
+    """``value`` (a command's JSON output) with every time in seconds (:data:`TIME_KEYS`, or a key
+    ending ``_time_s``) rounded to ``digits`` decimals: 8.6, not 8.599999999999998. The run's files
+    (history.json, evaluation.json, bags) keep the values as computed."""
+    if isinstance(value, dict):
+        return {k: (round(v, digits) if isinstance(v, float) and (k in TIME_KEYS or k.endswith("_time_s"))
+                    else rounded_times(v, digits)) for k, v in value.items()}
+    if isinstance(value, list):
+        return [rounded_times(v, digits) for v in value]
+    return value
+
+
+def objective_scale(objective: str, progress: bool, bonus: float = 100.0) -> str:
+    """What a J printed by ``train`` or ``score`` is made of (eq. 8-9; docs/learning.md)."""
+    if objective == "time":
+        return "J = -(time to seat, s); a failure -(time limit + 10 s)"
+    if progress:
+        return (f"J = mean log p per state + the closest state's log p under the demonstrations' final states "
+                f"+ {bonus:g} if seated (the default preset's scale)")
+    return f"J = eq. 8's log p summed over the trial's 10 Hz states + {bonus:g} if seated (the paper's scale)"

@@ -66,7 +66,7 @@ def _run_arguments(s) -> None:
     s.add_argument("--cell", choices=("sim", "real"), default="sim",
                    help="real: train with only what a real cell has: no reset between trials, the pose error "
                         "on the policy's estimate, its own seated call, a retraction to the start after each "
-                        "trial (with --ros; README 'A real cell')")
+                        "trial (with --ros; docs/real-cell.md)")
     _in_loop_argument(s)
     s.add_argument("--workers", type=int, default=0, help="in-process trial processes (default: one per core)")
     _engine_arguments(s)
@@ -170,6 +170,9 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--bag", required=True)
     s.add_argument("--task", default="round", help="for its success condition")
     s.add_argument("--config", default=None)
+    s.add_argument("--progress", default=None, action=argparse.BooleanOptionalAction,
+                   help="score per state with the progress terms, as train's default preset does (default: the "
+                        "model's own setting; demos fit writes eq. 8 summed, the paper's)")
     s.add_argument("--json", action="store_true")
     s.set_defaults(handler="demos:cmd_score")
 
@@ -228,7 +231,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.set_defaults(handler="tasks:cmd_similarity")
 
     s = sub.add_parser("experiment", help="the paper's experiment: Time, LfD, NoSim, Full on every task, "
-                                          "both presets; resumable")
+                                          "with each preset of its config (paper, default, learner); resumable")
     s.add_argument("--config", default=str(config_path("experiment.yaml")),
                    help="experiment YAML (default: config/experiment.yaml; config/experiment_quick.yaml is minutes)")
     s.add_argument("--out", required=True, help="output directory (rerun the same command to resume)")

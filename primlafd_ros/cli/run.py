@@ -7,7 +7,7 @@ import json
 import os
 
 from primlafd_ros.cli.common import check_bag_path, open_engine
-from primlafd_ros.cli.output import felt, loop_line
+from primlafd_ros.cli.output import felt, loop_line, rounded_times
 from primlafd_ros.core.robot.pose_error import Perturbation
 from primlafd_ros.core.skills.primitives import PolicyConfig
 from primlafd_ros.core.learning.seeds import parse_seeds
@@ -88,6 +88,7 @@ def cmd_episode(args) -> int:
         if bag:
             out["bag"] = bag
     out["exits"] = exits_name(policy)
+    out = rounded_times(out)
     if args.json:
         print(json.dumps(out))
     else:

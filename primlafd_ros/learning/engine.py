@@ -9,7 +9,7 @@ in-process trials of ``train`` / ``adapt`` and ``evaluate`` use either without k
   joins that cluster. A task whose worker process dies is retried (``retries``); the work a
   job had recorded is on disk and the retry resumes from it (the jobs here are written to
   resume). Every worker writes into the same output directory: the cluster contract is a
-  filesystem that every node sees at the same path (README).
+  filesystem that every node sees at the same path (docs/experiment.md).
 
 Ray is told to stay on loopback where it is local: the node IP 127.0.0.1, no dashboard, no usage
 statistics (``RAY_USAGE_STATS_ENABLED=0``).

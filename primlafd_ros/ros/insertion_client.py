@@ -37,6 +37,8 @@ def run_insertions(client: RosClient, nominal: np.ndarray, seeds, hole: str = "s
     if hole not in HOLES:
         raise InsertionError(f"unknown hole source {hole!r}: use one of {', '.join(HOLES)}")
     sim = client.has_service("/mujoco_bridge/evaluate")
+    if sim:
+        _set_up_simulated_cell(client)
     publisher = None
     if hole != "topic":
         publisher = client.node.create_publisher(PoseStamped, "/hole_pose_estimate", QoSProfile(depth=1))
@@ -71,6 +73,17 @@ def run_insertions(client: RosClient, nominal: np.ndarray, seeds, hole: str = "s
             client.node.destroy_publisher(publisher)
     stats = json.loads(client.call(Trigger, "/primitive_policy/stats").message)
     return {"insertions": rows, "stats": stats}
+
+
+def _set_up_simulated_cell(client: RosClient) -> None:
+    """A simulated cell never reset since it started (a fresh ``primlafd graph``) holds its arm in
+    the brakes with time standing still: reset it once, so it stands as a real cell does, ready.
+    A cell reset before (a trial, a previous ``insert``) is left as it stands."""
+    stats = json.loads(client.call(Trigger, "/mujoco_bridge/stats").message)
+    if not stats.get("resets"):
+        answer = client.call(Trigger, "/mujoco_bridge/reset")
+        if not answer.success:
+            raise InsertionError(f"the simulated cell did not reset: {answer.message}")
 
 
 def _settle(client: RosClient, seconds: float) -> None:

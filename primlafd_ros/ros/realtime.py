@@ -68,7 +68,7 @@ def apply(priority: int, cpus: list[int]) -> list[str]:
                 os.sched_setscheduler(tid, os.SCHED_FIFO, os.sched_param(priority))
         except OSError as exc:
             problems.append(f"SCHED_FIFO priority {priority} not allowed ({exc.strerror}): running with normal "
-                            f"scheduling; give the user rtprio (limits.conf) or CAP_SYS_NICE (README 'A real cell')")
+                            f"scheduling; give the user rtprio (limits.conf) or CAP_SYS_NICE (docs/real-cell.md)")
     return problems
 
 

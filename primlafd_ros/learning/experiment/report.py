@@ -189,17 +189,17 @@ def _first_points(cfg: ExperimentConfig, rows: list[RunRow], preset: str) -> str
 
 def write_report(cfg: ExperimentConfig, cs: dict, rows: list[RunRow], out: Path) -> str:
     timing = load_timing(out)
-    wall = sum(s["wall_s"] for s in timing["sessions"])
-    sessions = ", ".join(f"{s['jobs_run']} jobs in {s['wall_s']:.0f} s on {s['workers']} "
-                         f"{'Ray CPUs' if s.get('engine') == 'ray' else 'processes'}" for s in timing["sessions"])
+    wall = sum(s["wall_s"] for s in timing["sittings"])
+    sittings = ", ".join(f"{s['jobs_run']} jobs in {s['wall_s']:.0f} s on {s['workers']} "
+                         f"{'Ray CPUs' if s.get('engine') == 'ray' else 'processes'}" for s in timing["sittings"])
     arms = timing.get("arms") or {}
     total = sum(a["job_wall_s"] for a in arms.values()) or 1.0
     per_arm = "; ".join(f"`{k}` {a['jobs']} jobs, {a['job_wall_s']:.0f} s ({100 * a['job_wall_s'] / total:.0f} %)"
                         for k, a in arms.items())
     lines = ["# Prim-LAfD experiment: does each claim of the paper hold here?", "",
              f"Configuration: {json.dumps(cfg.as_dict())}", "",
-             f"Wall time: {wall:.0f} s over {len(timing['sessions'])} session(s) "
-             f"({sessions}); "
+             f"Wall time: {wall:.0f} s over {len(timing['sittings'])} sitting(s) of the runner "
+             f"({sittings}); "
              f"{os.cpu_count()} cores.", "",
              *([f"Per arm, the sum of its jobs' own wall times (process-seconds; an arm's share of the wall "
                 f"time): {per_arm}.", ""] if arms else []),
@@ -245,7 +245,7 @@ def write_report(cfg: ExperimentConfig, cs: dict, rows: list[RunRow], out: Path)
 
 
 def write_timing(cfg: ExperimentConfig, out: Path) -> str:
-    """``timing.json``: the sessions (the runner's) and, per arm, its jobs' own wall times."""
+    """``timing.json``: the runner's sittings and, per arm, its jobs' own wall times."""
     timing = load_timing(out)
     timing["arms"] = arm_timing(cfg, out)
     (out / "timing.json").write_text(json.dumps(timing, indent=1))

@@ -17,14 +17,19 @@ from primlafd_ros.learning.experiment.plan import plan
 
 
 def load_timing(out: Path) -> dict:
-    """The sessions the experiment ran in (``timing.json``)."""
+    """The sittings the runner ran the experiment in (``timing.json``: one per ``primlafd
+    experiment`` invocation that ran jobs). A file written before they were called sittings names
+    them ``sessions``: read as sittings, written back under the new name."""
     p = out / "timing.json"
-    return json.loads(p.read_text()) if p.exists() else {"sessions": []}
+    timing = json.loads(p.read_text()) if p.exists() else {}
+    timing["sittings"] = timing.pop("sittings", None) or timing.pop("sessions", None) or []
+    timing.pop("sessions", None)
+    return timing
 
 
 def arm_timing(cfg: ExperimentConfig, out: Path) -> dict:
     """Per preset (arm) and for the demonstrations: how many jobs finished and the sum of their own
-    wall times (``result.json``'s ``wall_s``: process-seconds; an arm's share of the sessions' wall
+    wall times (``result.json``'s ``wall_s``: process-seconds; an arm's share of the sittings' wall
     is about this over the workers). A job resumed after an interruption counts its last attempt."""
     arms: dict = {}
     for j in plan(cfg):

@@ -124,12 +124,12 @@ def run_experiment(cfg: ExperimentConfig, out: str | Path, log=print, engine=Non
     try:
         if todo:
             _schedule(engine, todo, done, failed, cfg, out, log, t0)
-    finally:                 # the wall time of an interrupted session counts too
+    finally:                 # the wall time of an interrupted sitting counts too
         wall = time.perf_counter() - t0
         if own is not None:
             own.close()
         if todo:         # a rerun with nothing left only rewrites the outputs: not a sitting
-            timing["sessions"].append({"jobs_run": len(done) - finished_before, "wall_s": round(wall, 1),
+            timing["sittings"].append({"jobs_run": len(done) - finished_before, "wall_s": round(wall, 1),
                                        "workers": engine.slots if engine else cfg.workers or os.cpu_count() or 1,
                                        "engine": engine.name if engine else cfg.engine,
                                        "date": time.strftime("%Y-%m-%d %H:%M:%S")})
