@@ -91,6 +91,22 @@ def test_trust_region_grows_on_successes_and_shrinks_on_failures():
     assert np.min(np.max(np.abs(X - u), axis=1)) <= opt.length / 2 + 1e-12
 
 
+def test_the_recommendation_is_the_told_point_of_the_best_gp_mean_not_the_worst():
+    """On a smooth, noise-free objective the GP's mean at the told points orders them as the
+    objective does: the recommendation is the best told point, known from first principles."""
+    coords = Parameterisation(SearchSpace.table1(), "linear")
+    opt = TrustRegionOptimizer(coords, seed=0, initial_points=0)
+    rng = np.random.default_rng(5)
+    centre = np.full(coords.dim, 0.5)
+    points = [centre + rng.uniform(-0.4, 0.4, coords.dim) for _ in range(14)]
+    points.insert(6, centre + 0.01)                         # by far the closest to the optimum
+    values = [-float(np.sum((u - centre) ** 2)) for u in points]
+    for u, v in zip(points, values):
+        opt.tell(coords.from_unit(u), v)
+    assert int(np.argmax(values)) == 6
+    assert opt.recommend() == 6 and opt.recommend_over(int(np.argmin(values))) == 6
+
+
 def test_latin_hypercube_design_covers_each_axis_once_per_stratum():
     opt = TrustRegionOptimizer(Parameterisation(SearchSpace.table1(), "linear"), seed=3, initial_points=8)
     design = np.array([opt._design[i] for i in range(8)])
@@ -124,8 +140,14 @@ def test_progress_terms_are_length_normalised(progress_model):
     slow = np.repeat(d, 3, axis=0)               # the same path, three times as many states
     paper = progress_model.with_progress(False)
     assert paper.score(slow, False) < 2 * paper.score(d, False)        # summed: length is penalised
-    ratio = progress_model.log_likelihood(slow) / len(slow) / (progress_model.log_likelihood(d) / len(d))
-    assert 0.2 < ratio < 5.0
+    # the progress score's likelihood term is the summed score (the paper's path, an independent
+    # computation) divided by the number of states
+    for path in (d, slow):
+        per_state = progress_model.score(path, False) - float(progress_model.terminal_logpdf(path).max())
+        assert per_state == pytest.approx(paper.score(path, False) / len(path), rel=1e-9)
+    # so tripling the states moves the summed score by hundreds and the progress score by little
+    summed_gap = abs(paper.score(slow, False) - paper.score(d, False))
+    assert abs(progress_model.score(slow, False) - progress_model.score(d, False)) < 0.1 * summed_gap
     assert progress_model.score(d, True) - progress_model.score(d, False) == progress_model.success_bonus
 
 

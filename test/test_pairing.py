@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from primlafd_ros.core.learning.objectives import TimeObjective
-from primlafd_ros.core.learning.pairing import Pool, most_promising, records, select
+from primlafd_ros.core.learning.pairing import Pool, Record, most_promising, records, select
 from primlafd_ros.core.params import PrimitiveParams
 from primlafd_ros.core.resources import config_path
 from primlafd_ros.core.learning.seeds import training_seed
@@ -189,3 +189,19 @@ def test_eighty_paired_trials_raise_a_90_percent_start_where_its_pool_shows_a_fa
     assert sum(f > 0 for f in failures.values()) >= 2                  # the check is not vacuous
     for seed, f in failures.items():
         assert picked["common", seed] == (1.0 if f else 0.90), (seed, f)
+
+
+def test_a_candidate_that_lost_one_of_the_starts_seats_is_never_verified():
+    """From the rule's words: verified = every pool seat of the start met and kept, and at least
+    one of its failures won. A candidate that met every seat and won a failure but lost one seat is
+    not the skill; one that kept them all is."""
+    pool = Pool(seeds=(11, 12, 13, 14), objective={11: 80.0, 12: 75.0, 13: -30.0, 14: 70.0},
+                success={11: True, 12: True, 13: False, 14: True})
+    lost_one = Record(iteration=5, met={11: True, 12: False, 13: True, 14: True})
+    kept_all = Record(iteration=7, met={11: True, 12: True, 13: True, 14: True})
+    untried = Record(iteration=6, met={11: True, 13: True})
+    assert (lost_one.won(pool), lost_one.lost(pool), lost_one.untried_seats(pool)) == ([13], [12], [])
+    assert not lost_one.verified(pool) and not lost_one.promising(pool)
+    assert not untried.verified(pool) and untried.promising(pool)
+    assert select({5: lost_one, 6: untried}, pool) == 1
+    assert kept_all.verified(pool) and select({5: lost_one, 6: untried, 7: kept_all}, pool) == 7

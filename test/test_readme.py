@@ -101,6 +101,26 @@ def test_every_file_the_examples_name_is_shipped_or_made_before():
                 assert (REPO / path).is_file(), f"{page.name} names {path}, which is not shipped"
 
 
+def test_the_venv_runs_this_checkout_so_an_edit_of_config_takes_effect(tmp_path):
+    """README: "the venv runs this checkout, so an edit of the code or of config/ takes effect at
+    once" (bootstrap's symlink install): the venv's interpreter, started anywhere, imports this
+    checkout's package and reads this checkout's config/, not the installed copy's."""
+    probe = ("import primlafd_ros, pathlib; from primlafd_ros.core.resources import config_path; "
+             "print(pathlib.Path(primlafd_ros.__file__).resolve().parent); print(config_path('tasks.yaml'))")
+    out = subprocess.run([sys.executable, "-c", probe], cwd=tmp_path, capture_output=True, text=True, timeout=60)
+    package, tasks = out.stdout.split()
+    assert Path(package) == REPO / "primlafd_ros", out.stdout + out.stderr
+    assert Path(tasks).resolve() == REPO / "config" / "tasks.yaml"
+
+
+def test_times_print_rounded():
+    from primlafd_ros.cli.output import rounded_times
+    out = rounded_times({"duration_s": 8.599999999999998, "primitives": [{"t_enter": 1.4999999999999456,
+                         "t_exit": None, "reason": "aligned"}], "rtf": 17.83333, "seated_time_s": 2.00049})
+    assert out == {"duration_s": 8.6, "primitives": [{"t_enter": 1.5, "t_exit": None, "reason": "aligned"}],
+                   "rtf": 17.83333, "seated_time_s": 2.0}
+
+
 @pytest.mark.slow
 def test_the_first_hour_runs_as_written_in_order(tmp_path):
     """README "A first hour", as a user's shell runs it: one bash script, in a directory that has

@@ -240,3 +240,18 @@ def test_primlafd_robot_prints_the_arm_model_at_the_start_pose():
     assert np.allclose(out["tcp_position"], want[:3, 3], atol=1e-4)
     assert all(-180 < q <= 180 for q in out["start_q_deg"])
     assert 1 < out["jacobian_condition"] < 100 and max(out["gravity_share_of_limit"]) < 1
+
+
+def test_a_shipped_arm_is_named_from_any_directory(tmp_path, monkeypatch):
+    """`--robot ur5e` (or ur5e.urdf, sim_assets/ur5e.yaml) works outside the repository root; a
+    path of one's own is still a path, and a name that is neither is refused naming it."""
+    from primlafd_ros.core.robot.description import resolve_robot
+    monkeypatch.chdir(tmp_path)
+    for name, file in [("ur5e", "ur5e.yaml"), ("ur5e.urdf", "ur5e.urdf"), ("sim_assets/ur5e.yaml", "ur5e.yaml"),
+                       ("lrmate200id", "lrmate200id.yaml")]:
+        assert resolve_robot(name).source == str(asset_path(file).resolve()), name
+    mine = tmp_path / "ur5e.yaml"                     # a file of that name here is the user's
+    mine.write_text(asset_path("ur5e.yaml").read_text())
+    assert resolve_robot("ur5e.yaml").source == str(mine.resolve())
+    with pytest.raises(RobotDescriptionError, match="no_such_arm"):
+        resolve_robot("no_such_arm")

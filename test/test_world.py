@@ -5,6 +5,7 @@ import json
 import math
 import subprocess
 import sys
+from pathlib import Path
 
 import mujoco
 import numpy as np
@@ -19,6 +20,8 @@ from primlafd_ros.core.tasks.library import TaskError, TaskLibrary
 from primlafd_ros.sim.arm_model import MujocoArmModel
 from primlafd_ros.core.robot.pose_error import Perturbation
 from primlafd_ros.sim.simulator import Simulator, solve_ik
+
+REPO = Path(__file__).resolve().parent.parent
 
 PRINTED = ["round", "triangle", "parallelogram", "rectangle", "hexadecagon", "ellipse"]
 LIB = TaskLibrary.load()
@@ -188,6 +191,25 @@ tasks:
     sim = Simulator(lib, perturbation=Perturbation(0.0, 0.0))
     _push(sim, "d_shape", 0.0)
     assert sim.success()
+
+
+def test_a_users_tasks_file_inherits_the_package_defaults(tmp_path):
+    """config/examples/my_tasks.yaml and any file of one's own: no `defaults:` block to repeat; a
+    `defaults:` of its own and a task's fields override the package's key by key."""
+    package = TaskLibrary.load()["round"]
+    shipped = TaskLibrary.load(REPO / "config" / "examples" / "my_tasks.yaml")
+    assert shipped["pentagon"].depth == package.depth
+    assert shipped["pentagon"].nominal_hole_pose == package.nominal_hole_pose
+    assert shipped["pentagon"].clearance == pytest.approx(0.001)
+    assert shipped["square_tight"].clearance == pytest.approx(0.0005)
+    f = tmp_path / "mine.yaml"
+    f.write_text("defaults: {depth: 0.015}\ntasks:\n  hex: {peg: {generator: regular_polygon, sides: 6, "
+                 "circumradius: 0.012}, peg_length: 0.05}\n")
+    hex_ = TaskLibrary.load(f)["hex"]
+    assert (hex_.depth, hex_.peg_length, hex_.success_tolerance) == (0.015, 0.05, package.success_tolerance)
+    f.write_text("defaults: [depth]\ntasks:\n  hex: {peg: {generator: circle, diameter: 0.01}}\n")
+    with pytest.raises(TaskError, match="'defaults:' must be a mapping"):
+        TaskLibrary.load(f)
 
 
 @pytest.mark.parametrize("tasks,needle", [
