@@ -2,10 +2,12 @@
 processes through the ament index (as ``ros2 run`` does) and always stopped by PID."""
 from __future__ import annotations
 
+import fcntl
 import os
 import random
 import signal
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -13,9 +15,32 @@ import pytest
 
 from primlafd_ros.ros.graph import Graph, ros_environment
 
-# Every test run: discovery on localhost only, and its own ROS domain (inherited by the nodes).
+#: one lock file per ROS domain id: a test run holds the domains it is using, so that two runs on
+#: one machine (CI beside a developer's suite) never share one
+DOMAIN_LOCKS = Path(tempfile.gettempdir()) / "primlafd_ros_domains"
+
+
+def hold_domain(start: int) -> tuple[int, object]:
+    """The first ROS domain id from ``start`` on (1-100, wrapping) that no other test run holds,
+    and its lock file, held until closed (or the process ends)."""
+    DOMAIN_LOCKS.mkdir(exist_ok=True)
+    for k in range(100):
+        domain = 1 + (start - 1 + k) % 100
+        lock = open(DOMAIN_LOCKS / f"{domain}.lock", "w")
+        try:
+            fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            return domain, lock
+        except OSError:
+            lock.close()
+    raise RuntimeError(f"every ROS domain 1-100 is held by another test run ({DOMAIN_LOCKS})")
+
+
+# Every test run: discovery on localhost only, and its own ROS domain (inherited by the nodes),
+# held for the whole run (module-scoped fixtures start their processes in it).
 os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
-os.environ.setdefault("ROS_DOMAIN_ID", str(random.Random(os.getpid() ^ int(time.time())).randint(1, 100)))
+_RUN_DOMAIN, _RUN_DOMAIN_LOCK = hold_domain(
+    int(os.environ.get("ROS_DOMAIN_ID") or random.Random(os.getpid() ^ int(time.time())).randint(1, 100)))
+os.environ["ROS_DOMAIN_ID"] = str(_RUN_DOMAIN)
 # `ros2 run` finds packages through AMENT_PREFIX_PATH; the venv is this package's prefix.
 os.environ["AMENT_PREFIX_PATH"] = os.pathsep.join(
     p for p in [sys.prefix, os.environ.get("AMENT_PREFIX_PATH", "")] if p)
@@ -37,7 +62,7 @@ def _terminated(signum, frame):
 signal.signal(signal.SIGTERM, _terminated)
 
 REPO = Path(__file__).resolve().parent.parent
-_DOMAINS = iter(range(10_000))
+_NEXT_DOMAIN = 1 + _RUN_DOMAIN % 100
 
 #: a test that uses one of these starts processes that take seconds to come up (nodes over DDS, a
 #: Ray cluster, a whole quick experiment): it is ``slow`` without saying so itself
@@ -57,9 +82,16 @@ def pytest_collection_modifyitems(config, items):
 def own_ros_domain(monkeypatch):
     """Each test in a ROS domain of its own (from the run's random one on): a node a previous test
     had to SIGKILL stays listed by DDS until its lease ends (~20 s), and a request that a test's
-    client sends to that ghost instead of the new node is lost."""
-    base = int(os.environ["ROS_DOMAIN_ID"])
-    monkeypatch.setenv("ROS_DOMAIN_ID", str(1 + (base - 1 + next(_DOMAINS)) % 100))
+    client sends to that ghost instead of the new node is lost. Each domain is held by its lock
+    while the test runs, so a concurrent run takes another."""
+    global _NEXT_DOMAIN
+    domain, lock = hold_domain(_NEXT_DOMAIN)
+    _NEXT_DOMAIN = 1 + domain % 100
+    monkeypatch.setenv("ROS_DOMAIN_ID", str(domain))
+    try:
+        yield domain
+    finally:
+        lock.close()
 
 
 @pytest.fixture

@@ -200,7 +200,7 @@ def test_in_process_training_runs_real_episodes_and_scores_them_from_their_bags(
                 assert "/ee_pose" in {c.topic for c in reader.connections}
             # J is the model's score of the bag's trajectory
             assert t["objective"] == pytest.approx(model.score(load_trajectory(bag).states(), t["success"]))
-            assert t["duration_s"] <= 4.0 + 1e-6 or t["success"]
+            assert t["duration_s"] <= 4.0 + 1e-6                 # --time-limit 4 ends every trial, seated or not
     assert out["best_objective"] == pytest.approx(max(it["objective"] for it in h["iterations"]))
     # the default design starts at the parameters read off the demonstrations; a skill file is left
     start = PrimitiveParams.load(tmp_path / "demo_params.yaml").as_dict()

@@ -31,7 +31,7 @@ def test_each_demonstration_differs_and_misjudges_the_hole_by_a_few_mm():
 
 @pytest.mark.slow
 def test_demonstrations_record_ingest_and_fit(tmp_path):
-    pytest.importorskip("rclpy")
+    import rclpy  # noqa: F401  (the ros extra pins it: broken, it fails; it never skips)
     from rosbags.highlevel import AnyReader
     out = tmp_path / "demos"
     r = subprocess.run([sys.executable, "-m", "primlafd_ros.cli", "demos", "record", "--task", "rectangle",

@@ -132,7 +132,7 @@ def test_ros_graph_episode_repeats_the_in_process_one_under_load(runner, tmp_pat
     aligning insertion on rj45 (its start: the Table-1 expert values + the extension's; this case
     was flaky before the policy was lock-stepped), and with the recovery (issue 33: a stall, the
     back-off, the search again) on the triangle's start at a pose where it stalls."""
-    pytest.importorskip("rclpy")
+    import rclpy  # noqa: F401  (the ros extra pins it: broken, it fails; it never skips)
     from primlafd_ros.learning.repeatability import compare, tick_positions
     from primlafd_ros.ros.episode_client import run_episode_ros
     from primlafd_ros.ros.graph import ros_environment
@@ -194,7 +194,7 @@ def test_cli_rejects_unknown_task():
 
 
 def test_policy_node_refuses_out_of_range_parameters_and_keeps_running(start_node, ros_client):
-    pytest.importorskip("rclpy")
+    import rclpy  # noqa: F401  (the ros extra pins it: broken, it fails; it never skips)
     from std_srvs.srv import Trigger
     policy = start_node("primitive_policy", task="round", use_sim_time=True)
     res = ros_client.set_parameters("primitive_policy", search_amplitude_x=0.5)
@@ -212,7 +212,7 @@ def test_policy_node_refuses_out_of_range_parameters_and_keeps_running(start_nod
 
 @pytest.mark.slow
 def test_cli_episode_bag_is_readable_by_rosbags(tmp_path):
-    pytest.importorskip("rclpy")
+    import rclpy  # noqa: F401  (the ros extra pins it: broken, it fails; it never skips)
     from rosbags.highlevel import AnyReader
     bag = tmp_path / "ep.mcap"
     r = _cli("episode", "--task", "rectangle", "--seed", "2", "--bag", str(bag), "--json")

@@ -12,7 +12,7 @@ import time
 import pytest
 from conftest import REPO
 
-pytest.importorskip("rclpy")
+import rclpy  # noqa: F401  (the ros extra pins it: broken, it fails; it never skips)
 
 
 def _children(pid: int) -> list[int]:

@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-pytest.importorskip("rclpy")
+import rclpy  # noqa: F401  (the ros extra pins it: broken, it fails; it never skips)
 
 from primlafd_ros.learning.repeatability import tick_positions  # noqa: E402
 

@@ -130,7 +130,7 @@ def test_over_the_graph_a_paper_trial_runs_to_its_limit_and_the_graph_refuses_ot
     """``primitive_policy`` with ``paper_exits:=true``: the never-touching trial of the physics test
     above runs to its limit (4 s here) as in-process; the node refuses a skill learned with the default's exits, and
     the optimizer refuses to train the default's primitives on it, each naming ``paper_exits``."""
-    pytest.importorskip("rclpy")
+    import rclpy  # noqa: F401  (the ros extra pins it: broken, it fails; it never skips)
     from primlafd_ros.ros.episode_client import run_episode_graph
     from primlafd_ros.ros.training_client import follow_training
     limit, params = 4.0, EXPERT.replace(contact_displacement=0.002)

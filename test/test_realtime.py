@@ -70,6 +70,7 @@ def _steal_s() -> float:
     return int(open("/proc/stat").readline().split()[8]) / os.sysconf("SC_CLK_TCK")
 
 
+@pytest.mark.slow
 def test_a_real_time_episode_seats_and_the_controller_keeps_its_deadline(capsys):
     """Bridge in real-time mode (the arm does not wait), controller and policy as their own
     processes, the expert on round: it seats as in lock-step, and the driver held a stale torque

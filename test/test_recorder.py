@@ -8,7 +8,7 @@ import time
 
 import pytest
 
-pytest.importorskip("rclpy")
+import rclpy  # noqa: F401  (the ros extra pins it: broken, it fails; it never skips)
 
 from std_srvs.srv import Trigger  # noqa: E402
 

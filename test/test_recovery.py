@@ -9,12 +9,11 @@ import pytest
 
 from primlafd_ros.core import params as P
 from primlafd_ros.core.learning.demo_prior import retries
-from primlafd_ros.core.skills.guided import GuidedSearch
 from primlafd_ros.core.params import ParameterError, PrimitiveParams
 from primlafd_ros.core.skills.plate import PlateEstimate
 from primlafd_ros.core.skills.policy import InsertionPolicy
 from primlafd_ros.core.skills.primitives import AVOID_RADIUS, Observation, TaskObservation
-from primlafd_ros.core.skills.recovery import CLEAR_HEIGHT, STALL_PROGRESS, Recovery, StallDetector, dither
+from primlafd_ros.core.skills.recovery import CLEAR_HEIGHT, STALL_PROGRESS, StallDetector, dither
 from primlafd_ros.core.resources import config_path
 from primlafd_ros.core.robot.sensor_mounting import sensor_mounting
 from primlafd_ros.core.tasks.library import TaskLibrary
@@ -184,7 +183,6 @@ def test_in_real_physics_a_stalled_start_recovers_and_seats():
     assert not before.success and before.termination == "time_limit"
     assert after.success and any(p["reason"] == "stalled" for p in after.primitives)
     assert any(p["reason"] == "search_again" for p in after.primitives)
-    assert isinstance(GuidedSearch, type) and isinstance(Recovery, type)
 
 
 @pytest.mark.slow

@@ -108,7 +108,7 @@ def test_pressing_harder_than_the_limit_ends_the_trial_backs_off_and_the_next_tr
 
 # ---------------------------------------------------------------------- over ROS
 def test_the_controller_node_refuses_a_bad_limit_by_name_and_lives_on(start_node, ros_client):
-    pytest.importorskip("rclpy")
+    import rclpy  # noqa: F401  (the ros extra pins it: broken, it fails; it never skips)
     from std_srvs.srv import Trigger
     ctl = start_node("impedance_controller", task="round")
     for name, value in (("max_force", -1.0), ("max_torque", 0.0), ("max_speed", math.nan)):
@@ -124,7 +124,7 @@ def test_the_controller_node_refuses_a_bad_limit_by_name_and_lives_on(start_node
 def test_over_the_graph_the_wrench_limit_ends_the_episode_and_the_next_one_runs(start_node, ros_client):
     """The controller (in the bridge's loop) hits the limit, says so on ``~/safety``; the policy
     ends its episode with ``fault: wrench_limit``; the next episode on a new pose runs normally."""
-    pytest.importorskip("rclpy")
+    import rclpy  # noqa: F401  (the ros extra pins it: broken, it fails; it never skips)
     from std_srvs.srv import Trigger
     from primlafd_ros.ros.episode_client import run_episode_graph
     expert = PrimitiveParams.load(config_path("expert_params.yaml"), key="round")
