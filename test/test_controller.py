@@ -114,9 +114,14 @@ def test_stiffness_is_clamped_to_k_max():
 
 
 def test_torque_limits_are_respected():
-    law = ImpedanceController(K_MAX, [5.0] * 6)
-    tau = law.update(_state(), Target(np.array([10.0, 0, 0]), np.eye(3)), K_MAX)
-    assert np.abs(tau).max() <= 5.0
+    """Each joint's torque is the unlimited law's, clipped to its own limit: the limit is reached
+    where the law asks for more (a law that returned zeros, or scaled the whole vector, fails)."""
+    limits = np.array([5.0, 4.0, 3.0, 2.0, 1.0, 0.5])
+    target = Target(np.array([10.0, 0, 0]), np.eye(3))
+    free = ImpedanceController(K_MAX, [1e6] * 6).update(_state(), target, K_MAX)
+    tau = ImpedanceController(K_MAX, limits).update(_state(), target, K_MAX)
+    assert (np.abs(free) > limits).any(), "the target must ask for more than some limit"
+    np.testing.assert_allclose(tau, np.clip(free, -limits, limits), rtol=0, atol=1e-12)
 
 
 def _rotation(v):
