@@ -116,9 +116,11 @@ def test_the_venv_runs_this_checkout_so_an_edit_of_config_takes_effect(tmp_path)
 def test_times_print_rounded():
     from primlafd_ros.cli.output import rounded_times
     out = rounded_times({"duration_s": 8.599999999999998, "primitives": [{"t_enter": 1.4999999999999456,
-                         "t_exit": None, "reason": "aligned"}], "rtf": 17.83333, "seated_time_s": 2.00049})
+                         "t_exit": None, "reason": "aligned"}], "rtf": 17.83333, "seated_time_s": 2.00049,
+                         "seat_time_p90_s": 14.199999999999998, "wrench_faults": 0})
     assert out == {"duration_s": 8.6, "primitives": [{"t_enter": 1.5, "t_exit": None, "reason": "aligned"}],
-                   "rtf": 17.83333, "seated_time_s": 2.0}
+                   "rtf": 17.83333, "seated_time_s": 2.0,
+                   "seat_time_p90_s": 14.2, "wrench_faults": 0}
 
 
 @pytest.mark.slow

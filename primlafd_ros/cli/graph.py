@@ -111,7 +111,7 @@ def cmd_insert(args) -> int:
         except InsertionError as exc:
             print(f"primlafd insert: {exc}", file=sys.stderr)
             return 2
-    mine = next((s for s in out["stats"]["skills"] if s["skill"] == out["stats"]["skill"]), {})
+    mine = rounded_times(next((s for s in out["stats"]["skills"] if s["skill"] == out["stats"]["skill"]), {}))
     print(json.dumps(mine) if args.json else
           f"{mine.get('seated')} of {mine.get('insertions')} seated with {out['stats']['skill']}; "
           f"time to seat median {mine.get('seat_time_median_s')} s, p90 {mine.get('seat_time_p90_s')} s; "

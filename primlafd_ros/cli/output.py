@@ -71,14 +71,19 @@ TIME_KEYS = {"t", "t_enter", "t_exit", "duration_s", "sim_s", "mean_duration_s"}
 
 def rounded_times(value, digits: int = 3):
     """``value`` (a command's JSON output) with every time in seconds (:data:`TIME_KEYS`, or a key
-    ending ``_time_s``) rounded to ``digits`` decimals: 8.6, not 8.599999999999998. The run's files
-    (history.json, evaluation.json, bags) keep the values as computed."""
+    ending ``_s`` that names a time, e.g. ``seat_time_p90_s``) rounded to ``digits`` decimals: 8.6,
+    not 8.599999999999998. The run's files (history.json, evaluation.json, bags) keep the values as
+    computed."""
     if isinstance(value, dict):
-        return {k: (round(v, digits) if isinstance(v, float) and (k in TIME_KEYS or k.endswith("_time_s"))
-                    else rounded_times(v, digits)) for k, v in value.items()}
+        return {k: (round(v, digits) if isinstance(v, float) and _is_time(k) else rounded_times(v, digits))
+                for k, v in value.items()}
     if isinstance(value, list):
         return [rounded_times(v, digits) for v in value]
     return value
+
+
+def _is_time(key: str) -> bool:
+    return key in TIME_KEYS or (key.endswith("_s") and ("time" in key or "duration" in key))
 
 
 def objective_scale(objective: str, progress: bool, bonus: float = 100.0) -> str:

@@ -17,6 +17,7 @@ from std_srvs.srv import Trigger
 from primlafd_ros.core.robot.pose_error import Perturbation, estimate_from_error
 from primlafd_ros.recording.messages import pose_stamped
 from primlafd_ros.ros.client import RosClient
+from primlafd_ros.ros.episode_client import accepted
 
 HOLES = ("seeded", "nominal", "topic")
 
@@ -38,7 +39,7 @@ def run_insertions(client: RosClient, nominal: np.ndarray, seeds, hole: str = "s
         raise InsertionError(f"unknown hole source {hole!r}: use one of {', '.join(HOLES)}")
     sim = client.has_service("/mujoco_bridge/evaluate")
     if sim:
-        _set_up_simulated_cell(client)
+        _set_up_simulated_cell(client, hole)
     publisher = None
     if hole != "topic":
         publisher = client.node.create_publisher(PoseStamped, "/hole_pose_estimate", QoSProfile(depth=1))
@@ -75,12 +76,17 @@ def run_insertions(client: RosClient, nominal: np.ndarray, seeds, hole: str = "s
     return {"insertions": rows, "stats": stats}
 
 
-def _set_up_simulated_cell(client: RosClient) -> None:
+def _set_up_simulated_cell(client: RosClient, hole: str) -> None:
     """A simulated cell never reset since it started (a fresh ``primlafd graph``) holds its arm in
-    the brakes with time standing still: reset it once, so it stands as a real cell does, ready.
-    A cell reset before (a trial, a previous ``insert``) is left as it stands."""
+    the brakes with time standing still: reset it once, so it stands as a real cell does, ready,
+    and with a seeded or nominal estimate the hole in its fixture at the nominal pose
+    (``hole_error:=false``, as ``--cell real`` training sets it: the error is the estimate's, not
+    added to one of the bridge's own). A cell reset before (a trial, a previous ``insert``) is
+    left as it stands."""
     stats = json.loads(client.call(Trigger, "/mujoco_bridge/stats").message)
     if not stats.get("resets"):
+        if hole != "topic":
+            accepted(client.set_parameters("mujoco_bridge", hole_error=False), "mujoco_bridge")
         answer = client.call(Trigger, "/mujoco_bridge/reset")
         if not answer.success:
             raise InsertionError(f"the simulated cell did not reset: {answer.message}")
