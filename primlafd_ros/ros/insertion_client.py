@@ -20,6 +20,8 @@ from primlafd_ros.ros.client import RosClient
 from primlafd_ros.ros.episode_client import accepted
 
 HOLES = ("seeded", "nominal", "topic")
+#: how long to look for the simulation's ground-truth service before taking the cell for a real one
+SIM_DISCOVERY_S = 5.0
 
 
 class InsertionError(RuntimeError):
@@ -37,7 +39,9 @@ def run_insertions(client: RosClient, nominal: np.ndarray, seeds, hole: str = "s
     """One insertion per seed; rows and the policy's ``~/stats`` at the end."""
     if hole not in HOLES:
         raise InsertionError(f"unknown hole source {hole!r}: use one of {', '.join(HOLES)}")
-    sim = client.has_service("/mujoco_bridge/evaluate")
+    # a simulated cell's ground truth; discovery lags the policy's services by a moment, so it is
+    # waited for (a real cell has none: ``insert`` starts SIM_DISCOVERY_S later there)
+    sim = client.wait_for_services(["/mujoco_bridge/evaluate"], SIM_DISCOVERY_S)
     if sim:
         _set_up_simulated_cell(client, hole)
     publisher = None
