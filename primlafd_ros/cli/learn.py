@@ -8,7 +8,7 @@ import signal
 from pathlib import Path
 
 from primlafd_ros.cli.common import open_engine, training_config
-from primlafd_ros.cli.output import ProgressBar, interrupted, objective_scale
+from primlafd_ros.cli.output import ProgressBar, interrupted, j_text, objective_scale
 from primlafd_ros.core.learning.search_space import SearchSpace
 from primlafd_ros.core.tasks.library import TaskLibrary
 from primlafd_ros.core.learning.transfer import load_library, transfer
@@ -61,15 +61,11 @@ def _train(args, cfg, space, extra: dict | None = None) -> int:
         print(f"{cfg.task} ({cfg.objective}): learned skill = iteration {out['selected_iteration'] or out['best_iteration']}, "
               f"success on {cfg.evaluation_trials} fresh poses: {rate}; first success at iteration "
               f"{out['first_success_iteration'] or 'none'}; {out['wall_s']:.0f} s\n"
-              f"  best J {_j(out['best_objective'])}: {objective_scale(cfg.objective, cfg.progress)}\n"
+              f"  best J {j_text(out['best_objective'])}: {objective_scale(cfg.objective, cfg.progress)}\n"
               f"  learned parameters: {out['out']}/best_params.yaml; history.json, evaluation.json; "
               f"a bag per trial in {out['out']}/bags/\n"
               f"  plots: {', '.join(plots) or '-'}")
     return 0 if out["state"] == "finished" else 1
-
-
-def _j(value) -> str:
-    return "-" if value is None else f"{value:.1f}"
 
 
 def cmd_adapt(args) -> int:

@@ -16,7 +16,7 @@ class ProgressBar:
         n, total = e["iteration"], e["iterations"]
         width = 20
         filled = int(width * n / total) if total else width
-        best = "-" if e["best_objective"] is None else f"{e['best_objective']:.1f}"
+        best = j_text(e["best_objective"])
         first = e["first_success_iteration"] or "-"
         eta = "" if e.get("eta_s") is None else f"  ETA {int(e['eta_s']) // 60}:{int(e['eta_s']) % 60:02d}"
         line = (f"{e['task']} [{'#' * filled}{'.' * (width - filled)}] {n}/{total}  best J {best}  "
@@ -65,8 +65,9 @@ def loop_line(loop: dict, scheduling: dict | None) -> str:
     return text
 
 
-#: keys of a command's JSON output that are times in seconds (to the millisecond: the cell's 1 kHz)
-TIME_KEYS = {"t", "t_enter", "t_exit", "duration_s", "sim_s", "mean_duration_s"}
+#: keys of a command's JSON output that are times in seconds (to the millisecond: the cell's 1 kHz),
+#: besides every ``..._s`` key that names a time or a duration (``duration_s``, ``seat_time_p90_s``)
+TIME_KEYS = {"t", "t_enter", "t_exit", "sim_s"}
 
 
 def rounded_times(value, digits: int = 3):
@@ -84,6 +85,11 @@ def rounded_times(value, digits: int = 3):
 
 def _is_time(key: str) -> bool:
     return key in TIME_KEYS or (key.endswith("_s") and ("time" in key or "duration" in key))
+
+
+def j_text(value) -> str:
+    """An objective value as the commands print it: one decimal, "-" for none yet."""
+    return "-" if value is None else f"{value:.1f}"
 
 
 def objective_scale(objective: str, progress: bool, bonus: float = 100.0) -> str:

@@ -134,6 +134,15 @@ def started(answer, node: str) -> str:
     return answer.message
 
 
+def reset_with_the_hole_in_its_fixture(client: RosClient, error: type[Exception] = RuntimeError) -> None:
+    """A simulated cell set up as a real one stands: the hole at its nominal pose
+    (``hole_error:=false``: a pose error is then the estimate's alone) and one reset."""
+    accepted(client.set_parameters("mujoco_bridge", hole_error=False), "mujoco_bridge")
+    answer = client.call(Trigger, "/mujoco_bridge/reset")
+    if not answer.success:
+        raise error(f"the simulated cell did not reset: {answer.message}")
+
+
 def accepted(results, node: str) -> None:
     bad = [r.reason for r in results if not r.successful]
     if bad:

@@ -34,7 +34,7 @@ from primlafd_ros.core.learning.training_config import TrainingError
 from primlafd_ros.core.learning.training_loop import TrialJob, TrialOutcome
 from primlafd_ros.learning.training import trial_outcome
 from primlafd_ros.ros.client import NodeNotAnswering, RosClient
-from primlafd_ros.ros.episode_client import accepted, run_episode_graph
+from primlafd_ros.ros.episode_client import reset_with_the_hole_in_its_fixture, run_episode_graph
 
 SERVICES = ("/mujoco_bridge/reset", "/primitive_policy/execute", "/bag_recorder/start")
 REAL_CELL_SERVICES = ("/primitive_policy/execute", "/primitive_policy/retract", "/bag_recorder/start")
@@ -96,10 +96,7 @@ class GraphTrials:
     def _real_trial(self, job: TrialJob, bag: Path, t: float, failed: list) -> TrialOutcome:
         if not self._reset_done:          # once: the cell as it stands, the hole in its fixture
             if self.client.has_service("/mujoco_bridge/reset"):          # simulated; a real cell has none
-                accepted(self.client.set_parameters("mujoco_bridge", hole_error=False), "mujoco_bridge")
-                answer = self.client.call(Trigger, "/mujoco_bridge/reset")
-                if not answer.success:
-                    raise RuntimeError(answer.message)
+                reset_with_the_hole_in_its_fixture(self.client)
             self._reset_done = True
         if not self._at_start:            # a resumed run, a retried attempt: start from the start pose
             self._retract(f"before trial seed {job.seed}")

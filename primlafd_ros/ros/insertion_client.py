@@ -17,7 +17,7 @@ from std_srvs.srv import Trigger
 from primlafd_ros.core.robot.pose_error import Perturbation, estimate_from_error
 from primlafd_ros.recording.messages import pose_stamped
 from primlafd_ros.ros.client import RosClient
-from primlafd_ros.ros.episode_client import accepted
+from primlafd_ros.ros.episode_client import reset_with_the_hole_in_its_fixture
 
 HOLES = ("seeded", "nominal", "topic")
 #: how long to look for the simulation's ground-truth service before taking the cell for a real one
@@ -88,12 +88,14 @@ def _set_up_simulated_cell(client: RosClient, hole: str) -> None:
     added to one of the bridge's own). A cell reset before (a trial, a previous ``insert``) is
     left as it stands."""
     stats = json.loads(client.call(Trigger, "/mujoco_bridge/stats").message)
-    if not stats.get("resets"):
-        if hole != "topic":
-            accepted(client.set_parameters("mujoco_bridge", hole_error=False), "mujoco_bridge")
+    if stats.get("resets"):
+        return
+    if hole == "topic":                  # the cell's perception places the hole: leave it where it is
         answer = client.call(Trigger, "/mujoco_bridge/reset")
         if not answer.success:
             raise InsertionError(f"the simulated cell did not reset: {answer.message}")
+    else:
+        reset_with_the_hole_in_its_fixture(client, InsertionError)
 
 
 def _settle(client: RosClient, seconds: float) -> None:

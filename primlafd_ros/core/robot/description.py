@@ -131,13 +131,8 @@ def shipped_or_path(path: str | Path) -> Path:
     if given.is_file():
         return given.resolve()
     name = given.name if given.suffix else f"{given.name}.yaml"
-    if given.parent in (Path("."), Path("sim_assets")):
-        try:
-            shipped = asset_path(name)
-        except FileNotFoundError:
-            shipped = None
-        if shipped is not None and shipped.is_file():
-            return shipped.resolve()
+    if given.parent in (Path("."), Path("sim_assets")) and asset_path(name).is_file():
+        return asset_path(name).resolve()
     return given.resolve()
 
 

@@ -22,8 +22,7 @@ def load_timing(out: Path) -> dict:
     them ``sessions``: read as sittings, written back under the new name."""
     p = out / "timing.json"
     timing = json.loads(p.read_text()) if p.exists() else {}
-    timing["sittings"] = timing.pop("sittings", None) or timing.pop("sessions", None) or []
-    timing.pop("sessions", None)
+    timing.setdefault("sittings", timing.pop("sessions", []))
     return timing
 
 
