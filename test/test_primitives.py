@@ -8,6 +8,7 @@ import pytest
 
 from primlafd_ros.core import params as P
 from primlafd_ros.core.params import ParameterError, PrimitiveParams
+from primlafd_ros.core.skills.error_bound import ErrorBound
 from primlafd_ros.core.skills.plate import PlateEstimate
 from primlafd_ros.core.skills.policy import InsertionPolicy
 from primlafd_ros.core.skills.primitives import (CompliantInsertion, FreeSpaceAlignment, LissajousSearch, MoveUntilContact,
@@ -72,13 +73,27 @@ def tobs(t, z=0.0, fz=0.0, xy=(0.0, 0.0), yaw=0.0):
 
 
 def test_alignment_exits_at_the_target():
-    prim = FreeSpaceAlignment(PolicyConfig())
+    prim = FreeSpaceAlignment(PolicyConfig(paper_exits=True))
     prim.enter(tobs(0.0, z=0.08, xy=(-0.04, 0.03), yaw=0.2))
     assert prim.exit(tobs(0.1, z=0.05, xy=(-0.02, 0.01), yaw=0.1)) is None
     p, r, k = prim.target(tobs(100.0))
-    np.testing.assert_allclose(p, [0, 0, PolicyConfig().approach_height])
+    np.testing.assert_allclose(p, [0, 0, 0.010])                 # the paper's 10 mm
     assert prim.exit(tobs(1.0, z=0.0101)) == "aligned"
+    prim = FreeSpaceAlignment(PolicyConfig(), radius=0.015)
+    prim.enter(tobs(0.0, z=0.08))
     assert prim.exit(tobs(6.0, z=0.03)) == "alignment_timeout"
+
+
+@pytest.mark.parametrize("mm,deg,radius", [(5.0, 6.0, 0.015), (0.5, 0.6, 0.015), (0.0, 0.0, 0.0067), (2.0, 1.0, 0.02)])
+def test_the_default_approaches_two_mm_above_the_highest_plate_the_bound_allows(mm, deg, radius):
+    e, th = mm / 1e3, math.radians(deg)
+    # the origin up to e high and sqrt(2) e off the axis, the plate's normal tilted by roll and
+    # pitch together: height e + tan(th) sqrt(2) (sqrt(2) e + radius) at the face's far rim
+    want = e + math.tan(th) * math.sqrt(2) * (math.sqrt(2) * e + radius) + 0.002
+    prim = FreeSpaceAlignment(PolicyConfig(pose_error=ErrorBound(e, th)), radius=radius)
+    prim.enter(tobs(0.0, z=0.08))
+    p, _, _ = prim.target(tobs(100.0))
+    assert p[2] == pytest.approx(want, abs=1e-12)
 
 
 def test_move_until_contact_exits_on_force_above_eta():
@@ -90,7 +105,23 @@ def test_move_until_contact_exits_on_force_above_eta():
     assert p[2] == pytest.approx(0.01 - 0.5 * PolicyConfig().contact_speed)
     np.testing.assert_array_equal(k, PolicyConfig().k_max)
     travel = EXPERT.contact_displacement / PolicyConfig().contact_speed
-    assert prim.exit(tobs(travel + PolicyConfig().contact_settle + 0.1, z=-0.02)) == "no_contact"
+    assert prim.exit(tobs(travel + PolicyConfig().contact_settle + 0.1, z=0.0)) == "no_contact"
+
+
+def test_a_tip_below_every_plate_the_bound_allows_has_entered_the_hole():
+    late = EXPERT.contact_displacement / PolicyConfig().contact_speed + PolicyConfig().contact_settle + 0.1
+    e, th = 0.0005, math.radians(0.6)
+    floor = -(e + math.tan(th) * math.sqrt(2) * math.sqrt(2) * e) - 0.001   # the lowest plate, 1 mm under
+    prim = MoveUntilContact(EXPERT, PolicyConfig(pose_error=ErrorBound(e, th)))
+    prim.enter(tobs(0.0, z=0.003))
+    assert prim.exit(tobs(0.5, z=floor + 1e-5)) is None                    # could still be above a low plate
+    assert prim.exit(tobs(0.6, z=floor - 1e-5)) == "entered"
+    # whatever it presses on down there (the seat, a wall): in the hole, not a plate to search
+    assert prim.exit(tobs(0.7, z=floor - 0.01, fz=EXPERT.contact_force_threshold + 1)) == "entered"
+    paper = MoveUntilContact(EXPERT, PolicyConfig(paper_exits=True))     # eq. 5: force only
+    paper.enter(tobs(0.0, z=0.01))
+    assert paper.exit(tobs(late, z=-0.03)) is None
+    assert paper.exit(tobs(late, z=-0.03, fz=EXPERT.contact_force_threshold + 1)) == "contact"
 
 
 def test_search_follows_the_lissajous_curve_and_exits_on_z_drop():

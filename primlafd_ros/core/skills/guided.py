@@ -76,8 +76,8 @@ class GuidedSearch(LissajousSearch):
     after ``search_dwell_time`` or, from ``ENGAGE_RELEASE_TIME`` on, once the dip has gone.
     """
 
-    def __init__(self, params: PrimitiveParams, outline: np.ndarray):
-        super().__init__(params)
+    def __init__(self, params: PrimitiveParams, outline: np.ndarray, config: PolicyConfig | None = None):
+        super().__init__(params, config)
         self.dip, self.dwell, self.gain = params.search_dip_depth, params.search_dwell_time, params.alignment_gain
         self.lead_depth, self.outline = params.search_lead_depth, np.asarray(outline, dtype=float)
         self.plate: PlateEstimate | None = None
@@ -126,6 +126,11 @@ class GuidedSearch(LissajousSearch):
     def target(self, obs):
         self.update(obs)
         dt, self._last_t = obs.t - self._last_t, obs.t
+        slide = None if self.engaged else self.slide_target(obs)
+        if slide is not None:                   # upright while it slides toward the opening
+            self.tilt = 0.0
+            self.yaw = self.yaw_sweep(obs.t - self.t0)
+            return self.track(obs, slide), rot_z(self.yaw), self.k
         if not self.engaged:
             self._sweep_t += dt
         if self.engaged:
@@ -134,7 +139,8 @@ class GuidedSearch(LissajousSearch):
         else:
             self.tilt = self.max_tilt
         self.yaw = self.yaw_sweep(obs.t - self.t0) + self.yaw_offset[2]
-        return self.p0 + self.sweep(self._sweep_t), axis_angle(self.tilt_axis, self.tilt) @ rot_z(self.yaw), self.k
+        goal = self.track(obs, self.p0 + self.sweep(self._sweep_t), hold=self.engaged)
+        return goal, axis_angle(self.tilt_axis, self.tilt) @ rot_z(self.yaw), self.k
 
     def resume(self, obs: TaskObservation) -> None:
         """Go on from the sweep point where it stopped (a recovery gave up, :mod:`.recovery`),

@@ -58,13 +58,15 @@ def center_of_pressure(position: np.ndarray, rotation: np.ndarray, force: np.nda
 class PlateEstimate:
     """The plate's top face z = a x + b y + c, from points on it (one frame for all calls)."""
 
-    def __init__(self, touch: np.ndarray, amplitude: float = 0.01):
+    def __init__(self, touch: np.ndarray, amplitude: float = 0.01, max_slope: float = MAX_SLOPE):
         """``touch``: the tip where it first felt the plate (eq. 5): the level plane through it
         until points say otherwise. ``amplitude``: the search's largest horizontal excursion
         from there (eq. 6's A, B), which sets how far the tip may sink and still be on the plate:
-        ``band`` = MAX_SLOPE * amplitude + BAND_MARGIN."""
+        ``band`` = max_slope * amplitude + BAND_MARGIN. ``max_slope``: the steepest the pose-error
+        bound lets the plate be (``MAX_SLOPE``: the paper's 6 deg)."""
         self.touch = np.asarray(touch, dtype=float).copy()
-        self.band = MAX_SLOPE * float(amplitude) + BAND_MARGIN
+        self.max_slope = float(max_slope)
+        self.band = self.max_slope * float(amplitude) + BAND_MARGIN
         self.points: list[np.ndarray] = []
         self._coef: np.ndarray | None = None
 
@@ -77,23 +79,25 @@ class PlateEstimate:
     def _solve(self, pts: np.ndarray) -> np.ndarray:
         # least squares with a Gaussian prior on the slopes (zero mean, SLOPE_PRIOR), so that a
         # few points bunched together leave the plane level rather than arbitrary; and no steeper
-        # than MAX_SLOPE (the hole-pose error's largest tilt): a heavier prior until it is not
+        # than max_slope (the hole-pose error's largest tilt): a heavier prior until it is not
         x = np.c_[pts[:, :2], np.ones(len(pts))]
         xtx, xtz = x.T @ x, x.T @ pts[:, 2]
 
         def ridge(lam):
             return np.linalg.solve(xtx + np.diag([lam, lam, 0.0]), xtz)
 
+        if self.max_slope <= 0:                 # a bound with no tilt: the level plane through the points
+            return np.array([0.0, 0.0, float(np.mean(pts[:, 2]))])
         lam = (POINT_NOISE / SLOPE_PRIOR) ** 2
         coef = ridge(lam)
-        if np.hypot(*coef[:2]) <= MAX_SLOPE:
+        if np.hypot(*coef[:2]) <= self.max_slope:
             return coef
         lo, hi = lam, lam
-        while np.hypot(*ridge(hi)[:2]) > MAX_SLOPE:
+        while np.hypot(*ridge(hi)[:2]) > self.max_slope:
             hi *= 10.0
         for _ in range(40):                     # the slope's norm falls as the prior grows
             mid = math.sqrt(lo * hi)
-            lo, hi = (mid, hi) if np.hypot(*ridge(mid)[:2]) > MAX_SLOPE else (lo, mid)
+            lo, hi = (mid, hi) if np.hypot(*ridge(mid)[:2]) > self.max_slope else (lo, mid)
         return ridge(hi)
 
     @property

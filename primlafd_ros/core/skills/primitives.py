@@ -32,6 +32,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from primlafd_ros.core.params import PrimitiveParams
+from primlafd_ros.core.skills.error_bound import ErrorBound
 from primlafd_ros.core.skills.plate import PlateEstimate
 from primlafd_ros.core.tasks.library import Task
 from primlafd_ros.core.transforms import rpy_to_matrix
@@ -41,6 +42,16 @@ K_MAX = np.array([600.0, 600.0, 600.0, 40.0, 40.0, 40.0])
 LISSAJOUS_A, LISSAJOUS_B = 7, 6
 YAW_AMPLITUDE = math.radians(6.0)   # phi: the largest yaw error of the estimated hole pose
 FACE_MARGIN = 0.001                 # m: a centre of pressure this far outside the end face still counts
+#: Hz: eq. 6's fastest component, a n1/T, no faster than a tenth of the policy's 10 Hz (a narrower
+#: search keeps its sweep speed up to this)
+MAX_SWEEP_FREQUENCY = 1.0 / LISSAJOUS_A
+SLIDE_SPEED = 0.002                 # m/s: the slide toward the opening
+LIGHT_PRESS = 2.0                   # N: a narrow search's press on the plate (:meth:`LissajousSearch.narrow`)
+SLIDE_AVERAGING = 0.3               # weight of a tick's centre of pressure in the slide's direction
+SLIDE_WAIT = 0.5                    # s more than the slide's travel for a direction to be felt
+SLIDE_MIN_OFFSET = 0.0005           # m: a centre of pressure closer to the tip than this says no direction
+TRACKING_GAIN = 0.3                 # of the tip's miss added to the search's xy target per 10 Hz tick
+MAX_TRACKING_LAG = 0.004            # m: the largest such correction per axis
 AVOID_RADIUS = 0.002                # m: a search resumed after a stall (:mod:`.recovery`) ignores drops this close to it
 
 
@@ -48,7 +59,8 @@ AVOID_RADIUS = 0.002                # m: a search resumed after a stall (:mod:`.
 class PolicyConfig:
     """Fixed (not learned) settings of the primitives."""
 
-    approach_height: float = 0.010     # alignment target above the nominal hole's top face, m
+    approach_height: float = 0.010     # the paper's alignment target above the nominal top face, m (paper_exits;
+    #                                    the default preset's is the pose-error bound's, :meth:`approach`)
     alignment_speed: float = 0.10      # m/s along u(.,.) of eq. 4
     alignment_tolerance: float = 0.001  # sigma of eq. 4, m
     alignment_timeout: float = 5.0     # s
@@ -64,6 +76,19 @@ class PolicyConfig:
     #: alignment that never reaches sigma, a move that never feels eta, hold their last target to
     #: the time limit; False (the default preset's): also ``alignment_timeout`` and ``no_contact``
     paper_exits: bool = False
+    #: the bound on the hole-pose error the robot is told (``--pose-error``); the default preset
+    #: reads from it how high to approach, when a tip is in the hole, how wide to search and eq. 6's
+    #: phi (:mod:`.error_bound`); the paper's primitives (paper_exits) keep the paper's fixed values
+    pose_error: ErrorBound = ErrorBound()
+
+    def approach(self, radius: float) -> float:
+        """Eq. 4's target height above the nominal top face for an end face of ``radius``."""
+        return self.approach_height if self.paper_exits else self.pose_error.approach_height(radius)
+
+    @property
+    def yaw_amplitude(self) -> float:
+        """Eq. 6's phi: the largest yaw error (the paper's 6 deg, or the bound's)."""
+        return YAW_AMPLITUDE if self.paper_exits else self.pose_error.rotation
 
 
 @dataclass(frozen=True)
@@ -146,9 +171,9 @@ def _interpolate(p0: np.ndarray, p1: np.ndarray, elapsed: float, speed: float) -
 class FreeSpaceAlignment(Primitive):
     name = "alignment"
 
-    def __init__(self, config: PolicyConfig):
+    def __init__(self, config: PolicyConfig, radius: float = 0.0):
         self.c = config
-        self.goal = np.array([0.0, 0.0, config.approach_height])
+        self.goal = np.array([0.0, 0.0, config.approach(radius)])
 
     def enter(self, obs):
         super().enter(obs)
@@ -172,6 +197,8 @@ class MoveUntilContact(Primitive):
 
     def __init__(self, params: PrimitiveParams, config: PolicyConfig):
         self.delta, self.eta, self.c = params.contact_displacement, params.contact_force_threshold, config
+        # below this the tip has passed every plate the bound allows: it is in the hole (default preset)
+        self.floor = None if config.paper_exits else config.pose_error.entry_floor()
 
     def target(self, obs):
         goal = self.p0 - np.array([0.0, 0.0, self.delta])
@@ -179,6 +206,8 @@ class MoveUntilContact(Primitive):
         return p, np.eye(3), np.asarray(self.c.k_max)
 
     def exit(self, obs):
+        if self.floor is not None and obs.position[2] < self.floor:
+            return "entered"
         if obs.force[2] > self.eta:
             return "contact"
         if self.c.paper_exits:              # eq. 5's only exit: the target x_enter - delta is held
@@ -192,12 +221,17 @@ class MoveUntilContact(Primitive):
 class LissajousSearch(Primitive):
     name = "search"
 
-    def __init__(self, params: PrimitiveParams):
-        p = params
+    def __init__(self, params: PrimitiveParams, config: PolicyConfig | None = None):
+        p, c = params, config or PolicyConfig()
         self.a_x, self.a_y = p.search_amplitude_x, p.search_amplitude_y
         self.f1, self.f2 = p.search_frequency, p.yaw_frequency
         self.gamma, self.zeta = p.search_depth, p.search_exit_depth
         self.k = p.search_stiffness
+        self.phi = c.yaw_amplitude
+        self.tracking = False             # the tip, not only the spring's end, follows the target (:meth:`narrow`)
+        self.lag = np.zeros(2)
+        self.slide_length = 0.0           # the slide toward the opening first (:meth:`narrow`)
+        self.cop: np.ndarray | None = None    # the latest centre of pressure from the tip, task frame (the policy's)
         self.yaw = 0.0
         self.avoid: list = []          # xy where an insertion stalled (:mod:`.recovery`): not the opening
 
@@ -208,13 +242,80 @@ class LissajousSearch(Primitive):
 
     def yaw_sweep(self, tau: float) -> float:
         """Eq. 6's yaw, phi sin(2 pi n2/T tau)."""
-        return YAW_AMPLITUDE * math.sin(2 * math.pi * self.f2 * tau)
+        return self.phi * math.sin(2 * math.pi * self.f2 * tau)
+
+    def narrow(self, reach: float, slide: float) -> None:
+        """The search of a small pose error (default preset, :meth:`.error_bound.ErrorBound.overlaps`):
+        first the slide toward the opening (:meth:`slide_target`, up to ``slide`` m), then eq. 6's
+        sweep no wider than ``reach`` (at the sweep speed A f of the start's, up to
+        ``MAX_SWEEP_FREQUENCY``), both pressed with ``LIGHT_PRESS`` and the target tracking
+        the tip (:meth:`track`). Friction holds a pressed peg mu F_z / k_xy off its target: ~3 mm
+        at the start's 5.5 N and 600 N/m, more than the whole error here, so a sweep as pressed
+        and as narrow as that would not move the tip at all."""
+        widest = max(self.a_x, self.a_y)
+        if 0 < reach < widest:
+            self.a_x, self.a_y = min(self.a_x, reach), min(self.a_y, reach)
+            self.f1 = min(self.f1 * widest / max(self.a_x, self.a_y), max(self.f1, MAX_SWEEP_FREQUENCY))
+        self.gamma = min(self.gamma, LIGHT_PRESS / max(float(self.k[2]), 1e-9))
+        self.tracking, self.slide_length = True, float(slide)
+
+    def enter(self, obs):
+        super().enter(obs)
+        self._slid, self._slide_dir, self._slide_t, self._away = 0.0, None, obs.t, None
+        self.sliding = self.slide_length > 0
+
+    def felt(self, away: np.ndarray | None) -> None:
+        """Where the plate bears the face this tick: the centre of pressure from the tip (task frame), or None."""
+        self.cop = None if away is None else np.asarray(away, dtype=float)
+
+    def slide_target(self, obs: TaskObservation) -> np.ndarray | None:
+        """The slide toward the opening, or None once it is over (then the sweep begins, its clock
+        from there). Where the end face overlaps the opening, the plate bears it on the part
+        outside it, so the centre of pressure lies away from the opening: the target moves from
+        the entry point away from it (the direction re-read every tick) at ``SLIDE_SPEED``, up to
+        ``slide_length``, and where the face comes over the opening the peg drops in."""
+        if not self.sliding:
+            return None
+        dt, self._slide_t = obs.t - self._slide_t, obs.t
+        if self.cop is not None:                # the direction, averaged over the ticks felt
+            away = self.cop[:2]
+            self._away = away if self._away is None else self._away + SLIDE_AVERAGING * (away - self._away)
+            if np.linalg.norm(self._away) > SLIDE_MIN_OFFSET:
+                self._slide_dir = -self._away / np.linalg.norm(self._away)
+        if self._slide_dir is not None:
+            self._slid = min(self.slide_length, self._slid + SLIDE_SPEED * dt)
+        if self._slid >= self.slide_length - 1e-12 or \
+                obs.t - self.t0 >= self.slide_length / SLIDE_SPEED + SLIDE_WAIT - 1e-9:
+            self.sliding = False               # no drop (or no direction felt): the sweep, its clock from now
+            self.t0 = obs.t
+            return None
+        goal = self.p0 - np.array([0.0, 0.0, self.gamma])
+        if self._slide_dir is not None:
+            goal[:2] += self._slide_dir * self._slid
+        return goal
+
+    def track(self, obs: TaskObservation, goal: np.ndarray, hold: bool = False) -> np.ndarray:
+        """``goal`` (the sweep's point) moved by what holds the tip off it (the default preset):
+        friction on the plate holds a pressed peg ``mu F_z / k_xy`` short of its target (~3 mm at
+        5 N and 600 N/m, more than a tenth of the paper's error), so the xy target gains
+        ``TRACKING_GAIN`` of the tip's last miss per tick, bounded by ``MAX_TRACKING_LAG``.
+        ``hold``: keep the correction as it is (an engaged guided search stands still)."""
+        if not self.tracking:
+            return goal
+        if not hold and hasattr(self, "_goal"):
+            miss = self._goal[:2] - obs.position[:2]
+            self.lag = np.clip(self.lag + TRACKING_GAIN * miss, -MAX_TRACKING_LAG, MAX_TRACKING_LAG)
+        self._goal = goal.copy()
+        out = goal.copy()
+        out[:2] += self.lag
+        return out
 
     def target(self, obs):
         self._t_last = obs.t
+        slide = self.slide_target(obs)
         tau = obs.t - self.t0
         self.yaw = self.yaw_sweep(tau)
-        return self.p0 + self.sweep(tau), rot_z(self.yaw), self.k
+        return self.track(obs, self.p0 + self.sweep(tau) if slide is None else slide), rot_z(self.yaw), self.k
 
     def resume(self, obs: TaskObservation) -> None:
         """Go on sweeping from where the search last stood (after a recovery gave up, :mod:`.recovery`):
