@@ -33,5 +33,7 @@ def training_config(args) -> TrainingConfig:
     return TrainingConfig.from_preset(args.preset, {k: getattr(args, k, None) for k in OVERRIDABLE},
                                       task=args.task, objective=args.objective, iterations=args.iterations,
                                       trials_per_iteration=args.trials, seed=args.seed,
-                                      evaluation_trials=args.eval_trials, episode_time_limit=args.time_limit)
+                                      evaluation_trials=args.eval_trials, episode_time_limit=args.time_limit,
+                                      **({} if getattr(args, "pose_error", None) is None else
+                                         {"pose_error_mm": args.pose_error.mm, "pose_error_deg": args.pose_error.deg}))
 

@@ -107,7 +107,7 @@ def cmd_insert(args) -> int:
         try:
             load_skill(client, args.skill)
             out = run_insertions(client, nominal, range(args.first_seed, args.first_seed + args.n), args.hole,
-                                 args.retract, progress=show)
+                                 args.retract, progress=show, pose_error=args.pose_error)
         except InsertionError as exc:
             print(f"primlafd insert: {exc}", file=sys.stderr)
             return 2

@@ -30,6 +30,7 @@ def _training_arguments(s) -> None:
     s.add_argument("--space", default=None, help="search-space YAML (name: [low, high]); default Table 1")
     s.add_argument("--model", default=None, help="LfD objective model (JSON from 'demos fit')")
     s.add_argument("--demos", default=None, help="directory of demonstration bags (default: record 10 into OUT/demos)")
+    _pose_error_argument(s, "default 5,6")
     s.add_argument("--preset", default="default", choices=["default", "paper", "learner"],
                    help="learning configuration: the product's (the guided search and aligning insertion, trust-region "
                         "BO started from parameters read off the demonstrations, feasible coordinates, progress-aware "
@@ -51,6 +52,21 @@ def _training_arguments(s) -> None:
     s.add_argument("--retest-iterations", dest="retest_iterations", type=int, default=None, metavar="N",
                    help="override the preset's: the last N iterations re-run the incumbent (best GP mean) instead of "
                         "trying new parameters")
+
+
+def _pose_error(text: str):
+    from primlafd_ros.core.skills.error_bound import ErrorBound
+    try:
+        return ErrorBound.parse(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
+def _pose_error_argument(s, default: str) -> None:
+    """``--pose-error MM,DEG``: the bound on the hole-pose error (docs/skills.md)."""
+    s.add_argument("--pose-error", dest="pose_error", type=_pose_error, default=None, metavar="MM,DEG",
+                   help=f"the hole pose is off by up to +-MM mm on x, y, z and +-DEG deg on roll, pitch, yaw, "
+                        f"uniform (the paper's 5,6); the default preset's primitives are told it ({default})")
 
 
 def _in_loop_argument(s) -> None:
@@ -107,6 +123,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--exits", choices=("skill", "paper", "default"), default="skill",
                    help="what ends a primitive: as the --params skill file was learned (default; the default preset's "
                         "where the file does not say), the paper's (eq. 4-7 only) or the default preset's")
+    _pose_error_argument(s, "default: the skill file's, else 5,6")
     s.add_argument("--bag", default=None, metavar="OUT.mcap", help="record the episode's topics to an MCAP bag")
     s.add_argument("--json", action="store_true")
     s.set_defaults(handler="run:cmd_episode")
@@ -119,6 +136,9 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--exits", choices=("skill", "paper", "default"), default="skill",
                    help="what ends a primitive: as the --params skill file was learned (default; the default preset's "
                         "where the file does not say), the paper's (eq. 4-7 only) or the default preset's")
+    _pose_error_argument(s, "default: the skill file's, else 5,6")
+    s.add_argument("--trials-out", dest="trials_out", default=None, metavar="FILE",
+                   help="one JSON line per trial (task, seed, success, termination, duration, failure class)")
     _engine_arguments(s)
     s.add_argument("--json", action="store_true")
     s.set_defaults(handler="run:cmd_evaluate")
@@ -196,6 +216,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--hole", default="seeded", choices=["seeded", "nominal", "topic"],
                    help="the hole pose per insertion: the nominal pose off by a seeded error, the nominal pose, "
                         "or what the cell's perception publishes on hole_pose_estimate")
+    _pose_error_argument(s, "default: the skill file's, else 5,6; with --hole seeded also the seeded error's")
     s.add_argument("--no-retract", dest="retract", action="store_false", help="no retraction between insertions")
     s.add_argument("--task", default=None, help="the task (default: primitive_policy's)")
     s.add_argument("--tasks-file", dest="tasks_file", default=None)

@@ -4,7 +4,11 @@ from __future__ import annotations
 import contextlib
 import dataclasses
 import json
+import math
 import os
+import statistics
+from collections import Counter
+from pathlib import Path
 
 from primlafd_ros.cli.common import check_bag_path, open_engine
 from primlafd_ros.cli.output import felt, loop_line, rounded_times
@@ -14,6 +18,7 @@ from primlafd_ros.core.learning.seeds import parse_seeds
 from primlafd_ros.core.learning.skill_file import SkillFile, named_skill
 from primlafd_ros.core.tasks.library import TaskLibrary
 from primlafd_ros.learning.evaluation import evaluate
+from primlafd_ros.learning.failures import classify
 from primlafd_ros.recording.episode_bag import EpisodeBag
 from primlafd_ros.sim.arm_check import arm_report
 from primlafd_ros.sim.bench import bare_physics_rate
@@ -42,10 +47,13 @@ def cmd_robot(args) -> int:
 def policy_for(args, skill: SkillFile) -> PolicyConfig:
     """The primitives' settings for ``--params`` and ``--exits``: a skill file's own (the time limit
     and exits it was learned under, :attr:`.skill_file.SkillFile.policy`), else the defaults;
-    ``--exits paper|default`` overrides its exits."""
+    ``--exits paper|default`` overrides its exits, ``--pose-error`` the bound it was learned for
+    (and the simulated hole's error)."""
     policy = skill.policy or PolicyConfig()
     if args.exits != "skill":
         policy = dataclasses.replace(policy, paper_exits=args.exits == "paper")
+    if getattr(args, "pose_error", None) is not None:
+        policy = dataclasses.replace(policy, pose_error=args.pose_error)
     return policy
 
 
@@ -75,7 +83,7 @@ def cmd_episode(args) -> int:
         if args.bag:
             out["bag"] = r["bag"]
     else:
-        sim = Simulator(lib, description=args.robot)
+        sim = Simulator(lib, description=args.robot, perturbation=policy.pose_error.perturbation())
         recorder = None
         if args.bag:
             recorder = EpisodeBag(args.bag, sim.joint_names)
@@ -114,6 +122,10 @@ def cmd_evaluate(args) -> int:
     for n in names:
         lib[n]
     seeds = parse_seeds(args.seeds)
+    if args.trials_out:
+        out = Path(args.trials_out).expanduser()
+        if not out.parent.exists() or not os.access(out.parent, os.W_OK) or (out.exists() and not os.access(out, os.W_OK)):
+            raise PermissionError(f"cannot write --trials-out {out}: not a writable file in a writable directory")
     workers = args.workers or os.cpu_count() or 1
     skills = {n: named_skill(args.params, n) for n in names}     # a bad file: an error before any work
     params = {n: s.params for n, s in skills.items()}
@@ -126,17 +138,41 @@ def cmd_evaluate(args) -> int:
     return 0
 
 
+def trial_line(task: str, row: dict) -> dict:
+    """One evaluated trial as ``--trials-out`` writes it (the failure class: :mod:`.learning.failures`)."""
+    return {"task": task, "seed": row["seed"], "success": row["success"], "termination": row["termination"],
+            "called": row["termination"] == "seated", "duration_s": round(row["duration_s"], 3),
+            "failure_class": classify(row), "hole_perturbation": [round(v, 6) for v in row["hole_perturbation"]]}
+
+
+def seat_times(rows: list) -> dict:
+    """Median and p90 (nearest rank) of the time to seat over the trials seated and called so (null when none)."""
+    t = sorted(r["duration_s"] for r in rows if r["success"] and r["termination"] == "seated")
+    if not t:
+        return {"seated_time_s_median": None, "seated_time_s_p90": None}
+    return {"seated_time_s_median": round(statistics.median(t), 2),
+            "seated_time_s_p90": round(t[min(len(t) - 1, math.ceil(0.9 * len(t)) - 1)], 2)}
+
+
 def _print_evaluation(args, n: str, rows: list, policy: PolicyConfig) -> None:
     ok = [r for r in rows if r["success"]]
     out = {"task": n, "params": args.params, "seeds": args.seeds, "successes": len(ok), "trials": len(rows),
            "success_rate": len(ok) / len(rows),
            "mean_duration_s": round(sum(r["duration_s"] for r in ok) / len(ok), 2) if ok else None,
+           **seat_times(rows),
+           "terminations": dict(sorted(Counter(r["termination"] for r in rows).items())),
+           "false_seats": sum(r["termination"] == "seated" and not r["success"] for r in rows),
            "failures": {str(r["seed"]): r["termination"] for r in rows if not r["success"]},
-           "exits": exits_name(policy), "time_limit_s": policy.time_limit,
+           "exits": exits_name(policy), "pose_error": policy.pose_error.text(), "time_limit_s": policy.time_limit,
            "rtf_median": round(sorted(r["sim_s"] / r["wall_s"] for r in rows)[len(rows) // 2], 1)}
+    if args.trials_out:
+        with open(args.trials_out, "a") as f:
+            for r in rows:
+                f.write(json.dumps(trial_line(n, r)) + "\n")
     print(json.dumps(out) if args.json else
-          f"{n:14s} {out['successes']:3d}/{out['trials']}  mean time {out['mean_duration_s']} s  "
-          f"failures {out['failures'] or '-'}  ({out['exits']} exits)")
+          f"{n:14s} {out['successes']:3d}/{out['trials']}  time to seat median {out['seated_time_s_median']} s "
+          f"p90 {out['seated_time_s_p90']} s  failures {out['failures'] or '-'}  "
+          f"({out['exits']} exits, pose error {out['pose_error']})")
 
 
 def cmd_sim_bench(args) -> int:

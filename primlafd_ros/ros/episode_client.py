@@ -11,6 +11,7 @@ from pathlib import Path
 from std_srvs.srv import Trigger
 
 from primlafd_ros.core.params import PrimitiveParams
+from primlafd_ros.core.skills.error_bound import ErrorBound
 from primlafd_ros.core.skills.primitives import PolicyConfig
 from primlafd_ros.core.robot.description import RobotDescription, robot_parameter
 from primlafd_ros.core.learning.skill_file import policy_parameters
@@ -21,17 +22,21 @@ from primlafd_ros.ros.graph import Graph
 
 def start_robot(graph: Graph, task: str, seed: int, tasks_file: str = "", lockstep: bool = True,
                 in_loop_controller: bool = False, robot: RobotDescription | None = None,
-                policy_lockstep: bool = True, rate: float = 1.0, realtime_priority: int = 0) -> None:
+                policy_lockstep: bool = True, rate: float = 1.0, realtime_priority: int = 0,
+                pose_error: ErrorBound | None = None) -> None:
     """The simulated robot (``robot``: its description, None the FANUC) and its impedance
     controller: two processes over DDS (one torque per joint state), or one with the controller in
     the bridge's loop (``in_loop_controller``). ``policy_lockstep=False``: the bridge does not wait
     for the skill's ticks (``policy_period`` 0; the skill then follows ``/clock`` on its own).
     Real time (``lockstep=False``): the bridge paces ``rate`` x the wall clock, and it and the
-    controller run at SCHED_FIFO ``realtime_priority`` where allowed (0: normal scheduling)."""
+    controller run at SCHED_FIFO ``realtime_priority`` where allowed (0: normal scheduling).
+    ``pose_error``: the simulated hole's error bound (default the paper's)."""
     common = {"task": task, "tasks_file": tasks_file, "robot": robot_parameter(robot)}
     rt = {} if lockstep else {"realtime_priority": int(realtime_priority)}
+    bound = {} if pose_error is None else {"pose_error_translation": float(pose_error.translation),
+                                           "pose_error_rotation": float(pose_error.rotation)}
     graph.start("mujoco_bridge", seed=seed, lockstep=lockstep, in_loop_controller=in_loop_controller,
-                policy_period=0.1 if policy_lockstep else 0.0, **common,
+                policy_period=0.1 if policy_lockstep else 0.0, **common, **bound,
                 **({} if lockstep else {"rate": float(rate), **rt}))
     if not in_loop_controller:
         graph.start("impedance_controller", **common, **rt)
@@ -47,7 +52,7 @@ def start_episode_graph(graph: Graph, task: str, seed: int, tasks_file: str = ""
     ``policy``: the primitives' time limit and exits (default :class:`PolicyConfig`)."""
     policy_lockstep = bool(lockstep and policy_lockstep)
     start_robot(graph, task, seed, tasks_file, lockstep, in_loop_controller, robot, policy_lockstep, rate,
-                realtime_priority)
+                realtime_priority, (policy or PolicyConfig()).pose_error)
     graph.start("primitive_policy", use_sim_time=True, lockstep=policy_lockstep, task=task, tasks_file=tasks_file,
                 robot=robot_parameter(robot), **policy_parameters(policy or PolicyConfig()))
 

@@ -29,7 +29,8 @@ from typing import Sequence
 
 from std_srvs.srv import Trigger
 
-from primlafd_ros.core.robot.pose_error import Perturbation, estimate_from_error
+from primlafd_ros.core.robot.pose_error import estimate_from_error
+from primlafd_ros.core.skills.error_bound import ErrorBound
 from primlafd_ros.core.learning.training_config import TrainingError
 from primlafd_ros.core.learning.training_loop import TrialJob, TrialOutcome
 from primlafd_ros.learning.training import trial_outcome
@@ -47,12 +48,13 @@ class RetractionFailed(TrainingError):
 
 class GraphTrials:
     def __init__(self, client: RosClient, run_dir: str | Path, time_limit: float, recovery_timeout: float = 60.0,
-                 log=print, cell: str = "sim", nominal=None, judge=None):
+                 log=print, cell: str = "sim", nominal=None, judge=None, pose_error: ErrorBound = ErrorBound()):
         if cell not in CELLS:
             raise TrainingError(f"unknown cell {cell!r}: use one of {', '.join(CELLS)}")
         if cell == "real" and nominal is None:
             raise TrainingError("a real cell needs the task's nominal hole pose")
         self.cell, self.nominal, self.judge, self._reset_done = cell, nominal, judge, False
+        self.pose_error = pose_error      # a real cell's seeded estimate errors lie inside it
         self._at_start = False            # the arm is where the last retraction left it
         self.client, self.run_dir = client, Path(run_dir).resolve()
         self.time_limit, self.recovery_timeout, self.log = float(time_limit), float(recovery_timeout), log
@@ -101,7 +103,7 @@ class GraphTrials:
         if not self._at_start:            # a resumed run, a retried attempt: start from the start pose
             self._retract(f"before trial seed {job.seed}")
         self._at_start = False
-        delta = Perturbation().sample(job.seed)
+        delta = self.pose_error.perturbation().sample(job.seed)
         r = run_episode_graph(self.client, job.params, job.seed, timeout=5 * self.time_limit + 30,
                               bag_file=os.path.relpath(bag, self.recorder_dir), reset=False,
                               hole_estimate=estimate_from_error(self.nominal, delta))

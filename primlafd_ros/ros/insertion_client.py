@@ -14,10 +14,11 @@ from geometry_msgs.msg import PoseStamped
 from rclpy.qos import QoSProfile
 from std_srvs.srv import Trigger
 
-from primlafd_ros.core.robot.pose_error import Perturbation, estimate_from_error
+from primlafd_ros.core.robot.pose_error import estimate_from_error
+from primlafd_ros.core.skills.error_bound import ErrorBound
 from primlafd_ros.recording.messages import pose_stamped
 from primlafd_ros.ros.client import RosClient
-from primlafd_ros.ros.episode_client import reset_with_the_hole_in_its_fixture
+from primlafd_ros.ros.episode_client import accepted, reset_with_the_hole_in_its_fixture
 
 HOLES = ("seeded", "nominal", "topic")
 #: how long to look for the simulation's ground-truth service before taking the cell for a real one
@@ -35,8 +36,10 @@ def load_skill(client: RosClient, skill: str) -> None:
 
 
 def run_insertions(client: RosClient, nominal: np.ndarray, seeds, hole: str = "seeded", retract: bool = True,
-                   timeout: float = 120.0, progress=None) -> dict:
-    """One insertion per seed; rows and the policy's ``~/stats`` at the end."""
+                   timeout: float = 120.0, progress=None, pose_error: ErrorBound | None = None) -> dict:
+    """One insertion per seed; rows and the policy's ``~/stats`` at the end. ``pose_error``: the
+    bound the policy is told (set on it) and, with ``hole`` seeded, the seeded errors' (default:
+    the policy's own)."""
     if hole not in HOLES:
         raise InsertionError(f"unknown hole source {hole!r}: use one of {', '.join(HOLES)}")
     # a simulated cell's ground truth; discovery lags the policy's services by a moment, so it is
@@ -44,6 +47,11 @@ def run_insertions(client: RosClient, nominal: np.ndarray, seeds, hole: str = "s
     sim = client.wait_for_services(["/mujoco_bridge/evaluate"], SIM_DISCOVERY_S)
     if sim:
         _set_up_simulated_cell(client, hole)
+    if pose_error is not None:
+        accepted(client.set_parameters("primitive_policy", pose_error_translation=float(pose_error.translation),
+                                       pose_error_rotation=float(pose_error.rotation)), "primitive_policy")
+    told = client.get_parameters("primitive_policy", ["pose_error_translation", "pose_error_rotation"])
+    seeded = ErrorBound(float(told["pose_error_translation"]), float(told["pose_error_rotation"])).perturbation()
     publisher = None
     if hole != "topic":
         publisher = client.node.create_publisher(PoseStamped, "/hole_pose_estimate", QoSProfile(depth=1))
@@ -53,7 +61,7 @@ def run_insertions(client: RosClient, nominal: np.ndarray, seeds, hole: str = "s
     try:
         for seed in seeds:
             if publisher is not None:
-                pose = estimate_from_error(nominal, Perturbation().sample(seed)) if hole == "seeded" else nominal
+                pose = estimate_from_error(nominal, seeded.sample(seed)) if hole == "seeded" else nominal
                 publisher.publish(pose_stamped(pose[:3, 3], pose[:3, :3], 0.0, "base_link"))
                 _settle(client, 0.3)            # the policy takes the latest within its age limit
             out = json.loads(client.call(Trigger, "/primitive_policy/execute", timeout=timeout).message)

@@ -47,18 +47,17 @@ teaching handle, above the F/T sensor (which therefore reads only the contact). 
 the tool toward that aim as a spring with a hand's damping (``core.demonstrator.HandModel``),
 recomputed every step; a reset lets go.
 
-``~/reset`` (std_srvs/Trigger) starts a trial with the ``task`` and ``seed`` parameters; an
-unknown task is refused with a message and the current trial goes on. ``hole_error:=false``
-puts the hole at its nominal pose (a real cell's fixture: the seeded error then goes to the
-policy's estimate, issue 21); ``~/stats`` counts the ``resets``. ``~/jam`` (Trigger) is fault
-injection for tests of a real cell's recovery: the peg is welded to the plate where it is, until
-the next reset. ``~/stats`` (Trigger) answers JSON counters: steps, misses, rejected commands,
+``~/reset`` (std_srvs/Trigger) starts a trial with the ``task`` and ``seed`` parameters (the
+hole off its nominal pose by a seeded error inside ``pose_error_translation`` / ``_rotation``); an
+unknown task is refused and the current trial goes on. ``hole_error:=false`` puts the hole at its
+nominal pose (a real cell's fixture: the seeded error then goes to the policy's estimate). ``~/jam``
+(Trigger) welds the peg to the plate until the next reset (fault injection for tests of a real
+cell's recovery). ``~/stats`` (Trigger) answers JSON counters: steps, misses, resets, rejected commands,
 sim time, the scheduling; in real-time mode also ``stale`` and ``overruns`` and, since the last
 reset, ``trial`` (``realtime.LoopTiming``: stale, overruns, torque period p50 / p99 / max, gaps
-over 2 and 5 ms). ``~/evaluate`` (Trigger) is the simulation's ground truth for evaluation only
-(a real cell has none; ``Simulator.ground_truth``): success = the peg seated in the true hole,
-the tip in the true hole frame and the true hole pose, which ``~/hole_pose`` (PoseStamped,
-latched) also publishes at every reset.
+over 2 and 5 ms). ``~/evaluate`` (Trigger) is the simulation's ground truth (``Simulator.ground_truth``;
+a real cell has none): seated in the true hole, the tip in the true hole frame and the true hole
+pose, which ``~/hole_pose`` (PoseStamped, latched) also publishes at every reset.
 """
 from __future__ import annotations
 
@@ -80,7 +79,7 @@ from primlafd_ros.core.skills.primitives import Command
 from primlafd_ros.core.robot.description import resolve_robot
 from primlafd_ros.core.tasks.library import TaskError, TaskLibrary
 from primlafd_ros.recording import messages
-from primlafd_ros.ros import node_main, realtime
+from primlafd_ros.ros import node_main, pose_error_parameters, realtime
 from primlafd_ros.ros.impedance_controller import ImpedanceControllerNode
 from primlafd_ros.sim.simulator import SimulationError, Simulator
 
@@ -103,6 +102,7 @@ class MujocoBridge(Node):
         self.declare_parameter("ft_frame_id", "ft_sensor")
         self.declare_parameter("in_loop_controller", False)
         self.declare_parameter("hole_error", True)
+        pose_error_parameters.declare(self, "the simulated hole's pose error (uniform inside it, per seed)")
         self.declare_parameter("robot", "")           # robot description file (DH YAML or URDF); "": the FANUC
         for topic in ("joint_states", "wrench", "clock"):
             self.declare_parameter(f"{topic}_decimation", 0)
@@ -126,8 +126,6 @@ class MujocoBridge(Node):
         self.create_service(Trigger, "~/stats", self.on_stats)
         self.create_service(Trigger, "~/evaluate", self.on_evaluate)
         self.create_service(Trigger, "~/jam", self.on_jam)
-        # the simulated person's hand on the teaching handle (kinesthetic teaching): a fixed wrench
-        # in the base frame, or a spring toward an aim (pose + the person's stiffness) every step
         self.create_subscription(WrenchStamped, "~/hand_wrench", self.on_hand, qos)
         self.create_subscription(PoseStamped, "~/hand_target", self.on_hand_target, qos)
         self.create_subscription(Float64MultiArray, "~/hand_stiffness", self.on_hand_stiffness, qos)
@@ -145,6 +143,7 @@ class MujocoBridge(Node):
         self._fresh = False
         self.command = None            # last accepted torque; None = brakes on
         self._cache_parameters()
+        self.add_on_set_parameters_callback(lambda params: pose_error_parameters.check(self, params))
         self.add_post_set_parameters_callback(lambda _params: self._cache_parameters())
         realtime.configure(self, enabled=not self.lockstep)    # real-time mode only, off by default
         self._reset_trial(self.get_parameter("task").value, self.get_parameter("seed").value)
@@ -173,6 +172,7 @@ class MujocoBridge(Node):
 
     # ------------------------------------------------------------------ trial and stepping
     def _reset_trial(self, task: str, seed: int) -> str:
+        self.sim.perturbation = pose_error_parameters.bound(self).perturbation()
         info = self.sim.reset(task, int(seed), hole_error=bool(self.get_parameter("hole_error").value))
         self.command = None
         self.timing.reset(self.steps)

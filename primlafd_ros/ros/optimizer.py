@@ -40,6 +40,7 @@ from primlafd_ros.core.params import ParameterError
 from primlafd_ros.core.learning.search_space import SearchSpace
 from primlafd_ros.core.learning.skill_file import POLICY_PARAMETERS
 from primlafd_ros.core.tasks.library import TaskError, TaskLibrary
+from primlafd_ros.core.skills.error_bound import ErrorBound
 from primlafd_ros.core.learning.training_config import OVERRIDABLE, TrainingConfig, TrainingError
 from primlafd_ros.core.learning.training_loop import Training, ensure_writable
 from primlafd_ros.learning.training import make_objective
@@ -173,14 +174,17 @@ class OptimizerNode(Node):
                     raise TrainingError(f"the policy's paper_exits is {bool(policy['paper_exits'])}, but primitives "
                                         f"{cfg.primitives!r} need {cfg.paper_exits}: start primitive_policy with "
                                         f"paper_exits:={str(cfg.paper_exits).lower()}")
-                cfg = dataclasses.replace(cfg, task=task, episode_time_limit=float(policy["time_limit"]))
+                told = ErrorBound(float(policy["pose_error_translation"]), float(policy["pose_error_rotation"]))
+                cfg = dataclasses.replace(cfg, task=task, episode_time_limit=float(policy["time_limit"]),
+                                          pose_error_mm=told.mm, pose_error_deg=told.deg)
                 objective, provenance, initial = make_objective(cfg, out, self.p("objective_model") or None,
                                                                 self.p("demos_dir") or None, record=_no_recording)
                 provenance.update(mode="ros", cell=self.p("cell"))
                 library = TaskLibrary.load(self.p("tasks_file") or None)
                 trials = GraphTrials(client, out, cfg.episode_time_limit, float(self.p("recovery_timeout")),
                                      log=self.get_logger().warning, cell=self.p("cell"),
-                                     nominal=library[task].nominal_hole_pose.matrix(), judge=self._judge)
+                                     nominal=library[task].nominal_hole_pose.matrix(), judge=self._judge,
+                                     pose_error=cfg.pose_error)
                 Training(cfg, objective, trials, out, space, progress=self.publish_progress,
                          should_stop=self._cancel.is_set, provenance=provenance, initial_params=initial,
                          hole=library[task].hole).run()
@@ -190,7 +194,7 @@ class OptimizerNode(Node):
             self.publish_progress({"state": "failed", "error": message, "out": str(out)})
 
     def _graph_settings(self, client):
-        """(bridge task, policy {task, time_limit, paper_exits}, controller task). A node that does not answer
+        """(bridge task, policy {task, time_limit, paper_exits, pose_error_*}, controller task). A node that does not answer
         (restarting, say) is waited for up to ``recovery_timeout`` once, as a trial's would be."""
         real = self.p("cell") == "real"
         for attempt in range(2):

@@ -38,6 +38,7 @@ again with no reset.
 """
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import time
@@ -63,7 +64,7 @@ from primlafd_ros.core.robot.sensor_mounting import sensor_mounting
 from primlafd_ros.core.learning.skill_file import SkillFileError, check_exits, read_skill
 from primlafd_ros.core.tasks.library import START_OFFSET
 from primlafd_ros.recording import messages
-from primlafd_ros.ros import node_main
+from primlafd_ros.ros import node_main, pose_error_parameters
 from primlafd_ros.ros.skill_node import SkillNode
 
 
@@ -97,6 +98,8 @@ class PrimitivePolicyNode(SkillNode):
         self.declare_parameter("hole_estimate", messages.pose_vector(nominal))
         self.declare_parameter("max_estimate_translation", Perturbation.max_translation)
         self.declare_parameter("max_estimate_rotation", Perturbation.max_rotation)
+        # what the default preset's primitives read how high to approach and how wide to search from
+        pose_error_parameters.declare(self, "the error of the hole pose the policy is given (nominal or estimate)")
         self.pub_estimate = self.create_publisher(PoseStamped, "~/hole_estimate",
                                                   QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL))
         self.create_service(Trigger, "~/retract", self.on_retract, callback_group=MutuallyExclusiveCallbackGroup())
@@ -127,6 +130,9 @@ class PrimitivePolicyNode(SkillNode):
     def _check_estimate_parameters(self, params) -> SetParametersResult:
         """``ros2 param set`` of a bad estimate (or bound) is refused, naming what is wrong."""
         changed = {p.name: p.value for p in params}
+        told = pose_error_parameters.check(self, params)
+        if not told.successful:
+            return told
         keys = ("hole_estimate", "max_estimate_translation", "max_estimate_rotation")
         if not any(k in changed for k in keys):
             return SetParametersResult(successful=True)
@@ -167,7 +173,11 @@ class PrimitivePolicyNode(SkillNode):
     def _load(self, skill) -> None:
         self._loading = True
         try:
-            results = self.set_parameters([Parameter(n, value=float(v)) for n, v in skill.params.items()])
+            values = [Parameter(n, value=float(v)) for n, v in skill.params.items()]
+            if skill.policy is not None:       # the pose-error bound it was learned for
+                values += [Parameter("pose_error_translation", value=float(skill.policy.pose_error.translation)),
+                           Parameter("pose_error_rotation", value=float(skill.policy.pose_error.rotation))]
+            results = self.set_parameters(values)
         finally:
             self._loading = False
         bad = [r.reason for r in results if not r.successful]
@@ -249,7 +259,8 @@ class PrimitivePolicyNode(SkillNode):
         max_age = float(self.get_parameter("hole_estimate_max_age").value)
         self.estimate = self._perceived_estimate(max_age) if max_age > 0 else self.hole_estimate()
         self.pub_estimate.publish(messages.pose_stamped(self.estimate[:3, 3], self.estimate[:3, :3], self.now()))
-        return InsertionPolicy(params, task, self.config, hole_pose=self.estimate, sensor=sensor_mounting(
+        config = dataclasses.replace(self.config, pose_error=pose_error_parameters.bound(self))
+        return InsertionPolicy(params, task, config, hole_pose=self.estimate, sensor=sensor_mounting(
             task, self.robot))
 
     def start(self) -> np.ndarray:

@@ -30,7 +30,8 @@ def start_training_graph(graph: Graph, config: TrainingConfig, out: str | Path, 
                          operator_timeout: float = 0.0, robot: RobotDescription | None = None) -> None:
     common = {"task": config.task, "tasks_file": tasks_file}
     out = str(Path(out).expanduser().resolve())
-    start_robot(graph, config.task, 0, tasks_file, in_loop_controller=in_loop_controller, robot=robot)
+    start_robot(graph, config.task, 0, tasks_file, in_loop_controller=in_loop_controller, robot=robot,
+                pose_error=config.pose_error)
     graph.start("primitive_policy", use_sim_time=True, lockstep=True, **policy_parameters(config.policy()),
                 robot=robot_parameter(robot), **common)
     graph.start("bag_recorder", output_dir=out, use_sim_time=True)

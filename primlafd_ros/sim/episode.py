@@ -83,8 +83,9 @@ class EpisodeRunner:
 
     def __init__(self, sim: Simulator | None = None, config: PolicyConfig | None = None,
                  limits: SafetyLimits | None = SafetyLimits()):
-        self.sim = sim or Simulator()
         self.config = config or PolicyConfig()
+        # the trials' hole-pose error is the bound the policy is told (``--pose-error``)
+        self.sim = sim or Simulator(perturbation=self.config.pose_error.perturbation())
         self.limits = limits       # the cell's safety limits (None: none, for benchmarks of the bare law)
         self._arms: dict[str, MujocoArmModel] = {}
 
@@ -177,10 +178,11 @@ def worker_runner(tasks_file=None, robot: RobotDescription | None = None,
                   policy: PolicyConfig | None = None) -> EpisodeRunner:
     """One runner per (task library, robot description, policy settings) in this process, kept
     between jobs (a worker process is handed the description; its file names it). ``policy``: the
-    primitives' fixed settings (the episode's time limit, which exits end a primitive); default
-    :class:`PolicyConfig`."""
+    primitives' fixed settings (the episode's time limit, which exits end a primitive, the
+    pose-error bound: also the simulated trials' error); default :class:`PolicyConfig`."""
     policy = policy or PolicyConfig()
     key = (tasks_file, None if robot is None else robot.source, policy)
     if key not in _RUNNERS:
-        _RUNNERS[key] = EpisodeRunner(Simulator(TaskLibrary.load(tasks_file), description=robot), policy)
+        _RUNNERS[key] = EpisodeRunner(Simulator(TaskLibrary.load(tasks_file), description=robot,
+                                                perturbation=policy.pose_error.perturbation()), policy)
     return _RUNNERS[key]

@@ -12,12 +12,14 @@ and :func:`check_exits` refuses one learned with other exits than a policy's.
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from pathlib import Path
 
 import yaml
 
 from primlafd_ros.core.params import ParameterError, PrimitiveParams, named_params
+from primlafd_ros.core.skills.error_bound import PAPER_ROTATION, PAPER_TRANSLATION, ErrorBound
 from primlafd_ros.core.skills.primitives import PolicyConfig
 from primlafd_ros.core.learning.training_config import ends_by_paper_exits
 from primlafd_ros.core.resources import read_yaml
@@ -67,7 +69,9 @@ def read_skill(path: str | Path, task: str | None = None, robot: str | None = No
         config = (doc.get("provenance") or {}).get("config") or {}
         trained = {} if not isinstance(config, dict) else {
             **({"time_limit": config["episode_time_limit"]} if "episode_time_limit" in config else {}),
-            **({"paper_exits": ends_by_paper_exits(config["primitives"])} if "primitives" in config else {})}
+            **({"paper_exits": ends_by_paper_exits(config["primitives"])} if "primitives" in config else {}),
+            **({"pose_error": (config.get("pose_error_mm"), config.get("pose_error_deg"))}
+               if "pose_error_mm" in config or "pose_error_deg" in config else {})}
     else:                                                   # best_params.yaml
         values, file_task, file_robot, trained = doc, None, None, {}
     if not isinstance(values, dict):
@@ -96,7 +100,8 @@ def named_skill(spec: str, task: str) -> SkillFile:
     return SkillFile(named_params(spec, task), None, None, str(spec))
 
 
-POLICY_PARAMETERS = ("time_limit", "paper_exits")   # primitive_policy's parameters that set its PolicyConfig
+#: primitive_policy's parameters that set its PolicyConfig
+POLICY_PARAMETERS = ("time_limit", "paper_exits", "pose_error_translation", "pose_error_rotation")
 
 
 def _policy(trained: dict, path) -> PolicyConfig | None:
@@ -109,7 +114,17 @@ def _policy(trained: dict, path) -> PolicyConfig | None:
                              f"got {limit!r}")
     if not isinstance(exits, bool):
         raise SkillFileError(f"skill file {path}: paper_exits must be true or false, got {exits!r}")
-    return PolicyConfig(time_limit=float(limit), paper_exits=exits)
+    try:
+        if "pose_error" in trained:                    # skill.yaml: the training's mm and deg
+            mm, deg = trained["pose_error"]
+            bound = ErrorBound.from_units(PAPER_TRANSLATION * 1e3 if mm is None else mm,
+                                          math.degrees(PAPER_ROTATION) if deg is None else deg)
+        else:                                          # the ROS parameters file: m and rad
+            bound = ErrorBound(trained.get("pose_error_translation", PAPER_TRANSLATION),
+                               trained.get("pose_error_rotation", PAPER_ROTATION))
+    except (TypeError, ValueError) as exc:
+        raise SkillFileError(f"skill file {path}: the pose error it was learned for: {exc}") from None
+    return PolicyConfig(time_limit=float(limit), paper_exits=exits, pose_error=bound)
 
 
 def check_exits(skill: SkillFile, policy: PolicyConfig) -> None:
@@ -124,7 +139,9 @@ def check_exits(skill: SkillFile, policy: PolicyConfig) -> None:
 
 def policy_parameters(policy: PolicyConfig) -> dict:
     """``primitive_policy``'s parameters for ``policy`` (those of :data:`POLICY_PARAMETERS`)."""
-    return {"time_limit": float(policy.time_limit), "paper_exits": bool(policy.paper_exits)}
+    return {"time_limit": float(policy.time_limit), "paper_exits": bool(policy.paper_exits),
+            "pose_error_translation": float(policy.pose_error.translation),
+            "pose_error_rotation": float(policy.pose_error.rotation)}
 
 
 def write_ros_parameters(path: str | Path, params: PrimitiveParams, task: str,

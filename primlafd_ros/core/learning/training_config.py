@@ -7,6 +7,7 @@ from dataclasses import asdict, dataclass
 
 from primlafd_ros.core.learning.parameterisation import PARAMETERISATIONS
 from primlafd_ros.core.params import NAMES, TABLE_1_NAMES
+from primlafd_ros.core.skills.error_bound import ErrorBound
 from primlafd_ros.core.skills.primitives import PolicyConfig
 from primlafd_ros.core.learning.seeds import check_run_seed, training_seed
 
@@ -79,6 +80,8 @@ class TrainingConfig:
     primitives: str = "guided"            # PRIMITIVES: guided (Table 1 + extension) or paper (eq. 4-7, Table 1)
     pairing: str = "common"               # PAIRINGS: common (paired against the start; needs one), or fresh poses
     start_share: float = 0.2              # common pairing: the share of iterations that run the start on the pool
+    pose_error_mm: float = 5.0            # the hole-pose error bound, +- mm per axis (paper §4.1; --pose-error)
+    pose_error_deg: float = 6.0           # and +- deg per axis: the trials' error, and what the policy is told
 
     @classmethod
     def preset(cls, name: str, **overrides) -> "TrainingConfig":
@@ -141,6 +144,7 @@ class TrainingConfig:
             raise ValueError(f"start_share must be in (0, 1), got {self.start_share!r}")
         if self.primitives not in PRIMITIVES:
             raise ValueError(f"unknown primitives {self.primitives!r}; use one of {', '.join(PRIMITIVES)}")
+        self.pose_error                                # a bad bound: ValueError naming it
         check_run_seed(self.seed)
         training_seed(self.seed, self.iterations, self.trials_per_iteration - 1, self.trials_per_iteration)
 
@@ -151,7 +155,13 @@ class TrainingConfig:
 
     def policy(self) -> PolicyConfig:
         """The primitives' fixed settings its trials run with (both paths, and the skill's evaluation)."""
-        return PolicyConfig(time_limit=float(self.episode_time_limit), paper_exits=self.paper_exits)
+        return PolicyConfig(time_limit=float(self.episode_time_limit), paper_exits=self.paper_exits,
+                            pose_error=self.pose_error)
+
+    @property
+    def pose_error(self) -> ErrorBound:
+        """The bound on the hole-pose error its trials meet (:mod:`.skills.error_bound`)."""
+        return ErrorBound.from_units(self.pose_error_mm, self.pose_error_deg)
 
     @property
     def paired(self) -> bool:

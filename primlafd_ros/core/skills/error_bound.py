@@ -22,6 +22,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from primlafd_ros.core.robot.pose_error import Perturbation
+
 PAPER_TRANSLATION = 0.005               # m per axis, paper §4.1
 PAPER_ROTATION = math.radians(6.0)      # rad per axis, paper §4.1
 APPROACH_MARGIN = 0.002                 # m of free space between the approach and the highest plate
@@ -43,6 +45,43 @@ class ErrorBound:
                 raise ValueError(f"pose error {name} must be a finite number >= 0 {unit}, got {v!r}")
         if self.rotation >= math.radians(30.0):
             raise ValueError(f"pose error rotation must be below 30 deg, got {math.degrees(self.rotation):g} deg")
+
+    @classmethod
+    def parse(cls, text: str) -> "ErrorBound":
+        """``MM,DEG`` (the command line's ``--pose-error``): +-MM mm on x, y, z, +-DEG deg on roll, pitch, yaw."""
+        parts = str(text).split(",")
+        try:
+            if len(parts) != 2:
+                raise ValueError
+            mm, deg = (float(p) for p in parts)
+        except ValueError:
+            raise ValueError(f"pose error {text!r}: give MM,DEG (e.g. 5,6: +-5 mm and +-6 deg per axis)") from None
+        return cls.from_units(mm, deg)
+
+    @classmethod
+    def from_units(cls, mm: float, deg: float) -> "ErrorBound":
+        """From mm and deg (a skill file's, a training configuration's)."""
+        for name, v in (("mm", mm), ("deg", deg)):
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v < 0:
+                raise ValueError(f"pose error {name} must be a finite number >= 0, got {v!r}")
+        return cls(float(mm) / 1e3, math.radians(float(deg)))
+
+    @property
+    def mm(self) -> float:
+        """+- mm (to 1e-9: 6 deg read back from radians is 6, not 6.000000000000001)."""
+        return round(self.translation * 1e3, 9)
+
+    @property
+    def deg(self) -> float:
+        return round(math.degrees(self.rotation), 9)
+
+    def text(self) -> str:
+        """``MM,DEG`` as :meth:`parse` reads it."""
+        return f"{self.mm:g},{self.deg:g}"
+
+    def perturbation(self) -> Perturbation:
+        """The simulation's per-trial hole-pose error of this bound (uniform inside it)."""
+        return Perturbation(self.translation, self.rotation)
 
     @property
     def max_slope(self) -> float:
