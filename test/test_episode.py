@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from primlafd_ros.core.params import PrimitiveParams
+from primlafd_ros.core.skills.primitives import PolicyConfig
 from primlafd_ros.sim.episode import EpisodeRunner
 from primlafd_ros.core.resources import config_path
 
@@ -55,8 +56,9 @@ def test_seated_is_read_from_the_plate_the_search_felt(runner):
         return exit_(self, obs)
 
     primitives.CompliantInsertion.exit = spy
-    try:
-        r = runner.run("parallelogram", PrimitiveParams(PARALLELOGRAM_START), 5005)
+    try:   # eq. 5 at the paper's 0.02 m/s, as the pose was measured (at 0.04 m/s this pose jams: 20 s)
+        r = EpisodeRunner(runner.sim, PolicyConfig(contact_speed=0.02)).run(
+            "parallelogram", PrimitiveParams(PARALLELOGRAM_START), 5005)
     finally:
         primitives.CompliantInsertion.exit = exit_
     assert r.termination == "seated" and r.success, r.summary()

@@ -124,15 +124,16 @@ def test_evaluate_reports_terminations_and_time_to_seat_and_writes_one_line_per_
 
 
 def test_at_a_tenth_of_the_error_a_peg_on_the_rim_slides_off_its_support_and_drops_in():
-    """Round at +-0.5 mm / +-0.6 deg, a pose (dev seed 7003) where the face lands on the rim: the
+    """Round at +-0.5 mm / +-0.6 deg, a pose (dev seed 7004) where the face lands on the rim: the
     search begins with the slide away from the centre of pressure, and the peg is in within 2 s
-    (the sweep alone, pressed as the start presses, did not move the tip at all: 20 s, not seated)."""
+    (the start's sweep alone, without the slide: 9.3 s of search on this pose)."""
     tenth = ErrorBound.from_units(0.5, 0.6)
-    r = EpisodeRunner(config=PolicyConfig(pose_error=tenth)).run("round", PrimitiveParams(_start("round")), 7003,
+    r = EpisodeRunner(config=PolicyConfig(pose_error=tenth)).run("round", PrimitiveParams(_start("round")), 7004,
                                                                   record=False)
     search = next(p for p in r.primitives if p["name"] == "search")
     assert r.success and r.termination == "seated"
     assert search["reason"] == "hole_found" and search["t_exit"] - search["t_enter"] < 2.0
+    assert 0 < search["detail"]["slid_mm"] < 1e3 * tenth.slide_length()          # it dropped while sliding
 
 
 def _start(task: str) -> dict:

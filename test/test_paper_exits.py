@@ -43,7 +43,7 @@ def test_move_until_contact_and_alignment_exit_only_as_the_preset_says(paper):
     c = PolicyConfig(paper_exits=paper)
     move = MoveUntilContact(EXPERT.replace(contact_displacement=0.002), c)
     move.enter(_obs(0.0, 0.01))
-    late = 0.002 / c.contact_speed + c.contact_settle + 5.0          # long after the trajectory's end
+    late = 0.002 / c.speed("contact") + c.contact_settle + 5.0          # long after the trajectory's end
     assert move.exit(_obs(late, 0.008)) == (None if paper else "no_contact")
     assert np.allclose(move.target(_obs(late, 0.008))[0], [0.0, 0.0, 0.008])      # holds x_enter - delta
     assert move.exit(_obs(late, 0.008, fz=EXPERT.contact_force_threshold + 1)) == "contact"   # eq. 5's exit

@@ -102,14 +102,14 @@ def test_move_until_contact_exits_on_force_above_eta():
     assert prim.exit(tobs(0.1, z=0.009, fz=EXPERT.contact_force_threshold - 0.1)) is None
     assert prim.exit(tobs(0.2, z=0.008, fz=EXPERT.contact_force_threshold + 0.1)) == "contact"
     p, _, k = prim.target(tobs(0.5))
-    assert p[2] == pytest.approx(0.01 - 0.5 * PolicyConfig().contact_speed)
+    assert p[2] == pytest.approx(0.01 - 0.5 * PolicyConfig().speed("contact"))
     np.testing.assert_array_equal(k, PolicyConfig().k_max)
-    travel = EXPERT.contact_displacement / PolicyConfig().contact_speed
+    travel = EXPERT.contact_displacement / PolicyConfig().speed("contact")
     assert prim.exit(tobs(travel + PolicyConfig().contact_settle + 0.1, z=0.0)) == "no_contact"
 
 
 def test_a_tip_below_every_plate_the_bound_allows_has_entered_the_hole():
-    late = EXPERT.contact_displacement / PolicyConfig().contact_speed + PolicyConfig().contact_settle + 0.1
+    late = EXPERT.contact_displacement / PolicyConfig().speed("contact") + PolicyConfig().contact_settle + 0.1
     e, th = 0.0005, math.radians(0.6)
     floor = -(e + math.tan(th) * math.sqrt(2) * math.sqrt(2) * e) - 0.001   # the lowest plate, 1 mm under
     prim = MoveUntilContact(EXPERT, PolicyConfig(pose_error=ErrorBound(e, th)))

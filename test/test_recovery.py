@@ -93,7 +93,7 @@ def test_a_stalled_insertion_backs_off_then_the_search_goes_on_away_from_the_sta
     while pol.active == "insertion" and t < 8.0:      # the peg stays 1 mm in whatever the press
         t += 0.1
         _step(pol, t, z)
-    arrive = 1.0 + params.insertion_depth / pol.config.insertion_speed
+    arrive = 1.0 + params.insertion_depth / pol.config.speed("insertion")
     assert pol.records[-2].reason == "stalled" and pol.active == "recovery"
     assert arrive + 1.0 - 0.15 <= pol.records[-2].t_exit <= arrive + 1.0 + 0.25, (pol.records[-2].t_exit, arrive)
     rec = pol.primitives["recovery"]

@@ -27,12 +27,14 @@ import numpy as np
 
 from primlafd_ros.core.params import PrimitiveParams
 from primlafd_ros.core.skills.plate import PlateEstimate
-from primlafd_ros.core.skills.primitives import CompliantInsertion, LissajousSearch, PolicyConfig, TaskObservation, near, rot_z
+from primlafd_ros.core.skills.primitives import (SLIDE_AVERAGING, SLIDE_MIN_OFFSET, SLIDE_SPEED, CompliantInsertion,
+                                                 LissajousSearch, PolicyConfig, TaskObservation, near, rot_z)
 from primlafd_ros.core.tasks.library import Task
 from primlafd_ros.core.transforms import axis_angle
 
 ENGAGE_RELEASE_TIME = 0.5             # s: an engagement whose dip has gone lasts at least this long
 RIGHTING_TIME = 1.0                   # s: an engaged guided search rights the tilted peg over this long
+MAX_CENTRING = 0.003                  # m: how far an engaged search moves toward the opening
 MAX_ALIGNMENT = math.radians(12.0)    # the torque-following correction: the yaw error (6 deg) + phi
 DEFAULT_LEAD = np.array([0.0, -1.0])  # the leading edge's direction when the touch gives no centre of pressure
 
@@ -82,6 +84,8 @@ class GuidedSearch(LissajousSearch):
         self.lead_depth, self.outline = params.search_lead_depth, np.asarray(outline, dtype=float)
         self.plate: PlateEstimate | None = None
         self.lead = DEFAULT_LEAD
+        self.centres = config is not None and not config.paper_exits
+        self._centre, self._c_away = np.zeros(2), None
 
     def enter(self, obs):
         super().enter(obs)
@@ -115,7 +119,7 @@ class GuidedSearch(LissajousSearch):
         dipped = self.dwell > 0 and self.depth(obs) > self.dip and not (self.avoid and near(obs.position, self.avoid))
         if not self.engaged:
             if dipped:
-                self._engaged_at = obs.t
+                self._engaged_at, self._centre, self._c_away = obs.t, np.zeros(2), None
                 self.engagements.append({"t": round(obs.t, 3), "x": float(obs.position[0]), "y": float(obs.position[1]),
                                          "depth": round(self.depth(obs), 6)})
         elif obs.t - self._engaged_at >= self.dwell - 1e-9 or \
@@ -133,14 +137,35 @@ class GuidedSearch(LissajousSearch):
             return self.track(obs, slide), rot_z(self.yaw), self.k
         if not self.engaged:
             self._sweep_t += dt
+        centre = np.zeros(3)
         if self.engaged:
             self.yaw_offset = follow_torque(self.yaw_offset, obs.torque, self.k, self.gain, axes=(2,))
             self.tilt = self.max_tilt * max(0.0, 1.0 - (obs.t - self._engaged_at) / RIGHTING_TIME)
+            centre[:2] = self.centring(obs, dt)
         else:
             self.tilt = self.max_tilt
         self.yaw = self.yaw_sweep(obs.t - self.t0) + self.yaw_offset[2]
-        goal = self.track(obs, self.p0 + self.sweep(self._sweep_t), hold=self.engaged)
+        goal = self.track(obs, self.p0 + self.sweep(self._sweep_t) + centre,
+                          hold=self.engaged and not self.centres)
         return goal, axis_angle(self.tilt_axis, self.tilt) @ rot_z(self.yaw), self.k
+
+    def centring(self, obs: TaskObservation, dt: float) -> np.ndarray:
+        """The engaged search's move toward the opening (default preset, ``centres``): the lead
+        edge hangs over the opening and the plate bears the face on the part outside it, so the
+        xy target moves away from the centre of pressure (averaged, re-read every tick) at
+        ``SLIDE_SPEED``, up to ``MAX_CENTRING`` from where it engaged; 0 on the paper's."""
+        if not self.centres:
+            return np.zeros(2)
+        if self.cop is not None:
+            self._c_away = self.cop[:2] if self._c_away is None else \
+                self._c_away + SLIDE_AVERAGING * (self.cop[:2] - self._c_away)
+        if self._c_away is not None and np.linalg.norm(self._c_away) > SLIDE_MIN_OFFSET:
+            step = -self._c_away / np.linalg.norm(self._c_away) * SLIDE_SPEED * dt
+            self._centre = self._centre + step
+            n = float(np.linalg.norm(self._centre))
+            if n > MAX_CENTRING:
+                self._centre *= MAX_CENTRING / n
+        return self._centre
 
     def resume(self, obs: TaskObservation) -> None:
         """Go on from the sweep point where it stopped (a recovery gave up, :mod:`.recovery`),
@@ -154,8 +179,11 @@ class GuidedSearch(LissajousSearch):
         return super().exit(obs) if self.upright else None
 
     def detail(self) -> dict:
-        return {"lead": [round(float(v), 4) for v in self.lead], "tilt_deg": round(math.degrees(self.max_tilt), 3),
-                "engagements": self.engagements}
+        out = {"lead": [round(float(v), 4) for v in self.lead], "tilt_deg": round(math.degrees(self.max_tilt), 3),
+               "engagements": self.engagements}
+        if self.slide_length > 0:          # the slide toward the opening (a small error's search)
+            out["slid_mm"] = round(self._slid * 1e3, 3)
+        return out
 
 
 class AligningInsertion(CompliantInsertion):

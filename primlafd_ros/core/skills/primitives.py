@@ -55,18 +55,27 @@ MAX_TRACKING_LAG = 0.004            # m: the largest such correction per axis
 AVOID_RADIUS = 0.002                # m: a search resumed after a stall (:mod:`.recovery`) ignores drops this close to it
 
 
+#: m/s of eq. 4, 5 and 7's interpolation: the paper preset's (as the paper's FANUC ran them)
+PAPER_SPEEDS = {"alignment": 0.10, "contact": 0.02, "insertion": 0.02}
+#: the default preset's, twice those (measured, 160 dev poses at the paper's error: the same seats,
+#: 1.2 s less to seat; with no error 3.0 s instead of 3.9 s; no wrench-limit end)
+DEFAULT_SPEEDS = {"alignment": 0.20, "contact": 0.04, "insertion": 0.02}
+
+
 @dataclass(frozen=True)
 class PolicyConfig:
     """Fixed (not learned) settings of the primitives."""
 
     approach_height: float = 0.010     # the paper's alignment target above the nominal top face, m (paper_exits;
     #                                    the default preset's is the pose-error bound's, :meth:`approach`)
-    alignment_speed: float = 0.10      # m/s along u(.,.) of eq. 4
+    #: m/s along u(.,.) of eq. 4, 5 and 7; None: the preset's (:data:`PAPER_SPEEDS` with paper_exits,
+    #: else :data:`DEFAULT_SPEEDS`), read through :meth:`speed`
+    alignment_speed: float | None = None
     alignment_tolerance: float = 0.001  # sigma of eq. 4, m
     alignment_timeout: float = 5.0     # s
-    contact_speed: float = 0.02        # m/s along u(.,.) of eq. 5
+    contact_speed: float | None = None
     contact_settle: float = 1.0        # s after the end of eq. 5's trajectory before "no contact"
-    insertion_speed: float = 0.02      # m/s along u(.,.) of eq. 7
+    insertion_speed: float | None = None
     seated_still_time: float = 0.3     # s without descent that counts as resting on the seat
     seated_still_speed: float = 0.002  # m/s
     time_limit: float = 20.0           # s, the whole episode
@@ -80,6 +89,11 @@ class PolicyConfig:
     #: reads from it how high to approach, when a tip is in the hole, how wide to search and eq. 6's
     #: phi (:mod:`.error_bound`); the paper's primitives (paper_exits) keep the paper's fixed values
     pose_error: ErrorBound = ErrorBound()
+
+    def speed(self, primitive: str) -> float:
+        """m/s of ``alignment``, ``contact`` or ``insertion``: as set, else the preset's."""
+        v = getattr(self, f"{primitive}_speed")
+        return (PAPER_SPEEDS if self.paper_exits else DEFAULT_SPEEDS)[primitive] if v is None else float(v)
 
     def approach(self, radius: float) -> float:
         """Eq. 4's target height above the nominal top face for an end face of ``radius``."""
@@ -180,7 +194,7 @@ class FreeSpaceAlignment(Primitive):
         self.yaw0 = yaw_of(obs.rotation)
 
     def target(self, obs):
-        p, arrived = _interpolate(self.p0, self.goal, obs.t - self.t0, self.c.alignment_speed)
+        p, arrived = _interpolate(self.p0, self.goal, obs.t - self.t0, self.c.speed("alignment"))
         frac = 1.0 if arrived else float(np.linalg.norm(p - self.p0) / max(1e-12, np.linalg.norm(self.goal - self.p0)))
         return p, rot_z((1.0 - frac) * self.yaw0), np.asarray(self.c.k_max)
 
@@ -202,7 +216,7 @@ class MoveUntilContact(Primitive):
 
     def target(self, obs):
         goal = self.p0 - np.array([0.0, 0.0, self.delta])
-        p, self._arrived = _interpolate(self.p0, goal, obs.t - self.t0, self.c.contact_speed)
+        p, self._arrived = _interpolate(self.p0, goal, obs.t - self.t0, self.c.speed("contact"))
         return p, np.eye(3), np.asarray(self.c.k_max)
 
     def exit(self, obs):
@@ -212,7 +226,7 @@ class MoveUntilContact(Primitive):
             return "contact"
         if self.c.paper_exits:              # eq. 5's only exit: the target x_enter - delta is held
             return None
-        travel = self.delta / self.c.contact_speed if self.c.contact_speed > 0 else 0.0
+        travel = self.delta / self.c.speed("contact") if self.c.speed("contact") > 0 else 0.0
         if obs.t - self.t0 > travel + self.c.contact_settle:
             return "no_contact"
         return None
@@ -344,7 +358,7 @@ class CompliantInsertion(Primitive):
 
     def target(self, obs):
         goal = self.p0 - np.array([0.0, 0.0, self.lam])
-        p, self.arrived = _interpolate(self.p0, goal, obs.t - self.t0, self.c.insertion_speed)
+        p, self.arrived = _interpolate(self.p0, goal, obs.t - self.t0, self.c.speed("insertion"))
         return p, rot_z(self.yaw), self.k
 
     @property
