@@ -10,7 +10,7 @@ before it knew (run this file with that checkout first on ``PYTHONPATH``, ``--ar
 runs the same poses with the primitives it has, so both arms meet the same holes.
 
     .venv/bin/python benchmarks/factory_grade.py --seeds 7000-7019 --out /tmp/fg_dev.jsonl        # development poses
-    .venv/bin/python benchmarks/factory_grade.py --seeds 31000-31099 --out results/bench_factory_grade.jsonl
+    .venv/bin/python benchmarks/factory_grade.py --seeds 4000-4099 --out results/bench_factory_grade.jsonl
     git worktree add /tmp/before 6545596 && cp benchmarks/factory_grade.py /tmp/before/benchmarks/ && \\
       (cd /tmp/before && .venv/bin/python benchmarks/factory_grade.py --arm before ...)   # with a venv there
     .venv/bin/python benchmarks/factory_grade.py --table results/bench_factory_grade.jsonl

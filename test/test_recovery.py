@@ -203,3 +203,27 @@ def test_in_real_physics_the_sweep_reaches_a_far_corner_of_the_pose_error_and_se
     assert r.success and r.termination == "seated", r.summary()
     # the trajectory is in the true hole's frame: the search began > 6 mm from its axis and swept onto it
     assert np.hypot(*search[0, :2]) > 0.006 and np.hypot(*search[-1, :2]) < 0.001, (search[0], search[-1])
+
+
+def test_a_stall_after_a_straight_entry_gives_up_into_a_search_that_begins_there():
+    """Found on fresh poses: a peg that entered without touching the plate (``entered``: no search
+    yet), stalled and gave up: the search is entered where the tip is, not resumed (there is no
+    sweep to go on with)."""
+    params = start("triangle", recovery_attempts=0.0, stall_time=1.0)
+    pol = InsertionPolicy(params, LIB["triangle"], sensor=sensor_mounting(LIB["triangle"]))
+    pol.t_start = 0.0
+    pol._enter("alignment", tobs(0.0, 0.01))
+    pol._enter("contact", tobs(0.5, 0.005))
+    pol._close("entered", 1.0)
+    pol._enter("insertion", tobs(1.0, -0.008))
+    t, z = 1.0, -0.008
+    while pol.active == "insertion" and t < 8.0:      # it stops 8 mm in, whatever the press
+        t += 0.1
+        _step(pol, t, z)
+    assert pol.records[-2].reason == "stalled" and pol.active == "recovery"
+    while pol.active == "recovery" and t < 12.0:
+        t += 0.1
+        z += 0.002                                   # the peg follows the back-off
+        _step(pol, t, z, force=(0, 0, 0))
+    assert [r.name for r in pol.records] == ["alignment", "contact", "insertion", "recovery", "search"]
+    assert pol.active == "search" and pol.primitives["search"].t0 == pytest.approx(t)

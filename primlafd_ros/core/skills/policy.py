@@ -98,7 +98,9 @@ class InsertionPolicy:
                                rotation=r_h.T @ obs.rotation, force=r_h.T @ obs.rotation @ f_tcp, torque=torque)
 
     def _enter(self, name: str, tobs: TaskObservation) -> None:
-        resumed = name == "search" and self.current == "recovery"
+        # a recovery that gave up goes back to the sweep where it stopped; after an entry that
+        # never touched the plate (``entered``) there is none yet: the search begins there
+        resumed = name == "search" and self.current == "recovery" and any(r.name == "search" for r in self.records)
         self.current = name
         prim = self.primitives[name]
         if resumed:                        # a recovery that gave up: the sweep goes on where it stopped
