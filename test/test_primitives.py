@@ -198,3 +198,24 @@ def test_policy_ends_on_the_time_limit_and_holds_its_last_target():
     cmds = [pol.step(o, 0.1 * i) for i in range(25)]
     assert pol.done and pol.termination == "time_limit" and not pol.succeeded
     assert cmds[-1] is cmds[-2]
+
+
+@pytest.mark.parametrize("task_name", ["parallelogram", "rj45"])
+def test_a_still_tip_is_called_seated_only_where_any_lateral_play_keeps_it_within_the_tolerance(task_name):
+    """The ground truth is the tip within ``success_tolerance`` of the seat in 3-D; a peg in the
+    hole may stand its clearance off the axis. The default preset calls a depth inside
+    sqrt(tol^2 - clearance^2) less 0.2 mm of reading; the paper's the tolerance alone."""
+    task = LIB[task_name]
+    window = math.sqrt(task.success_tolerance ** 2 - task.clearance ** 2) - 0.0002
+
+    def called(short: float, config: PolicyConfig) -> bool:
+        prim = CompliantInsertion(EXPERT, task, config)
+        prim.plate = PlateEstimate(np.zeros(3))
+        prim.enter(tobs(0.0, z=-0.004))
+        z = -(task.depth - short)
+        return any(prim.exit(tobs(0.1 * k, z=z)) == "seated" for k in range(1, 10))
+
+    assert called(window - 1e-5, PolicyConfig()) and not called(window + 1e-5, PolicyConfig())
+    # 1.8 mm short and 1 mm off the axis (a parallelogram jam, 2.06 mm from the seat): not a seat
+    assert not task.is_seated(np.array([0.001, 0.0, -(task.depth - 0.0018)]))
+    assert called(task.success_tolerance - 1e-5, PolicyConfig(paper_exits=True))

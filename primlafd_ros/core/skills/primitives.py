@@ -52,6 +52,7 @@ SLIDE_WAIT = 0.5                    # s more than the slide's travel for a direc
 SLIDE_MIN_OFFSET = 0.0005           # m: a centre of pressure closer to the tip than this says no direction
 TRACKING_GAIN = 0.3                 # of the tip's miss added to the search's xy target per 10 Hz tick
 MAX_TRACKING_LAG = 0.004            # m: the largest such correction per axis
+DEPTH_READ_MARGIN = 0.0002          # m: how well the plate's fit reads a depth (benchmarks/seated.py)
 AVOID_RADIUS = 0.002                # m: a search resumed after a stall (:mod:`.recovery`) ignores drops this close to it
 
 
@@ -342,6 +343,17 @@ class LissajousSearch(Primitive):
         return "hole_found" if self.p0[2] - obs.position[2] > self.zeta else None
 
 
+def seat_window(task: Task) -> float:
+    """How far from the task's depth (m) a still tip may read and be called seated (default preset).
+    The task's success is the tip within ``success_tolerance`` of the seat in 3-D, and a peg in
+    the hole may stand up to its ``clearance`` (diametral) off the axis, which the policy does not
+    see; with the depth read to ``DEPTH_READ_MARGIN`` (the plate's fit), a call inside
+    sqrt(tol^2 - clearance^2) - margin is a seat. (Measured: called at 1.8 mm short and 1 mm off the
+    axis, 3 parallelogram jams of 100 fresh poses read as seats under the tolerance alone.)"""
+    tol, play = task.success_tolerance, task.clearance
+    return max(0.0, math.sqrt(max(0.0, tol * tol - play * play)) - DEPTH_READ_MARGIN)
+
+
 class CompliantInsertion(Primitive):
     name = "insertion"
 
@@ -349,6 +361,7 @@ class CompliantInsertion(Primitive):
         self.lam, self.k, self.task, self.c = params.insertion_depth, params.insertion_stiffness, task, config
         self.plate = PlateEstimate(np.zeros(3))   # set by the policy: what the search felt
         self.yaw = 0.0
+        self.window = task.success_tolerance if config.paper_exits else seat_window(task)
 
     def enter(self, obs):
         super().enter(obs)
@@ -371,7 +384,7 @@ class CompliantInsertion(Primitive):
         self._last = (obs.t, obs.position[2])
         speed = (z_prev - obs.position[2]) / max(1e-9, obs.t - t_prev)
         if speed < self.c.seated_still_speed and \
-                abs(self.plate.depth(obs.position) - self.task.depth) <= self.task.success_tolerance:
+                abs(self.plate.depth(obs.position) - self.task.depth) <= self.window:
             self._still_since = obs.t if self._still_since is None else self._still_since
             if obs.t - self._still_since >= self.c.seated_still_time - 1e-9:
                 return "seated"
