@@ -137,6 +137,8 @@ class GuidedSearch(LissajousSearch):
             return self.track(obs, slide), rot_z(self.yaw), self.k
         if not self.engaged:
             self._sweep_t += dt
+            if self.widen_if_due(self._sweep_t):
+                self._sweep_t = 0.0
         centre = np.zeros(3)
         if self.engaged:
             self.yaw_offset = follow_torque(self.yaw_offset, obs.torque, self.k, self.gain, axes=(2,))

@@ -46,6 +46,7 @@ FACE_MARGIN = 0.001                 # m: a centre of pressure this far outside t
 #: search keeps its sweep speed up to this)
 MAX_SWEEP_FREQUENCY = 1.0 / LISSAJOUS_A
 SLIDE_SPEED = 0.002                 # m/s: the slide toward the opening
+NARROW_SWEEPS = 0.5                  # periods of the narrow sweep before the start's own (:meth:`LissajousSearch.widen_if_due`)
 LIGHT_PRESS = 2.0                   # N: a narrow search's press on the plate (:meth:`LissajousSearch.narrow`)
 SLIDE_AVERAGING = 0.3               # weight of a tick's centre of pressure in the slide's direction
 SLIDE_WAIT = 0.5                    # s more than the slide's travel for a direction to be felt
@@ -246,6 +247,7 @@ class LissajousSearch(Primitive):
         self.tracking = False             # the tip, not only the spring's end, follows the target (:meth:`narrow`)
         self.lag = np.zeros(2)
         self.slide_length = 0.0           # the slide toward the opening first (:meth:`narrow`)
+        self.narrowed = False             # the narrow sweep of :meth:`narrow`, until :meth:`widen_if_due`
         self.cop: np.ndarray | None = None    # the latest centre of pressure from the tip, task frame (the policy's)
         self.yaw = 0.0
         self.avoid: list = []          # xy where an insertion stalled (:mod:`.recovery`): not the opening
@@ -268,11 +270,22 @@ class LissajousSearch(Primitive):
         at the start's 5.5 N and 600 N/m, more than the whole error here, so a sweep as pressed
         and as narrow as that would not move the tip at all."""
         widest = max(self.a_x, self.a_y)
+        self._wide = (self.a_x, self.a_y, self.f1, self.gamma)
         if 0 < reach < widest:
             self.a_x, self.a_y = min(self.a_x, reach), min(self.a_y, reach)
             self.f1 = min(self.f1 * widest / max(self.a_x, self.a_y), max(self.f1, MAX_SWEEP_FREQUENCY))
         self.gamma = min(self.gamma, LIGHT_PRESS / max(float(self.k[2]), 1e-9))
-        self.tracking, self.slide_length = True, float(slide)
+        self.tracking, self.slide_length, self.narrowed = True, float(slide), True
+
+    def widen_if_due(self, sweep_time: float) -> bool:
+        """After ``NARROW_SWEEPS`` of the narrow sweep's period without the opening, the start's own
+        sweep (its amplitude, frequency and press; no tracking), from the start of its figure:
+        True when it widened now (the caller restarts the sweep's clock)."""
+        if not self.narrowed or sweep_time < NARROW_SWEEPS / max(self.f1, 1e-9):
+            return False
+        self.a_x, self.a_y, self.f1, self.gamma = self._wide
+        self.tracking, self.narrowed, self.lag = False, False, np.zeros(2)
+        return True
 
     def enter(self, obs):
         super().enter(obs)
@@ -328,6 +341,8 @@ class LissajousSearch(Primitive):
     def target(self, obs):
         self._t_last = obs.t
         slide = self.slide_target(obs)
+        if slide is None and self.widen_if_due(obs.t - self.t0):
+            self.t0 = obs.t
         tau = obs.t - self.t0
         self.yaw = self.yaw_sweep(tau)
         return self.track(obs, self.p0 + self.sweep(tau) if slide is None else slide), rot_z(self.yaw), self.k
