@@ -140,3 +140,27 @@ def _start(task: str) -> dict:
     """The task's demonstration start as the default preset reads it off its 10 demonstrations
     (recorded by benchmarks/reliability.py: results/bench_reliability_starts.yaml)."""
     return yaml.safe_load((Path(__file__).parents[1] / "results" / "bench_reliability_starts.yaml").read_text())[task]
+
+
+def test_a_narrow_search_widens_to_the_starts_own_sweep_after_half_its_period():
+    """The narrow sweep (a tenth of the error: 1 mm, light press, 1/7 Hz) gives way to the start's
+    sweep (its A, f and gamma) after half a period without the opening, from the figure's start."""
+    from primlafd_ros.core.skills.primitives import LissajousSearch, TaskObservation, rot_z
+    p = PrimitiveParams(_start("round"))
+    bound = ErrorBound.from_units(0.5, 0.6)
+    s = LissajousSearch(p, PolicyConfig(pose_error=bound))
+    s.narrow(bound.search_reach(), 0.0)
+    assert s.a_x == pytest.approx(bound.search_reach()) and s.f1 == pytest.approx(1 / 7)
+    assert s.gamma * p.search_stiffness_z == pytest.approx(2.0)                # 2 N, not the start's press
+
+    def at(t):
+        return TaskObservation(t=t, position=np.zeros(3), rotation=rot_z(0.0), force=np.array([0.0, 0.0, 2.0]))
+
+    s.enter(at(0.0))
+    s.target(at(0.0))
+    assert s.target(at(3.4))[0][0] != pytest.approx(0.0) and s.narrowed       # still narrow at 3.4 s
+    s.target(at(3.6))                                                          # 0.5 / (1/7) = 3.5 s
+    assert not s.narrowed and (s.a_x, s.f1, s.gamma) == (p.search_amplitude_x, p.search_frequency, p.search_depth)
+    goal = s.target(at(3.6 + 1.3))[0]
+    w = 2 * math.pi * p.search_frequency * 1.3                                 # its clock from the widening
+    assert goal[0] == pytest.approx(p.search_amplitude_x * math.sin(7 * w), abs=1e-4)
