@@ -31,7 +31,7 @@ def test_the_bound_is_read_as_mm_and_deg_and_bad_ones_are_refused_by_name():
     b = ErrorBound.parse("0.5,0.6")
     assert (b.translation, b.rotation) == (0.0005, math.radians(0.6)) and b.text() == "0.5,0.6"
     assert ErrorBound.parse("5,6") == ErrorBound() == ErrorBound.from_units(b.__class__().mm, ErrorBound().deg)
-    assert ErrorBound().perturbation() == Perturbation()          # the paper's, the simulation's default
+    assert Perturbation.of(ErrorBound()) == Perturbation()          # the paper's, the simulation's default
     for bad, needle in (("5", "give MM,DEG"), ("a,b", "give MM,DEG"), ("1,2,3", "give MM,DEG"),
                         ("-1,2", "mm must be a finite number >= 0"), ("1,nan", "deg must be a finite"),
                         ("1,45", "below 30 deg")):

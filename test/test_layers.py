@@ -174,3 +174,29 @@ def test_what_the_rules_allow_passes(module, source):
 def test_no_module_of_the_package_is_over_450_lines():
     long = {m: n for m, p in package_modules() if (n := len(p.read_text().splitlines())) > 450}
     assert long == {}, long
+
+
+#: what only a simulation knows (``sim.simulator.Simulator``'s ground truth, the drawn error)
+GROUND_TRUTH_NAMES = {"true_hole", "true_hole_pose", "tip_in_true_hole", "ground_truth", "hole_perturbation",
+                      "Simulator", "Perturbation"}
+
+
+def ground_truth_names(source: str) -> list[str]:
+    """The names only a simulation knows that ``source`` uses, imports included."""
+    tree = ast.parse(source)
+    names = {n.id for n in ast.walk(tree) if isinstance(n, ast.Name)} | \
+        {n.attr for n in ast.walk(tree) if isinstance(n, ast.Attribute)} | \
+        {a.name.split(".")[-1] for n in ast.walk(tree) if isinstance(n, (ast.Import, ast.ImportFrom)) for a in n.names}
+    return sorted(names & GROUND_TRUTH_NAMES)
+
+
+def test_the_policy_sees_only_what_a_real_cell_has():
+    """The primitives and their state machine (core/skills/, the simulated person aside: it is the
+    demonstrator, who sees the hole) name nothing only a simulation knows: they get the TCP pose,
+    the wrench, the nominal (or estimated) pose, the task's outline and specification, and the
+    pose-error *bound* (``ErrorBound``), never the error drawn nor its sampler."""
+    seen = {m: ground_truth_names(p.read_text()) for m, p in package_modules()
+            if m.startswith("primlafd_ros.core.skills.") and not m.endswith(".demonstrator")}
+    assert {m: n for m, n in seen.items() if n} == {}
+    assert len(seen) >= 8
+    assert ground_truth_names("from x import Perturbation\ny = sim.true_hole_pose()") == ["Perturbation", "true_hole_pose"]

@@ -4,16 +4,14 @@ from __future__ import annotations
 import contextlib
 import dataclasses
 import json
-import math
 import os
-import statistics
-from collections import Counter
 from pathlib import Path
 
 from primlafd_ros.cli.common import check_bag_path, open_engine
 from primlafd_ros.cli.output import felt, loop_line, rounded_times
 from primlafd_ros.core.robot.pose_error import Perturbation
 from primlafd_ros.core.skills.primitives import PolicyConfig
+from primlafd_ros.core.skills.production import SkillStats
 from primlafd_ros.core.learning.seeds import parse_seeds
 from primlafd_ros.core.learning.skill_file import SkillFile, named_skill
 from primlafd_ros.core.tasks.library import TaskLibrary
@@ -83,7 +81,7 @@ def cmd_episode(args) -> int:
         if args.bag:
             out["bag"] = r["bag"]
     else:
-        sim = Simulator(lib, description=args.robot, perturbation=policy.pose_error.perturbation())
+        sim = Simulator(lib, description=args.robot, perturbation=Perturbation.of(policy.pose_error))
         recorder = None
         if args.bag:
             recorder = EpisodeBag(args.bag, sim.joint_names)
@@ -146,12 +144,15 @@ def trial_line(task: str, row: dict) -> dict:
 
 
 def seat_times(rows: list) -> dict:
-    """Median and p90 (nearest rank) of the time to seat over the trials seated and called so (null when none)."""
-    t = sorted(r["duration_s"] for r in rows if r["success"] and r["termination"] == "seated")
-    if not t:
-        return {"seated_time_s_median": None, "seated_time_s_p90": None}
-    return {"seated_time_s_median": round(statistics.median(t), 2),
-            "seated_time_s_p90": round(t[min(len(t) - 1, math.ceil(0.9 * len(t)) - 1)], 2)}
+    """Terminations and the time to seat (median, p90; null when none) over the trials seated and
+    called so, as a cell's production statistics count them (:class:`.core.skills.production.SkillStats`)."""
+    stats = SkillStats("evaluate", window=max(1, len(rows)))
+    for r in rows:
+        stats.record(r["success"] and r["termination"] == "seated", r["termination"], r["duration_s"])
+    s = stats.summary()
+    return {"seated_time_s_median": None if s["seat_time_median_s"] is None else round(s["seat_time_median_s"], 2),
+            "seated_time_s_p90": None if s["seat_time_p90_s"] is None else round(s["seat_time_p90_s"], 2),
+            "terminations": dict(sorted(s["terminations"].items()))}
 
 
 def _print_evaluation(args, n: str, rows: list, policy: PolicyConfig) -> None:
@@ -160,7 +161,6 @@ def _print_evaluation(args, n: str, rows: list, policy: PolicyConfig) -> None:
            "success_rate": len(ok) / len(rows),
            "mean_duration_s": round(sum(r["duration_s"] for r in ok) / len(ok), 2) if ok else None,
            **seat_times(rows),
-           "terminations": dict(sorted(Counter(r["termination"] for r in rows).items())),
            "false_seats": sum(r["termination"] == "seated" and not r["success"] for r in rows),
            "failures": {str(r["seed"]): r["termination"] for r in rows if not r["success"]},
            "exits": exits_name(policy), "pose_error": policy.pose_error.text(), "time_limit_s": policy.time_limit,

@@ -29,7 +29,7 @@ from typing import Sequence
 
 from std_srvs.srv import Trigger
 
-from primlafd_ros.core.robot.pose_error import estimate_from_error
+from primlafd_ros.core.robot.pose_error import Perturbation, estimate_from_error
 from primlafd_ros.core.skills.error_bound import ErrorBound
 from primlafd_ros.core.learning.training_config import TrainingError
 from primlafd_ros.core.learning.training_loop import TrialJob, TrialOutcome
@@ -103,7 +103,7 @@ class GraphTrials:
         if not self._at_start:            # a resumed run, a retried attempt: start from the start pose
             self._retract(f"before trial seed {job.seed}")
         self._at_start = False
-        delta = self.pose_error.perturbation().sample(job.seed)
+        delta = Perturbation.of(self.pose_error).sample(job.seed)
         r = run_episode_graph(self.client, job.params, job.seed, timeout=5 * self.time_limit + 30,
                               bag_file=os.path.relpath(bag, self.recorder_dir), reset=False,
                               hole_estimate=estimate_from_error(self.nominal, delta))

@@ -14,7 +14,7 @@ from geometry_msgs.msg import PoseStamped
 from rclpy.qos import QoSProfile
 from std_srvs.srv import Trigger
 
-from primlafd_ros.core.robot.pose_error import estimate_from_error
+from primlafd_ros.core.robot.pose_error import Perturbation, estimate_from_error
 from primlafd_ros.core.skills.error_bound import ErrorBound
 from primlafd_ros.recording.messages import pose_stamped
 from primlafd_ros.ros.client import RosClient
@@ -51,7 +51,7 @@ def run_insertions(client: RosClient, nominal: np.ndarray, seeds, hole: str = "s
         accepted(client.set_parameters("primitive_policy", pose_error_translation=float(pose_error.translation),
                                        pose_error_rotation=float(pose_error.rotation)), "primitive_policy")
     told = client.get_parameters("primitive_policy", ["pose_error_translation", "pose_error_rotation"])
-    seeded = ErrorBound(float(told["pose_error_translation"]), float(told["pose_error_rotation"])).perturbation()
+    seeded = Perturbation.of(ErrorBound(float(told["pose_error_translation"]), float(told["pose_error_rotation"])))
     publisher = None
     if hole != "topic":
         publisher = client.node.create_publisher(PoseStamped, "/hole_pose_estimate", QoSProfile(depth=1))

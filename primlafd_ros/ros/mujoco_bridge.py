@@ -172,7 +172,7 @@ class MujocoBridge(Node):
 
     # ------------------------------------------------------------------ trial and stepping
     def _reset_trial(self, task: str, seed: int) -> str:
-        self.sim.perturbation = pose_error_parameters.bound(self).perturbation()
+        self.sim.perturbation = pose_error_parameters.perturbation(self)
         info = self.sim.reset(task, int(seed), hole_error=bool(self.get_parameter("hole_error").value))
         self.command = None
         self.timing.reset(self.steps)

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 
+from primlafd_ros.core.robot.pose_error import Perturbation
 from primlafd_ros.core.skills.error_bound import ErrorBound
 
 NAMES = ("pose_error_translation", "pose_error_rotation")
@@ -26,6 +27,11 @@ def bound(node, changed: dict | None = None) -> ErrorBound:
     if any(isinstance(v, bool) or not isinstance(v, (int, float)) for v in values):
         raise ValueError(f"{NAMES[0]} / {NAMES[1]} must be numbers, got {values}")
     return ErrorBound(float(values[0]), float(values[1]))
+
+
+def perturbation(node) -> Perturbation:
+    """The simulated hole's per-seed error, drawn inside the node's bound (``mujoco_bridge``)."""
+    return Perturbation.of(bound(node))
 
 
 def check(node, params) -> SetParametersResult:

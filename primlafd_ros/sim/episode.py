@@ -17,6 +17,7 @@ from primlafd_ros.core.params import PrimitiveParams
 from primlafd_ros.core.skills.policy import InsertionPolicy
 from primlafd_ros.core.skills.primitives import Observation, PolicyConfig
 from primlafd_ros.core.robot.description import RobotDescription
+from primlafd_ros.core.robot.pose_error import Perturbation
 from primlafd_ros.core.control.safety import WRENCH_FAULT, SafetyLimits
 from primlafd_ros.core.robot.sensor_mounting import sensor_mounting
 from primlafd_ros.core.tasks.library import TaskLibrary
@@ -85,7 +86,7 @@ class EpisodeRunner:
                  limits: SafetyLimits | None = SafetyLimits()):
         self.config = config or PolicyConfig()
         # the trials' hole-pose error is the bound the policy is told (``--pose-error``)
-        self.sim = sim or Simulator(perturbation=self.config.pose_error.perturbation())
+        self.sim = sim or Simulator(perturbation=Perturbation.of(self.config.pose_error))
         self.limits = limits       # the cell's safety limits (None: none, for benchmarks of the bare law)
         self._arms: dict[str, MujocoArmModel] = {}
 
@@ -184,5 +185,5 @@ def worker_runner(tasks_file=None, robot: RobotDescription | None = None,
     key = (tasks_file, None if robot is None else robot.source, policy)
     if key not in _RUNNERS:
         _RUNNERS[key] = EpisodeRunner(Simulator(TaskLibrary.load(tasks_file), description=robot,
-                                                perturbation=policy.pose_error.perturbation()), policy)
+                                                perturbation=Perturbation.of(policy.pose_error)), policy)
     return _RUNNERS[key]

@@ -23,6 +23,12 @@ class Perturbation:
     max_translation: float = 0.005           # m, per axis
     max_rotation: float = math.radians(6.0)  # rad, per axis
 
+    @classmethod
+    def of(cls, bound) -> "Perturbation":
+        """The per-trial error drawn uniformly inside ``bound`` (``translation`` m, ``rotation`` rad per
+        axis: the bound the policy is told, :class:`.skills.error_bound.ErrorBound`)."""
+        return cls(float(bound.translation), float(bound.rotation))
+
     def sample(self, seed: int) -> np.ndarray:
         """[dx, dy, dz, droll, dpitch, dyaw] in the nominal hole frame, uniform, from ``seed``."""
         rng = np.random.default_rng(np.random.SeedSequence([int(seed), 0x5EED]))

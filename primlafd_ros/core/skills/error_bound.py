@@ -22,8 +22,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from primlafd_ros.core.robot.pose_error import Perturbation
-
 PAPER_TRANSLATION = 0.005               # m per axis, paper §4.1
 PAPER_ROTATION = math.radians(6.0)      # rad per axis, paper §4.1
 APPROACH_MARGIN = 0.002                 # m of free space between the approach and the highest plate
@@ -78,10 +76,6 @@ class ErrorBound:
     def text(self) -> str:
         """``MM,DEG`` as :meth:`parse` reads it."""
         return f"{self.mm:g},{self.deg:g}"
-
-    def perturbation(self) -> Perturbation:
-        """The simulation's per-trial hole-pose error of this bound (uniform inside it)."""
-        return Perturbation(self.translation, self.rotation)
 
     @property
     def max_slope(self) -> float:

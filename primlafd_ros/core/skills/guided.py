@@ -27,8 +27,8 @@ import numpy as np
 
 from primlafd_ros.core.params import PrimitiveParams
 from primlafd_ros.core.skills.plate import PlateEstimate
-from primlafd_ros.core.skills.primitives import (SLIDE_AVERAGING, SLIDE_MIN_OFFSET, SLIDE_SPEED, CompliantInsertion,
-                                                 LissajousSearch, PolicyConfig, TaskObservation, near, rot_z)
+from primlafd_ros.core.skills.primitives import (SLIDE_SPEED, CompliantInsertion, LissajousSearch, PolicyConfig,
+                                                 SupportDirection, TaskObservation, near, rot_z)
 from primlafd_ros.core.tasks.library import Task
 from primlafd_ros.core.transforms import axis_angle
 
@@ -85,7 +85,7 @@ class GuidedSearch(LissajousSearch):
         self.plate: PlateEstimate | None = None
         self.lead = DEFAULT_LEAD
         self.centres = config is not None and not config.paper_exits
-        self._centre, self._c_away = np.zeros(2), None
+        self._centre, self._c_support = np.zeros(2), SupportDirection()
 
     def enter(self, obs):
         super().enter(obs)
@@ -119,7 +119,7 @@ class GuidedSearch(LissajousSearch):
         dipped = self.dwell > 0 and self.depth(obs) > self.dip and not (self.avoid and near(obs.position, self.avoid))
         if not self.engaged:
             if dipped:
-                self._engaged_at, self._centre, self._c_away = obs.t, np.zeros(2), None
+                self._engaged_at, self._centre, self._c_support = obs.t, np.zeros(2), SupportDirection()
                 self.engagements.append({"t": round(obs.t, 3), "x": float(obs.position[0]), "y": float(obs.position[1]),
                                          "depth": round(self.depth(obs), 6)})
         elif obs.t - self._engaged_at >= self.dwell - 1e-9 or \
@@ -158,12 +158,10 @@ class GuidedSearch(LissajousSearch):
         ``SLIDE_SPEED``, up to ``MAX_CENTRING`` from where it engaged; 0 on the paper's."""
         if not self.centres:
             return np.zeros(2)
-        if self.cop is not None:
-            self._c_away = self.cop[:2] if self._c_away is None else \
-                self._c_away + SLIDE_AVERAGING * (self.cop[:2] - self._c_away)
-        if self._c_away is not None and np.linalg.norm(self._c_away) > SLIDE_MIN_OFFSET:
-            step = -self._c_away / np.linalg.norm(self._c_away) * SLIDE_SPEED * dt
-            self._centre = self._centre + step
+        self._c_support.add(self.cop)
+        toward = self._c_support.toward_opening
+        if toward is not None:
+            self._centre = self._centre + toward * SLIDE_SPEED * dt
             n = float(np.linalg.norm(self._centre))
             if n > MAX_CENTRING:
                 self._centre *= MAX_CENTRING / n

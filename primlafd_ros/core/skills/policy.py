@@ -11,7 +11,6 @@ from shapely.geometry import Point, Polygon
 
 from primlafd_ros.core.skills.guided import AligningInsertion, GuidedSearch
 from primlafd_ros.core.params import PrimitiveParams
-from primlafd_ros.core.skills.plate import MAX_SLOPE as PLATE_MAX_SLOPE
 from primlafd_ros.core.skills.plate import PlateEstimate, center_of_pressure
 from primlafd_ros.core.skills.primitives import (
     FACE_MARGIN,
@@ -50,7 +49,7 @@ class InsertionPolicy:
         # the peg's end face, tip frame (a corner touching can read just outside it)
         self._face = Polygon(task.peg).convex_hull.buffer(FACE_MARGIN)
         self._face_inradius = float(Polygon(task.peg).exterior.distance(Point(0.0, 0.0)))
-        self._max_slope = PLATE_MAX_SLOPE if self.config.paper_exits else self.config.pose_error.max_slope
+        self._radius = float(np.max(np.linalg.norm(np.asarray(task.peg), axis=1)))
         self.reset()
 
     def reset(self) -> None:
@@ -58,10 +57,9 @@ class InsertionPolicy:
         # the extension's parameters at 0 are the paper's primitives, eq. 6-7, exactly
         search = GuidedSearch(p, self.task.peg, c) if p.search_dwell_time > 0 else LissajousSearch(p, c)
         insertion = AligningInsertion(p, self.task, c) if p.alignment_gain > 0 else CompliantInsertion(p, self.task, c)
-        radius = float(np.max(np.linalg.norm(np.asarray(self.task.peg), axis=1)))
-        if not c.paper_exits and c.pose_error.overlaps(radius, self._face_inradius):
+        if not c.paper_exits and c.pose_error.overlaps(self._radius, self._face_inradius):
             search.narrow(c.pose_error.search_reach(), c.pose_error.slide_length())
-        self.primitives = {"alignment": FreeSpaceAlignment(c, radius), "contact": MoveUntilContact(p, c),
+        self.primitives = {"alignment": FreeSpaceAlignment(c, self._radius), "contact": MoveUntilContact(p, c),
                            "search": search, "insertion": insertion}
         self.recovering = p.stall_time > 0
         if self.recovering:
@@ -111,23 +109,22 @@ class InsertionPolicy:
                 self.primitives["search"].avoid.append(tobs.position[:2].copy())
             prim.enter(tobs)
         if prim.name == "search" and not resumed:   # the search begins where the peg touched the plate
-            self.plate = PlateEstimate(tobs.position, max(prim.a_x, prim.a_y), self._max_slope)
+            self.plate = PlateEstimate(tobs.position, max(prim.a_x, prim.a_y), self.config.max_slope)
             if isinstance(prim, GuidedSearch):
                 prim.plate = self.plate
                 cop = None if tobs.torque is None else center_of_pressure(tobs.position, tobs.rotation, tobs.force,
                                                                           tobs.torque, self._face)
                 if cop is not None:            # the edge that touched first leads (tip frame)
                     prim.set_lead((tobs.rotation.T @ (cop - tobs.position))[:2])
-        if prim.name == "insertion" and self.records[-1].reason == "entered":
-            # in the hole without touching the plate: depth from the lowest its origin can be
-            self.plate = PlateEstimate(self.config.pose_error.seat_reference(), 0.0, self._max_slope)
-            prim.plate, prim.yaw = self.plate, 0.0
-            if self.recovering:
-                self._stall = StallDetector(self.params.stall_time)
-        elif prim.name == "insertion":
-            came_from = self.primitives["recovery"] if self.records and self.records[-1].name == "recovery" \
-                else self.primitives["search"]
-            prim.plate, prim.yaw = self.plate, came_from.yaw
+        if prim.name == "insertion":
+            if self.records[-1].reason == "entered":
+                # in the hole without touching the plate: depth from the lowest its origin can be
+                self.plate = PlateEstimate(self.config.pose_error.seat_reference(), 0.0, self.config.max_slope)
+                prim.plate, prim.yaw = self.plate, 0.0
+            else:
+                came_from = self.primitives["recovery"] if self.records[-1].name == "recovery" \
+                    else self.primitives["search"]
+                prim.plate, prim.yaw = self.plate, came_from.yaw
             if self.recovering:
                 self._stall = StallDetector(self.params.stall_time)
         self.records.append(PrimitiveRecord(prim.name, tobs.t))

@@ -33,6 +33,7 @@ import numpy as np
 
 from primlafd_ros.core.params import PrimitiveParams
 from primlafd_ros.core.skills.error_bound import ErrorBound
+from primlafd_ros.core.skills.plate import MAX_SLOPE as PLATE_MAX_SLOPE
 from primlafd_ros.core.skills.plate import PlateEstimate
 from primlafd_ros.core.tasks.library import Task
 from primlafd_ros.core.transforms import rpy_to_matrix
@@ -102,6 +103,11 @@ class PolicyConfig:
         return self.approach_height if self.paper_exits else self.pose_error.approach_height(radius)
 
     @property
+    def max_slope(self) -> float:
+        """The steepest the plate may be (:class:`.plate.PlateEstimate`): the paper's 6 deg, or the bound's."""
+        return PLATE_MAX_SLOPE if self.paper_exits else self.pose_error.max_slope
+
+    @property
     def yaw_amplitude(self) -> float:
         """Eq. 6's phi: the largest yaw error (the paper's 6 deg, or the bound's)."""
         return YAW_AMPLITUDE if self.paper_exits else self.pose_error.rotation
@@ -169,6 +175,27 @@ class Primitive(ABC):
     @abstractmethod
     def exit(self, obs: TaskObservation) -> str | None:
         """A termination reason, or None to go on."""
+
+
+class SupportDirection:
+    """Which way the opening lies from a face that overlaps it: the plate bears the face on the
+    part outside the opening, so the opening is opposite the centre of pressure (from the tip,
+    task frame), averaged over the ticks felt (``SLIDE_AVERAGING``)."""
+
+    def __init__(self):
+        self.mean: np.ndarray | None = None
+
+    def add(self, offset: np.ndarray | None) -> None:
+        if offset is not None:
+            xy = np.asarray(offset, dtype=float)[:2]
+            self.mean = xy if self.mean is None else self.mean + SLIDE_AVERAGING * (xy - self.mean)
+
+    @property
+    def toward_opening(self) -> np.ndarray | None:
+        """Unit xy away from the averaged centre of pressure; None while it is within ``SLIDE_MIN_OFFSET`` of the tip."""
+        if self.mean is None or np.linalg.norm(self.mean) <= SLIDE_MIN_OFFSET:
+            return None
+        return -self.mean / np.linalg.norm(self.mean)
 
 
 def near(position: np.ndarray, spots: list, radius: float = AVOID_RADIUS) -> bool:
@@ -249,6 +276,7 @@ class LissajousSearch(Primitive):
         self.slide_length = 0.0           # the slide toward the opening first (:meth:`narrow`)
         self.narrowed = False             # the narrow sweep of :meth:`narrow`, until :meth:`widen_if_due`
         self.cop: np.ndarray | None = None    # the latest centre of pressure from the tip, task frame (the policy's)
+        self._goal: np.ndarray | None = None  # the sweep's point last tick (:meth:`track`)
         self.yaw = 0.0
         self.avoid: list = []          # xy where an insertion stalled (:mod:`.recovery`): not the opening
 
@@ -289,12 +317,13 @@ class LissajousSearch(Primitive):
 
     def enter(self, obs):
         super().enter(obs)
-        self._slid, self._slide_dir, self._slide_t, self._away = 0.0, None, obs.t, None
+        self._slid, self._slide_dir, self._slide_t, self._support = 0.0, None, obs.t, SupportDirection()
         self.sliding = self.slide_length > 0
+        self._goal = None
 
-    def felt(self, away: np.ndarray | None) -> None:
+    def felt(self, offset: np.ndarray | None) -> None:
         """Where the plate bears the face this tick: the centre of pressure from the tip (task frame), or None."""
-        self.cop = None if away is None else np.asarray(away, dtype=float)
+        self.cop = None if offset is None else np.asarray(offset, dtype=float)
 
     def slide_target(self, obs: TaskObservation) -> np.ndarray | None:
         """The slide toward the opening, or None once it is over (then the sweep begins, its clock
@@ -305,11 +334,9 @@ class LissajousSearch(Primitive):
         if not self.sliding:
             return None
         dt, self._slide_t = obs.t - self._slide_t, obs.t
-        if self.cop is not None:                # the direction, averaged over the ticks felt
-            away = self.cop[:2]
-            self._away = away if self._away is None else self._away + SLIDE_AVERAGING * (away - self._away)
-            if np.linalg.norm(self._away) > SLIDE_MIN_OFFSET:
-                self._slide_dir = -self._away / np.linalg.norm(self._away)
+        self._support.add(self.cop)
+        if self._support.toward_opening is not None:
+            self._slide_dir = self._support.toward_opening
         if self._slide_dir is not None:
             self._slid = min(self.slide_length, self._slid + SLIDE_SPEED * dt)
         if self._slid >= self.slide_length - 1e-12 or \
@@ -330,7 +357,7 @@ class LissajousSearch(Primitive):
         ``hold``: keep the correction as it is (an engaged guided search stands still)."""
         if not self.tracking:
             return goal
-        if not hold and hasattr(self, "_goal"):
+        if not hold and self._goal is not None:
             miss = self._goal[:2] - obs.position[:2]
             self.lag = np.clip(self.lag + TRACKING_GAIN * miss, -MAX_TRACKING_LAG, MAX_TRACKING_LAG)
         self._goal = goal.copy()
