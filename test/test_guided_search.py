@@ -40,7 +40,7 @@ def guided(params=GUIDED, task="rj45", touch_z=0.002):
 # ---------------------------------------------------------------------- the extension's parameters
 def test_the_extension_is_declared_beside_table_1_and_zero_is_the_papers_primitives():
     assert P.EXTENSION_NAMES == ("search_lead_depth", "search_dip_depth", "search_dwell_time", "alignment_gain",
-                                 *P.RECOVERY_NAMES)
+                                 *P.RECOVERY_NAMES, "contact_speed", "insertion_speed")
     assert all(P.SPECS[n].low == 0.0 for n in P.EXTENSION_NAMES)
     assert not EXPERT.guided and GUIDED.guided
     assert set(EXPERT.as_dict()) == set(P.TABLE_1_NAMES)            # a paper set writes Table 1 alone
@@ -70,14 +70,15 @@ def test_the_paper_preset_optimises_table_1_alone_and_the_default_all():
     space = SearchSpace.table1()
     paper = Parameterisation(space, "linear", TrainingConfig.preset("paper", task="rj45").learned_names)
     default = Parameterisation(space, "feasible", TrainingConfig.preset("default", task="rj45").learned_names)
-    assert (paper.dim, default.dim) == (21, 29)
+    assert (paper.dim, default.dim) == (21, 31)
     p = paper.from_unit(np.full(21, 0.7))
     assert not p.guided and paper.to_unit(p) == pytest.approx([0.7] * 21)
     assert p.stall_time == 0.0                                     # the paper's insertion never stalls
-    d = default.from_unit(np.full(29, 0.5))
+    d = default.from_unit(np.full(31, 0.5))
     assert d.search_dwell_time == pytest.approx(2.0) and d.alignment_gain == pytest.approx(0.5)
     assert d.recovery_attempts == pytest.approx(1.0) and d.stall_time == pytest.approx(1.0)
-    assert default.to_unit(d) == pytest.approx([0.5] * 29)
+    assert (d.contact_speed, d.insertion_speed) == (pytest.approx(0.04), pytest.approx(0.02))   # the preset's
+    assert default.to_unit(d) == pytest.approx([0.5] * 31)
 
 
 # ---------------------------------------------------------------------- guided search, synthetic

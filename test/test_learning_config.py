@@ -239,14 +239,16 @@ def test_retest_iterations_rerun_the_incumbent_and_resume_to_the_same_runs(tmp_p
 
 def _told(values, noise, seed=0):
     """A trust-region optimiser told 30 points around the centre of the cube as its proposals
-    are (a few coordinates of the start moved at a time), the first (the 'start') at u = 0.5 on
-    every axis; objective = values(u) + noise."""
+    are (a few coordinates of the start moved at a time: every other one moves x, the axis the
+    slope runs along, and 4 others), the first (the 'start') at u = 0.5 on every axis;
+    objective = values(u) + noise."""
     rng = np.random.default_rng(seed)
     opt = TrustRegionOptimizer(Parameterisation(SearchSpace.table1(), "feasible"), seed=seed, initial_points=3)
     us = [np.full(len(NAMES), 0.5)]
-    for _ in range(29):
+    for k in range(29):
         u = np.full(len(NAMES), 0.5)
-        moved = rng.choice(len(NAMES), 5, replace=False)
+        moved = np.r_[0, rng.choice(np.arange(1, len(NAMES)), 4, replace=False)] if k % 2 else \
+            rng.choice(len(NAMES), 5, replace=False)
         u[moved] += rng.uniform(-0.2, 0.2, 5)
         us.append(u)
     for u in us:

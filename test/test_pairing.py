@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from primlafd_ros.core.learning.objectives import TimeObjective
-from primlafd_ros.core.learning.pairing import Pool, Record, most_promising, records, select
+from primlafd_ros.core.learning.pairing import FASTER, Pool, Record, most_promising, records, select, time_above
 from primlafd_ros.core.params import PrimitiveParams
 from primlafd_ros.core.resources import config_path
 from primlafd_ros.core.learning.seeds import training_seed
@@ -70,7 +70,7 @@ def _config(pairing, **kw):
 
 
 def test_common_pairing_runs_the_start_on_the_pool_then_candidates_on_its_poses(tmp_path):
-    cfg = _config("common")
+    cfg = _config("common", paired_objective="seats")
     assert cfg.paired and cfg.start_iterations == 2 and cfg.racing_iterations == 2
     world = PoseWorld()
     Training(cfg, TimeObjective(), world, tmp_path, initial_params=START).run()
@@ -205,3 +205,99 @@ def test_a_candidate_that_lost_one_of_the_starts_seats_is_never_verified():
     assert not untried.verified(pool) and untried.promising(pool)
     assert select({5: lost_one, 6: untried}, pool) == 1
     assert kept_all.verified(pool) and select({5: lost_one, 6: untried, 7: kept_all}, pool) == 7
+
+
+# ---------------------------------------------------------------- time to seat (seats_then_time, issue 45)
+def test_time_to_seat_counts_only_where_both_seated_and_a_seat_outweighs_any_time():
+    """D of seats_then_time, from its definition: w (s - s_start) + w s s_start (0.5 g + 0.05 h)."""
+    pool = Pool(seeds=(1, 2, 3), objective={1: 0.0, 2: 0.0, 3: 0.0}, success={1: True, 2: True, 3: False},
+                duration={1: 10.0, 2: 8.0, 3: 20.0}, force_time={1: 0.5, 2: 0.0, 3: 0.0})
+    w = [0.5, 0.5]
+    # both seated, twice as fast on 1 (g = 0.5) and 1 s slower on 2 (g = -0.125), 0.5 s less above 20 N on 1
+    assert pool.difference([1, 2], [True, True], w, [5.0, 9.0], [0.0, 0.0]) == \
+        pytest.approx(0.5 * (0.5 * 0.5 + 0.05 * 0.5) + 0.5 * (0.5 * -0.125))
+    assert pool.difference([1, 2], [True, True], w) == 0.0              # seats alone: no time
+    # the fastest possible seat does not make up for a seat lost on a trial of the same weight
+    assert pool.difference([1, 2], [True, False], w, [0.0, 20.0], [0.0, 0.0]) < 0.0
+    # a failure won counts as a seat, with no time term (the start had no time to seat there)
+    assert pool.difference([3, 1], [True, True], w, [19.0, 10.0]) == pytest.approx(0.5)
+    assert time_above([0.0, 0.1, 0.2, 0.3], [[0, 0, 25.0], [0, 0, 5.0], [30.0, 0, 0], [0, 0, 50.0]]) == \
+        pytest.approx(0.2)
+
+
+def test_a_faster_candidate_is_verified_only_once_it_kept_every_seat_and_its_median_ratio_is_low():
+    pool = Pool(seeds=(1, 2, 3, 4), objective=dict.fromkeys((1, 2, 3, 4), 0.0),
+                success={1: True, 2: True, 3: True, 4: False}, duration={1: 10.0, 2: 10.0, 3: 10.0, 4: 20.0})
+    fast = Record(5, met={1: True, 2: True, 3: True}, duration={1: 7.0, 2: 8.0, 3: 12.0}, timed=True)
+    assert fast.time_ratio(pool) == pytest.approx(0.8) and fast.faster(pool) and fast.verified(pool)
+    barely = Record(6, met={1: True, 2: True, 3: True}, duration={1: 9.8, 2: 9.7, 3: 9.9}, timed=True)
+    assert barely.time_ratio(pool) == pytest.approx(0.98) and not barely.verified(pool)   # above FASTER
+    half = Record(7, met={1: True, 2: True}, duration={1: 5.0, 2: 5.0}, timed=True)
+    assert half.promising(pool) and not half.verified(pool)            # a seat of the start still to meet
+    lost = Record(8, met={1: True, 2: True, 3: False}, duration={1: 5.0, 2: 5.0, 3: 20.0}, timed=True)
+    assert not lost.promising(pool) and not lost.verified(pool)        # seats first
+    untimed = Record(9, met={1: True, 2: True, 3: True}, duration={1: 5.0, 2: 5.0, 3: 5.0})
+    assert not untimed.verified(pool)                                   # the seats objective: no failure won
+    won = Record(10, met={1: True, 2: True, 3: True, 4: True}, duration={1: 11.0, 2: 11.0, 3: 11.0}, timed=True)
+    assert won.verified(pool)
+    assert select({5: fast, 6: barely, 7: half, 8: lost, 9: untimed}, pool) == 5
+    assert select({5: fast, 10: won}, pool) == 10                       # a failure won ranks before time
+    assert select({6: barely, 8: lost}, pool) == 1                      # none verified: the start
+    quicker = Record(11, met={1: True, 2: True, 3: True}, duration={1: 6.0, 2: 6.0, 3: 6.0}, timed=True)
+    assert select({5: fast, 11: quicker}, pool) == 11 and most_promising({7: half}, pool).iteration == 7
+
+
+class TimedWorld(PoseWorld):
+    """Every pose seated by the start, in 8 s plus 4 s times the pose's difficulty (a hard pose
+    takes longer); a candidate takes f times that, f falling as its unit coordinates rise on the
+    whole, and one with f < 0.75 fails the hardest quarter of the poses: speed that costs seats,
+    which the verification must refuse."""
+
+    coords = None
+
+    def factor(self, p: PrimitiveParams) -> float:
+        u = np.asarray(self.coords.to_unit(p))
+        return float(np.clip(1.0 - 0.5 * np.sum(u - 0.5), 0.25, 2.0))
+
+    def __call__(self, jobs):
+        out = []
+        for j in jobs:
+            d, f = self.difficulty(j.seed), self.factor(j.params)
+            ok = d < (0.75 if f < 0.75 else 1.01)
+            t = min(19.0, (8.0 + 4.0 * d) * f)
+            out.append(TrialOutcome(success=ok, duration_s=t if ok else 20.0, termination="seated" if ok else "time_limit"))
+        return out
+
+
+def test_seats_then_time_learns_a_faster_skill_that_keeps_every_seat_and_seats_alone_keeps_the_start(tmp_path):
+    """20 iterations x 2 on TimedWorld, three run seeds: the seats objective has nothing to win
+    (the start seats every pose) and keeps the start; seats_then_time names a candidate only once
+    it has kept every seat of the pool and is faster over them (median ratio <= FASTER), and does
+    so on most seeds (a race whose candidates keep losing seats can run out: then the start)."""
+    from primlafd_ros.core.learning.parameterisation import Parameterisation
+    from primlafd_ros.core.learning.search_space import SearchSpace
+    learned = 0
+    for seed in range(3):
+        for objective in ("seats_then_time", "seats"):
+            cfg = _config("common", iterations=20, initial_points=4, seed=seed, paired_objective=objective)
+            world = TimedWorld()
+            world.coords = Parameterisation(SearchSpace.table1(), cfg.parameterisation, cfg.learned_names)
+            out = tmp_path / f"{objective}{seed}"
+            Training(cfg, TimeObjective(), world, out, initial_params=START).run()
+            h = json.loads((out / "history.json").read_text())
+            chosen = h["selected_iteration"]
+            if objective == "seats":
+                assert chosen == 1, seed                                  # nothing to win on seats alone
+                continue
+            assert h["start_iterations"] == cfg.start_iterations          # no failure, yet the pool closes
+            assert cfg.racing_iterations == 6                             # 1.5 x the share
+            if chosen == 1:
+                continue
+            pool = Pool.from_history(h)
+            rec = records(h["iterations"], h["start_iterations"], pool, timed=True)[chosen]
+            assert rec.met == dict.fromkeys(pool.seeds, True), seed      # every pool seat met and kept
+            assert rec.time_ratio(pool) <= FASTER
+            pick = PrimitiveParams(h["iterations"][chosen - 1]["params"])
+            assert world.factor(pick) <= FASTER                           # and it is truly faster
+            learned += 1
+    assert learned >= 2

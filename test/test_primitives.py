@@ -25,7 +25,8 @@ def test_table_1_has_21_parameters_with_the_papers_ranges():
     assert len(P.TABLE_1_NAMES) == 21 and P.NAMES[:21] == P.TABLE_1_NAMES
     assert P.NAMES[21:] == P.EXTENSION_NAMES == ("search_lead_depth", "search_dip_depth", "search_dwell_time",
                                                  "alignment_gain", "recovery_attempts", "stall_time",
-                                                 "recovery_lift", "recovery_yaw")
+                                                 "recovery_lift", "recovery_yaw", "contact_speed",
+                                                 "insertion_speed")
     assert P.SPECS["contact_displacement"].high == 0.1 and P.SPECS["contact_force_threshold"].low == 1
     assert P.SPECS["search_frequency"].high == pytest.approx(2 / 10)
     assert P.SPECS["yaw_frequency"].high == pytest.approx(20 / 10)
@@ -106,6 +107,27 @@ def test_move_until_contact_exits_on_force_above_eta():
     np.testing.assert_array_equal(k, PolicyConfig().k_max)
     travel = EXPERT.contact_displacement / PolicyConfig().speed("contact")
     assert prim.exit(tobs(travel + PolicyConfig().contact_settle + 0.1, z=0.0)) == "no_contact"
+
+
+def test_eq_5_and_7_run_at_the_learned_speed_and_0_is_the_presets():
+    """The speeds of :data:`.params.SPEEDS`: a learned one (> 0) is the interpolation's; 0 is the
+    preset's (0.04 / 0.02 m/s in the default, 0.02 / 0.02 in the paper's, where nothing learned counts);
+    a speed set on the cell's PolicyConfig wins over both; each range's middle is the default's speed."""
+    task = LIB["round"]
+    for params, config, contact, insertion in (
+            (EXPERT, PolicyConfig(), 0.04, 0.02),
+            (EXPERT.replace(contact_speed=0.07, insertion_speed=0.035), PolicyConfig(), 0.07, 0.035),
+            (EXPERT.replace(contact_speed=0.07, insertion_speed=0.035), PolicyConfig(paper_exits=True), 0.02, 0.02),
+            (EXPERT.replace(contact_speed=0.07), PolicyConfig(contact_speed=0.03), 0.03, 0.02)):
+        move, push = MoveUntilContact(params, config), CompliantInsertion(params, task, config)
+        move.enter(tobs(0.0, z=0.01))
+        push.enter(tobs(0.0, z=0.0))
+        assert move.target(tobs(0.1))[0][2] == pytest.approx(0.01 - 0.1 * contact)
+        assert push.target(tobs(0.1))[0][2] == pytest.approx(-0.1 * insertion)
+    assert [(P.SPECS[n].low + P.SPECS[n].high) / 2 for n in ("contact_speed", "insertion_speed")] == \
+        [pytest.approx(0.04), pytest.approx(0.02)]
+    with pytest.raises(ParameterError, match=r"insertion_speed = 0.1 m/s is outside"):
+        EXPERT.replace(insertion_speed=0.1)
 
 
 def test_a_tip_below_every_plate_the_bound_allows_has_entered_the_hole():

@@ -54,6 +54,9 @@ def _train(args, cfg, space, extra: dict | None = None) -> int:
            "successes": summary["successes"], "trials": summary["trials"], "state": summary["state"],
            "wall_s": summary["wall_s"], "out": summary["out"], "mode": "ros" if args.ros else "in-process",
            "plots": plots, **(extra or {})}
+    gained = learning_gained(Path(out["out"]) / "evaluation.json")
+    if gained is not None:
+        out["gained"] = gained
     if args.json:
         print(json.dumps(out))
     else:
@@ -62,10 +65,36 @@ def _train(args, cfg, space, extra: dict | None = None) -> int:
               f"success on {cfg.evaluation_trials} fresh poses: {rate}; first success at iteration "
               f"{out['first_success_iteration'] or 'none'}; {out['wall_s']:.0f} s\n"
               f"  best J {j_text(out['best_objective'])}: {objective_scale(cfg.objective, cfg.progress)}\n"
+              + (f"  {gained['text']}\n" if gained is not None else "") +
               f"  learned parameters: {out['out']}/best_params.yaml; history.json, evaluation.json; "
               f"a bag per trial in {out['out']}/bags/\n"
               f"  plots: {', '.join(plots) or '-'}")
     return 0 if out["state"] == "finished" else 1
+
+
+def learning_gained(evaluation: Path) -> dict | None:
+    """What learning gained on the evaluation poses: the start and the learned skill, seated / N
+    and median time to seat each (None without a demonstration start's evaluation)."""
+    try:
+        ev = json.loads(evaluation.read_text())
+    except (OSError, ValueError):
+        return None
+    if ev.get("start") is None:
+        return None
+
+    def part(d):
+        t = d.get("seated_time_s_median")
+        return {"seated": d["successes"], "trials": len(d["trials"]), "seated_time_s_median": t,
+                "text": f"{d['successes']}/{len(d['trials'])} seated, median time to seat " +
+                        ("-" if t is None else f"{t:.1f} s")}
+
+    start, learned = part(ev["start"]), part(ev)
+    same = ev.get("selected_iteration") == 1
+    ratio = None if not (start["seated_time_s_median"] and learned["seated_time_s_median"]) else \
+        learned["seated_time_s_median"] / start["seated_time_s_median"]
+    text = f"start: {start['text']}; " + ("learned = the start" if same else
+                                          f"learned: {learned['text']}" + ("" if ratio is None else f" (x{ratio:.2f})"))
+    return {"start": start, "learned": learned, "time_ratio": ratio, "text": text}
 
 
 def cmd_adapt(args) -> int:

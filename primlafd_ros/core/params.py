@@ -27,6 +27,13 @@ and ``alignment_gain`` = 0 is eq. 7: with the extension at 0 the primitives are 
 | d_dip        | search_dip_depth              | m      | [0, 0.0008]      | guided search: the tip this far below the felt plate engages |
 | t_dwell      | search_dwell_time             | s      | [0, 4]           | guided search: longest engagement (0: eq. 6, no guided search) |
 | g_align      | alignment_gain                | 1      | [0, 1]           | guided search (engaged) and insertion: yaw follows the torque at this rate |
+
+and the recovery's four (:data:`RECOVERY`) and two speeds (:data:`SPEEDS`, 0 = the preset's):
+
+| symbol       | name                          | unit   | range            | primitive        |
+|--------------|-------------------------------|--------|------------------|------------------|
+| v_contact    | contact_speed                 | m/s    | [0, 0.08]        | move until contact: eq. 5's interpolation speed |
+| v_insertion  | insertion_speed               | m/s    | [0, 0.04]        | insertion: eq. 7's interpolation speed |
 """
 from __future__ import annotations
 
@@ -111,7 +118,20 @@ RECOVERY: tuple[ParameterSpec, ...] = (
     ParameterSpec("recovery_yaw", "psi", "rad", 0.0, 0.07,
                   "the retries' yaw dither step: +psi, -psi, +2 psi, ... about the stalled yaw", table_1=False),
 )
-EXTENSION = EXTENSION + RECOVERY
+#: the default preset's learnable speeds of eq. 5 and 7's interpolation u(.,.) (issue 45: the
+#: cycle time is the objective's second term); part of the extension, 0 = the preset's fixed
+#: speed (:meth:`.skills.primitives.PolicyConfig.speed`). Each range's middle is the default
+#: preset's speed, so the demonstration start (which takes the middle: the person's hand speed
+#: says nothing of what the arm's controller can hold) runs at it
+SPEEDS: tuple[ParameterSpec, ...] = (
+    ParameterSpec("contact_speed", "v_contact", "m/s", 0.0, 0.08,
+                  "how fast the move until contact goes down (eq. 5's interpolation; 0: the preset's, "
+                  "0.04 m/s in the default)", table_1=False),
+    ParameterSpec("insertion_speed", "v_insertion", "m/s", 0.0, 0.04,
+                  "how fast the insertion's target goes down (eq. 7's interpolation; 0: the preset's, "
+                  "0.02 m/s)", table_1=False),
+)
+EXTENSION = EXTENSION + RECOVERY + SPEEDS
 ALL_SPECS: tuple[ParameterSpec, ...] = TABLE_1 + EXTENSION
 SPECS: dict[str, ParameterSpec] = {s.name: s for s in ALL_SPECS}
 NAMES: tuple[str, ...] = tuple(SPECS)                        # Table 1, then the extension (the vector order)
@@ -119,7 +139,9 @@ TABLE_1_NAMES: tuple[str, ...] = tuple(s.name for s in TABLE_1)
 EXTENSION_NAMES: tuple[str, ...] = tuple(s.name for s in EXTENSION)
 RECOVERY_NAMES: tuple[str, ...] = tuple(s.name for s in RECOVERY)
 #: the vector of a set written before the recovery parameters existed (issue 20's 25: recovery 0)
-GUIDED_ONLY_LEN = len(NAMES) - len(RECOVERY)
+GUIDED_ONLY_LEN = len(NAMES) - len(RECOVERY) - len(SPEEDS)
+#: and before the speeds (29: the speeds 0, the preset's)
+BEFORE_SPEEDS_LEN = len(NAMES) - len(SPEEDS)
 assert all(s.table_1 for s in TABLE_1) and not any(s.table_1 for s in EXTENSION)
 LOW = np.array([s.low for s in ALL_SPECS])
 HIGH = np.array([s.high for s in ALL_SPECS])
@@ -190,12 +212,13 @@ class PrimitiveParams(Mapping[str, float]):
 
     @classmethod
     def from_vector(cls, v: Iterable[float]) -> "PrimitiveParams":
-        """From the vector in :data:`NAMES` order: all of them, the first 25 (recovery 0) or the 21 of
-        Table 1 (extension 0)."""
+        """From the vector in :data:`NAMES` order: all of them, the first 29 (speeds 0), the first
+        25 (recovery and speeds 0) or the 21 of Table 1 (extension 0)."""
         v = np.asarray(list(v), dtype=float)
-        if v.shape not in ((len(NAMES),), (GUIDED_ONLY_LEN,), (len(TABLE_1_NAMES),)):
-            raise ParameterError(f"expected a vector of {len(NAMES)} (or the {GUIDED_ONLY_LEN} before the recovery "
-                                 f"parameters, or the {len(TABLE_1_NAMES)} of Table 1) parameters, got shape {v.shape}")
+        if v.shape not in ((len(NAMES),), (BEFORE_SPEEDS_LEN,), (GUIDED_ONLY_LEN,), (len(TABLE_1_NAMES),)):
+            raise ParameterError(f"expected a vector of {len(NAMES)} (or the {BEFORE_SPEEDS_LEN} before the speeds, "
+                                 f"the {GUIDED_ONLY_LEN} before the recovery parameters, or the {len(TABLE_1_NAMES)} "
+                                 f"of Table 1) parameters, got shape {v.shape}")
         return cls(dict(zip(NAMES, v)))
 
     @classmethod
@@ -224,7 +247,7 @@ class PrimitiveParams(Mapping[str, float]):
 
     # YAML
     def as_dict(self) -> dict[str, float]:
-        """All 29 by name; a set with the extension off writes the 21 of Table 1 alone."""
+        """All 31 by name; a set with the extension off writes the 21 of Table 1 alone."""
         names = NAMES if self.guided else TABLE_1_NAMES
         return {n: float(v) for n, v in zip(names, self._v)}
 

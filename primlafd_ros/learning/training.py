@@ -14,6 +14,7 @@ import numpy as np
 
 from primlafd_ros.core.learning.demo_prior import DemoSignals, estimate, in_nominal
 from primlafd_ros.core.learning.objectives import LfdObjective, TimeObjective
+from primlafd_ros.core.learning.pairing import time_above
 from primlafd_ros.core.learning.parameterisation import Parameterisation
 from primlafd_ros.core.params import PrimitiveParams
 from primlafd_ros.core.skills.primitives import PolicyConfig
@@ -25,7 +26,7 @@ from primlafd_ros.core.learning.training_loop import Training, TrialJob, TrialOu
 from primlafd_ros.learning.engine import LocalEngine
 from primlafd_ros.recording.demonstrations import N_DEMONSTRATIONS, ensure_demonstrations
 from primlafd_ros.recording.episode_bag import EpisodeBag
-from primlafd_ros.recording.ingestion import load_demonstrations, load_trajectory
+from primlafd_ros.recording.ingestion import BagError, load_demonstrations, load_trajectory
 from primlafd_ros.sim.episode import worker_runner
 
 
@@ -100,10 +101,17 @@ def _sha(path) -> str:
 
 def trial_outcome(bag_path: str | Path, success: bool, duration_s: float, termination: str, wall_s: float,
                   failed_attempts=()) -> TrialOutcome:
-    """A trial's outcome with its 10 Hz states read back from its bag (both paths score this)."""
+    """A trial's outcome with its 10 Hz states and its seconds above the force limit
+    (:func:`.core.learning.pairing.time_above`) read back from its bag (both paths score this;
+    a bag without the wrench, target and stiffness topics: no force time)."""
+    try:
+        traj = load_trajectory(bag_path, signals=True)
+        force_time = time_above(traj.time, traj.force)
+    except BagError:
+        traj, force_time = load_trajectory(bag_path), None
     return TrialOutcome(success=bool(success), duration_s=float(duration_s), termination=termination,
-                        states=load_trajectory(bag_path).states(), failed_attempts=list(failed_attempts),
-                        wall_s=float(wall_s))
+                        states=traj.states(), failed_attempts=list(failed_attempts),
+                        wall_s=float(wall_s), force_time_s=force_time)
 
 
 def _run_trial(job) -> TrialOutcome:

@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 from dataclasses import asdict, dataclass
 
+from primlafd_ros.core.learning.pairing import PAIRED_OBJECTIVES
 from primlafd_ros.core.learning.parameterisation import PARAMETERISATIONS
 from primlafd_ros.core.params import NAMES, TABLE_1_NAMES
 from primlafd_ros.core.skills.error_bound import ErrorBound
@@ -45,12 +46,15 @@ def ends_by_paper_exits(primitives: str) -> bool:
     :attr:`.primitives.PolicyConfig.paper_exits`). A skill file's provenance is read by it too."""
     return primitives == "paper"
 SELECTIONS = ("confident", "model", "best_objective")
+#: seats_then_time's race, in shares of start_share: 40 x 2 trials give a pool of 16 poses and 24
+#: trials to verify on it (14 untried seats a candidate: one lost midway leaves room for the next)
+TIMED_RACE = 1.5
 INITIAL_DESIGNS = ("demonstrations", "random")
 
 
 #: the preset's parts a command line or a node parameter may override
 OVERRIDABLE = ("optimizer", "parameterisation", "progress", "initial_design", "retest_iterations", "primitives",
-               "pairing")
+               "pairing", "paired_objective")
 
 
 class TrainingError(RuntimeError):
@@ -80,6 +84,9 @@ class TrainingConfig:
     primitives: str = "guided"            # PRIMITIVES: guided (Table 1 + extension) or paper (eq. 4-7, Table 1)
     pairing: str = "common"               # PAIRINGS: common (paired against the start; needs one), or fresh poses
     start_share: float = 0.2              # common pairing: the share of iterations that run the start on the pool
+    #: common pairing: what a candidate is told and verified on (:mod:`.pairing`): ``seats_then_time``
+    #: (seats, then time to seat, then time above 20 N) or ``seats`` (the paired seats alone)
+    paired_objective: str = "seats_then_time"
     pose_error_mm: float = 5.0            # the hole-pose error bound, +- mm per axis (paper §4.1; --pose-error)
     pose_error_deg: float = 6.0           # and +- deg per axis: the trials' error, and what the policy is told
 
@@ -140,6 +147,8 @@ class TrainingConfig:
             raise ValueError(f"progress must be true or false, got {self.progress!r}")
         if self.pairing not in PAIRINGS:
             raise ValueError(f"unknown pairing {self.pairing!r}; use one of {', '.join(PAIRINGS)}")
+        if self.paired_objective not in PAIRED_OBJECTIVES:
+            raise ValueError(f"unknown paired_objective {self.paired_objective!r}; use one of {', '.join(PAIRED_OBJECTIVES)}")
         if not (isinstance(self.start_share, (int, float)) and 0 < self.start_share < 1):
             raise ValueError(f"start_share must be in (0, 1), got {self.start_share!r}")
         if self.primitives not in PRIMITIVES:
@@ -169,6 +178,11 @@ class TrainingConfig:
         return self.pairing == "common" and self.initial_design == "demonstrations"
 
     @property
+    def timed(self) -> bool:
+        """Whether paired candidates are also judged on their time to seat (``seats_then_time``)."""
+        return self.paired and self.paired_objective == "seats_then_time"
+
+    @property
     def start_iterations(self) -> int:
         """Common pairing: how many iterations run the start on the pool (at least 1, leaving one to learn)."""
         return max(1, min(self.iterations - 1, round(self.start_share * self.iterations)))
@@ -183,12 +197,16 @@ class TrainingConfig:
     @property
     def racing_iterations(self) -> int:
         """Common pairing: how many last iterations re-run the incumbent on more pool poses (the
-        ``start_share`` of them, leaving at least one new candidate; ``retest_iterations``, if set, instead)."""
+        ``start_share`` of them, ``TIMED_RACE`` times that with seats_then_time, leaving at least one
+        new candidate; ``retest_iterations``, if set, instead)."""
         if not self.paired:
             return 0
         if self.retest_iterations:
             return self.retest_iterations
-        return max(0, min(self.iterations - self.start_iterations - 1, round(self.start_share * self.iterations)))
+        # timed, every candidate that keeps the seats is promising and a race may lose one midway:
+        # half as long again, so that a second one can still be verified on the whole pool
+        share = self.start_share * (TIMED_RACE if self.paired_objective == "seats_then_time" else 1.0)
+        return max(0, min(self.iterations - self.start_iterations - 1, round(share * self.iterations)))
 
     @property
     def learned_names(self) -> tuple:

@@ -64,6 +64,7 @@ class TrialOutcome:
     failed_attempts: list = field(default_factory=list)             # [{reason}] of attempts retried
     wall_s: float = 0.0
     audit: dict = field(default_factory=dict)    # a real cell's trial: who judged it, the ground truth if any, ...
+    force_time_s: float | None = None            # s the contact force spent above 20 N (:func:`.pairing.time_above`)
 
 
 #: run_trials(jobs) -> outcomes, one per job, in order
@@ -124,7 +125,9 @@ class Training:
         except (OSError, json.JSONDecodeError) as exc:
             raise TrainingError(f"cannot resume from {self.history_path}: {exc}") from None
         # a history from before the extension of Table 1 ran the paper's primitives on the 21
-        old = TrainingConfig(**{"primitives": "paper", "pairing": "fresh", **h["config"]}).identity()
+        # (and one from before time to seat was paired, on the seats alone)
+        old = TrainingConfig(**{"primitives": "paper", "pairing": "fresh", "paired_objective": "seats",
+                                **h["config"]}).identity()
         space_now = self.space.as_dict()
         if set(h["search_space"]) == set(TABLE_1_NAMES):
             space_now = {n: space_now[n] for n in TABLE_1_NAMES}
@@ -172,7 +175,9 @@ class Training:
             if cfg.paired and not h.get("pool_closed") and i > h["start_iterations"]:
                 # a pool where the start never failed shows nothing to learn from: it grows, up to
                 # max_start_iterations, until the start fails once; then it is closed for good
-                shown = any(not t["success"] for it in h["iterations"][:h["start_iterations"]] for t in it["trials"])
+                # (timed, the start's time to seat is there to learn from: closed at once)
+                shown = cfg.timed or \
+                    any(not t["success"] for it in h["iterations"][:h["start_iterations"]] for t in it["trials"])
                 if not shown and i <= cfg.max_start_iterations:
                     h["start_iterations"] = i
                 else:
@@ -182,7 +187,7 @@ class Training:
             verify = None
             if pool is not None and i > cfg.iterations - retests:
                 # verify the most promising candidate on the pool seats it has not met (:mod:`.pairing`)
-                verify = most_promising(records(h["iterations"], h["start_iterations"], pool), pool)
+                verify = most_promising(records(h["iterations"], h["start_iterations"], pool, cfg.timed), pool)
             if in_pool and i > 1:
                 retest_of = 1                            # the start again, on the pool's next poses
                 params = PrimitiveParams(h["iterations"][0]["params"])
@@ -202,7 +207,8 @@ class Training:
                 seeds, weights = pool.draw_seats(verify, cfg.trials_per_iteration) if verify is not None else \
                     pool.draw(i - h["start_iterations"] - 1, cfg.trials_per_iteration)
                 paired = {"weights": weights, "start_objectives": [pool.objective[s] for s in seeds],
-                          "start_successes": [pool.success[s] for s in seeds]}
+                          "start_successes": [pool.success[s] for s in seeds],
+                          **({"start_durations": [pool.duration.get(s) for s in seeds]} if cfg.timed else {})}
             else:
                 seeds = [training_seed(cfg.seed, i, t, cfg.trials_per_iteration)
                          for t in range(cfg.trials_per_iteration)]
@@ -212,7 +218,9 @@ class Training:
             j_mean = float(np.mean([t["objective"] for t in trials]))
             told = j_mean
             if cfg.paired:
-                told = 0.0 if in_pool else pool.difference(seeds, [t["success"] for t in trials], weights)
+                told = 0.0 if in_pool else pool.difference(
+                    seeds, [t["success"] for t in trials], weights,
+                    *(([t["duration_s"] for t in trials], [t.get("force_time_s") for t in trials]) if cfg.timed else ()))
             opt.tell(params, told)
             if h["best_objective"] is None or j_mean > h["best_objective"]:
                 h["best_objective"], h["best_iteration"] = j_mean, i
@@ -230,9 +238,9 @@ class Training:
         if h["status"] == "running" and h["iterations"]:
             if cfg.paired and len(h["iterations"]) > h["start_iterations"]:
                 pool = Pool.from_history(h)    # a verified candidate, else the start (:func:`.pairing.select`)
-                recs = records(h["iterations"], h["start_iterations"], pool)
+                recs = records(h["iterations"], h["start_iterations"], pool, cfg.timed)
                 h["selected_iteration"], h["selection"] = select(recs, pool), "verified"
-                h["verification"] = [r.summary(pool) for r in recs.values() if r.won(pool)]
+                h["verification"] = [r.summary(pool) for r in recs.values() if r.gains(pool)]
             elif cfg.selection == "confident":
                 # against the demonstration start (iteration 1); with no start nothing can beat the
                 # best GP mean by a margin, so that is the skill
@@ -273,30 +281,39 @@ class Training:
         if not math.isfinite(j):
             raise TrainingError(f"objective of trial seed {job.seed} is not finite ({j})")
         return {"seed": job.seed, "success": bool(o.success), "duration_s": round(float(o.duration_s), 4),
-                "termination": o.termination, "objective": j, "bag": job.bag,
+                "termination": o.termination,
+                "force_time_s": None if o.force_time_s is None else round(float(o.force_time_s), 4), "objective": j, "bag": job.bag,
                 "steps": None if o.states is None else int(len(o.states)),
                 "failed_attempts": list(o.failed_attempts), "wall_s": round(o.wall_s, 3),
                 **({"audit": dict(o.audit)} if o.audit else {})}
 
     def _evaluate(self, best: PrimitiveParams, h: dict) -> dict:
+        """The skill on fresh poses; with a demonstration start that is not the skill, the start
+        too on the same poses (what learning gained: seats and time to seat, the main job's last lines)."""
         cfg = self.config
         path = self.out / "evaluation.json"
         seeds = evaluation_seeds(cfg.seed, cfg.evaluation_trials)
+        start = PrimitiveParams(h["iterations"][0]["params"]) if cfg.initial_design == "demonstrations" else None
         if path.exists():
             done = json.loads(path.read_text())
-            if done.get("seeds") == seeds and done.get("params") == best.as_dict():
+            if done.get("seeds") == seeds and done.get("params") == best.as_dict() and \
+                    (start is None or "start" in done):
                 return _evaluation_summary(done)
         self.progress({**self._event(h, "evaluating"), "evaluation_trials": len(seeds)})
-        jobs = [TrialJob(best, s, f"bags/eval_{k + 1:02d}.mcap") for k, s in enumerate(seeds)]
-        outcomes = self.run_trials(jobs) if jobs else []
-        trials = [self._trial_record(j, o) for j, o in zip(jobs, outcomes)]
-        ok = [t for t in trials if t["success"]]
+        trials = self._run_on(best, seeds, "eval")
         doc = {"task": cfg.task, "best_iteration": h["best_iteration"], "selected_iteration": h["selected_iteration"],
                "selection": h.get("selection", cfg.selection), "params": best.as_dict(), "seeds": seeds,
-               "trials": trials, "successes": len(ok), "success_rate": len(ok) / len(trials) if trials else None,
-               "mean_duration_s": float(np.mean([t["duration_s"] for t in ok])) if ok else None}
+               "trials": trials, **_seats(trials)}
+        if start is not None:
+            start_trials = trials if h["selected_iteration"] == 1 else self._run_on(start, seeds, "eval_start")
+            doc["start"] = {"iteration": 1, "params": start.as_dict(), "trials": start_trials, **_seats(start_trials)}
         _write_json(path, doc)
         return _evaluation_summary(doc)
+
+    def _run_on(self, params: PrimitiveParams, seeds: list, prefix: str) -> list[dict]:
+        jobs = [TrialJob(params, s, f"bags/{prefix}_{k + 1:02d}.mcap") for k, s in enumerate(seeds)]
+        outcomes = self.run_trials(jobs) if jobs else []
+        return [self._trial_record(j, o) for j, o in zip(jobs, outcomes)]
 
     def _event(self, h: dict, state: str) -> dict:
         cfg, its = self.config, h["iterations"]
@@ -314,5 +331,20 @@ class Training:
                 "eval_success_rate": ev.get("success_rate"), "wall_s": h["wall_s"], "out": str(self.out)}
 
 
+def _seats(trials: list[dict]) -> dict:
+    """Seats, success rate, and the time to seat (median and mean over the seated trials) of evaluation trials."""
+    ok = [t["duration_s"] for t in trials if t["success"]]
+    return {"successes": len(ok), "success_rate": len(ok) / len(trials) if trials else None,
+            "mean_duration_s": float(np.mean(ok)) if ok else None,
+            "seated_time_s_median": float(np.median(ok)) if ok else None,
+            "wrench_limit_ends": sum(str(t["termination"]).startswith("fault") for t in trials)}
+
+
 def _evaluation_summary(doc: dict) -> dict:
-    return {"success_rate": doc["success_rate"], "successes": doc["successes"], "trials": len(doc["trials"])}
+    out = {"success_rate": doc["success_rate"], "successes": doc["successes"], "trials": len(doc["trials"]),
+           "seated_time_s_median": doc.get("seated_time_s_median")}
+    if doc.get("start") is not None:
+        st = doc["start"]
+        out["start"] = {"successes": st["successes"], "trials": len(st["trials"]),
+                        "seated_time_s_median": st.get("seated_time_s_median")}
+    return out

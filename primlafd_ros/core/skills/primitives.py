@@ -6,7 +6,8 @@ Each primitive is a desired-trajectory generator f, an exit condition h and a st
 1. free-space alignment (eq. 4): linear interpolation u(x_enter, x_target) to ``approach_height``
    above the nominal hole, k = k_max; exits when ||x - x_target|| < sigma (the default preset also
    on ``alignment_timeout``).
-2. move until contact (eq. 5): u(x_enter, x_enter - [0, 0, delta]), k = k_max; exits when the
+2. move until contact (eq. 5): u(x_enter, x_enter - [0, 0, delta]) (at the learned
+   ``contact_speed`` where the default preset learns it, else the preset's), k = k_max; exits when the
    contact force along the task z exceeds eta (the default preset also ``no_contact``: nothing
    felt ``contact_settle`` after the trajectory's end). ``PolicyConfig.paper_exits`` (the paper
    preset) keeps only the paper's exits: a primitive whose condition never fires holds its last
@@ -93,10 +94,15 @@ class PolicyConfig:
     #: phi (:mod:`.error_bound`); the paper's primitives (paper_exits) keep the paper's fixed values
     pose_error: ErrorBound = ErrorBound()
 
-    def speed(self, primitive: str) -> float:
-        """m/s of ``alignment``, ``contact`` or ``insertion``: as set, else the preset's."""
+    def speed(self, primitive: str, learned: float = 0.0) -> float:
+        """m/s of ``alignment``, ``contact`` or ``insertion``: as set here (a cell's fixed speed),
+        else the ``learned`` one (> 0: :data:`.params.SPEEDS`, the default preset's), else the preset's."""
         v = getattr(self, f"{primitive}_speed")
-        return (PAPER_SPEEDS if self.paper_exits else DEFAULT_SPEEDS)[primitive] if v is None else float(v)
+        if v is not None:
+            return float(v)
+        if learned > 0 and not self.paper_exits:
+            return float(learned)
+        return (PAPER_SPEEDS if self.paper_exits else DEFAULT_SPEEDS)[primitive]
 
     def approach(self, radius: float) -> float:
         """Eq. 4's target height above the nominal top face for an end face of ``radius``."""
@@ -240,12 +246,13 @@ class MoveUntilContact(Primitive):
 
     def __init__(self, params: PrimitiveParams, config: PolicyConfig):
         self.delta, self.eta, self.c = params.contact_displacement, params.contact_force_threshold, config
+        self.speed = config.speed("contact", params.contact_speed)
         # below this the tip has passed every plate the bound allows: it is in the hole (default preset)
         self.floor = None if config.paper_exits else config.pose_error.entry_floor()
 
     def target(self, obs):
         goal = self.p0 - np.array([0.0, 0.0, self.delta])
-        p, self._arrived = _interpolate(self.p0, goal, obs.t - self.t0, self.c.speed("contact"))
+        p, self._arrived = _interpolate(self.p0, goal, obs.t - self.t0, self.speed)
         return p, np.eye(3), np.asarray(self.c.k_max)
 
     def exit(self, obs):
@@ -255,7 +262,7 @@ class MoveUntilContact(Primitive):
             return "contact"
         if self.c.paper_exits:              # eq. 5's only exit: the target x_enter - delta is held
             return None
-        travel = self.delta / self.c.speed("contact") if self.c.speed("contact") > 0 else 0.0
+        travel = self.delta / self.speed if self.speed > 0 else 0.0
         if obs.t - self.t0 > travel + self.c.contact_settle:
             return "no_contact"
         return None
@@ -404,6 +411,7 @@ class CompliantInsertion(Primitive):
         self.plate = PlateEstimate(np.zeros(3))   # set by the policy: what the search felt
         self.yaw = 0.0
         self.window = task.success_tolerance if config.paper_exits else seat_window(task)
+        self.speed = config.speed("insertion", params.insertion_speed)
 
     def enter(self, obs):
         super().enter(obs)
@@ -413,7 +421,7 @@ class CompliantInsertion(Primitive):
 
     def target(self, obs):
         goal = self.p0 - np.array([0.0, 0.0, self.lam])
-        p, self.arrived = _interpolate(self.p0, goal, obs.t - self.t0, self.c.speed("insertion"))
+        p, self.arrived = _interpolate(self.p0, goal, obs.t - self.t0, self.speed)
         return p, rot_z(self.yaw), self.k
 
     @property
