@@ -245,6 +245,12 @@ def test_a_faster_candidate_is_verified_only_once_it_kept_every_seat_and_its_med
     assert select({6: barely, 8: lost}, pool) == 1                      # none verified: the start
     quicker = Record(11, met={1: True, 2: True, 3: True}, duration={1: 6.0, 2: 6.0, 3: 6.0}, timed=True)
     assert select({5: fast, 11: quicker}, pool) == 11 and most_promising({7: half}, pool).iteration == 7
+    # the race keeps verifying the candidate it began with while that one stays promising
+    begun = Record(12, met={1: True}, duration={1: 9.0}, timed=True)
+    assert most_promising({7: half, 12: begun}, pool).iteration == 7                    # the lower ratio
+    assert most_promising({7: half, 12: begun}, pool, current=12).iteration == 12
+    begun.met[2], begun.duration[2] = False, 20.0
+    assert most_promising({7: half, 12: begun}, pool, current=12).iteration == 7        # lost a seat: the next
 
 
 class TimedWorld(PoseWorld):

@@ -233,9 +233,14 @@ def records(iterations: list[dict], start_iterations: int, pool: Pool, timed: bo
     return out
 
 
-def most_promising(recs: dict[int, Record], pool: Pool) -> Record | None:
-    """The candidate to verify next: the most failures won, then (timed) the lowest time ratio,
-    then the fewest seats left, then the earliest."""
+def most_promising(recs: dict[int, Record], pool: Pool, current: int | None = None) -> Record | None:
+    """The candidate to verify next: ``current`` (the one the race verified last; timed) while it
+    is still promising — a time ratio moves with every seat met, and a race that changed horses
+    on it spent its trials on candidates it never finished (measured, round run seed 40: three
+    begun, none verified) — else the most failures won, then (timed) the lowest time ratio, then
+    the fewest seats left, then the earliest."""
+    if current is not None and current in recs and recs[current].promising(pool):
+        return recs[current]
     cands = [r for r in recs.values() if r.promising(pool)]
     if not cands:
         return None

@@ -187,7 +187,10 @@ class Training:
             verify = None
             if pool is not None and i > cfg.iterations - retests:
                 # verify the most promising candidate on the pool seats it has not met (:mod:`.pairing`)
-                verify = most_promising(records(h["iterations"], h["start_iterations"], pool, cfg.timed), pool)
+                last = h["iterations"][-1]
+                racing = cfg.timed and len(h["iterations"]) > cfg.iterations - retests
+                verify = most_promising(records(h["iterations"], h["start_iterations"], pool, cfg.timed), pool,
+                                        current=last.get("retest_of") if racing else None)
             if in_pool and i > 1:
                 retest_of = 1                            # the start again, on the pool's next poses
                 params = PrimitiveParams(h["iterations"][0]["params"])
