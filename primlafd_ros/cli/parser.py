@@ -49,6 +49,9 @@ def _training_arguments(s) -> None:
     s.add_argument("--pairing", default=None, choices=["fresh", "common"],
                    help="override the preset's: every trial on a fresh pose (the paper's), or candidates on the "
                         "poses the start met, told as paired differences (the default's)")
+    s.add_argument("--paired-objective", dest="paired_objective", default=None, choices=["seats_then_time", "seats"],
+                   help="override the preset's: with common poses, judge a candidate on its seats, then its time "
+                        "to seat, then its time above 20 N (the default's), or on its seats alone")
     s.add_argument("--retest-iterations", dest="retest_iterations", type=int, default=None, metavar="N",
                    help="override the preset's: the last N iterations re-run the incumbent (best GP mean) instead of "
                         "trying new parameters")

@@ -68,7 +68,8 @@ class OptimizerNode(Node):
                               # overridable ("" keeps the preset's; progress: "true" / "false")
                               ("preset", "default"), ("optimizer", ""), ("parameterisation", ""),
                               ("progress", ""), ("initial_design", ""), ("retest_iterations", -1),
-                              ("primitives", ""), ("pairing", ""), ("cell", "sim"), ("operator_timeout", 0.0)):
+                              ("primitives", ""), ("pairing", ""), ("paired_objective", ""), ("cell", "sim"),
+                              ("operator_timeout", 0.0)):
             self.declare_parameter(name, default)
         self.pub = self.create_publisher(DiagnosticStatus, "~/progress",
                                          QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL))

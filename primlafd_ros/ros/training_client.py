@@ -40,7 +40,7 @@ def start_training_graph(graph: Graph, config: TrainingConfig, out: str | Path, 
                 evaluation_trials=config.evaluation_trials, initial_points=config.initial_points,
                 preset="default", optimizer=config.optimizer, parameterisation=config.parameterisation,
                 progress="true" if config.progress else "false", initial_design=config.initial_design,
-                primitives=config.primitives, pairing=config.pairing,
+                primitives=config.primitives, pairing=config.pairing, paired_objective=config.paired_objective,
                 search_space=space or "", output_dir=out, objective_model=model or "", demos_dir=demos or "",
                 recovery_timeout=float(recovery_timeout), cell=cell, operator_timeout=float(operator_timeout),
                 **common)

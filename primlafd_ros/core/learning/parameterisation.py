@@ -14,7 +14,7 @@
     further than gamma: a zeta >= gamma never ends the search (half of the linear box is this
     dead region). Only zeta < gamma is reachable, which is all of the feasible part of Table 1.
 
-The optimiser's coordinates are the parameters the configuration learns (``names``): all 29
+The optimiser's coordinates are the parameters the configuration learns (``names``): all 31
 (Table 1 and the default preset's extension, :mod:`.params`) by default, the 21 of Table 1 for
 the paper's primitives, whose extension stays 0, so the paper's optimiser sees the
 same 21-D cube as before the extension existed.
