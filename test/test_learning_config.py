@@ -288,3 +288,26 @@ def test_confident_selection_is_the_default_and_names_the_start_when_trials_are_
         assert ev["params"] == pytest.approx(PrimitiveParams.mid_range().as_dict())
     with pytest.raises(ValueError, match="selection 'confident' needs optimizer 'trust_region'"):
         TrainingConfig(task="round", optimizer="gp", initial_design="random")
+
+
+def test_the_train_commands_last_lines_say_what_learning_gained(tmp_path):
+    """From evaluation.json: the start and the learned skill, seated / N and the median time to
+    seat each, and their ratio; the start itself as the skill says so; no start: nothing."""
+    from primlafd_ros.cli.learn import learning_gained
+
+    def trials(spec):
+        return [{"seed": k, "success": ok, "duration_s": d} for k, (ok, d) in enumerate(spec)]
+    ev = {"selected_iteration": 23, "successes": 3, "trials": trials([(True, 5.0), (True, 6.0), (True, 7.0)]),
+          "seated_time_s_median": 6.0,
+          "start": {"successes": 2, "trials": trials([(True, 8.0), (False, 20.0), (True, 9.0)]),
+                    "seated_time_s_median": 8.5}}
+    path = tmp_path / "evaluation.json"
+    path.write_text(json.dumps(ev))
+    g = learning_gained(path)
+    assert g["text"] == ("start: 2/3 seated, median time to seat 8.5 s; "
+                         "learned: 3/3 seated, median time to seat 6.0 s (x0.71)")
+    assert g["time_ratio"] == pytest.approx(6.0 / 8.5)
+    path.write_text(json.dumps({**ev, "selected_iteration": 1}))
+    assert learning_gained(path)["text"].endswith("; learned = the start")
+    path.write_text(json.dumps({k: v for k, v in ev.items() if k != "start"}))
+    assert learning_gained(path) is None and learning_gained(tmp_path / "none.json") is None

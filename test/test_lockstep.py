@@ -35,7 +35,8 @@ def test_demonstrations_and_training_over_the_graph_equal_the_in_process_ones(tm
     """Two demonstrations recorded over the graph are the in-process ones (same duration, TCP
     within 0.1 mm at every tick); a graph training of 3 iterations x 2 trials from them
     (``train --ros``) records the in-process training's parameters, successes and terminations
-    per trial, J within 1e-9 (durations are sums of 1 ms steps: the last bits differ)."""
+    per trial, J within 1e-9 (durations are sums of 1 ms steps: the last bits differ), and the
+    paired objective it told (time to seat's term too) within 1e-6."""
     from primlafd_ros.recording.demonstrations import record_demonstrations_in_process
     from primlafd_ros.ros.demo_recording import record_demonstrations
     graph_demos, direct = tmp_path / "graph_demos", tmp_path / "direct_demos"
@@ -61,3 +62,10 @@ def test_demonstrations_and_training_over_the_graph_equal_the_in_process_ones(tm
         assert b["objective"] == pytest.approx(a["objective"], abs=1e-9), (a, b)
         assert a["params"] == pytest.approx(b["params"], abs=1e-12)
     assert any(t["success"] for t in here) and not all(t["success"] for t in here), "a check with both outcomes"
+    # the default's paired objective (seats, then time to seat, then time above 20 N) told the same
+    told = [[it.get("told") for it in json.loads((tmp_path / d / "history.json").read_text())["iterations"]]
+            for d in ("in_process", "graph")]
+    assert told[0] == pytest.approx(told[1], abs=1e-6) and any(t for t in told[0]), told
+    for a, b in zip(here, there):
+        assert (a["force_time_s"] is None) == (b["force_time_s"] is None)
+        assert b["force_time_s"] == pytest.approx(a["force_time_s"], abs=0.1 + 1e-9), (a, b)

@@ -154,6 +154,8 @@ def test_the_first_hour_runs_as_written_in_order(tmp_path):
     assert re.search(r"triangle seed 3 \(ros.*SUCCESS", out), out[-6000:]          # over the graph
     assert re.search(r"triangle \(lfd\): learned skill = iteration \d+, success on 5 fresh poses", out)
     assert "best J" in out and "scale" in out
+    # what learning gained: the start and the learned skill on the same fresh poses (issue 45)
+    assert re.search(r"start: \d/5 seated, median time to seat (-|[\d.]+ s); learned", out), out[-6000:]
     assert re.search(r"triangle\s+\d+/10", out)                                      # evaluate
     assert len(re.findall(r"insertion \d+: \w+ after [\d.]+ s \(ground truth", out)) == 3, out[-6000:]
     written = sorted(p.name for p in tmp_path.iterdir())

@@ -2,6 +2,9 @@
 
 * ``objective.png`` — each trial's J and the iteration mean per iteration, and the best so far;
 * ``success.png`` — successful trials per iteration and the cumulative count, first success marked;
+* ``time_to_seat.png`` — each seated trial's time to seat per iteration (a re-run of the start or
+  of a candidate marked), the start's median on its pool, and the evaluation's medians of the
+  start and the learned skill (what the default's second term learns, issue 45);
 * ``search_trace.png`` — the learned skill's peg-tip path in the true hole frame (x, y in mm),
   coloured by primitive, over the hole's outline: from the first evaluation bag (else the best
   iteration's first trial).
@@ -91,9 +94,40 @@ def plot_success(history: dict, out: Path) -> str:
     return str(path)
 
 
+def plot_time_to_seat(history: dict, out: Path) -> str:
+    plt = pyplot()
+    its = history["iterations"]
+    fig, ax = plt.subplots(figsize=(7, 3.5))
+    pool = history.get("start_iterations") or 0
+    for it in its:
+        t = [tr["duration_s"] for tr in it["trials"] if tr["success"]]
+        colour = "tab:gray" if it["iteration"] <= pool else ("tab:purple" if it.get("retest_of") else "tab:blue")
+        ax.scatter([it["iteration"]] * len(t), t, s=14, color=colour, alpha=0.8, zorder=2)
+    start = [tr["duration_s"] for it in its[:pool] for tr in it["trials"] if tr["success"]]
+    if start:
+        ax.axhline(float(np.median(start)), color="tab:gray", ls="--", lw=1,
+                   label=f"start on its pool, median {np.median(start):.1f} s")
+    ev = history.get("evaluation") or {}
+    for key, colour, name in ((ev.get("start"), "black", "start"), (ev, "tab:green", "learned skill")):
+        if key and key.get("seated_time_s_median") is not None:
+            ax.axhline(key["seated_time_s_median"], color=colour, lw=1.5,
+                       label=f"{name} on fresh poses, median {key['seated_time_s_median']:.1f} s")
+    ax.scatter([], [], s=14, color="tab:blue", label="candidates (purple: re-run to verify)")
+    cfg = history["config"]
+    ax.set(xlabel="iteration", ylabel="time to seat, s", ylim=(0, cfg.get("episode_time_limit", 20.0) + 0.5),
+           title=f"{cfg['task']}: time to seat of each seated trial (grey: the start's pool)")
+    ax.legend(loc="upper right", fontsize=7)
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    path = out / "time_to_seat.png"
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return str(path)
+
+
 def plot_search_trace(history: dict, run_dir: Path, out: Path, tasks_file=None) -> str | None:
     plt = pyplot()
-    bags = sorted((run_dir / "bags").glob("eval_*.mcap"))
+    bags = sorted((run_dir / "bags").glob("eval_[0-9]*.mcap"))        # the skill's, not eval_start_*
     if not bags and history.get("best_iteration"):
         bags = sorted((run_dir / "bags").glob(f"iter_{history['best_iteration']:03d}_trial_*.mcap"))
     if not bags:
@@ -133,7 +167,7 @@ def plot_run(run_dir: str | Path, tasks_file=None) -> list[str]:
         raise ValueError(f"{run} has no finished iteration to plot yet")
     out = run / "plots"
     out.mkdir(exist_ok=True)
-    paths = [plot_objective(history, out), plot_success(history, out)]
+    paths = [plot_objective(history, out), plot_success(history, out), plot_time_to_seat(history, out)]
     trace = plot_search_trace(history, run, out, tasks_file)
     return paths + ([trace] if trace else [])
 
