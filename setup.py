@@ -68,7 +68,7 @@ setup(
         # ROS 2 Jazzy from PyPI; on a machine with ROS 2 installed from its own packages these
         # come from there instead (colcon build, see README)
         "ros": ["ros-jazzy-rclpy[fastrtps]", "ros-jazzy-common-interfaces", "ros-jazzy-std-srvs"],
-        "test": ["pytest>=8", "pytest-timeout>=2.3", "rosbags>=0.10"],
+        "test": ["pytest>=8", "pytest-timeout>=2.3", "rosbags>=0.10", "hypothesis>=6.100"],
         # --engine ray: the experiment's jobs and the in-process trials as Ray tasks on a cluster
         "ray": ["ray==2.60.0"],
     },
