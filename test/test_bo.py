@@ -212,7 +212,8 @@ def test_in_process_training_runs_real_episodes_and_scores_them_from_their_bags(
                        capture_output=True, text=True, timeout=120)
     assert r.returncode == 0, r.stderr
     plots = json.loads(r.stdout)["plots"]
-    assert len(plots) == 3 and all(open(p, "rb").read(8) == b"\x89PNG\r\n\x1a\n" for p in plots)
+    assert len(plots) == 4 and all(open(p, "rb").read(8) == b"\x89PNG\r\n\x1a\n" for p in plots)
+    assert sorted(Path(p).name for p in plots) == ["objective.png", "search_trace.png", "success.png", "time_to_seat.png"]
 
 
 @pytest.mark.parametrize("args, words", [

@@ -97,14 +97,33 @@ def test_common_pairing_runs_the_start_on_the_pool_then_candidates_on_its_poses(
     # the last racing_iterations verify the most promising candidate on its untried pool seats
     # (a candidate that won a failure and lost no seat), or ask on where none is
     assert h["racing_iterations"] == 2
-    pool_ = Pool.from_trials([t for it in its[:n] for t in it["trials"]])
+    # expected from the rule's words, with plain dicts (not core.pairing's own functions): each
+    # candidate's pool outcomes, counting a re-run for the iteration it re-ran
+    def met_by(upto):
+        out = {}
+        for it in its[n:upto]:
+            out.setdefault(it["retest_of"] or it["iteration"], {}).update({t["seed"]: t["success"] for t in it["trials"]})
+        return out
+
+    seats = [s for s in pool if start_ok[s]]
     for k in range(len(its) - 2, len(its)):
-        nxt = most_promising(records(its[:k], n, pool_), pool_)
-        assert its[k]["retest_of"] == (None if nxt is None else nxt.iteration)
-        if nxt is not None:
-            todo = sorted(nxt.untried_seats(pool_), key=lambda s: pool_.objective[s])
-            assert [t["seed"] for t in its[k]["trials"]][:len(todo)] == todo[:2]
-    assert h["selected_iteration"] == select(records(its, n, pool_), pool_)
+        cands = {c: m for c, m in met_by(k).items()
+                 if any(ok and not start_ok[s] for s, ok in m.items())           # won a failure
+                 and not any(not ok and start_ok[s] for s, ok in m.items())      # lost no seat
+                 and any(s not in m for s in seats)}                             # seats left to meet
+        if not cands:
+            assert its[k]["retest_of"] is None
+            continue
+        wins = {c: sum(ok and not start_ok[s] for s, ok in m.items()) for c, m in cands.items()}
+        left = {c: sum(s not in m for s in seats) for c, m in cands.items()}
+        expected = min(cands, key=lambda c: (-wins[c], left[c], c))
+        assert its[k]["retest_of"] == expected
+        todo = sorted((s for s in seats if s not in cands[expected]), key=lambda s: (start_j[s], pool.index(s)))
+        assert [t["seed"] for t in its[k]["trials"]][:len(todo)] == todo[:2]
+    verified = {c: m for c, m in met_by(len(its)).items()
+                if any(ok and not start_ok[s] for s, ok in m.items()) and all(m.get(s) is True for s in seats)}
+    wins = {c: sum(ok and not start_ok[s] for s, ok in m.items()) for c, m in verified.items()}
+    assert h["selected_iteration"] == (min(verified, key=lambda c: (-wins[c], c)) if verified else 1)
 
 
 def test_a_candidate_is_the_skill_only_once_it_has_kept_every_seat_of_the_start_in_the_pool():

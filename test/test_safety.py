@@ -145,3 +145,44 @@ def test_over_the_graph_the_wrench_limit_ends_the_episode_and_the_next_one_runs(
     assert res.successful
     nxt = run_episode_graph(ros_client, expert, 9022, timeout=120)
     assert not nxt["termination"].startswith("fault") and nxt["success"] and policy.alive(), nxt
+
+
+def test_the_defaults_are_the_documented_ones_and_keep_transients_inside_the_sensors_range():
+    """The node's parameter table (docs/nodes.md) states each default; the module's derivation:
+    a transient (transient_factor x the quasi-static limit) stays inside the ATI Mini45's SI-145-5
+    calibration (145 N in x/y, 5 N m) and the target speed within ISO 10218-1's reduced 0.25 m/s;
+    the workspace holds the start pose (0.08 m above the plate) and the deepest seat (0.02 m)."""
+    import dataclasses
+    import re
+    from pathlib import Path
+    row = next(line for line in (Path(__file__).parents[1] / "docs" / "nodes.md").read_text().splitlines()
+               if line.startswith("| `impedance_controller`"))
+    limits = SafetyLimits()
+    for f in dataclasses.fields(SafetyLimits):
+        m = re.search(rf"`{f.name}` \(([\d.]+)", row)
+        assert m, f"docs/nodes.md does not state the default of {f.name}"
+        assert getattr(limits, f.name) == float(m.group(1)), f.name
+    assert limits.max_force * limits.transient_factor <= 145.0
+    assert limits.max_torque * limits.transient_factor <= 5.0
+    assert limits.max_speed <= 0.25 and limits.transient_factor >= 1.0
+    assert limits.workspace_above > 0.08 and limits.workspace_below > 0.02
+    assert dataclasses.is_dataclass(limits) and limits.__dataclass_params__.frozen     # a cell's limits never change under it
+
+
+@pytest.mark.parametrize("name", [f.name for f in __import__("dataclasses").fields(SafetyLimits)])
+@pytest.mark.parametrize("value", [None, 0.0, -0.5, math.nan, "1", True])
+def test_every_limit_must_be_a_finite_positive_number(name, value):
+    with pytest.raises(LimitError, match=rf"safety limit {name} must be a finite number > 0, got {value!r}"
+                       .replace("(", r"\(").replace(")", r"\)").replace(".", r"\.")):
+        SafetyLimits(**{name: value})
+    assert getattr(SafetyLimits(**{name: 0.9 if name != "transient_factor" else 1.0}), name) > 0    # small but valid
+
+
+def test_a_transient_factor_below_one_is_refused_and_one_is_allowed():
+    with pytest.raises(LimitError, match=r"transient_factor must be >= 1 \(a transient may exceed the quasi-static "
+                                         r"limits, not stay below them\), got 0\.99"):
+        SafetyLimits(transient_factor=0.99)
+    assert SafetyLimits(transient_factor=1.0).transient_factor == 1.0
+    with pytest.raises(LimitError, match=r"unknown safety limit\(s\) \['max_forse'\]; known: \['max_force'"):
+        SafetyLimits.from_mapping({"max_forse": 10.0})
+    assert SafetyLimits.from_mapping({"max_force": 12}).max_force == 12.0
