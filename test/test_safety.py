@@ -45,6 +45,17 @@ def test_targets_are_clamped_into_the_box_and_to_the_speed_limit_and_others_pass
     assert out[2] == pytest.approx(0.16) and f.counts["workspace_clamped"] == 1
     fast = f(out + np.array([0.02, 0.0, 0.0]), 10.1)                  # 20 mm in 0.1 s = 0.2 m/s > 0.1 m/s
     assert np.linalg.norm(fast - out) == pytest.approx(0.01) and f.counts["speed_limited"] == 1
+    np.testing.assert_allclose(fast, out + [0.01, 0.0, 0.0], atol=1e-12)  # toward the target, not away
+    # a target stamped before the last one (a clock step back): no time, no motion
+    np.testing.assert_allclose(f(fast + [0.0, 0.01, 0.0], 10.05), fast, atol=1e-12)
+    assert f.counts["speed_limited"] == 2
+    # on the box's faces and at exactly the speed limit: untouched, not counted
+    edge = TargetFilter(SafetyLimits(workspace_xy=0.05, workspace_below=0.04, workspace_above=0.1, max_speed=0.1),
+                        np.eye(4))
+    corner = np.array([0.05, -0.05, 0.1])
+    assert edge(corner, 0.0) is corner and edge.counts["workspace_clamped"] == 0
+    step = corner + np.array([0.0, 0.01, 0.0])                          # 10 mm in 0.1 s: the limit itself
+    assert edge(step, 0.1) is step and edge.counts == {"workspace_clamped": 0, "speed_limited": 0}
 
 
 def _state(position=(0.4, 0.0, 0.3)):
@@ -186,3 +197,25 @@ def test_a_transient_factor_below_one_is_refused_and_one_is_allowed():
     with pytest.raises(LimitError, match=r"unknown safety limit\(s\) \['max_forse'\]; known: \['max_force'"):
         SafetyLimits.from_mapping({"max_forse": 10.0})
     assert SafetyLimits.from_mapping({"max_force": 12}).max_force == 12.0
+
+
+def test_a_wrench_violates_exactly_where_its_norm_exceeds_the_limit_times_the_factor():
+    """From the definition (ISO/TS 15066's quasi-static limit on the norm), over readings whose
+    components all differ: force first, then torque; at the limit itself, no violation."""
+    lim = SafetyLimits(max_force=10.0, max_torque=1.0)
+    rng = np.random.default_rng(3)
+    for _ in range(300):
+        w = rng.normal(0.0, [6.0, 6.0, 6.0, 0.6, 0.6, 0.6])
+        factor = float(rng.choice([1.0, 1.8]))
+        f, t = float(np.linalg.norm(w[:3])), float(np.linalg.norm(w[3:]))
+        got = wrench_violation(lim, w, factor)
+        if f > 10.0 * factor:
+            assert got == f"force {f:.1f} N > {10.0 * factor:g} N"
+        elif t > 1.0 * factor:
+            assert got == f"torque {t:.2f} N m > {1.0 * factor:g} N m"
+        else:
+            assert got is None
+    assert wrench_violation(lim, [6.0, 8.0, 0.0, 0.0, 0.0, 0.0]) is None          # |f| = 10 N: at, not over
+    assert wrench_violation(lim, [0.0, 0.0, 0.0, 0.6, 0.0, 0.8]) is None          # |t| = 1 N m
+    assert wrench_violation(lim, [0.0, 0.0, 0.0]) is None                         # a force-only reading
+    assert wrench_violation(lim, np.array([0.0, 0.0, 10.5])) == "force 10.5 N > 10 N"
