@@ -22,7 +22,7 @@ from primlafd_ros.core.tasks.similarity import distance
 from primlafd_ros.core.transforms import (axis_angle, matrix_from_quaternion, matrix_to_rpy, quaternion_from_matrix,
                                           rotation_from_vector, rpy_to_matrix)
 
-FAST = settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+FAST = settings(max_examples=60, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.too_slow])
 angle = st.floats(-math.pi, math.pi, allow_nan=False)
 pitch = st.floats(-math.pi / 2 + 1e-3, math.pi / 2 - 1e-3, allow_nan=False)
 unit = st.floats(-1.0, 1.0, allow_nan=False)
@@ -111,8 +111,9 @@ def test_an_estimate_beyond_the_told_error_on_any_axis_is_refused_naming_it(axis
 def test_the_bound_reads_back_from_its_text(mm, deg):
     b = ErrorBound.from_units(mm, deg)
     again = ErrorBound.parse(b.text())
+    # to the text's 6 significant digits, and mm / deg rounded to 1e-9 (ErrorBound.mm, .deg)
     assert again.translation == pytest.approx(b.translation, rel=1e-5, abs=1e-12)
-    assert again.rotation == pytest.approx(b.rotation, rel=1e-5, abs=1e-12)
+    assert again.rotation == pytest.approx(b.rotation, rel=1e-5, abs=math.radians(1e-9))
     # the approach is above the highest plate, the entry floor below the lowest
     assert b.approach_height(0.01) > b.plate_top(0.01) >= 0.0 >= b.plate_bottom() > b.entry_floor()
 
@@ -151,7 +152,7 @@ def _polygon(n, radii, phase):
 star = st.integers(3, 7).flatmap(lambda n: st.tuples(st.just(n), st.lists(st.floats(0.5, 1.5), min_size=n, max_size=n)))
 
 
-@settings(max_examples=25, deadline=None)
+@settings(max_examples=25, deadline=None, derandomize=True)
 @given(star, star, angle, st.integers(0, 6), st.floats(0.2, 5.0))
 def test_the_turning_distance_is_a_symmetric_shape_distance(p_spec, q_spec, turn, start, scale):
     """Zero on itself; symmetric; the same for the shape turned, scaled, moved or listed from
@@ -183,7 +184,7 @@ def written_bag(tmp_path_factory):
     return path.read_bytes()
 
 
-@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@settings(max_examples=40, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(st.floats(0.0, 1.0))
 def test_a_bag_cut_anywhere_is_refused_clearly_or_read_in_order_up_to_the_cut(written_bag, tmp_path, where):
     from primlafd_ros.recording.bags import BagError, BagReader

@@ -217,5 +217,6 @@ def test_a_wrench_violates_exactly_where_its_norm_exceeds_the_limit_times_the_fa
             assert got is None
     assert wrench_violation(lim, [6.0, 8.0, 0.0, 0.0, 0.0, 0.0]) is None          # |f| = 10 N: at, not over
     assert wrench_violation(lim, [0.0, 0.0, 0.0, 0.6, 0.0, 0.8]) is None          # |t| = 1 N m
-    assert wrench_violation(lim, [0.0, 0.0, 0.0]) is None                         # a force-only reading
+    assert wrench_violation(lim, [0.0, 0.0, 0.0]) is None                         # a force-only reading:
+    assert wrench_violation(SafetyLimits(max_torque=0.1), [1.0, 2.0, 3.0], 1.0) is None   # no torque to exceed
     assert wrench_violation(lim, np.array([0.0, 0.0, 10.5])) == "force 10.5 N > 10 N"

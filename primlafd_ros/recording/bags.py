@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import importlib
 import os
+import struct
 import sys
 import time
 from dataclasses import dataclass
@@ -274,7 +275,7 @@ class BagReader:
                 summary = make_reader(f).get_summary()
         except BagError:
             raise
-        except (McapError, ValueError, EOFError, OSError, AssertionError, KeyError) as exc:
+        except (McapError, ValueError, EOFError, OSError, AssertionError, KeyError, struct.error) as exc:
             summary = None
             self._why = str(exc) or type(exc).__name__
         if summary is None:
