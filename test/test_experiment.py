@@ -300,7 +300,9 @@ def test_an_interrupted_experiment_stops_its_workers_and_resumes(tmp_path):
             proc.wait()
     assert proc.returncode == 130, text
     assert "rerun the same command to resume" in text
-    time.sleep(0.5)
+    deadline = time.monotonic() + 10.0           # waited on, not slept
+    while [p for p in workers if _alive(p)] and time.monotonic() < deadline:
+        time.sleep(0.05)
     assert workers and not [p for p in workers if _alive(p)], f"workers left running: {workers}"
     kept = first.stat().st_mtime_ns
     summary = run_experiment(ExperimentConfig.load(cfg_file), out, log=lambda *_: None)

@@ -54,10 +54,12 @@ def test_graph_starts_the_training_nodes_and_ctrl_c_stops_them_all(tmp_path, ros
             proc.kill()
             proc.wait()
     assert code == 0, "the graph did not stop on SIGINT within 60 s"
-    time.sleep(0.5)
-    for pid in nodes:
-        with pytest.raises(ProcessLookupError):
-            os.kill(pid, 0)
+    deadline = time.monotonic() + 10.0           # waited on, not slept: gone as soon as the kernel reaps them
+    left = list(nodes)
+    while left and time.monotonic() < deadline:
+        left = [pid for pid in left if _exists(pid)]
+        time.sleep(0.05)
+    assert not left, f"nodes still running 10 s after the graph stopped: {left}"
 
 
 def _stop(proc) -> int | None:
@@ -124,3 +126,11 @@ def test_launch_file_starts_the_packaged_executables():
                  and getattr(n.targets[0], "id", "") == "NODES")
     assert executables == {"mujoco_bridge", "impedance_controller", "primitive_policy", "bag_recorder", "optimizer"}
     assert executables <= set(nodes)
+
+
+def _exists(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    return True

@@ -3,6 +3,7 @@ difference told to the optimiser, resumption, the paper preset untouched — and
 world whose success is a pose's difficulty against a skill's reach, that 80 paired trials tell a
 97 % candidate from a 90 % start where 80 fresh ones do not."""
 import json
+import statistics
 
 import numpy as np
 import pytest
@@ -326,3 +327,69 @@ def test_seats_then_time_learns_a_faster_skill_that_keeps_every_seat_and_seats_a
             assert world.factor(pick) <= FASTER                           # and it is truly faster
             learned += 1
     assert learned >= 2
+
+
+def test_the_paired_terms_bounds_and_draw_weights_from_their_definitions():
+    """pair_gain = 0.5 g + 0.05 h with g = clip((t_s - t) / t_s, -1, 1), h = clip(phi_s - phi, -1, 1);
+    the stratified draw's weights (T >= 2): the failure share, then the rest shared equally; T = 1
+    or one stratum: the pool cycled, equal weights. (Survivors of benchmarks/mutation.sh.)"""
+    from primlafd_ros.core.learning.pairing import FORCE_WEIGHT, TIME_WEIGHT, pair_gain
+    assert pair_gain(0.25, 0.5) == pytest.approx(TIME_WEIGHT * 0.5)              # a start faster than 1 s
+    assert pair_gain(40.0, 10.0) == pytest.approx(-TIME_WEIGHT)                   # 4x slower: g clipped at -1
+    assert pair_gain(10.0, 10.0, 0.5, 3.0) == pytest.approx(FORCE_WEIGHT)        # 2.5 s less above 20 N: h = 1
+    assert pair_gain(10.0, 10.0, 4.0, 0.5) == pytest.approx(-FORCE_WEIGHT)       # 3.5 s more: h = -1
+    assert pair_gain(10.0, 10.0, 0.25, 0.5) == pytest.approx(FORCE_WEIGHT * 0.25)
+    assert pair_gain(10.0, 10.0, None, 0.5) == 0.0
+    trials = [{"seed": 100 + k, "objective": 0.0, "success": k not in (2, 5)} for k in range(10)]
+    pool = Pool.from_trials(trials)
+    seeds, w = pool.draw(0, 3)
+    assert seeds == [102, 100, 101] and w == pytest.approx([0.2, 0.4, 0.4]) and sum(w) == pytest.approx(1.0)
+    assert pool.draw(0, 1) == ([100], [1.0]) and pool.draw(3, 1) == ([103], [1.0])   # one trial: cycled
+    with pytest.raises(Exception):
+        pool.success = {}                                                       # a pool is what the start met: frozen
+
+
+def test_the_time_ratio_reads_the_pool_seats_timed_on_both_sides_and_ranks_before_the_seats_left():
+    pool = Pool(seeds=(1, 2, 3, 4), objective=dict.fromkeys((1, 2, 3, 4), 0.0),
+                success={1: True, 2: True, 3: True, 4: False}, duration={1: 0.5, 2: 10.0, 4: 20.0})
+    r = Record(5, met={1: True, 2: True, 3: True}, duration={1: 0.25, 2: 9.0, 3: 1.0}, timed=True)
+    # seat 3 has no start time: left out; a start that seated in 0.5 s counts
+    assert r.time_ratio(pool) == pytest.approx(statistics.median([0.5, 0.9]))
+    assert r.summary(pool)["time_ratio"] == round(statistics.median([0.5, 0.9]), 4)
+    assert Record(6, met={1: True}, timed=True).summary(pool)["time_ratio"] is None
+    exact = Record(7, met={1: True, 2: True, 3: True}, duration={1: 0.475, 2: 9.5}, timed=True)
+    assert exact.time_ratio(pool) == pytest.approx(FASTER) and exact.faster(pool)     # at the bar: faster
+    # among candidates that won as many failures: a timed ratio before none
+    won_untimed = Record(8, met={1: True, 2: True, 3: True, 4: True}, timed=True)
+    won_timed = Record(9, met={1: True, 2: True, 3: True, 4: True}, duration={1: 0.45, 2: 9.0}, timed=True)
+    assert select({8: won_untimed, 9: won_timed}, pool) == 9
+    # the race: same wins and ratio, the fewer seats left first (not the earlier iteration)
+    a = Record(10, met={1: True}, duration={1: 0.45}, timed=True)
+    b = Record(11, met={1: True, 2: True}, duration={1: 0.45, 2: 9.0}, timed=True)
+    assert a.time_ratio(pool) == pytest.approx(b.time_ratio(pool)) and most_promising({10: a, 11: b}, pool).iteration == 11
+
+
+def test_time_above_the_force_limit_and_the_rank_of_an_untimed_candidate():
+    """time_above: each sample holds until the next; over 20 N (not at it) counts; one sample or
+    none: 0 s. records() is untimed unless told; a candidate with no timed seat ranks as the start's
+    time (1.0): after a faster one, before a slower one; the race's lower ratio first at equal seats left."""
+    assert time_above([0.0, 0.1, 0.3], [[0, 0, 20.5], [0, 0, 19.5], [0, 0, 50.0]]) == pytest.approx(0.1)
+    assert time_above([0.0, 0.1, 0.3], [[0, 0, 20.0], [0, 0, 21.0], [0, 0, 50.0]]) == pytest.approx(0.2)
+    assert time_above([0.0, 0.5], [[30.0, 0, 0], [0, 0, 0]]) == pytest.approx(0.5)
+    assert time_above([0.0], [[0, 0, 99.0]]) == 0.0 and time_above([], np.zeros((0, 3))) == 0.0
+    pool = Pool(seeds=(1, 2, 3), objective=dict.fromkeys((1, 2, 3), 0.0), success={1: True, 2: True, 3: False},
+                duration={1: 10.0, 2: 10.0})
+    hist = [{"iteration": 2, "retest_of": None, "trials": [{"seed": 1, "success": True, "duration_s": 5.0}]}]
+    assert records(hist, 0, pool)[2].timed is False and records(hist, 0, pool, timed=True)[2].timed is True
+    untimed = Record(4, met={1: True, 2: True, 3: True}, timed=True)
+    slower = Record(5, met={1: True, 2: True, 3: True}, duration={1: 12.0, 2: 12.0}, timed=True)
+    faster = Record(6, met={1: True, 2: True, 3: True}, duration={1: 8.0, 2: 8.0}, timed=True)
+    assert select({4: untimed, 5: slower}, pool) == 4 and select({4: untimed, 5: slower, 6: faster}, pool) == 6
+    assert Record(7, met={1: True, 2: True}, duration={1: 9.1234, 2: 9.1234}, timed=True).summary(pool)["time_ratio"] \
+        == 0.9123
+    lo = Record(8, met={1: True}, duration={1: 8.0}, timed=True)
+    hi = Record(9, met={1: True}, duration={1: 9.0}, timed=True)
+    assert most_promising({9: hi, 8: lo}, pool).iteration == 8 and most_promising({9: hi, 10: Record(
+        10, met={1: True}, duration={1: 9.0}, timed=True)}, pool).iteration == 9       # a tie: the earlier
+    seeds, _ = Pool.from_trials([{"seed": 100 + k, "objective": 0.0, "success": k != 0} for k in range(7)]).draw(1, 3)
+    assert seeds == [100, 103, 104]                                   # the failure, then seats (m*rest + k)

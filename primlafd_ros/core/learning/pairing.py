@@ -79,9 +79,9 @@ def time_above(times, forces, limit: float = FORCE_LIMIT) -> float:
     """Seconds the contact force's magnitude spent above ``limit`` N, from samples at ``times``
     (each sample holds until the next; the last adds nothing)."""
     t = np.asarray(times, dtype=float)
-    f = np.linalg.norm(np.asarray(forces, dtype=float).reshape(len(t), -1), axis=1)
     if len(t) < 2:
         return 0.0
+    f = np.linalg.norm(np.asarray(forces, dtype=float).reshape(len(t), -1), axis=1)
     return float(np.sum(np.diff(t)[f[:-1] > limit]))
 
 
