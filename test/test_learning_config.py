@@ -311,3 +311,31 @@ def test_the_train_commands_last_lines_say_what_learning_gained(tmp_path):
     assert learning_gained(path)["text"].endswith("; learned = the start")
     path.write_text(json.dumps({k: v for k, v in ev.items() if k != "start"}))
     assert learning_gained(path) is None and learning_gained(tmp_path / "none.json") is None
+
+
+@pytest.mark.parametrize("preset", ["paper", "learner"])
+def test_the_train_command_runs_the_paper_and_learner_presets_as_they_are_named(tmp_path, preset):
+    """`primlafd train --preset paper|learner` from the command line (2 x 1 trials, the Time
+    objective: no demonstrations needed): the history records the preset's parts, fresh poses
+    (neither pairs), and the paper's trials move Table 1 alone (the extension, speeds included, 0)."""
+    import subprocess
+    import sys
+    out = tmp_path / preset
+    r = subprocess.run([sys.executable, "-m", "primlafd_ros.cli", "train", "--task", "round", "--preset", preset,
+                        "--objective", "time", "--iterations", "2", "--trials", "1", "--eval-trials", "1",
+                        "--time-limit", "4", "--out", str(out), "--quiet", "--json"],
+                       capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stdout + r.stderr
+    summary = json.loads(r.stdout.strip().splitlines()[-1])
+    assert summary["preset"] == preset and summary["state"] == "finished" and summary["iterations"] == 2
+    h = json.loads((out / "history.json").read_text())
+    want = {**PRESETS[preset]}
+    assert {k: h["config"][k] for k in want} == want
+    assert "start_iterations" not in h                                         # fresh poses: no pool
+    seeds = [t["seed"] for it in h["iterations"] for t in it["trials"]]
+    assert len(set(seeds)) == 2
+    from primlafd_ros.core.params import EXTENSION_NAMES
+    for it in h["iterations"]:
+        extension = [it["params"].get(n, 0.0) for n in EXTENSION_NAMES]
+        assert (all(v == 0.0 for v in extension)) == (preset == "paper"), it["params"]
+    assert "gained" not in summary                                              # no demonstration start to compare
