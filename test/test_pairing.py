@@ -387,9 +387,9 @@ def test_time_above_the_force_limit_and_the_rank_of_an_untimed_candidate():
     assert select({4: untimed, 5: slower}, pool) == 4 and select({4: untimed, 5: slower, 6: faster}, pool) == 6
     assert Record(7, met={1: True, 2: True}, duration={1: 9.1234, 2: 9.1234}, timed=True).summary(pool)["time_ratio"] \
         == 0.9123
-    lo = Record(8, met={1: True}, duration={1: 8.0}, timed=True)
-    hi = Record(9, met={1: True}, duration={1: 9.0}, timed=True)
-    assert most_promising({9: hi, 8: lo}, pool).iteration == 8 and most_promising({9: hi, 10: Record(
-        10, met={1: True}, duration={1: 9.0}, timed=True)}, pool).iteration == 9       # a tie: the earlier
+    lo = Record(9, met={1: True}, duration={1: 8.0}, timed=True)               # the later, and the faster
+    hi = Record(8, met={1: True}, duration={1: 9.0}, timed=True)
+    assert most_promising({8: hi, 9: lo}, pool).iteration == 9 and most_promising({8: hi, 10: Record(
+        10, met={1: True}, duration={1: 9.0}, timed=True)}, pool).iteration == 8       # a tie: the earlier
     seeds, _ = Pool.from_trials([{"seed": 100 + k, "objective": 0.0, "success": k != 0} for k in range(7)]).draw(1, 3)
     assert seeds == [100, 103, 104]                                   # the failure, then seats (m*rest + k)
