@@ -402,8 +402,11 @@ def test_a_ray_worker_killed_mid_job_is_retried_and_resumes_with_each_trial_once
     assert set(seeds[2 * n:]) <= set(seeds[:2 * n])
     assert h["status"] == "finished" and h["evaluation"]["trials"] == 2
     assert json.loads((job / "evaluation.json").read_text())["seeds"] == evaluation_seeds(1, 2)
+    # each trial's bag once; the start evaluated on the same poses where the skill is another iteration
+    start_bags = ["eval_start_01.mcap", "eval_start_02.mcap"] if h["selected_iteration"] != 1 else []
     assert sorted(p.name for p in (job / "bags").glob("*.mcap")) == sorted(
-        [f"iter_{i:03d}_trial_{t}.mcap" for i in range(1, 5) for t in (1, 2)] + ["eval_01.mcap", "eval_02.mcap"])
+        [f"iter_{i:03d}_trial_{t}.mcap" for i in range(1, 5) for t in (1, 2)] + ["eval_01.mcap", "eval_02.mcap"]
+        + start_bags)
     assert (job / "result.json").exists()
 
 

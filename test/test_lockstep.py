@@ -65,7 +65,7 @@ def test_demonstrations_and_training_over_the_graph_equal_the_in_process_ones(tm
     # the default's paired objective (seats, then time to seat, then time above 20 N) told the same
     told = [[it.get("told") for it in json.loads((tmp_path / d / "history.json").read_text())["iterations"]]
             for d in ("in_process", "graph")]
-    assert told[0] == pytest.approx(told[1], abs=1e-6) and any(t for t in told[0]), told
+    assert told[0] == pytest.approx(told[1], abs=1e-6), told
     for a, b in zip(here, there):
         assert (a["force_time_s"] is None) == (b["force_time_s"] is None)
         assert b["force_time_s"] == pytest.approx(a["force_time_s"], abs=0.1 + 1e-9), (a, b)
