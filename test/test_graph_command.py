@@ -27,7 +27,8 @@ def _ignore_sigint():
 @pytest.mark.parametrize("inherited_sigint", ["default", "ignored"])
 def test_graph_starts_the_training_nodes_and_ctrl_c_stops_them_all(tmp_path, ros_client, inherited_sigint):
     """Also when started with SIGINT ignored (a script's background job): like `ros2 launch`, the
-    graph answers SIGINT itself."""
+    graph answers SIGINT itself; and a second signal while it stops (SIGTERM 0.3 s after SIGINT, as
+    the README's `kill` and then its script's exit trap) still stops every node."""
     # a random initial design: Time then needs no demonstrations, so none are recorded first
     proc = subprocess.Popen([sys.executable, "-m", "primlafd_ros.cli", "graph", "--task", "rectangle",
                              "--objective", "time", "--initial-design", "random", "--out", str(tmp_path / "runs")],
@@ -45,6 +46,9 @@ def test_graph_starts_the_training_nodes_and_ctrl_c_stops_them_all(tmp_path, ros
         assert ros_client.wait_for_services(wanted, 30), "the graph's services did not appear"
     finally:
         proc.send_signal(signal.SIGINT)
+        if inherited_sigint == "ignored":        # and a second signal while it stops (a script's exit trap)
+            time.sleep(0.3)
+            proc.send_signal(signal.SIGTERM)
         try:
             code = proc.wait(60)
         except subprocess.TimeoutExpired:      # Ctrl-C failed: still stop everything it started

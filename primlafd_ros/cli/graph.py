@@ -60,6 +60,11 @@ def cmd_graph(args) -> int:
             return 1
         except KeyboardInterrupt:
             print("stopping the graph", file=sys.stderr)
+        finally:
+            # a second signal while the nodes stop (a script's `kill` then its exit trap's, Ctrl-C
+            # twice) must not cut their stopping short: measured, it left three nodes running
+            signal.signal(signal.SIGTERM, signal.SIG_IGN)
+            signal.signal(signal.SIGINT, signal.SIG_IGN)
     return 0
 
 
