@@ -35,6 +35,14 @@ def pyplot():
     return plt
 
 
+def _save(plt, fig, path: Path) -> str:
+    """Lay out, write at 110 dpi and close a figure; its path."""
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return str(path)
+
+
 def load_history(run_dir: str | Path) -> dict:
     path = Path(run_dir) / "history.json"
     try:
@@ -59,11 +67,7 @@ def plot_objective(history: dict, out: Path) -> str:
            f"trials green = success, red = failure")
     ax.legend(loc="lower right")
     ax.grid(alpha=0.3)
-    path = out / "objective.png"
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return str(path)
+    return _save(plt, fig, out / "objective.png")
 
 
 def plot_success(history: dict, out: Path) -> str:
@@ -87,11 +91,7 @@ def plot_success(history: dict, out: Path) -> str:
            ylim=(0, cfg["trials_per_iteration"] + 0.2))
     ax2.set_ylabel("cumulative")
     ax.legend(loc="upper left")
-    fig.tight_layout()
-    path = out / "success.png"
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return str(path)
+    return _save(plt, fig, out / "success.png")
 
 
 def plot_time_to_seat(history: dict, out: Path) -> str:
@@ -118,11 +118,7 @@ def plot_time_to_seat(history: dict, out: Path) -> str:
            title=f"{cfg['task']}: time to seat of each seated trial (grey: the start's pool)")
     ax.legend(loc="upper right", fontsize=7)
     ax.grid(alpha=0.3)
-    fig.tight_layout()
-    path = out / "time_to_seat.png"
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return str(path)
+    return _save(plt, fig, out / "time_to_seat.png")
 
 
 def plot_search_trace(history: dict, run_dir: Path, out: Path, tasks_file=None) -> str | None:
@@ -153,11 +149,7 @@ def plot_search_trace(history: dict, run_dir: Path, out: Path, tasks_file=None) 
            ylabel="y, mm", title=f"{task.name}: learned skill, {bags[0].name}")
     ax.legend(loc="upper right", fontsize=8)
     ax.grid(alpha=0.3)
-    fig.tight_layout()
-    path = out / "search_trace.png"
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return str(path)
+    return _save(plt, fig, out / "search_trace.png")
 
 
 def plot_run(run_dir: str | Path, tasks_file=None) -> list[str]:
