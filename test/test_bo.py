@@ -191,16 +191,17 @@ def test_in_process_training_runs_real_episodes_and_scores_them_from_their_bags(
     assert "2/2" in r.stderr and "best J" in r.stderr                      # the progress bar
     h = json.loads((tmp_path / "history.json").read_text())
     assert len(list((tmp_path / "demos").glob("*.mcap"))) == 10
-    from primlafd_ros.core.learning.objectives import LfdObjective
+    from _reference import lfd_score
     from primlafd_ros.recording.ingestion import load_trajectory
-    model = LfdObjective.load(tmp_path / "objective_model.json")
+    model = json.loads((tmp_path / "objective_model.json").read_text())
     for it in h["iterations"]:
         for t in it["trials"]:
             bag = tmp_path / t["bag"]
             with AnyReader([bag]) as reader:
                 assert "/ee_pose" in {c.topic for c in reader.connections}
-            # J is the model's score of the bag's trajectory
-            assert t["objective"] == pytest.approx(model.score(load_trajectory(bag).states(), t["success"]))
+            # J is eq. 8 of the saved model on the bag's trajectory (computed independently, with scipy)
+            assert t["objective"] == pytest.approx(lfd_score(model, load_trajectory(bag).states(), t["success"]),
+                                                   rel=1e-9, abs=1e-7)
             assert t["duration_s"] <= 4.0 + 1e-6                 # --time-limit 4 ends every trial, seated or not
     assert out["best_objective"] == pytest.approx(max(it["objective"] for it in h["iterations"]))
     # the default design starts at the parameters read off the demonstrations; a skill file is left

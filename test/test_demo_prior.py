@@ -46,19 +46,11 @@ def test_real_demonstrations_give_parameters_inside_table_1_that_match_what_the_
     assert human.contact_force <= params.contact_force_threshold <= 2.5 * human.contact_force
     assert params.insertion_depth > 0.020                                       # past the 20 mm seat
     assert 0.0 < params.search_exit_depth < params.search_depth
-    # gamma: the person's firmest press while feeling for the hole (not their typical one)
+    # gamma: the person's firmest press while feeling for the hole, well above their typical one
+    # (the exact readings of gamma, zeta, lambda and eta: the constructed demonstration below)
     gaps = [d.position[a:b, 2] - d.target_position[a:b, 2] for d, (a, b) in ((d, segment(d)) for d in demos)]
-    assert params.search_depth == pytest.approx(min(0.02, np.median([g.max() for g in gaps])))
     assert params.search_depth > 2 * np.median([np.median(g) for g in gaps])
     # zeta: how far the peg had dropped when the person began pushing it in (they decide at 2 mm)
-    from primlafd_ros.core.learning.demo_prior import push_start
-    drops = []
-    for d in demos:
-        touch, entry = segment(d)
-        push = push_start(d, entry)
-        assert push is not None and d.target_position[push, 2] < d.target_position[push - 1, 2] - 0.001
-        drops.append(d.position[touch, 2] - d.position[push - 1, 2])
-    assert params.search_exit_depth == pytest.approx(np.median(drops))
     assert 0.002 <= params.search_exit_depth <= 0.0035 < params.search_depth
     # one Lissajous figure in what a 20 s episode leaves after the person's approach and push
     touch_s = np.median([segment(d)[0] / 10 for d in demos])
@@ -107,3 +99,46 @@ def test_demonstrations_without_contact_or_entry_are_refused_by_name():
     assert src["search_exit_depth"] == "middle" and p.search_exit_depth == pytest.approx(p.search_depth / 2)
     with pytest.raises(DemonstrationError, match="no demonstrations"):
         estimate([], Parameterisation(SearchSpace.table1()))
+
+
+def _constructed_demonstration():
+    """A 10 Hz demonstration built so that every value the reading should give is known by
+    construction (no helper of demo_prior is used to say what it should be):
+    approach 0-9 (free), touch at tick 10 (4 N; 6 N at tick 12), feeling 10-29 with the target
+    2 mm below the peg and 4 mm at tick 20 (the firmest press), the peg 1.5 mm down at tick 30
+    (the entry, 1.5 mm > 1 mm), 2.5 mm down at tick 33, the person's push from tick 34 (the target
+    10 mm lower in one tick), the target 30 mm below the touch height at its deepest, end at 49."""
+    n = 50
+    pos, target = np.zeros((n, 3)), np.zeros((n, 3))
+    force = np.zeros((n, 3))
+    pos[:10, 2] = np.linspace(0.02, 0.001, 10)
+    target[:10, 2] = pos[:10, 2]
+    force[10:30, 2] = 4.0
+    force[12, 2] = 6.0
+    force[15, 2] = 9.0            # after the 0.5 s touch window: not the threshold
+    target[10:30, 2] = -0.002
+    target[20, 2] = -0.004
+    pos[30:34, 2] = [-0.0015, -0.002, -0.0025, -0.0025]
+    target[30:34, 2] = -0.002
+    target[34:, 2] = np.linspace(-0.012, -0.030, n - 34)
+    pos[34:, 2] = np.linspace(-0.003, -0.020, n - 34)
+    nominal = pos.copy()
+    nominal[:, 0], nominal[:, 1] = 0.002, -0.003            # where it entered, in the nominal frame
+    stiffness = np.tile([500, 500, 500, 30, 30, 30.0], (n, 1))
+    stiffness[30:] = [400, 400, 300, 20, 20, 10.0]
+    return DemoSignals(pos, force, target, stiffness, nominal)
+
+
+def test_each_parameter_read_off_a_constructed_demonstration_is_the_value_built_into_it():
+    p, src = estimate([_constructed_demonstration()], Parameterisation(SearchSpace.table1()))
+    assert p.contact_force_threshold == pytest.approx(6.0)        # the largest force in ticks 10-14
+    assert p.search_depth == pytest.approx(0.004)                 # gamma: the firmest press while feeling
+    assert p.search_exit_depth == pytest.approx(0.0025)           # zeta: the drop at tick 33, before the push
+    assert p.insertion_depth == pytest.approx(0.030)              # lambda: the target's deepest below the touch
+    assert p.search_amplitude_x == p.search_amplitude_y == pytest.approx(1.75 * 0.003)   # COVERAGE x max(|x|, |y|)
+    np.testing.assert_allclose(p.search_stiffness, [500, 500, 500, 30, 30, 30])
+    np.testing.assert_allclose(p.insertion_stiffness, [400, 400, 300, 20, 20, 10])
+    # touch at 1.0 s, entry to the end 1.9 s: one figure in the 17.1 s left of a 20 s episode
+    assert p.search_frequency == pytest.approx(1 / 17.1)
+    assert p.recovery_attempts == 0.0                             # the peg never rose after entry
+    assert src["search_exit_depth"] == "demonstrations"

@@ -61,3 +61,15 @@ def test_time_objective_is_sparse():
     j = TimeObjective(episode_limit=20.0, failure_penalty=10.0)
     assert j.score(True, 6.0) > j.score(True, 9.0)
     assert j.score(False, 3.0) == j.score(False, 20.0) == -30.0
+
+
+@pytest.mark.parametrize("progress", [False, True])
+def test_score_is_eq_8_computed_independently_with_scipy(model, progress):
+    from _reference import lfd_score
+    m = model.with_progress(progress)
+    for seed in (9, 11):
+        traj = _demos(n=1, seed=seed)[0]
+        for success in (False, True):
+            assert m.score(traj, success) == pytest.approx(lfd_score(m.to_dict(), traj, success), rel=1e-9, abs=1e-7)
+    # one state: log p(x_0) alone (the x_{i-1} block's marginal)
+    assert m.score(traj[:1], False) == pytest.approx(lfd_score(m.to_dict(), traj[:1], False), rel=1e-9, abs=1e-7)

@@ -2,6 +2,7 @@
 speed limit on targets, the wrench limit's back-off in the controller, and in real physics a
 parameter set that presses harder than the limit on a pose where the peg cannot enter."""
 import math
+import re
 
 import numpy as np
 import pytest
@@ -144,11 +145,19 @@ def test_over_the_graph_the_wrench_limit_ends_the_episode_and_the_next_one_runs(
     start_node("mujoco_bridge", task="round", seed=0, in_loop_controller=True)
     policy = start_node("primitive_policy", task="round", use_sim_time=True)
     ros_client.wait_for_services(["/primitive_policy/execute", "/mujoco_bridge/reset"], 30)
+    import json
+    from std_msgs.msg import String
+    said = []          # what a cell's monitor hears on ~/safety (the policy's own subscription aside)
+    ros_client.node.create_subscription(String, "/impedance_controller/safety", lambda m: said.append(json.loads(m.data)), 10)
     [res] = ros_client.set_parameters("impedance_controller", max_force=25.0)
     assert res.successful
     r = run_episode_graph(ros_client, press, HOLE_OFF_SEED, timeout=120)
     assert r["termination"] == "fault: wrench_limit" and not r["policy_success"], r
-    import json
+    ros_client.spin_until(lambda: said, 10, "a message on /impedance_controller/safety")
+    assert said[0]["limit"] == "wrench_limit" and said[0]["t"] > 0, said
+    # held over the quasi-static limit (not a transient over 25 x transient_factor): "... for 50 ms"
+    m = re.fullmatch(r"force ([\d.]+) N > 25 N for (\d+) ms", said[0]["detail"])
+    assert m and float(m.group(1)) > 25.0 and int(m.group(2)) > 0, said
     stats = json.loads(ros_client.call(Trigger, "/impedance_controller/stats", timeout=10).message)
     assert stats["wrench_limit"] == 1
     # the default limit again (25 N is below the seat's ~20-27 N impact: it would end this one too)
