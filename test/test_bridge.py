@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import json
+import time
 
 import numpy as np
 import pytest
@@ -61,6 +62,23 @@ def test_bridge_lockstep_reset_and_unknown_task(start_node, ros_client):
     # every torque made exactly one step; steps beyond them are time-outs after we stopped
     assert stats["steps"] - stats["misses"] == N_STEPS, stats
 
+    # a NaN torque and one of the wrong length are refused by name and counted; the arm goes on
+    # with the last good torque, and the node lives
+    pub.publish(Float64MultiArray(data=[0.0] * 5 + [float("nan")]))
+    pub.publish(Float64MultiArray(data=[0.0] * 5))
+    for _ in range(100):
+        now = json.loads(ros_client.call(Trigger, "/mujoco_bridge/stats").message)
+        if now["rejected"] >= stats["rejected"] + 2:
+            break
+        until = time.monotonic() + 0.05
+        ros_client.spin_until(lambda: time.monotonic() > until, 5)
+    assert now["rejected"] == stats["rejected"] + 2 and now["brakes"] is False, now
+    n_states = len(states)
+    ros_client.spin_until(lambda: len(states) > n_states, 10, "a state after the refused torques")
+    assert states[-1].effort[5] == pytest.approx(sent[-1][5], abs=1e-12), "the last good torque is held"
+    assert "effort command is not finite: [0.0, 0.0, 0.0, 0.0, 0.0, nan]" in bridge.log(), bridge.log()
+    assert bridge.alive()
+
     # an unknown task is refused with a clear message, and the node keeps going
     results = ros_client.set_parameters("mujoco_bridge", task="no_such_task")
     assert results[0].successful
@@ -83,7 +101,6 @@ def test_bridge_lockstep_reset_and_unknown_task(start_node, ros_client):
 def test_lockstep_steps_on_the_answer_to_its_latest_state_across_resets(start_node, ros_client):
     """Each step applies the torque computed from the state just before it, also after resets
     with a torque in flight (that once left every later torque a step behind, growing per reset)."""
-    import time
     from primlafd_ros.recording.messages import answered_stamp_ns, stamp_ns
     start_node("mujoco_bridge", task="rectangle", seed=1)
     start_node("impedance_controller", task="rectangle")
@@ -161,7 +178,6 @@ def test_in_loop_controller_holds_tracks_and_keeps_its_interface(start_node, ros
     x0 = goal.pose.position.x
     goal.pose.position.x = x0 + 0.02
     target = node.create_publisher(PoseStamped, "impedance_controller/target_pose", 10)
-    import time
     for _ in range(200):                              # at 10 Hz of wall time until the arm is there
         target.publish(goal)
         end = time.monotonic() + 0.1
@@ -176,3 +192,41 @@ def test_in_loop_controller_holds_tracks_and_keeps_its_interface(start_node, ros
                           "stepping again after the reset")
     stats = json.loads(ros_client.call(Trigger, "/mujoco_bridge/stats").message)
     assert stats["controller"] == "in_loop" and stats["misses"] == 0 and not stats["brakes"], stats
+
+
+def test_a_skill_that_stops_answering_its_policy_ticks_is_stepped_past_and_counted(start_node, ros_client):
+    """Lock-step with a lock-step skill in the graph (a publisher on ``policy_tick``): time stands
+    still at a tick between episodes; inside one, a tick the skill does not answer within
+    ``policy_timeout`` is a ``policy_miss`` and time runs on with the last target; after the
+    skill says ``ended``, time stands still again."""
+    from std_msgs.msg import Header
+    bridge = start_node("mujoco_bridge", task="round", seed=3, in_loop_controller=True, policy_timeout=0.3)
+    tick = ros_client.node.create_publisher(Header, "policy_tick", 10)
+
+    def stats():
+        return json.loads(ros_client.call(Trigger, "/mujoco_bridge/stats").message)
+
+    def wait(seconds):
+        until = time.monotonic() + seconds
+        ros_client.spin_until(lambda: time.monotonic() > until, seconds + 5)
+
+    ros_client.spin_until(lambda: ros_client.has_service("/mujoco_bridge/stats") and stats()["policy_lockstep"], 20,
+                          "the bridge seeing a lock-step skill")
+    assert ros_client.call(Trigger, "/mujoco_bridge/reset").success
+    wait(1.0)
+    held = stats()
+    assert held["policy_lockstep"] and held["time"] == 0.0 and held["policy_misses"] == 0, held
+    tick.publish(Header(frame_id="target"))          # an episode on; its answer names no state it was sent
+    ros_client.spin_until(lambda: stats()["policy_misses"] >= 1, 20, "a policy miss")
+    wait(1.0)
+    on = stats()
+    assert on["skill_running"] and on["time"] > 0.1, on
+    assert "did not answer the policy tick at 0.000 s within 0.3 s" in bridge.log(), bridge.log()
+    tick.publish(Header(frame_id="ended"))
+    ros_client.spin_until(lambda: not stats()["skill_running"], 10, "the episode's end")
+    wait(0.5)
+    a = stats()["time"]
+    wait(1.0)
+    assert stats()["time"] == a, "between episodes time stands still at a policy tick"
+    assert a == pytest.approx(round(a / 0.1) * 0.1, abs=1e-9), f"held at {a} s, not at a 0.1 s tick"
+    assert bridge.alive()

@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import signal
 import time
 
@@ -96,14 +97,17 @@ def test_recorder_file_survives_signals(start_node, ros_client, tmp_path, sig):
         assert BagReader(path, allow_truncated=True).count() > 100, "flushed messages survive kill -9"
 
 
-def test_player_replays_in_order_with_original_timing(start_node, ros_client, tmp_path):
+def test_player_replays_in_order_with_original_timing_rate_topics_and_stop(start_node, ros_client, tmp_path):
     from sensor_msgs.msg import JointState
+    from std_msgs.msg import String
     from primlafd_ros.recording.bags import BagWriter
     path = tmp_path / "demo.mcap"
     with BagWriter(path) as w:
         for i in range(150):                      # 1.5 s of 100 Hz joint states
             m = JointState(name=["joint_1"], position=[float(i)])
             w.write("/replayed_joints", m, 10_000_000 * i)
+            if i % 10 == 0:
+                w.write("/other_topic", String(data=str(i)), 10_000_000 * i + 1)
     start_node("bag_player", bag=str(path), rate=1.0)
     got = []
     ros_client.node.create_subscription(JointState, "/replayed_joints",
@@ -111,13 +115,40 @@ def test_player_replays_in_order_with_original_timing(start_node, ros_client, tm
     ans = ros_client.call(Trigger, "/bag_player/play", timeout=30)
     assert ans.success, ans.message
     info = json.loads(ans.message)
-    assert info["messages"] == 150 and info["duration_s"] == pytest.approx(1.49)
+    assert info["messages"] == 165 and info["duration_s"] == pytest.approx(1.49)
+    assert info["topics"] == ["/other_topic", "/replayed_joints"]
     ros_client.spin_until(lambda: len(got) >= 150 or (got and time.monotonic() - got[-1][0] > 2), 15, "replay")
     values = [v for _, v in got]
     assert values == [float(i) for i in range(150)], "every message, in order"
     span = got[-1][0] - got[0][0]
     expected = (values[-1] - values[0]) * 0.01
     assert span == pytest.approx(expected, rel=0.10), f"replayed over {span:.3f} s, recorded {expected:.3f} s"
+    # topics: only those named; rate 2: twice as fast
+    got.clear()
+    assert all(r.successful for r in ros_client.set_parameters("bag_player", rate=2.0, topics=["/replayed_joints"]))
+    info = json.loads(ros_client.call(Trigger, "/bag_player/play", timeout=30).message)
+    assert info == {"messages": 150, "duration_s": pytest.approx(0.745), "topics": ["/replayed_joints"]}
+    ros_client.spin_until(lambda: len(got) >= 150 or (got and time.monotonic() - got[-1][0] > 2), 15, "replay x2")
+    assert [v for _, v in got] == [float(i) for i in range(150)]
+    span = got[-1][0] - got[0][0]
+    assert span == pytest.approx(1.49 / 2, rel=0.15), f"replayed at rate 2 over {span:.3f} s"
+    # ~/stop: a replay at rate 0.25 (6 s) stopped after its first messages publishes no more
+    got.clear()
+    ros_client.set_parameters("bag_player", rate=0.25)
+    assert ros_client.call(Trigger, "/bag_player/play", timeout=30).success
+    ros_client.spin_until(lambda: len(got) >= 5, 15, "the first replayed messages")
+    stop = ros_client.call(Trigger, "/bag_player/stop", timeout=10)
+    n = int(re.fullmatch(r"stopped after (\d+) messages", stop.message).group(1))
+    assert stop.success and 5 <= n < 150, stop.message
+    quiet_until = time.monotonic() + 1.0
+    ros_client.spin_until(lambda: time.monotonic() > quiet_until, 5, "a quiet second")
+    assert len(got) == n, f"{len(got) - n} messages after ~/stop"
+    again = ros_client.call(Trigger, "/bag_player/stop", timeout=10)
+    assert not again.success and again.message == "not playing"
+    ros_client.set_parameters("bag_player", rate=0.0)
+    ans = ros_client.call(Trigger, "/bag_player/play")
+    assert not ans.success and "rate must be > 0, got 0.0" in ans.message
+    ros_client.set_parameters("bag_player", rate=1.0)
     bad = tmp_path / "bad.mcap"
     bad.write_bytes(b"junk")
     ros_client.set_parameters("bag_player", bag=str(bad))

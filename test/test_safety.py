@@ -229,3 +229,62 @@ def test_a_wrench_violates_exactly_where_its_norm_exceeds_the_limit_times_the_fa
     assert wrench_violation(lim, [0.0, 0.0, 0.0]) is None                         # a force-only reading:
     assert wrench_violation(SafetyLimits(max_torque=0.1), [1.0, 2.0, 3.0], 1.0) is None   # no torque to exceed
     assert wrench_violation(lim, np.array([0.0, 0.0, 10.5])) == "force 10.5 N > 10 N"
+
+
+def test_the_controller_node_clamps_and_speed_limits_targets_and_holds_when_they_stop(start_node, ros_client):
+    """Node level (the controller as its own process, the bridge's arm over the topics): a target
+    outside the workspace box is clamped into it, one too far from the last for ``max_speed`` is
+    brought closer (both counted in ``~/stats``); when targets stop, after ``watchdog_timeout``
+    the arm holds where it is instead of going on to the last target (a slow 20 N/m spring that
+    would carry it 6 cm is cut short after 0.2 s)."""
+    import json
+    import time
+    from geometry_msgs.msg import PoseStamped
+    from std_msgs.msg import Float64MultiArray
+    from std_srvs.srv import Trigger
+    from primlafd_ros.core.tasks.library import TaskLibrary
+    from primlafd_ros.recording.messages import pose_from_msg, pose_stamped
+    start_node("mujoco_bridge", task="round", seed=0)
+    start_node("impedance_controller", task="round", watchdog_timeout=0.2)
+    hole = TaskLibrary.load()["round"].nominal_hole_pose.matrix()
+    node = ros_client.node
+    poses = []
+    node.create_subscription(PoseStamped, "ee_pose", lambda m: poses.append(pose_from_msg(m)), 10)
+    pub_pose = node.create_publisher(PoseStamped, "impedance_controller/target_pose", 10)
+    pub_k = node.create_publisher(Float64MultiArray, "impedance_controller/target_stiffness", 10)
+    ros_client.spin_until(lambda: len(poses) > 20 and pub_pose.get_subscription_count() > 0
+                          and pub_k.get_subscription_count() > 0, 30, "the arm's pose and the controller")
+
+    def local(p):
+        return hole[:3, :3].T @ (p - hole[:3, 3])
+
+    def stats():
+        return json.loads(ros_client.call(Trigger, "/impedance_controller/stats", timeout=10).message)
+
+    def bridge_time():
+        return json.loads(ros_client.call(Trigger, "/mujoco_bridge/stats", timeout=10).message)["time"]
+
+    p0, r0 = poses[-1]
+    start = local(p0)
+    pub_k.publish(Float64MultiArray(data=[20.0, 20.0, 20.0, 40.0, 40.0, 40.0]))
+    until = time.monotonic() + 0.3              # the stiffness first (another topic: no order between them)
+    ros_client.spin_until(lambda: time.monotonic() > until, 5)
+    # (the start pose is off the hole: x -0.04, y 0.03, 0.08 m up)
+    far = hole[:3, :3] @ np.array([0.2, start[1], start[2]]) + hole[:3, 3]    # x 0.2 m: outside the 0.06 m box
+    pub_pose.publish(pose_stamped(far, r0, 0.0))
+    sideways = hole[:3, :3] @ np.array([start[0], 0.0, start[2]]) + hole[:3, 3]   # inside, 0.1 m away in a few ms
+    pub_pose.publish(pose_stamped(sideways, r0, 0.0))
+    ros_client.spin_until(lambda: stats()["speed_limited"] >= 1, 10, "the speed limit acting")
+    s = stats()
+    assert s["workspace_clamped"] == 1 and s["speed_limited"] == 1, s
+    t0 = bridge_time()
+    ros_client.spin_until(lambda: bridge_time() > t0 + 2.0, 60, "2 s of simulated time")
+    moved = local(poses[-1][0]) - start
+    # the last target is ~0.1 m along x from the start (x clamped to 0.06, then a few mm back): a
+    # 20 N/m spring gets the arm most of the way there in 2 s; held after 0.2 s it moved a few mm
+    assert np.linalg.norm(moved[:2]) < 0.03, f"moved {moved * 1e3} mm: the watchdog did not hold"
+    assert local(poses[-1][0])[0] < 0.06 + 1e-3
+    held = poses[-1][0]
+    t1 = bridge_time()
+    ros_client.spin_until(lambda: bridge_time() > t1 + 0.5, 60, "0.5 s more")
+    assert np.linalg.norm(poses[-1][0] - held) < 1e-3, "held: the arm stays where it was"
