@@ -165,3 +165,28 @@ def test_a_trained_skill_inserts_ten_times_on_one_cell_without_a_reset(tmp_path,
     done = subprocess.run(cli + ["--skill", str(skill)], capture_output=True, text=True, timeout=300)
     assert done.returncode == 0, done.stdout + done.stderr
     assert json.loads(done.stdout.strip().splitlines()[-1])["insertions"] == 12
+    # --hole nominal: this cell's hole is where the robot believes (hole_error:=false): every seat
+    # is called, from the depth against the nominal pose (printed: one JSON line per insertion)
+    nominal_run = subprocess.run(cli + ["--skill", str(skill), "--hole", "nominal", "--n", "3"],
+                                 capture_output=True, text=True, timeout=300)
+    assert nominal_run.returncode == 0, nominal_run.stdout + nominal_run.stderr
+    *rows, mine = [json.loads(line) for line in nominal_run.stdout.strip().splitlines()]
+    assert [(r["success"], r["truth_success"]) for r in rows] == [(True, True)] * 3, rows
+    assert mine["insertions"] == 15 and mine["seated"] == stats_seated(c, skill), mine
+    # --hole topic: the estimate is someone else's (here this test's, 1 mm off the nominal pose)
+    off = nominal.copy()
+    off[:3, 3] += nominal[:3, :3] @ [0.001, 0.0, 0.0]
+    publish(off)
+    topic_run = subprocess.run(cli + ["--skill", str(skill), "--hole", "topic"], capture_output=True, text=True,
+                               timeout=300)
+    assert topic_run.returncode == 0, topic_run.stdout + topic_run.stderr
+    *rows, mine = [json.loads(line) for line in topic_run.stdout.strip().splitlines()]
+    assert len(rows) == 1 and (rows[0]["truth_success"] or not rows[0]["success"]), rows
+    assert mine["insertions"] == 16, mine
+
+
+def stats_seated(client, skill) -> int:
+    """The policy's own count of seats with ``skill`` (its ~/stats)."""
+    from std_srvs.srv import Trigger
+    stats = json.loads(client.call(Trigger, "/primitive_policy/stats").message)
+    return next(s for s in stats["skills"] if s["skill"] == str(skill))["seated"]

@@ -104,6 +104,17 @@ def test_cli_similarity_library_and_adapt(tmp_path):
     box = h["search_space"]
     params = h["iterations"][0]["params"]
     assert all(box[n][0] - 1e-12 <= params[n] <= box[n][1] + 1e-12 for n in NAMES)   # searched inside the box
+    # the ablation: the box of every other task in the library, so at least as wide as the 3 nearest's
+    r = subprocess.run(cli + ["--tasks-file", str(tasks), "adapt", "--task", "pentagon", "--library", str(lib_dir),
+                              "--method", "nosim", "--iterations", "1", "--trials", "1", "--eval-trials", "0",
+                              "--workers", "1", "--out", str(tmp_path / "nosim"), "--json", "--quiet"],
+                       capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    out = json.loads(r.stdout)
+    assert out["method"] == "nosim" and len(out["source_tasks"]) == 6, out
+    wide = json.loads((tmp_path / "nosim" / "history.json").read_text())["search_space"]
+    assert all(wide[n][0] <= box[n][0] + 1e-12 and box[n][1] <= wide[n][1] + 1e-12 for n in NAMES)
+    assert any(wide[n] != box[n] for n in NAMES), "6 tasks' box is wider than 3 tasks' somewhere"
     r = subprocess.run(cli + ["adapt", "--task", "round", "--library", str(tmp_path / "nowhere"), "--out",
                               str(tmp_path / "x")], capture_output=True, text=True, timeout=60)
     assert r.returncode != 0 and "not a directory" in r.stderr
