@@ -137,6 +137,16 @@ def test_a_trained_skill_inserts_ten_times_on_one_cell_without_a_reset(tmp_path,
     status = next(s for s in diagnostics[-1].status if s.name.endswith(str(skill)))
     values = {kv.key: kv.value for kv in status.values}
     assert values["insertions"] == "10" and values["seated"] == str(seated)
+    # the level a cell's monitor alarms on: the rate over the last stats_window against the two bars
+    rate = seated / 10
+    for warn, error, level in [(0.0, 0.0, 0), (rate + 0.01, 0.0, 1), (1.01, rate + 0.01, 2)]:
+        assert all(r.successful for r in c.set_parameters("primitive_policy", warn_success_rate=warn,
+                                                          error_success_rate=error))
+        diagnostics.clear()
+        c.spin_until(lambda: diagnostics, 5, "/diagnostics")      # published every second
+        status = next(s for s in diagnostics[-1].status if s.name.endswith(str(skill)))
+        assert status.level == bytes([level]), (warn, error, status)
+        assert status.message.startswith(["OK", "WARN", "ERROR"][level] + f": {100 * rate:.0f} % seated over the last 10")
 
     # bad input: refused by name, the cell goes on
     publish(nominal, frame="camera")
