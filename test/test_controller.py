@@ -132,8 +132,8 @@ def _rotation(v):
 
 
 def test_orientation_error_near_180_degrees_keeps_the_axis_and_its_sign():
-    """Within 1e-6 rad of 180 deg the antisymmetric part vanishes; the axis (also with components
-    of both signs) comes from the symmetric part, its sign from what is left of the other."""
+    """Near 180 deg the antisymmetric part vanishes; the axis (also with components of both signs)
+    comes from the symmetric part, its sign from what is left of the other."""
     from primlafd_ros.core.control.impedance import orientation_error
     rng = np.random.default_rng(3)
     for _ in range(50):
@@ -217,3 +217,130 @@ def test_compiled_law_refuses_bad_buffers_by_name():
         compiled_law._impedance.torques(*bad)
     with pytest.raises(TypeError, match="takes 11 arguments"):
         compiled_law._impedance.torques(*ok[:5])
+
+
+# ---------------------------------------------------------------------- eq. 2 from first principles
+def _random_rotation(rng):
+    from scipy.spatial.transform import Rotation
+    return Rotation.random(random_state=int(rng.integers(1 << 30))).as_matrix()
+
+
+def _spd(rng, scale):
+    a = rng.normal(size=(6, 6))
+    return scale * (a @ a.T / 6 + 0.1 * np.eye(6))
+
+
+def test_gains_are_the_clamped_stiffness_and_critical_damping_in_the_target_frame():
+    """K = clip(k, 0, k_max); D_i = 2 zeta sqrt(K_i (R6^T Lambda R6)_ii), for a full (not diagonal)
+    Lambda, a rotated target, zeta = 0.7 and inertias below 1 kg; memoised on the identity of its
+    three inputs (the same answer object for the same three), recomputed when any one changes."""
+    rng = np.random.default_rng(5)
+    law = ImpedanceController(K_MAX, [100.0] * 6, damping_ratio=0.7)
+
+    def expected(lam, target, k):
+        r6 = np.zeros((6, 6))
+        r6[:3, :3] = r6[3:, 3:] = target.rotation
+        kk = np.clip(k, 0.0, K_MAX)
+        return kk, 2 * 0.7 * np.sqrt(kk * np.diag(r6.T @ lam @ r6))
+
+    lam, target = _spd(rng, 0.3), Target(np.zeros(3), _random_rotation(rng))
+    k = np.array([-10.0, 300.0, 5000.0, 12.0, 0.0, 25.0])       # below 0, inside, above k_max
+    first = law.gains(lam, target, k)
+    for got, want in zip(first, expected(lam, target, k)):
+        np.testing.assert_allclose(got, want, rtol=1e-12)
+    assert law.gains(lam, target, k)[1] is first[1], "memoised on the same three inputs"
+    for change in ("inertia", "target", "stiffness"):
+        if change == "inertia":
+            lam = _spd(rng, 2.0)
+        elif change == "target":
+            target = Target(np.zeros(3), _random_rotation(rng))
+        else:
+            k = np.array([100.0, 50.0, 400.0, 30.0, 5.0, 1.0])
+        got = law.gains(lam, target, k)
+        assert got[1] is not first[1], change
+        for g, w in zip(got, expected(lam, target, k)):
+            np.testing.assert_allclose(g, w, rtol=1e-12, err_msg=change)
+        first = got
+
+
+def test_wrench_and_torques_are_eq_2_with_the_orientation_error_as_a_rotation_vector():
+    """F = -K (x - x_d) - D xdot along the target frame's axes, in the base frame, with the
+    orientation error the rotation vector of R R_d^T (scipy's); tau = J^T F + g, clipped."""
+    from scipy.spatial.transform import Rotation
+    rng = np.random.default_rng(8)
+    law = ImpedanceController(K_MAX, [1e6] * 6)
+    for _ in range(20):
+        rot, rot_d = _random_rotation(rng), _random_rotation(rng)
+        s = ArmState(q=np.zeros(6), qd=rng.normal(size=6), position=rng.normal(0, 0.1, 3), rotation=rot,
+                     jacobian=rng.normal(size=(6, 6)), gravity=rng.normal(size=6), task_inertia=_spd(rng, 1.0))
+        target = Target(rng.normal(0, 0.1, 3), rot_d)
+        k = rng.uniform(0, 1, 6) * K_MAX
+        err = np.r_[s.position - target.position, Rotation.from_matrix(rot @ rot_d.T).as_rotvec()]
+        r6 = np.zeros((6, 6))
+        r6[:3, :3] = r6[3:, 3:] = rot_d
+        d = 2 * np.sqrt(k * np.diag(r6.T @ s.task_inertia @ r6))
+        f_local = -k * (r6.T @ err) - d * (r6.T @ s.jacobian @ s.qd)
+        np.testing.assert_allclose(law.wrench(s, target, k), r6 @ f_local, rtol=1e-9, atol=1e-9)
+        np.testing.assert_allclose(law.update(s, target, k), s.jacobian.T @ (r6 @ f_local) + s.gravity,
+                                   rtol=1e-9, atol=1e-9)
+
+
+def test_orientation_error_is_the_rotation_vector_of_r_times_r_d_transposed():
+    """scipy's rotation vector (from the quaternion), at every angle up to 180 deg: the general
+    formula once lost 1e-16 / gap^2 of the magnitude to acos's rounding (1e-4 rad at a gap of
+    1.5e-6 rad), so the symmetric part's axis takes over at NEAR_HALF_TURN."""
+    from scipy.spatial.transform import Rotation
+    from primlafd_ros.core.control.impedance import orientation_error
+    rng = np.random.default_rng(2)
+    for angle in (0.0, 1e-9, 1e-3, 0.5, 1.5, 2.2, 3.0, np.pi - 1.01e-2, np.pi - 0.99e-2, np.pi - 1e-5, np.pi - 1.5e-6):
+        for _ in range(10):
+            n = rng.normal(size=3)
+            rot_d = _random_rotation(rng)
+            rot = Rotation.from_rotvec(angle * n / np.linalg.norm(n)).as_matrix() @ rot_d
+            want = Rotation.from_matrix(rot @ rot_d.T).as_rotvec()
+            np.testing.assert_allclose(orientation_error(rot, rot_d), want, atol=1e-8, err_msg=str(angle))
+
+
+def test_a_target_is_immutable():
+    """The law's gains are memoised on a target's identity: a target changed in place would keep
+    the old gains, so targets cannot be changed."""
+    import dataclasses
+    t = Target(np.zeros(3), np.eye(3))
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        t.position = np.ones(3)
+
+
+def test_teach_torques_are_a_spring_to_the_anchor_and_light_damping_plus_gravity():
+    from primlafd_ros.core.control.impedance import teach_torques
+    rng = np.random.default_rng(4)
+    s = ArmState(q=np.zeros(6), qd=rng.normal(size=6), position=np.array([0.40, 0.02, 0.21]), rotation=np.eye(3),
+                 jacobian=rng.normal(size=(6, 6)), gravity=rng.normal(size=6), task_inertia=np.eye(6))
+    anchor = Target(np.array([0.38, 0.05, 0.20]), _rotation([0.0, 0.0, 0.1]))
+    k, d = np.array([30.0, 20.0, 10.0, 2.0, 2.0, 1.0]), np.array([50.0, 40.0, 30.0, 1.0, 1.5, 2.0])
+    err = np.r_[s.position - anchor.position, [0.0, 0.0, -0.1]]          # R R_a^T: -0.1 rad about z
+    want = s.jacobian.T @ (-k * err - d * (s.jacobian @ s.qd)) + s.gravity
+    np.testing.assert_allclose(teach_torques(s, anchor, k, d, np.full(6, 1e6)), want, rtol=1e-9, atol=1e-12)
+    limit = np.full(6, 0.5)
+    np.testing.assert_allclose(teach_torques(s, anchor, k, d, limit), np.clip(want, -limit, limit), atol=1e-12)
+
+
+def test_the_documented_defaults_of_the_watchdog_and_teach_damping_are_the_code_s():
+    """docs/nodes.md states watchdog_timeout (0.5 s) and teach_damping (50 N s/m x3, 1 N m s/rad
+    x3); the controller holds once no target came for longer than the default timeout."""
+    import re
+    from pathlib import Path
+    from primlafd_ros.core.control.impedance import TEACH_DAMPING
+    row = next(line for line in (Path(__file__).parents[1] / "docs" / "nodes.md").read_text().splitlines()
+               if line.startswith("| `impedance_controller`"))
+    watchdog = float(re.search(r"`watchdog_timeout` \(([\d.]+) s\)", row).group(1))
+    lin, ang = (float(v) for v in re.search(r"`teach_damping` \(([\d.]+) N s/m ×3, ([\d.]+) N m s/rad ×3\)",
+                                            row).groups())
+    assert TEACH_DAMPING == (lin,) * 3 + (ang,) * 3
+    assert 5.0 / lin == pytest.approx(0.1), "the module's claim: 5 N moves the arm at 0.1 m/s"
+    ctl = SupervisedController(ImpedanceController(K_MAX, [100] * 6), K_MAX)
+    s = _state()
+    ctl.set_target(Target(np.array([0.5, 0.0, 0.2]), np.eye(3)), K_MAX, now=0.0)
+    ctl.command(s, now=watchdog)
+    assert not ctl.holding, "at the timeout itself it still tracks (longer than the timeout: holds)"
+    ctl.command(s, now=watchdog + 1e-3)
+    assert ctl.holding

@@ -90,6 +90,56 @@ def test_the_wrench_limit_backs_off_along_the_tool_axis_holds_and_ignores_target
     assert ctl.counts["wrench_limit"] == 2
 
 
+def test_the_supervised_controller_filters_each_new_target_and_forgets_the_last_where_it_should():
+    """With limits and a frame, each new target passes the workspace box and the speed limit
+    (counted); the same target object set again (a stiffness change) is not filtered twice; after
+    teach mode and after a back-off the next target is not speed-limited against one from before.
+    Without limits, or without a frame, nothing filters and the counts stay 0."""
+    frame = np.eye(4)
+    frame[:3, 3] = [0.4, 0.0, 0.1]                     # the nominal hole
+    lim = SafetyLimits()                                  # box 0.06 m, 0.25 m/s, hold 0.5 s
+    ctl = SupervisedController(ImpedanceController(K_MAX, [100] * 6), K_MAX, limits=lim, frame=frame)
+    assert ctl.counts == {"wrench_limit": 0, "workspace_clamped": 0, "speed_limited": 0}
+    hole = frame[:3, 3]
+    ctl.set_target(Target(hole + [0.2, 0.0, 0.05], np.eye(3)), K_MAX, 0.0)
+    np.testing.assert_allclose(ctl.target.position, hole + [0.06, 0.0, 0.05], atol=1e-12)     # clamped
+    ctl.set_target(Target(hole + [0.0, 0.0, 0.05], np.eye(3)), K_MAX, 0.1)                   # 60 mm in 0.1 s
+    np.testing.assert_allclose(ctl.target.position, hole + [0.035, 0.0, 0.05], atol=1e-12)   # 25 mm of it
+    assert ctl.counts == {"wrench_limit": 0, "workspace_clamped": 1, "speed_limited": 1}
+    same = ctl.target
+    ctl.set_target(same, K_MAX * 0.5, 0.1)                   # a stiffness change re-sets the same target
+    assert ctl.target is same and ctl.counts["speed_limited"] == 1
+    ctl.teach(True)
+    ctl.teach(False)
+    back = Target(hole + [-0.05, 0.0, 0.05], np.eye(3))     # 85 mm from the last: not limited after teaching
+    ctl.set_target(back, K_MAX, 0.2)
+    assert ctl.target is back and ctl.counts["speed_limited"] == 1
+    ctl.command(_state(hole + [-0.05, 0.0, 0.05]), 1.0, wrench=np.array([200.0, 0, 0, 0, 0, 0]))
+    assert ctl.limit == "wrench_limit"
+    after = Target(hole + [0.05, 0.0, 0.05], np.eye(3))     # 100 mm away, exactly hold_time later
+    ctl.set_target(after, K_MAX, 1.0 + lim.hold_time)
+    assert ctl.limit is None and ctl.target is after, "accepted at hold_time, not speed-limited across the back-off"
+    for bare in (SupervisedController(ImpedanceController(K_MAX, [100] * 6), K_MAX),
+                 SupervisedController(ImpedanceController(K_MAX, [100] * 6), K_MAX, limits=lim),
+                 SupervisedController(ImpedanceController(K_MAX, [100] * 6), K_MAX, frame=frame)):
+        far = Target(hole + [0.5, 0.0, -0.5], np.eye(3))
+        bare.set_target(far, K_MAX, 0.0)
+        bare.teach(True)
+        bare.teach(False)
+        bare.reset()
+        bare.set_target(far, K_MAX, 0.001)
+        assert bare.target is far and bare.counts == {"wrench_limit": 0, "workspace_clamped": 0, "speed_limited": 0}
+
+
+def test_a_press_held_longer_says_for_how_long():
+    lim = SafetyLimits(max_force=20.0, transient_time=2.0)
+    ctl = SupervisedController(ImpedanceController(K_MAX, [100] * 6), K_MAX, limits=lim, frame=np.eye(4))
+    s = _state()
+    for k in range(0, 2001):
+        ctl.command(s, k * 1e-3, wrench=np.array([0, 0, 25.0, 0, 0, 0]))
+    assert ctl.limit_detail == "force 25.0 N > 20 N for 2000 ms", ctl.limit_detail
+
+
 # ---------------------------------------------------------------------- real physics
 HOLE_OFF_SEED = 9021          # round: the hole 3.5 mm off in x (asserted below)
 

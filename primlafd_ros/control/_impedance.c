@@ -37,7 +37,7 @@ static void orientation_error(const double *r, const double *rd, double *out) {
     double v0 = e[7] - e[5], v1 = e[2] - e[6], v2 = e[3] - e[1];
     if (angle < 1e-7) {
         out[0] = 0.5 * v0; out[1] = 0.5 * v1; out[2] = 0.5 * v2;
-    } else if (M_PI - angle < 1e-6) {
+    } else if (M_PI - angle < 1e-2) {   /* core.control.impedance.NEAR_HALF_TURN */
         /* the axis from the symmetric part through its largest component; the sign from v */
         int k = 0;
         for (int i = 1; i < 3; i++)

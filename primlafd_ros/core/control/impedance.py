@@ -51,6 +51,12 @@ class Target:
         return r6
 
 
+#: rad from 180 deg inside which the axis comes from the symmetric part (exact at any angle):
+#: outside, angle / (2 sin angle) v loses 1e-16 / gap^2 of its magnitude to acos's rounding
+#: (at 1e-6 it was 1e-4 rad off a 180 deg error; at 1e-2 both ways are within 1e-11 rad)
+NEAR_HALF_TURN = 1e-2
+
+
 def orientation_error(rotation: np.ndarray, target: np.ndarray) -> np.ndarray:
     """log(R R_d^T) as an axis-angle vector in the base frame: the 'x - x_d' of orientation."""
     e = rotation @ target.T
@@ -59,7 +65,7 @@ def orientation_error(rotation: np.ndarray, target: np.ndarray) -> np.ndarray:
     v = np.array([e[2, 1] - e[1, 2], e[0, 2] - e[2, 0], e[1, 0] - e[0, 1]])
     if angle < 1e-7:
         return 0.5 * v
-    if math.pi - angle < 1e-6:
+    if math.pi - angle < NEAR_HALF_TURN:
         # near 180 deg the antisymmetric part v vanishes: the axis from the symmetric part,
         # (E + E^T)/2 = c I + (1 - c) n n^T, through its largest component n_k; the sign from v
         d = np.diag(e)
@@ -79,7 +85,7 @@ class ImpedanceController:
         self.torque_limit = np.asarray(torque_limit, dtype=float)
         self.damping_ratio = float(damping_ratio)
         self._gains_for = (None, None, None)   # (task_inertia, target, stiffness) the gains are for
-        self._gains = (np.zeros(6), np.zeros(6))
+        self._gains = None
 
     def gains(self, task_inertia: np.ndarray, target: Target, stiffness) -> tuple[np.ndarray, np.ndarray]:
         """(K clamped to [0, k_max], D = 2 zeta sqrt(K diag(R6^T Lambda R6))) in the target frame.
