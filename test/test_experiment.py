@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import csv
 import json
+import shutil
 from pathlib import Path
 
 import pytest
@@ -119,8 +120,10 @@ def test_transfer_uses_the_other_tasks_skills_of_the_same_preset(experiment):
                         assert lo - 1e-9 <= value <= hi + 1e-9, (t, name)
 
 
-def test_rerun_redoes_nothing_and_a_lost_result_reruns_only_its_job(experiment):
-    cfg, out, _, _ = experiment
+def test_rerun_redoes_nothing_and_a_lost_result_reruns_only_its_job(experiment, tmp_path):
+    cfg, original, _, _ = experiment
+    out = tmp_path / "out"                  # a copy: the module's experiment stays as it ran, for the others
+    shutil.copytree(original, out)
     hist = out / "runs/default/seed1/lfd/triangle/history.json"
     before = hist.read_text()
     again = run_experiment(cfg, out, log=lambda *_: None)
@@ -140,7 +143,7 @@ def test_rerun_redoes_nothing_and_a_lost_result_reruns_only_its_job(experiment):
     assert "Per arm" in (out / "REPORT.md").read_text()
 
 
-def test_the_endings_of_skills_and_training_trials_are_classed_reproduced_and_reported(experiment):
+def test_the_endings_of_skills_and_training_trials_are_classed_reproduced_and_reported(experiment, tmp_path):
     """benchmarks/experiment_endings.py's work: each paper LfD skill re-run on its evaluation poses
     seats what the evaluation did; a run's training trials re-run seat what the history says, each
     classed with its J; a second call re-runs nothing; REPORT prints both tables for the preset."""
@@ -148,31 +151,28 @@ def test_the_endings_of_skills_and_training_trials_are_classed_reproduced_and_re
     from primlafd_ros.learning.experiment.report import write_report
     from primlafd_ros.learning.experiment.results import cells, read_rows
     from primlafd_ros.learning.failures import CLASSES
-    cfg, out, _, _ = experiment
+    cfg, original, _, _ = experiment
+    out = tmp_path / "out"                  # a copy: the module's experiment stays as it ran, for the others
+    shutil.copytree(original, out)
     path = out / ENDINGS_FILE
-    try:
-        skills = add_endings(out, "paper", ["lfd"])
-        assert len(skills) == len(cfg.tasks) and all(r["reproduced"] and r["exits"] == "paper" for r in skills)
-        assert all(sum(r["classes"].values()) == cfg.evaluation_trials and set(r["classes"]) <= set(CLASSES)
-                   for r in skills)
-        lines = path.read_text().splitlines()
-        assert add_endings(out, "paper", ["lfd"]) == skills and path.read_text().splitlines() == lines
-        trained = add_endings(out, "paper", ["time"], training=True)
-        assert len(trained) == len(cfg.tasks)
-        for row in trained:
-            h = json.loads((out / row["run"] / "history.json").read_text())
-            told = [t["objective"] for it in h["iterations"] for t in it["trials"]]
-            assert row["reproduced"] and [t["objective"] for t in row["per_trial"]] == told
-        rows = read_rows(cfg, out)
-        report = Path(write_report(cfg, cells(cfg, rows), rows, out)).read_text()
-        paper = report[report.index("## preset `paper`"):report.index("## preset `default`")]
-        assert "How the learned skills' evaluation episodes end" in paper and f"| lfd | {len(cfg.tasks)} |" in paper
-        assert "Where the objective sends the search" in paper and f"| time | (reproduced) | {len(cfg.tasks)}/{len(cfg.tasks)} runs" in paper
-        assert "evaluation episodes end" not in report[report.index("## preset `default`"):]
-    finally:
-        path.unlink(missing_ok=True)
-        rows = read_rows(cfg, out)
-        write_report(cfg, cells(cfg, rows), rows, out)
+    skills = add_endings(out, "paper", ["lfd"])
+    assert len(skills) == len(cfg.tasks) and all(r["reproduced"] and r["exits"] == "paper" for r in skills)
+    assert all(sum(r["classes"].values()) == cfg.evaluation_trials and set(r["classes"]) <= set(CLASSES)
+               for r in skills)
+    lines = path.read_text().splitlines()
+    assert add_endings(out, "paper", ["lfd"]) == skills and path.read_text().splitlines() == lines
+    trained = add_endings(out, "paper", ["time"], training=True)
+    assert len(trained) == len(cfg.tasks)
+    for row in trained:
+        h = json.loads((out / row["run"] / "history.json").read_text())
+        told = [t["objective"] for it in h["iterations"] for t in it["trials"]]
+        assert row["reproduced"] and [t["objective"] for t in row["per_trial"]] == told
+    rows = read_rows(cfg, out)
+    report = Path(write_report(cfg, cells(cfg, rows), rows, out)).read_text()
+    paper = report[report.index("## preset `paper`"):report.index("## preset `default`")]
+    assert "How the learned skills' evaluation episodes end" in paper and f"| lfd | {len(cfg.tasks)} |" in paper
+    assert "Where the objective sends the search" in paper and f"| time | (reproduced) | {len(cfg.tasks)}/{len(cfg.tasks)} runs" in paper
+    assert "evaluation episodes end" not in report[report.index("## preset `default`"):]
 
 
 def test_a_checkpoint_keeps_the_trace_bags_and_a_lost_one_is_re_recorded_as_the_evaluation_ran(experiment, tmp_path):
