@@ -114,9 +114,13 @@ def test_the_supervised_controller_filters_each_new_target_and_forgets_the_last_
     back = Target(hole + [-0.05, 0.0, 0.05], np.eye(3))     # 85 mm from the last: not limited after teaching
     ctl.set_target(back, K_MAX, 0.2)
     assert ctl.target is back and ctl.counts["speed_limited"] == 1
-    ctl.command(_state(hole + [-0.05, 0.0, 0.05]), 1.0, wrench=np.array([200.0, 0, 0, 0, 0, 0]))
+    low = Target(hole + [-0.05, -0.05, -0.05], np.eye(3))
+    ctl.set_target(low, K_MAX, 0.99)                          # 0.1 m in 0.79 s: within the speed limit
+    assert ctl.target is low and ctl.counts["speed_limited"] == 1
+    ctl.command(_state(low.position), 1.0, wrench=np.array([200.0, 0, 0, 0, 0, 0]))
     assert ctl.limit == "wrench_limit"
-    after = Target(hole + [0.05, 0.0, 0.05], np.eye(3))     # 100 mm away, exactly hold_time later
+    # 0.21 m from the last target, exactly hold_time after the back-off (0.51 s: 0.13 m allowed)
+    after = Target(hole + [0.05, 0.05, 0.1], np.eye(3))
     ctl.set_target(after, K_MAX, 1.0 + lim.hold_time)
     assert ctl.limit is None and ctl.target is after, "accepted at hold_time, not speed-limited across the back-off"
     for bare in (SupervisedController(ImpedanceController(K_MAX, [100] * 6), K_MAX),
@@ -126,9 +130,14 @@ def test_the_supervised_controller_filters_each_new_target_and_forgets_the_last_
         bare.set_target(far, K_MAX, 0.0)
         bare.teach(True)
         bare.teach(False)
+        if bare.limits is not None:                          # a back-off with limits but no frame
+            bare.command(_state(), 0.0005, wrench=np.array([200.0, 0, 0, 0, 0, 0]))
+            assert bare.limit == "wrench_limit"
         bare.reset()
         bare.set_target(far, K_MAX, 0.001)
-        assert bare.target is far and bare.counts == {"wrench_limit": 0, "workspace_clamped": 0, "speed_limited": 0}
+        backed_off = int(bare.limits is not None)
+        assert bare.target is far and bare.counts == {"wrench_limit": backed_off, "workspace_clamped": 0,
+                                                      "speed_limited": 0}
 
 
 def test_a_press_held_longer_says_for_how_long():
