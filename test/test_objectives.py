@@ -73,3 +73,20 @@ def test_score_is_eq_8_computed_independently_with_scipy(model, progress):
             assert m.score(traj, success) == pytest.approx(lfd_score(m.to_dict(), traj, success), rel=1e-9, abs=1e-7)
     # one state: log p(x_0) alone (the x_{i-1} block's marginal)
     assert m.score(traj[:1], False) == pytest.approx(lfd_score(m.to_dict(), traj[:1], False), rel=1e-9, abs=1e-7)
+
+
+def test_the_defaults_are_the_paper_s_and_a_model_saved_before_progress_scores_as_the_paper_s(model, tmp_path):
+    """K = 25 clusters (the paper, §4), B = 100; a model file written before the progress terms
+    existed (no ``progress``, ``terminal_*`` or ``mean_length`` keys) loads with progress off and
+    scores J = log p(xi) + B * success, the same as the model it came from."""
+    import json
+    fresh = LfdObjective()
+    assert (fresh.n_components, fresh.success_bonus, fresh.progress) == (25, 100.0, False)
+    d = model.to_dict()
+    for key in ("progress", "terminal_mean", "terminal_covariance", "mean_length", "terminal_reg"):
+        d.pop(key)
+    (tmp_path / "old.json").write_text(json.dumps(d))
+    old = LfdObjective.load(tmp_path / "old.json")
+    traj = _demos(n=1, seed=4)[0]
+    assert old.progress is False
+    assert old.score(traj, True) == pytest.approx(model.log_likelihood(traj) + 100.0, abs=1e-9)
