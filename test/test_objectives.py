@@ -81,7 +81,9 @@ def test_the_defaults_are_the_paper_s_and_a_model_saved_before_progress_scores_a
     scores J = log p(xi) + B * success, the same as the model it came from."""
     import json
     fresh = LfdObjective()
+    # K and B the paper's; reg_covar 0.3 and r = 1 (mm^2 / deg^2) as docs/demonstrations.md and the module say
     assert (fresh.n_components, fresh.success_bonus, fresh.progress) == (25, 100.0, False)
+    assert (fresh.reg_covar, fresh.terminal_reg) == (0.3, 1.0)
     d = model.to_dict()
     for key in ("progress", "terminal_mean", "terminal_covariance", "mean_length", "terminal_reg"):
         d.pop(key)
@@ -90,3 +92,28 @@ def test_the_defaults_are_the_paper_s_and_a_model_saved_before_progress_scores_a
     traj = _demos(n=1, seed=4)[0]
     assert old.progress is False
     assert old.score(traj, True) == pytest.approx(model.log_likelihood(traj) + 100.0, abs=1e-9)
+
+
+def test_fitting_needs_as_many_transitions_as_components_and_a_single_demonstration_has_a_point_terminal():
+    """n transitions fit n components (and n - 1 are refused by name); the terminal density of one
+    demonstration is its final state with zero spread (plus r I); the mean length counts the
+    demonstrations that have a transition (2 states or more)."""
+    demos = _demos(n=3)
+    exact = np.vstack([demos[0][:26]])                        # 26 states: 25 transitions
+    assert LfdObjective(n_components=25).fit([exact]).weights.shape == (25,)
+    with pytest.raises(ValueError, match="24 transitions cannot fit 25 components"):
+        LfdObjective(n_components=25).fit([exact[:25]])
+    one = LfdObjective(n_components=5).fit([demos[1]])
+    np.testing.assert_array_equal(one.terminal_covariance, np.zeros((4, 4)))
+    np.testing.assert_allclose(one.terminal_mean, demos[1][-1])
+    lengths = LfdObjective(n_components=5).fit([demos[0], demos[1][:30], demos[2][:2], demos[2][:1]])
+    assert lengths.mean_length == pytest.approx((44 + 30 + 2) / 3)
+
+
+def test_the_time_objective_is_a_fixed_rule():
+    import dataclasses
+    j = TimeObjective()
+    assert (j.episode_limit, j.failure_penalty) == (20.0, 10.0)          # the trials' 20 s limit, + 10 s
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        j.failure_penalty = 0.0
+    assert j.score_trial(True, 7.5) == -7.5 and j.score_trial(False, 3.0, states=np.zeros((5, 4))) == -30.0
