@@ -71,8 +71,21 @@ def test_score_is_eq_8_computed_independently_with_scipy(model, progress):
         traj = _demos(n=1, seed=seed)[0]
         for success in (False, True):
             assert m.score(traj, success) == pytest.approx(lfd_score(m.to_dict(), traj, success), rel=1e-9, abs=1e-7)
-    # one state: log p(x_0) alone (the x_{i-1} block's marginal)
-    assert m.score(traj[:1], False) == pytest.approx(lfd_score(m.to_dict(), traj[:1], False), rel=1e-9, abs=1e-7)
+    # one state: log p(x_0) alone (the x_{i-1} block's marginal); two: with one conditional
+    for n in (1, 2):
+        assert m.score(traj[:n], False) == pytest.approx(lfd_score(m.to_dict(), traj[:n], False), rel=1e-9, abs=1e-7)
+
+
+def test_a_trajectory_with_no_state_or_a_non_finite_one_and_a_trial_without_one_are_refused(model):
+    with pytest.raises(ValueError, match="at least one finite state"):
+        model.log_likelihood(np.empty((0, 4)))
+    bad = _demos(n=1)[0].copy()
+    bad[3, 1] = np.nan
+    with pytest.raises(ValueError, match="at least one finite state"):
+        model.log_likelihood(bad)
+    with pytest.raises(ValueError, match="the LfD objective needs the trial's trajectory"):
+        model.score_trial(True, 5.0, None)
+    assert model.score_trial(True, 5.0, _demos(n=1)[0]) == model.score(_demos(n=1)[0], True)
 
 
 def test_the_defaults_are_the_paper_s_and_a_model_saved_before_progress_scores_as_the_paper_s(model, tmp_path):
@@ -92,6 +105,12 @@ def test_the_defaults_are_the_paper_s_and_a_model_saved_before_progress_scores_a
     traj = _demos(n=1, seed=4)[0]
     assert old.progress is False
     assert old.score(traj, True) == pytest.approx(model.log_likelihood(traj) + 100.0, abs=1e-9)
+    # a progress model written before terminal_reg was a key: r = 1, as it was then
+    d = model.with_progress(True).to_dict()
+    d.pop("terminal_reg")
+    (tmp_path / "no_reg.json").write_text(json.dumps(d))
+    assert LfdObjective.load(tmp_path / "no_reg.json").score(traj, False) == \
+        pytest.approx(model.with_progress(True).score(traj, False), abs=1e-9)
 
 
 def test_fitting_needs_as_many_transitions_as_components_and_a_single_demonstration_has_a_point_terminal():
@@ -106,8 +125,15 @@ def test_fitting_needs_as_many_transitions_as_components_and_a_single_demonstrat
     one = LfdObjective(n_components=5).fit([demos[1]])
     np.testing.assert_array_equal(one.terminal_covariance, np.zeros((4, 4)))
     np.testing.assert_allclose(one.terminal_mean, demos[1][-1])
-    lengths = LfdObjective(n_components=5).fit([demos[0], demos[1][:30], demos[2][:2], demos[2][:1]])
+    two = LfdObjective(n_components=5).fit(demos[:2])             # two final states: their sample covariance
+    np.testing.assert_allclose(two.terminal_covariance, np.cov(np.array([demos[0][-1], demos[1][-1]]).T))
+    # a 2-state demonstration has one transition and a final state; a 1-state one neither
+    mixed = [demos[0], demos[1][:30], demos[2][:2], demos[2][:1]]
+    lengths = LfdObjective(n_components=5).fit(mixed)
     assert lengths.mean_length == pytest.approx((44 + 30 + 2) / 3)
+    np.testing.assert_allclose(lengths.terminal_mean, np.mean([demos[0][-1], demos[1][29], demos[2][1]], axis=0))
+    pairs_only = LfdObjective(n_components=3).fit([d[k:k + 2] for d in demos for k in (0, 10)])    # 6 transitions
+    assert pairs_only.weights.shape == (3,) and pairs_only.mean_length == 2.0
 
 
 def test_the_time_objective_is_a_fixed_rule():
