@@ -166,5 +166,29 @@ def test_the_confident_selection_s_bound_is_mean_gain_minus_confidence_posterior
         want = int(np.argmax(bound)) if bound.max() > 0 else ref
         assert opt.recommend_over(ref, confidence) == want, confidence
     assert opt.recommend_over(ref, 1e3) == ref, "nothing clears a bar that high: the start"
+    # a bar that leaves the best bound just below 0 (-0.5, in the objective's units): still the start
+    def best_bound(c):
+        b = mean - mean[ref] - c * sd
+        b[ref] = -np.inf
+        return b.max()
+    lo, hi = 0.0, 1e3
+    for _ in range(200):
+        mid = (lo + hi) / 2
+        lo, hi = (mid, hi) if best_bound(mid) > -0.5 else (lo, mid)
+    assert best_bound(hi) == pytest.approx(-0.5, abs=1e-6) and opt.recommend_over(ref, hi) == ref
     assert opt.recommend_over(ref, 0.0) == int(np.argmax(mean)), "no bar: the best mean"
     assert CONFIDENCE == 2.0
+
+
+def test_the_defaults_are_the_documented_ones_and_the_normal_density_is_the_standard_one():
+    """The module's docstring: a region of 0.4 of the cube, doubled after 3 successes up to 1.6,
+    halved after 10 failures down to a floor of 0.1, ~5 coordinates moved, 2 sd of confidence."""
+    from scipy.stats import norm
+    from primlafd_ros.core.learning.trust_region import _norm_cdf, _norm_pdf
+    opt = TrustRegionOptimizer(Parameterisation(SearchSpace.table1(), "linear"))
+    assert (opt.length_init, opt.length_min, opt.length_max) == (0.4, 0.1, 1.6)
+    assert (opt.success_tolerance, opt.failure_tolerance, opt.perturbed_dims) == (3, 10, 5.0)
+    assert (opt.initial_points, opt.candidates, CONFIDENCE) == (10, 2000, 2.0)
+    z = np.linspace(-6, 6, 121)
+    np.testing.assert_allclose(_norm_pdf(z), norm.pdf(z), rtol=1e-12)
+    np.testing.assert_allclose(_norm_cdf(z), norm.cdf(z), rtol=1e-12)
