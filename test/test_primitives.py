@@ -217,9 +217,28 @@ def test_policy_ends_on_the_time_limit_and_holds_its_last_target():
     pol = InsertionPolicy(EXPERT, task, PolicyConfig(time_limit=2.0), sensor=sensor_mounting(task))
     hole = task.nominal_hole_pose.matrix()
     o = Observation(position=hole[:3, 3] + [0.05, 0, 0.1], rotation=np.eye(3), wrench=np.zeros(6))
+    assert pol.elapsed(5.0) == 0.0, "not started: no time has passed"
     cmds = [pol.step(o, 0.1 * i) for i in range(25)]
     assert pol.done and pol.termination == "time_limit" and not pol.succeeded
     assert cmds[-1] is cmds[-2]
+    # the primitive the limit cut short says so, at the limit (20 ticks of 0.1 s after the start)
+    assert pol.records[-1].reason == "time_limit" and pol.records[-1].t_exit == pytest.approx(2.0)
+    assert all(r.t_exit is not None for r in pol.records) and pol.elapsed(2.5) == pytest.approx(2.5)
+
+
+@pytest.mark.parametrize("name", ["round", "rectangle", "triangle"])
+def test_the_policy_knows_its_peg_s_inradius_and_radius_from_the_outline(name):
+    """The face's inradius about the tip (the largest centred circle inside the outline: for a
+    convex outline the least distance from the origin to an edge's line) and its radius (the
+    farthest vertex), which decide whether the pose-error bound can leave the face off the hole."""
+    task = LIB[name]
+    pol = InsertionPolicy(EXPERT, task, PolicyConfig(), sensor=sensor_mounting(task))
+    v = np.asarray(task.peg, dtype=float)
+    edges = [(v[i], v[(i + 1) % len(v)]) for i in range(len(v))]
+    # distance from the origin to each edge's line: |cross(b - a, -a)| / |b - a|
+    lines = [abs((b[0] - a[0]) * (-a[1]) - (b[1] - a[1]) * (-a[0])) / np.hypot(*(b - a)) for a, b in edges]
+    assert pol._face_inradius == pytest.approx(min(lines), rel=1e-9)
+    assert pol._radius == pytest.approx(np.max(np.hypot(v[:, 0], v[:, 1])), rel=1e-12)
 
 
 @pytest.mark.parametrize("task_name", ["parallelogram", "rj45"])

@@ -105,6 +105,9 @@ def test_a_stalled_insertion_backs_off_then_the_search_goes_on_away_from_the_sta
     assert [r.reason for r in pol.records[-3:-1]] == ["stalled", "search_again"] and pol.active == "search"
     search = pol.primitives["search"]
     assert len(search.avoid) == 1
+    # resumed, not entered anew: the sweep is still centred where the peg first touched the plate
+    # (z 0), not where the recovery left it (lifted clear)
+    np.testing.assert_allclose(search.p0, [0.0, 0.0, 0.0], atol=1e-12)
     # back at the stall: a drop there neither engages nor ends the search; one 2 * AVOID_RADIUS away does
     for k in range(5):
         t += 0.1
