@@ -260,3 +260,29 @@ def test_a_still_tip_is_called_seated_only_where_any_lateral_play_keeps_it_withi
     # 1.8 mm short and 1 mm off the axis (a parallelogram jam, 2.06 mm from the seat): not a seat
     assert not task.is_seated(np.array([0.001, 0.0, -(task.depth - 0.0018)]))
     assert called(task.success_tolerance - 1e-5, PolicyConfig(paper_exits=True))
+
+
+def test_any_dwell_time_makes_the_search_the_guided_one_and_any_alignment_gain_the_aligning_insertion():
+    """The extension's parameters at 0 are the paper's primitives (eq. 6-7); any value above 0,
+    however small, switches to the default preset's (:mod:`.guided`)."""
+    from primlafd_ros.core.skills.guided import AligningInsertion, GuidedSearch
+    task = LIB["round"]
+    for dwell, gain in ((0.0, 0.0), (0.05, 0.05), (0.5, 0.5)):
+        p = EXPERT.replace(search_dwell_time=dwell, alignment_gain=gain)
+        pol = InsertionPolicy(p, task, PolicyConfig(), sensor=sensor_mounting(task))
+        assert isinstance(pol.primitives["search"], GuidedSearch) == (dwell > 0), dwell
+        assert isinstance(pol.primitives["insertion"], AligningInsertion) == (gain > 0), gain
+
+
+def test_an_abort_ends_a_running_episode_once_and_closes_its_primitive():
+    task = LIB["round"]
+    pol = InsertionPolicy(EXPERT, task, PolicyConfig(time_limit=20.0), sensor=sensor_mounting(task))
+    hole = task.nominal_hole_pose.matrix()
+    o = Observation(position=hole[:3, 3] + [0.0, 0.0, 0.05], rotation=hole[:3, :3], wrench=np.zeros(6))
+    pol.step(o, 0.0)
+    pol.step(o, 0.1)
+    pol.abort("fault: wrench_limit", 0.15)
+    assert pol.done and pol.termination == "fault: wrench_limit" and not pol.succeeded
+    assert pol.records[-1].reason == "fault: wrench_limit" and pol.records[-1].t_exit == 0.15
+    pol.abort("something later", 0.3)                              # already over: nothing changes
+    assert pol.termination == "fault: wrench_limit" and pol.records[-1].t_exit == 0.15
