@@ -286,3 +286,22 @@ def test_an_abort_ends_a_running_episode_once_and_closes_its_primitive():
     assert pol.records[-1].reason == "fault: wrench_limit" and pol.records[-1].t_exit == 0.15
     pol.abort("something later", 0.3)                              # already over: nothing changes
     assert pol.termination == "fault: wrench_limit" and pol.records[-1].t_exit == 0.15
+
+
+def test_an_abort_before_the_first_step_ends_the_episode_with_no_record():
+    task = LIB["round"]
+    pol = InsertionPolicy(EXPERT, task, PolicyConfig(), sensor=sensor_mounting(task))
+    pol.abort("fault: wrench_limit", 0.0)
+    assert pol.done and pol.termination == "fault: wrench_limit" and pol.records == []
+
+
+def test_the_time_limit_counts_from_the_episode_s_first_step_not_from_zero():
+    task = LIB["round"]
+    pol = InsertionPolicy(EXPERT, task, PolicyConfig(time_limit=2.0), sensor=sensor_mounting(task))
+    hole = task.nominal_hole_pose.matrix()
+    o = Observation(position=hole[:3, 3] + [0.05, 0, 0.1], rotation=np.eye(3), wrench=np.zeros(6))
+    for k in range(20):
+        pol.step(o, 100.0 + 0.1 * k)
+    assert not pol.done, "1.9 s into an episode that started at 100 s"
+    pol.step(o, 102.0)
+    assert pol.done and pol.termination == "time_limit" and pol.elapsed(102.0) == pytest.approx(2.0)

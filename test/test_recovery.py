@@ -230,3 +230,45 @@ def test_a_stall_after_a_straight_entry_gives_up_into_a_search_that_begins_there
         _step(pol, t, z, force=(0, 0, 0))
     assert [r.name for r in pol.records] == ["alignment", "contact", "insertion", "recovery", "search"]
     assert pol.active == "search" and pol.primitives["search"].t0 == pytest.approx(t)
+
+
+def test_a_still_peg_within_the_tolerance_of_the_seat_is_not_a_stall():
+    """Still, and pressing, but within ``success_tolerance`` of the seat depth (outside the seat
+    call's window, so not called seated): not a stall, the insertion goes on; the same peg 3 mm
+    short of the seat stalls after stall_time."""
+    from primlafd_ros.core.skills.primitives import seat_window
+    task = LIB["triangle"]
+    params = start("triangle", recovery_attempts=0.0, stall_time=1.0)
+    short = (seat_window(task) + task.success_tolerance) / 2           # inside the tolerance, outside the window
+    for gap, stalls in ((short, False), (0.003, True)):
+        pol = _policy_in_insertion(params)
+        t, z = 1.0, -(task.depth - gap)
+        while t < 1.0 + params.insertion_depth / pol.config.speed("insertion") + 3.0 and pol.active == "insertion":
+            t += 0.1
+            _step(pol, t, z)
+        assert (pol.records[-1].reason == "stalled" or pol.records[-2].reason == "stalled") == stalls, \
+            (gap, [(r.name, r.reason) for r in pol.records])
+        assert stalls or pol.active == "insertion"
+
+
+def test_the_search_feels_the_centre_of_pressure_relative_to_the_tip():
+    """Each search tick the policy hands the guided search where the plate bears the face, as an
+    offset from the tip (task frame), from the reading's torque about the tip."""
+    from primlafd_ros.core.skills.plate import center_of_pressure
+    pol = InsertionPolicy(start("triangle"), LIB["triangle"], sensor=sensor_mounting(LIB["triangle"]))
+    o = tobs(0.0, 0.0)
+    pol.t_start = 0.0
+    for name in ("alignment", "contact", "search"):
+        pol._enter(name, o)
+    hole, s = pol.hole, pol.sensor
+    pos = hole[:3, :3] @ np.array([0.001, -0.002, 0.0]) + hole[:3, 3]
+    f = np.array([0.0, 0.0, 5.0])
+    tau = np.cross([0.003, 0.001, 0.0], f)                         # the plate bearing 3 mm, 1 mm off the tip
+    wrench = np.concatenate([s.rotation.T @ f, s.rotation.T @ (tau - np.cross(s.origin, f))])
+    obs = Observation(pos, hole[:3, :3].copy(), wrench)
+    t_obs = pol.to_task(obs, 0.1)
+    cop = center_of_pressure(t_obs.position, t_obs.rotation, t_obs.force, t_obs.torque, pol._face)
+    assert cop is not None
+    pol.step(obs, 0.1)
+    np.testing.assert_allclose(pol.primitives["search"].cop, cop - t_obs.position, atol=1e-12)
+    np.testing.assert_allclose(pol.primitives["search"].cop[:2], [0.003, 0.001], atol=1e-9)   # where it was put
