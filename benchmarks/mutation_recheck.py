@@ -28,7 +28,10 @@ def main(session: str, tests: list[str]) -> int:
             shutil.copy(so, so.replace(root, wt))
         left = 0
         for row, op, diff in rows:
-            patch = diff.replace("--- mutation diff ---\n", "").rstrip("\n") + "\n"
+            patch = diff.replace("--- mutation diff ---\n", "").rstrip("\n")
+            while patch.endswith("\n "):             # a blank context line past the file's end (difflib's)
+                patch = patch[:-2]
+            patch += "\n"
             applied = subprocess.run(["git", "-C", wt, "apply", "--recount", "-p1", "-"], input=patch, text=True,
                                      capture_output=True)
             plus = next((line[1:].strip() for line in diff.splitlines() if line.startswith("+") and

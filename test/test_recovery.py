@@ -12,7 +12,7 @@ from primlafd_ros.core.learning.demo_prior import retries
 from primlafd_ros.core.params import ParameterError, PrimitiveParams
 from primlafd_ros.core.skills.plate import PlateEstimate
 from primlafd_ros.core.skills.policy import InsertionPolicy
-from primlafd_ros.core.skills.primitives import AVOID_RADIUS, Observation, TaskObservation
+from primlafd_ros.core.skills.primitives import AVOID_RADIUS, Observation, PolicyConfig, TaskObservation
 from primlafd_ros.core.skills.recovery import CLEAR_HEIGHT, STALL_PROGRESS, StallDetector, dither
 from primlafd_ros.core.resources import config_path
 from primlafd_ros.core.robot.sensor_mounting import sensor_mounting
@@ -272,3 +272,39 @@ def test_the_search_feels_the_centre_of_pressure_relative_to_the_tip():
     pol.step(obs, 0.1)
     np.testing.assert_allclose(pol.primitives["search"].cop, cop - t_obs.position, atol=1e-12)
     np.testing.assert_allclose(pol.primitives["search"].cop[:2], [0.003, 0.001], atol=1e-9)   # where it was put
+
+
+def test_the_edge_that_touched_first_leads_the_guided_search():
+    """Entering the search, the centre of pressure of the first touch (from the tip, tip frame)
+    names the leading edge: the lead is that offset's direction."""
+    pol = InsertionPolicy(start("triangle"), LIB["triangle"], sensor=sensor_mounting(LIB["triangle"]))
+    hole, s = pol.hole, pol.sensor
+    pos = hole[:3, :3] @ np.array([0.004, 0.002, 0.0]) + hole[:3, 3]      # the tip away from the origin
+    f = np.array([0.0, 0.0, 5.0])
+    tau = np.cross([-0.002, 0.003, 0.0], f)
+    obs = Observation(pos, hole[:3, :3].copy(), np.concatenate([s.rotation.T @ f, s.rotation.T @ (tau - np.cross(s.origin, f))]))
+    t_obs = pol.to_task(obs, 0.5)
+    pol.t_start = 0.0
+    for name in ("alignment", "contact", "search"):
+        pol._enter(name, t_obs)
+    np.testing.assert_allclose(pol.primitives["search"].lead, np.array([-0.002, 0.003]) / np.hypot(0.002, 0.003),
+                               atol=1e-9)
+
+
+def test_a_time_limit_inside_the_search_closes_the_search_s_record():
+    pol = InsertionPolicy(start("triangle"), LIB["triangle"], PolicyConfig(time_limit=3.0),
+                          sensor=sensor_mounting(LIB["triangle"]))
+    o = tobs(0.0, 0.0)
+    pol.t_start = 0.0
+    for name in ("alignment", "contact"):
+        pol._enter(name, o)
+        pol._close("aligned" if name == "alignment" else "contact", 0.0)
+    pol._enter("search", o)
+    pol.plate = pol.primitives["search"].plate = PlateEstimate(np.zeros(3))
+    t = 0.0
+    while not pol.done:
+        t += 0.1
+        _step(pol, t, 0.0)                                   # on the plate, never in
+    assert [(r.name, r.reason) for r in pol.records] == [("alignment", "aligned"), ("contact", "contact"),
+                                                         ("search", "time_limit")]
+    assert pol.records[-1].t_exit == pytest.approx(3.0)
