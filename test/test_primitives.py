@@ -305,3 +305,79 @@ def test_the_time_limit_counts_from_the_episode_s_first_step_not_from_zero():
     assert not pol.done, "1.9 s into an episode that started at 100 s"
     pol.step(o, 102.0)
     assert pol.done and pol.termination == "time_limit" and pol.elapsed(102.0) == pytest.approx(2.0)
+
+
+# ---------------------------------------------------------------------- the primitives' stated rules
+def test_k_max_is_table_1_s_highest_stiffness_and_phi_the_paper_s_6_degrees():
+    from primlafd_ros.core.skills.primitives import K_MAX, YAW_AMPLITUDE
+    hi = dict(zip(P.NAMES, P.HIGH))
+    assert list(K_MAX) == [hi[f"search_stiffness_{a}"] for a in P.AXES] == [hi[f"insertion_stiffness_{a}"] for a in P.AXES]
+    assert YAW_AMPLITUDE == math.radians(6.0)
+    paper, default = PolicyConfig(paper_exits=True), PolicyConfig(pose_error=ErrorBound(0.001, math.radians(2.0)))
+    assert paper.yaw_amplitude == math.radians(6.0) and default.yaw_amplitude == pytest.approx(math.radians(2.0))
+    from primlafd_ros.core.skills.plate import MAX_SLOPE
+    assert paper.max_slope == MAX_SLOPE and default.max_slope == default.pose_error.max_slope != MAX_SLOPE
+
+
+def test_near_is_the_xy_distance_to_any_spot():
+    from primlafd_ros.core.skills.primitives import AVOID_RADIUS, near
+    assert near(np.array([0.010, 0.0, -0.004]), [np.array([0.0, 0.0]), np.array([0.011, 0.0])])
+    assert not near(np.array([0.010, 0.0, -0.004]), [np.array([0.0, 0.010])])
+    assert near(np.array([0.0, 0.010, 0.5]), [np.array([0.0, 0.010 + 0.9 * AVOID_RADIUS])])
+    assert not near(np.array([0.0, 0.0]), [])
+
+
+def test_a_primitive_must_say_its_target_and_its_exit():
+    from primlafd_ros.core.skills.primitives import Primitive
+
+    class NoExit(Primitive):
+        def target(self, obs):
+            return None
+
+    with pytest.raises(TypeError, match="abstract"):
+        NoExit()
+
+
+def test_the_alignment_turns_its_yaw_out_in_proportion_to_the_way_covered():
+    prim = FreeSpaceAlignment(PolicyConfig(paper_exits=True))
+    start_pose = tobs(0.0, z=0.08, xy=(-0.04, 0.03), yaw=0.2)
+    prim.enter(start_pose)
+    way = float(np.linalg.norm(prim.goal - start_pose.position))
+    half = way / 2 / prim.c.speed("alignment")
+    p, r, _ = prim.target(tobs(half, z=0.08, xy=(-0.04, 0.03), yaw=0.2))
+    assert np.linalg.norm(p - start_pose.position) == pytest.approx(way / 2, rel=1e-9)
+    assert math.atan2(r[1, 0], r[0, 0]) == pytest.approx(0.1, rel=1e-9)          # half of the 0.2 rad
+
+
+def test_no_contact_is_called_after_the_move_s_travel_and_the_settle_time():
+    p = EXPERT.replace(contact_displacement=0.01)
+    cfg = PolicyConfig(contact_speed=0.02)                                       # 0.5 s of travel
+    assert cfg.contact_settle == 1.0
+    prim = MoveUntilContact(p, cfg)
+    prim.enter(tobs(0.0, z=0.05))
+    assert prim.exit(tobs(1.45, z=0.04)) is None and prim.exit(tobs(1.55, z=0.04)) == "no_contact"
+    still = MoveUntilContact(p, PolicyConfig(contact_speed=0.0))                 # no travel: the settle time alone
+    still.enter(tobs(0.0, z=0.05))
+    assert still.exit(tobs(0.95, z=0.05)) is None and still.exit(tobs(1.05, z=0.05)) == "no_contact"
+
+
+def test_a_fresh_search_has_no_yaw_and_a_narrow_search_of_no_error_keeps_its_amplitudes():
+    s = LissajousSearch(EXPERT, PolicyConfig())
+    assert s.yaw == 0.0
+    a = (s.a_x, s.a_y, s.f1)
+    s.narrow(0.0, 0.001)                      # no reach to narrow to: the amplitudes and frequency stay
+    assert (s.a_x, s.a_y, s.f1) == a and s.tracking and s.slide_length == 0.001
+
+
+def test_the_seated_call_reads_the_height_not_a_horizontal_coordinate():
+    """Entering already at the seat, 1 cm off in y: called after seated_still_time as at y = 0."""
+    task = LIB["round"]
+    seat = -task.depth
+
+    def called_at(y):
+        prim = CompliantInsertion(EXPERT, task, PolicyConfig())
+        prim.plate = PlateEstimate(np.zeros(3))
+        prim.enter(tobs(0.0, z=seat, xy=(0.0, y)))
+        return next(k for k in range(1, 20) if prim.exit(tobs(0.1 * k, z=seat, xy=(0.0, y))) == "seated")
+
+    assert called_at(0.01) == called_at(0.0) == 4          # still from the first tick (0.1 s), 0.3 s later
