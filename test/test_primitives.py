@@ -381,3 +381,43 @@ def test_the_seated_call_reads_the_height_not_a_horizontal_coordinate():
         return next(k for k in range(1, 20) if prim.exit(tobs(0.1 * k, z=seat, xy=(0.0, y))) == "seated")
 
     assert called_at(0.01) == called_at(0.0) == 4          # still from the first tick (0.1 s), 0.3 s later
+
+
+def test_tracking_adds_a_share_of_the_tip_s_last_miss_bounded_and_held_when_asked():
+    from primlafd_ros.core.skills.primitives import MAX_TRACKING_LAG, TRACKING_GAIN
+    s = LissajousSearch(EXPERT, PolicyConfig())
+    g1, g2, g3 = np.array([0.010, 0.0, -0.001]), np.array([0.012, 0.001, -0.001]), np.array([0.013, 0.0, -0.001])
+    assert s.track(tobs(0.0, xy=(0.0, 0.0)), g1) is g1, "not tracking: the goal as it is"
+    s.tracking = True
+    np.testing.assert_allclose(s.track(tobs(0.0, xy=(0.0, 0.0)), g1), g1)          # no miss yet
+    out = s.track(tobs(0.1, xy=(0.004, 0.002)), g2)                                   # missed g1 by (6, -2) mm
+    np.testing.assert_allclose(out[:2], g2[:2] + TRACKING_GAIN * np.array([0.006, -0.002]), atol=1e-15)
+    assert out[2] == g2[2]
+    held = s.track(tobs(0.2, xy=(0.0, 0.0)), g3, hold=True)                           # held: the same correction
+    np.testing.assert_allclose(held[:2] - g3[:2], TRACKING_GAIN * np.array([0.006, -0.002]), atol=1e-15)
+    for k in range(30):                                                               # a tip that never moves
+        out = s.track(tobs(0.3 + 0.1 * k, xy=(0.0, 0.0)), g3)
+    np.testing.assert_allclose(out[:2] - g3[:2], [MAX_TRACKING_LAG, TRACKING_GAIN * -0.002], atol=1e-12)  # x bounded
+
+
+def test_a_slide_with_no_direction_felt_gives_way_to_the_sweep_after_its_travel_time_and_the_wait():
+    """slide_length / SLIDE_SPEED + SLIDE_WAIT: 1 mm at 2 mm/s and 0.5 s, so at 1.0 s."""
+    from primlafd_ros.core.skills.primitives import SLIDE_SPEED, SLIDE_WAIT
+    assert (SLIDE_SPEED, SLIDE_WAIT) == (0.002, 0.5)
+    s = LissajousSearch(EXPERT, PolicyConfig())
+    s.narrow(0.002, 0.001)
+    s.enter(tobs(0.0))
+    for k in range(1, 10):                                    # 0.1 ... 0.9 s: still sliding (in place)
+        goal = s.slide_target(tobs(0.1 * k))
+        assert goal is not None and np.allclose(goal[:2], 0.0), k
+    assert s.slide_target(tobs(0.95)) is not None
+    assert s.slide_target(tobs(1.0)) is None and not s.sliding and s.t0 == 1.0
+
+
+def test_the_seat_window_is_never_negative():
+    from types import SimpleNamespace
+    from primlafd_ros.core.skills.primitives import DEPTH_READ_MARGIN, seat_window
+    loose = SimpleNamespace(success_tolerance=0.001, clearance=0.0012)          # more play than tolerance
+    assert seat_window(loose) == 0.0
+    tight = SimpleNamespace(success_tolerance=0.002, clearance=0.0)
+    assert seat_window(tight) == pytest.approx(0.002 - DEPTH_READ_MARGIN)
