@@ -421,3 +421,38 @@ def test_the_seat_window_is_never_negative():
     assert seat_window(loose) == 0.0
     tight = SimpleNamespace(success_tolerance=0.002, clearance=0.0)
     assert seat_window(tight) == pytest.approx(0.002 - DEPTH_READ_MARGIN)
+
+
+def test_an_alignment_that_never_arrives_times_out_after_5_s_from_its_own_start():
+    prim = FreeSpaceAlignment(PolicyConfig())
+    assert prim.c.alignment_timeout == 5.0
+    far = dict(z=0.08, xy=(-0.04, 0.03), yaw=0.2)
+    prim.enter(tobs(10.0, **far))                                     # entered at 10 s
+    assert prim.exit(tobs(14.9, **far)) is None and prim.exit(tobs(15.1, **far)) == "alignment_timeout"
+    p, _, _ = prim.target(tobs(10.0, **far))
+    np.testing.assert_allclose(p, [-0.04, 0.03, 0.08], atol=1e-12)   # at its own start: where it was entered
+    paper = FreeSpaceAlignment(PolicyConfig(paper_exits=True))
+    paper.enter(tobs(0.0, **far))
+    assert paper.exit(tobs(60.0, **far)) is None
+
+
+def test_the_support_direction_is_an_average_of_the_centres_of_pressure_and_points_away_from_it():
+    from primlafd_ros.core.skills.primitives import SLIDE_AVERAGING, SLIDE_MIN_OFFSET, SupportDirection
+    d = SupportDirection()
+    d.add(None)
+    assert d.toward_opening is None
+    d.add(np.array([0.002, 0.0, 0.0]))
+    d.add(np.array([0.0, 0.002, 0.0]))
+    want = np.array([0.002, 0.0]) + SLIDE_AVERAGING * (np.array([0.0, 0.002]) - np.array([0.002, 0.0]))
+    np.testing.assert_allclose(d.mean, want, atol=1e-15)
+    np.testing.assert_allclose(d.toward_opening, -want / np.linalg.norm(want), atol=1e-12)
+    close = SupportDirection()
+    close.add(np.array([SLIDE_MIN_OFFSET * 0.9, 0.0]))
+    assert close.toward_opening is None, "too close to the tip to say a direction"
+
+
+def test_an_observation_is_immutable():
+    import dataclasses
+    o = Observation(position=np.zeros(3), rotation=np.eye(3), wrench=np.zeros(6))
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        o.position = np.ones(3)
