@@ -48,15 +48,16 @@ def test_the_design_around_a_start_is_the_start_then_a_latin_hypercube_inside_th
     assert cube.min() < 0.25 and cube.max() > 0.75
 
 
-@pytest.mark.parametrize("perturbed, moved", [(1.0, (1, 10)), (31.0, (31, 31))])
+@pytest.mark.parametrize("perturbed, moved, length", [(1.0, (1, 10), 0.3), (31.0, (31, 31), 1.0)])
 def test_proposals_stay_in_the_region_around_the_best_mean_and_move_the_stated_share_of_coordinates(
-        coords, perturbed, moved):
-    """Each coordinate moves with probability min(1, perturbed_dims / d), at least one."""
+        coords, perturbed, moved, length):
+    """Each coordinate moves with probability min(1, perturbed_dims / d), at least one, uniformly
+    inside the region (side ``length`` about the centre, clipped to the cube)."""
     assert coords.dim == 31
     rng = np.random.default_rng(1)
     optimum = rng.uniform(0.3, 0.7, coords.dim)
     f = lambda u: -float(np.sum((u - optimum) ** 2))           # noqa: E731
-    opt = TrustRegionOptimizer(coords, seed=2, initial_points=6, length_init=0.3, perturbed_dims=perturbed,
+    opt = TrustRegionOptimizer(coords, seed=2, initial_points=6, length_init=length, perturbed_dims=perturbed,
                                candidates=300)
     _tell_design(opt, coords, f)
     for _ in range(4):
@@ -67,6 +68,8 @@ def test_proposals_stay_in_the_region_around_the_best_mean_and_move_the_stated_s
         assert np.all(np.abs(u - centre) <= opt.length / 2 + 1e-12) and np.all((u >= 0) & (u <= 1))
         n_moved = int(np.sum(u != centre))
         assert moved[0] <= n_moved <= moved[1], n_moved
+        if n_moved == coords.dim:                    # 31 uniform draws: some go past a third of the side
+            assert np.max(np.abs(u - centre)) > opt.length / 3
         opt.tell(coords.from_unit(u), f(u))
 
 
@@ -192,3 +195,45 @@ def test_the_defaults_are_the_documented_ones_and_the_normal_density_is_the_stan
     z = np.linspace(-6, 6, 121)
     np.testing.assert_allclose(_norm_pdf(z), norm.pdf(z), rtol=1e-12)
     np.testing.assert_allclose(_norm_cdf(z), norm.cdf(z), rtol=1e-12)
+
+
+def test_a_proposal_is_the_candidate_of_highest_expected_improvement_over_the_centre_s_mean(coords):
+    """EI(x) = (mu - mu_c) Phi(z) + sd phi(z), z = (mu - mu_c) / sd (computed here with scipy), over
+    the candidates the optimiser's own random stream draws (replayed from a copy of it)."""
+    import copy
+    from scipy.stats import norm
+    rng = np.random.default_rng(11)
+    optimum = rng.uniform(0.3, 0.7, coords.dim)
+    f = lambda u: -float(np.sum((u - optimum) ** 2)) + 0.01 * float(rng.normal())     # noqa: E731
+    opt = TrustRegionOptimizer(coords, seed=5, initial_points=8, candidates=400)
+    _tell_design(opt, coords, f)
+    for _ in range(3):
+        replay = copy.deepcopy(opt.rng)
+        X, y = np.array(opt.X), np.array(opt.y)
+        gp = opt._fit(X, y)
+        centre = X[int(np.argmax(gp.predict(X)))]
+        lo, hi = np.clip(centre - opt.length / 2, 0, 1), np.clip(centre + opt.length / 2, 0, 1)
+        n, d = opt.candidates, coords.dim
+        cand = np.tile(centre, (n, 1))
+        mask = replay.random((n, d)) < min(1.0, opt.perturbed_dims / d)
+        mask[np.arange(n), replay.integers(0, d, n)] = True
+        draw = lo + replay.random((n, d)) * (hi - lo)
+        cand[mask] = draw[mask]
+        mean, sd = gp.predict(cand, return_std=True)
+        mu_c = float(gp.predict(centre[None])[0])
+        z = (mean - mu_c) / sd
+        ei = (mean - mu_c) * norm.cdf(z) + sd * norm.pdf(z)
+        u = opt.ask_unit()
+        np.testing.assert_allclose(u, cand[int(np.argmax(ei))], atol=1e-12)
+        assert opt._centre_mean == pytest.approx(mu_c)
+        opt.tell(coords.from_unit(u), f(u))
+
+
+def test_a_design_of_one_point_and_of_none(coords):
+    one = TrustRegionOptimizer(coords, seed=0, initial_points=1)
+    assert len(one._design) == 1 and np.all((one._design >= 0) & (one._design <= 1))
+    assert len(TrustRegionOptimizer(coords, seed=0, initial_points=0)._design) == 0
+    opt = TrustRegionOptimizer(coords, seed=0, initial_points=0)
+    for k in range(4):
+        opt.tell(coords.from_unit(np.full(coords.dim, 0.2 * (k + 1))), float(k))
+    assert opt.recommend_over() == opt.recommend_over(0), "the reference is the first told point by default"
