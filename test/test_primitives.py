@@ -456,3 +456,50 @@ def test_an_observation_is_immutable():
     o = Observation(position=np.zeros(3), rotation=np.eye(3), wrench=np.zeros(6))
     with pytest.raises(dataclasses.FrozenInstanceError):
         o.position = np.ones(3)
+
+
+def test_the_paper_s_search_ignores_a_drop_at_a_stall_and_finds_one_away_from_it():
+    from primlafd_ros.core.skills.primitives import AVOID_RADIUS
+    s = LissajousSearch(EXPERT, PolicyConfig(paper_exits=True))
+    s.enter(tobs(0.0))
+    deep = -2 * s.zeta
+    assert s.exit(tobs(0.1, z=deep)) == "hole_found"
+    s.avoid.append(np.array([0.0, 0.0]))
+    assert s.exit(tobs(0.2, z=deep, xy=(0.5 * AVOID_RADIUS, 0.0))) is None          # where it stalled
+    assert s.exit(tobs(0.3, z=deep, xy=(2 * AVOID_RADIUS, 0.0))) == "hole_found"
+
+
+def test_a_narrow_search_entered_late_sweeps_narrow_for_its_own_time_first():
+    from primlafd_ros.core.skills.primitives import NARROW_SWEEPS
+    s = LissajousSearch(EXPERT, PolicyConfig())
+    s.narrow(0.001, 0.0)
+    s.enter(tobs(100.0))
+    s.target(tobs(100.1))
+    assert s.narrowed, "0.1 s into the sweep, not NARROW_SWEEPS periods"
+    due = NARROW_SWEEPS / s.f1                                     # the narrow sweep's own periods
+    s.target(tobs(100.0 + due + 0.05))
+    assert not s.narrowed and s.t0 == pytest.approx(100.0 + due + 0.05)
+
+
+def test_the_insertion_arrives_only_when_its_target_has_and_says_its_yaw():
+    task = LIB["round"]
+    prim = CompliantInsertion(EXPERT, task, PolicyConfig())
+    prim.enter(tobs(0.0, z=-0.001))
+    assert prim.arrived is False
+    prim.target(tobs(0.1, z=-0.001))
+    assert prim.arrived is False
+    prim.target(tobs(0.1 + EXPERT.insertion_depth / prim.speed + 0.1, z=-0.001))
+    assert prim.arrived is True
+    prim.yaw = 0.03
+    assert prim.current_yaw == 0.03
+
+
+def test_a_peg_still_descending_at_the_seat_is_not_called_seated():
+    """5 mm/s down (0.5 mm a tick) is above seated_still_speed (2 mm/s): no seat while it moves."""
+    task = LIB["round"]
+    prim = CompliantInsertion(EXPERT, task, PolicyConfig())
+    prim.plate = PlateEstimate(np.zeros(3))
+    z0 = -task.depth + 0.0004
+    prim.enter(tobs(0.0, z=z0))
+    calls = [prim.exit(tobs(0.1 * k, z=z0 - 0.0005 * k)) for k in range(1, 3)]
+    assert calls == [None, None]
