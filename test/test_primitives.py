@@ -495,11 +495,14 @@ def test_the_insertion_arrives_only_when_its_target_has_and_says_its_yaw():
 
 
 def test_a_peg_still_descending_at_the_seat_is_not_called_seated():
-    """5 mm/s down (0.5 mm a tick) is above seated_still_speed (2 mm/s): no seat while it moves."""
+    """2.5 mm/s down (0.25 mm a tick, above seated_still_speed's 2 mm/s) for 0.6 s, all inside the
+    seat window (1.53 mm for round): no seat while it moves; stopped, it is called 0.3 s later."""
     task = LIB["round"]
     prim = CompliantInsertion(EXPERT, task, PolicyConfig())
     prim.plate = PlateEstimate(np.zeros(3))
-    z0 = -task.depth + 0.0004
+    z0 = -task.depth + 0.0007
     prim.enter(tobs(0.0, z=z0))
-    calls = [prim.exit(tobs(0.1 * k, z=z0 - 0.0005 * k)) for k in range(1, 3)]
-    assert calls == [None, None]
+    calls = [prim.exit(tobs(0.1 * k, z=z0 - 0.00025 * k)) for k in range(1, 7)]
+    assert calls == [None] * 6
+    z = z0 - 0.00025 * 6
+    assert [prim.exit(tobs(0.6 + 0.1 * k, z=z)) for k in range(1, 5)] == [None, None, None, "seated"]
