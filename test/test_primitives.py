@@ -443,7 +443,8 @@ def test_the_support_direction_is_an_average_of_the_centres_of_pressure_and_poin
     assert d.toward_opening is None
     d.add(np.array([0.002, 0.0, 0.0]))
     d.add(np.array([0.0, 0.002, 0.0]))
-    want = np.array([0.002, 0.0]) + SLIDE_AVERAGING * (np.array([0.0, 0.002]) - np.array([0.002, 0.0]))
+    want = np.array([0.0014, 0.0006])        # 0.7 of the first and 0.3 (SLIDE_AVERAGING) of the second
+    assert SLIDE_AVERAGING == 0.3
     np.testing.assert_allclose(d.mean, want, atol=1e-15)
     np.testing.assert_allclose(d.toward_opening, -want / np.linalg.norm(want), atol=1e-12)
     close = SupportDirection()
@@ -506,3 +507,11 @@ def test_a_peg_still_descending_at_the_seat_is_not_called_seated():
     assert calls == [None] * 6
     z = z0 - 0.00025 * 6
     assert [prim.exit(tobs(0.6 + 0.1 * k, z=z)) for k in range(1, 5)] == [None, None, None, "seated"]
+
+
+def test_a_centre_of_pressure_up_to_a_millimetre_outside_the_end_face_still_counts():
+    from shapely.geometry import Point
+    task = LIB["rectangle"]
+    pol = InsertionPolicy(EXPERT, task, PolicyConfig(), sensor=sensor_mounting(task))
+    edge_x = max(x for x, _ in task.peg)                     # the outline's +x edge (a rectangle)
+    assert pol._face.contains(Point(edge_x + 0.0009, 0.0)) and not pol._face.contains(Point(edge_x + 0.0011, 0.0))
