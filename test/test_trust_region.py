@@ -30,6 +30,7 @@ def test_the_design_around_a_start_is_the_start_then_a_latin_hypercube_inside_th
     c = np.asarray(coords.to_unit(start))
     n, length = 9, 0.4
     opt = TrustRegionOptimizer(coords, seed=4, initial_points=n, length_init=length, initial_centre=start)
+    assert len(opt._design) == n
     asked = [opt.ask_unit() for _ in range(n)]
     assert opt.asked == n
     np.testing.assert_allclose(asked[0], c, atol=1e-12)                              # the start first
@@ -179,6 +180,15 @@ def test_the_confident_selection_s_bound_is_mean_gain_minus_confidence_posterior
         mid = (lo + hi) / 2
         lo, hi = (mid, hi) if best_bound(mid) > -0.5 else (lo, mid)
     assert best_bound(hi) == pytest.approx(-0.5, abs=1e-6) and opt.recommend_over(ref, hi) == ref
+    # where the best bound crosses 0: just below, that point; just above, the start
+    lo, hi = 0.0, 1e3
+    for _ in range(200):
+        mid = (lo + hi) / 2
+        lo, hi = (mid, hi) if best_bound(mid) > 0 else (lo, mid)
+    winner = int(np.argmax(np.where(np.arange(len(mean)) == ref, -np.inf, mean - mean[ref] - lo * sd)))
+    assert opt.recommend_over(ref, lo * (1 - 1e-6)) == winner != ref
+    assert opt.recommend_over(ref, hi * (1 + 1e-6)) == ref
+    assert opt.recommend_over(confidence=1e3) == 0, "the reference is the first told point by default"
     assert opt.recommend_over(ref, 0.0) == int(np.argmax(mean)), "no bar: the best mean"
     assert CONFIDENCE == 2.0
 
