@@ -13,8 +13,7 @@ WORK=${MUTATION_WORK:-/tmp/primlafd_mutation}
 rm -rf "$WORK" && mkdir -p "$WORK"
 git -C "$ROOT" worktree add -f --detach "$WORK/wt" HEAD >/dev/null
 trap 'git -C "$ROOT" worktree remove --force "$WORK/wt" >/dev/null 2>&1 || true' EXIT
-cp "$ROOT"/primlafd_ros/sim/_cycle*.so "$WORK/wt/primlafd_ros/sim/" 2>/dev/null || true
-cp "$ROOT"/primlafd_ros/control/_impedance*.so "$WORK/wt/primlafd_ros/control/" 2>/dev/null || true
+for so in "$ROOT"/primlafd_ros/*/_*.so; do [ -e "$so" ] && cp "$so" "$WORK/wt/${so#"$ROOT"/}"; done   # the built extensions
 python3 -m venv "$WORK/venv" && "$WORK/venv/bin/pip" install -q "cosmic-ray==8.9.0"
 cat > "$WORK/runner.sh" <<RUN
 #!/bin/bash

@@ -66,12 +66,13 @@ def test_bridge_lockstep_reset_and_unknown_task(start_node, ros_client):
     # with the last good torque, and the node lives
     pub.publish(Float64MultiArray(data=[0.0] * 5 + [float("nan")]))
     pub.publish(Float64MultiArray(data=[0.0] * 5))
-    for _ in range(100):
-        now = json.loads(ros_client.call(Trigger, "/mujoco_bridge/stats").message)
-        if now["rejected"] >= stats["rejected"] + 2:
-            break
-        until = time.monotonic() + 0.05
-        ros_client.spin_until(lambda: time.monotonic() > until, 5)
+    seen = {}
+
+    def both_refused():
+        seen.update(json.loads(ros_client.call(Trigger, "/mujoco_bridge/stats").message))
+        return seen["rejected"] >= stats["rejected"] + 2
+    ros_client.spin_until(both_refused, 10, "the bridge's count of the two refused torques")
+    now = seen
     assert now["rejected"] == stats["rejected"] + 2 and now["brakes"] is False, now
     n_states = len(states)
     ros_client.spin_until(lambda: len(states) > n_states, 10, "a state after the refused torques")
@@ -132,8 +133,7 @@ def test_lockstep_steps_on_the_answer_to_its_latest_state_across_resets(start_no
     node.create_timer(0.02, move)
     for _ in range(4):
         assert ros_client.call(Trigger, "/mujoco_bridge/reset").success
-        end = time.monotonic() + 0.3
-        ros_client.spin_until(lambda: time.monotonic() > end, 5)
+        ros_client.spin_for(0.3)
     efforts.clear(), commands.clear(), order.clear()
     ros_client.spin_until(lambda: len(order) > 400, 30, "joint states after the resets")
     pairs = [(a, b) for a, b in zip(order, order[1:]) if a in commands and b > a]
@@ -180,8 +180,7 @@ def test_in_loop_controller_holds_tracks_and_keeps_its_interface(start_node, ros
     target = node.create_publisher(PoseStamped, "impedance_controller/target_pose", 10)
     for _ in range(200):                              # at 10 Hz of wall time until the arm is there
         target.publish(goal)
-        end = time.monotonic() + 0.1
-        ros_client.spin_until(lambda: time.monotonic() > end, 5)
+        ros_client.spin_for(0.1)
         if abs(pose[-1].pose.position.x - (x0 + 0.02)) < 0.002:
             break
     assert abs(pose[-1].pose.position.x - (x0 + 0.02)) < 0.002, "the target must move the arm 2 cm in x"
@@ -206,27 +205,23 @@ def test_a_skill_that_stops_answering_its_policy_ticks_is_stepped_past_and_count
     def stats():
         return json.loads(ros_client.call(Trigger, "/mujoco_bridge/stats").message)
 
-    def wait(seconds):
-        until = time.monotonic() + seconds
-        ros_client.spin_until(lambda: time.monotonic() > until, seconds + 5)
-
     ros_client.spin_until(lambda: ros_client.has_service("/mujoco_bridge/stats") and stats()["policy_lockstep"], 20,
                           "the bridge seeing a lock-step skill")
     assert ros_client.call(Trigger, "/mujoco_bridge/reset").success
-    wait(1.0)
+    ros_client.spin_for(1.0)
     held = stats()
     assert held["policy_lockstep"] and held["time"] == 0.0 and held["policy_misses"] == 0, held
     tick.publish(Header(frame_id="target"))          # an episode on; its answer names no state it was sent
     ros_client.spin_until(lambda: stats()["policy_misses"] >= 1, 20, "a policy miss")
-    wait(1.0)
+    ros_client.spin_for(1.0)
     on = stats()
     assert on["skill_running"] and on["time"] > 0.1, on
     assert "did not answer the policy tick at 0.000 s within 0.3 s" in bridge.log(), bridge.log()
     tick.publish(Header(frame_id="ended"))
     ros_client.spin_until(lambda: not stats()["skill_running"], 10, "the episode's end")
-    wait(0.5)
+    ros_client.spin_for(0.5)
     a = stats()["time"]
-    wait(1.0)
+    ros_client.spin_for(1.0)
     assert stats()["time"] == a, "between episodes time stands still at a policy tick"
     assert a == pytest.approx(round(a / 0.1) * 0.1, abs=1e-9), f"held at {a} s, not at a 0.1 s tick"
     assert bridge.alive()

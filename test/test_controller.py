@@ -183,6 +183,8 @@ def test_compiled_law_gives_the_numpy_laws_torques(sim, monkeypatch):
             worst = max(worst, float(np.abs(ref - got).max()))
         assert np.all(np.abs(got) <= limit)
     assert worst < 1e-9, worst
+    from primlafd_ros.core.control.impedance import NEAR_HALF_TURN
+    assert compiled_law._impedance.NEAR_HALF_TURN == NEAR_HALF_TURN, "the C law switches axis where numpy does"
     # the arm's own states while tracking a step (what the 1 kHz loop really sees)
     sim.reset("round", 0)
     arm = MujocoArmModel(sim.world.model)

@@ -16,12 +16,6 @@ from std_srvs.srv import Trigger  # noqa: E402
 from primlafd_ros.recording.bags import BagError, BagReader  # noqa: E402
 
 
-def _wait_for_messages(ros_client, seconds):
-    end = time.monotonic() + seconds
-    while time.monotonic() < end:
-        ros_client.executor.spin_once(timeout_sec=0.05)
-
-
 def test_recorder_start_stop_and_refusals(start_node, ros_client, tmp_path):
     from rosbags.highlevel import AnyReader
     out = tmp_path / "bags"
@@ -32,7 +26,7 @@ def test_recorder_start_stop_and_refusals(start_node, ros_client, tmp_path):
     assert ans.success and ans.message.endswith("run1.mcap"), ans.message
     again = ros_client.call(Trigger, "/bag_recorder/start")
     assert not again.success and "already recording" in again.message
-    _wait_for_messages(ros_client, 1.5)
+    ros_client.spin_for(1.5)
     info = json.loads(ros_client.call(Trigger, "/bag_recorder/stop").message)
     assert info["messages"] > 200
     with AnyReader([out / "run1.mcap"]) as reader:
@@ -63,7 +57,7 @@ def test_a_recording_holds_what_is_published_the_moment_start_answers(start_node
     ros_client.spin_until(lambda: pub.get_subscription_count() >= 1 and latched.get_subscription_count() >= 1,
                           30, "the idle recorder subscribing")
     pub.publish(String(data="while idle"))
-    _wait_for_messages(ros_client, 0.3)
+    ros_client.spin_for(0.3)
     got = []
     for k, name in enumerate(("first.mcap", "second.mcap")):
         ros_client.set_parameters("bag_recorder", file_name=name)
@@ -71,7 +65,7 @@ def test_a_recording_holds_what_is_published_the_moment_start_answers(start_node
         pub.publish(String(data=f"at start {k}"))
         if k == 0:
             latched.publish(String(data="hole B"))
-        _wait_for_messages(ros_client, 0.3)
+        ros_client.spin_for(0.3)
         assert ros_client.call(Trigger, "/bag_recorder/stop").success
         got.append([(m.topic, m.decode().data) for m in BagReader(tmp_path / name).messages()])
     assert got[0][0] == ("/latched_marker", "hole A")
@@ -85,7 +79,7 @@ def test_recorder_file_survives_signals(start_node, ros_client, tmp_path, sig):
     rec = start_node("bag_recorder", output_dir=str(tmp_path), file_name="live.mcap",
                      topics=["/joint_states"], flush_period=0.2)
     assert ros_client.call(Trigger, "/bag_recorder/start", timeout=30).success
-    _wait_for_messages(ros_client, 1.5)
+    ros_client.spin_for(1.5)
     os.kill(rec.pid, sig)
     rec.proc.wait(10)
     path = tmp_path / "live.mcap"
@@ -140,8 +134,7 @@ def test_player_replays_in_order_with_original_timing_rate_topics_and_stop(start
     stop = ros_client.call(Trigger, "/bag_player/stop", timeout=10)
     n = int(re.fullmatch(r"stopped after (\d+) messages", stop.message).group(1))
     assert stop.success and 5 <= n < 150, stop.message
-    quiet_until = time.monotonic() + 1.0
-    ros_client.spin_until(lambda: time.monotonic() > quiet_until, 5, "a quiet second")
+    ros_client.spin_for(1.0)                                        # a quiet second
     assert len(got) == n, f"{len(got) - n} messages after ~/stop"
     again = ros_client.call(Trigger, "/bag_player/stop", timeout=10)
     assert not again.success and again.message == "not playing"

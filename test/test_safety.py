@@ -297,7 +297,6 @@ def test_the_controller_node_clamps_and_speed_limits_targets_and_holds_when_they
     the arm holds where it is instead of going on to the last target (a slow 20 N/m spring that
     would carry it 6 cm is cut short after 0.2 s)."""
     import json
-    import time
     from geometry_msgs.msg import PoseStamped
     from std_msgs.msg import Float64MultiArray
     from std_srvs.srv import Trigger
@@ -326,8 +325,7 @@ def test_the_controller_node_clamps_and_speed_limits_targets_and_holds_when_they
     p0, r0 = poses[-1]
     start = local(p0)
     pub_k.publish(Float64MultiArray(data=[20.0, 20.0, 20.0, 40.0, 40.0, 40.0]))
-    until = time.monotonic() + 0.3              # the stiffness first (another topic: no order between them)
-    ros_client.spin_until(lambda: time.monotonic() > until, 5)
+    ros_client.spin_for(0.3)                    # the stiffness first (another topic: no order between them)
     # (the start pose is off the hole: x -0.04, y 0.03, 0.08 m up)
     far = hole[:3, :3] @ np.array([0.2, start[1], start[2]]) + hole[:3, 3]    # x 0.2 m: outside the 0.06 m box
     pub_pose.publish(pose_stamped(far, r0, 0.0))

@@ -6,7 +6,6 @@ from __future__ import annotations
 import json
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
@@ -108,9 +107,7 @@ def test_a_trained_skill_inserts_ten_times_on_one_cell_without_a_reset(tmp_path,
 
     def publish(pose, frame="base_link"):
         estimates.publish(pose_stamped(pose[:3, 3], pose[:3, :3], 0.0, frame))
-        end = time.monotonic() + 0.5
-        while time.monotonic() < end:
-            c.executor.spin_once(timeout_sec=0.05)
+        c.spin_for(0.5)
 
     def insert():
         return json.loads(c.call(Trigger, "/primitive_policy/execute", timeout=120).message)
@@ -131,9 +128,7 @@ def test_a_trained_skill_inserts_ten_times_on_one_cell_without_a_reset(tmp_path,
     mine = next(s for s in stats["skills"] if s["skill"] == str(skill))
     assert (mine["insertions"], mine["seated"]) == (10, seated)
     assert json.loads(c.call(Trigger, "/mujoco_bridge/stats").message)["resets"] == 1
-    end = time.monotonic() + 5
-    while not diagnostics and time.monotonic() < end:
-        c.executor.spin_once(timeout_sec=0.1)
+    c.spin_until(lambda: diagnostics, 5, "/diagnostics")
     status = next(s for s in diagnostics[-1].status if s.name.endswith(str(skill)))
     values = {kv.key: kv.value for kv in status.values}
     assert values["insertions"] == "10" and values["seated"] == str(seated)
@@ -152,7 +147,7 @@ def test_a_trained_skill_inserts_ten_times_on_one_cell_without_a_reset(tmp_path,
     publish(nominal, frame="camera")
     assert "frame 'camera'" in insert()["error"]
     c.set_parameters("primitive_policy", hole_estimate_max_age=0.2)
-    time.sleep(0.5)
+    c.spin_for(0.5)                                                # the estimate grows older than 0.2 s
     assert "old" in insert()["error"]
     c.set_parameters("primitive_policy", hole_estimate_max_age=30.0)
     other = _skill(tmp_path, task="triangle")

@@ -209,7 +209,7 @@ def test_the_defaults_are_the_documented_ones_and_the_normal_density_is_the_stan
 
 def test_a_proposal_is_the_candidate_of_highest_expected_improvement_over_the_centre_s_mean(coords):
     """EI(x) = (mu - mu_c) Phi(z) + sd phi(z), z = (mu - mu_c) / sd (computed here with scipy), over
-    the candidates the optimiser's own random stream draws (replayed from a copy of it)."""
+    the candidates the optimiser's own random stream draws (a copy of it draws the same ones)."""
     import copy
     from scipy.stats import norm
     rng = np.random.default_rng(11)
@@ -218,17 +218,10 @@ def test_a_proposal_is_the_candidate_of_highest_expected_improvement_over_the_ce
     opt = TrustRegionOptimizer(coords, seed=5, initial_points=8, candidates=400)
     _tell_design(opt, coords, f)
     for _ in range(3):
-        replay = copy.deepcopy(opt.rng)
         X, y = np.array(opt.X), np.array(opt.y)
         gp = opt._fit(X, y)
         centre = X[int(np.argmax(gp.predict(X)))]
-        lo, hi = np.clip(centre - opt.length / 2, 0, 1), np.clip(centre + opt.length / 2, 0, 1)
-        n, d = opt.candidates, coords.dim
-        cand = np.tile(centre, (n, 1))
-        mask = replay.random((n, d)) < min(1.0, opt.perturbed_dims / d)
-        mask[np.arange(n), replay.integers(0, d, n)] = True
-        draw = lo + replay.random((n, d)) * (hi - lo)
-        cand[mask] = draw[mask]
+        cand = copy.deepcopy(opt)._candidates(centre)
         mean, sd = gp.predict(cand, return_std=True)
         mu_c = float(gp.predict(centre[None])[0])
         z = (mean - mu_c) / sd

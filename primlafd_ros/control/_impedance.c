@@ -19,6 +19,7 @@
 #include <string.h>
 
 #define MAX_JOINTS 16
+#define NEAR_HALF_TURN 1e-2   /* core.control.impedance.NEAR_HALF_TURN (the module exports it: a test compares) */
 
 static const char *NAMES[] = {"tau", "jacobian", "qd", "position", "rotation", "target_position",
                               "target_rotation", "k", "d", "gravity", "torque_limit"};
@@ -37,7 +38,7 @@ static void orientation_error(const double *r, const double *rd, double *out) {
     double v0 = e[7] - e[5], v1 = e[2] - e[6], v2 = e[3] - e[1];
     if (angle < 1e-7) {
         out[0] = 0.5 * v0; out[1] = 0.5 * v1; out[2] = 0.5 * v2;
-    } else if (M_PI - angle < 1e-2) {   /* core.control.impedance.NEAR_HALF_TURN */
+    } else if (M_PI - angle < NEAR_HALF_TURN) {
         /* the axis from the symmetric part through its largest component; the sign from v */
         int k = 0;
         for (int i = 1; i < 3; i++)
@@ -143,4 +144,11 @@ static struct PyModuleDef MODULE = {PyModuleDef_HEAD_INIT, "_impedance",
                                     "The impedance law's 1 kHz arithmetic in C (see primlafd_ros.compiled_law).",
                                     -1, METHODS};
 
-PyMODINIT_FUNC PyInit__impedance(void) { return PyModule_Create(&MODULE); }
+PyMODINIT_FUNC PyInit__impedance(void) {
+    PyObject *m = PyModule_Create(&MODULE);
+    if (m != NULL && PyModule_AddObject(m, "NEAR_HALF_TURN", PyFloat_FromDouble(NEAR_HALF_TURN)) < 0) {
+        Py_DECREF(m);
+        return NULL;
+    }
+    return m;
+}

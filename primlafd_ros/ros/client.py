@@ -80,6 +80,12 @@ class RosClient:
                 raise NodeNotAnswering(f"timed out after {timeout:g} s waiting for {what}")
             self.executor.spin_once(timeout_sec=min(self.IDLE_WAKE_S, max(end - now, 0.001)))
 
+    def spin_for(self, seconds: float) -> None:
+        """Serve callbacks (subscriptions, timers, answers) for ``seconds`` of wall time."""
+        end = time.monotonic() + seconds
+        while (left := end - time.monotonic()) > 0:
+            self.executor.spin_once(timeout_sec=min(self.IDLE_WAKE_S, left))
+
     def call(self, srv_type, name: str, request=None, timeout: float = 10.0, gone_after: float = 3.0):
         """Call a service and wait for the answer, up to ``timeout`` s; a server that leaves the
         graph while we wait (its node died) is given up on after ``gone_after`` s."""
@@ -92,8 +98,7 @@ class RosClient:
             self._unsettled.add(key)
         self.spin_until(cli.service_is_ready, timeout, f"service {name} (is its node running?)")
         if key in self._unsettled:
-            settled = time.monotonic() + NEW_CLIENT_SETTLE_S
-            self.spin_until(lambda: time.monotonic() > settled, NEW_CLIENT_SETTLE_S + 1.0)
+            self.spin_for(NEW_CLIENT_SETTLE_S)
             self._unsettled.discard(key)
         fut = cli.call_async(request or srv_type.Request())
         gone_since = [None]

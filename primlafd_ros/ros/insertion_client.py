@@ -7,7 +7,6 @@ the peg goes back to the start pose after each insertion."""
 from __future__ import annotations
 
 import json
-import time
 
 import numpy as np
 from geometry_msgs.msg import PoseStamped
@@ -63,7 +62,7 @@ def run_insertions(client: RosClient, nominal: np.ndarray, seeds, hole: str = "s
             if publisher is not None:
                 pose = estimate_from_error(nominal, seeded.sample(seed)) if hole == "seeded" else nominal
                 publisher.publish(pose_stamped(pose[:3, 3], pose[:3, :3], 0.0, "base_link"))
-                _settle(client, 0.3)            # the policy takes the latest within its age limit
+                client.spin_for(0.3)            # the policy takes the latest within its age limit
             out = json.loads(client.call(Trigger, "/primitive_policy/execute", timeout=timeout).message)
             if out.get("termination") == "not_started":
                 raise InsertionError(f"insertion {seed} refused: {out.get('error')}")
@@ -104,9 +103,3 @@ def _set_up_simulated_cell(client: RosClient, hole: str) -> None:
             raise InsertionError(f"the simulated cell did not reset: {answer.message}")
     else:
         reset_with_the_hole_in_its_fixture(client, InsertionError)
-
-
-def _settle(client: RosClient, seconds: float) -> None:
-    end = time.monotonic() + seconds
-    while time.monotonic() < end:
-        client.executor.spin_once(timeout_sec=0.05)

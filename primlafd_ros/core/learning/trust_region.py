@@ -98,6 +98,17 @@ class TrustRegionOptimizer:
         X, y = np.array(self.X), np.array(self.y)
         gp = self._fit(X, y)
         centre = X[int(np.argmax(gp.predict(X)))]     # best by the GP's mean: trials are noisy
+        cand = self._candidates(centre)
+        mean, std = gp.predict(cand, return_std=True)
+        best = float(gp.predict(centre[None])[0])
+        self._centre_mean = best
+        z = (mean - best) / np.maximum(std, 1e-12)
+        ei = (mean - best) * _norm_cdf(z) + std * _norm_pdf(z)
+        return cand[int(np.argmax(ei))]
+
+    def _candidates(self, centre: np.ndarray) -> np.ndarray:
+        """``candidates`` points uniform in the region around ``centre``, each moving a random share
+        ``perturbed_dims / dim`` of its coordinates (at least one) and keeping the centre's others."""
         lo = np.clip(centre - self.length / 2, 0.0, 1.0)
         hi = np.clip(centre + self.length / 2, 0.0, 1.0)
         cand = np.tile(centre, (self.candidates, 1))
@@ -105,12 +116,7 @@ class TrustRegionOptimizer:
         mask[np.arange(self.candidates), self.rng.integers(0, self.dim, self.candidates)] = True
         draw = lo + self.rng.random((self.candidates, self.dim)) * (hi - lo)
         cand[mask] = draw[mask]
-        mean, std = gp.predict(cand, return_std=True)
-        best = float(gp.predict(centre[None])[0])
-        self._centre_mean = best
-        z = (mean - best) / np.maximum(std, 1e-12)
-        ei = (mean - best) * _norm_cdf(z) + std * _norm_pdf(z)
-        return cand[int(np.argmax(ei))]
+        return cand
 
     def recommend(self) -> int:
         """Index of the told point with the best GP mean: the learned skill, denoised (a point
