@@ -12,7 +12,9 @@ executed the mutated lines at that commit (a coverage run of the quick tier with
 test), or, where no test executed them in-process, every quick test file that names the module.
 A line run only in a subprocess, or only at import, is judged by the second rule.
 
-A mutant that no longer applies at --before (its code changed) is "n/a" there. Rows are appended
+A mutant that does not apply at --before (its code changed since) is "n/a" there: the paired
+counts are over the code both commits share. For the score of an older commit's own code, draw
+its own sample: --commit OLD without --before. Rows are appended
 to --out as they finish (a rerun skips the mutants already in it), and the score of each commit is
 printed with its 95 % Wilson interval, and the paired counts (killed at one commit and not the other)."""
 from __future__ import annotations
@@ -178,6 +180,7 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--sample", type=int, default=240)
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--commit", default="HEAD", help="the commit whose mutants are drawn and judged (its code and tests)")
     ap.add_argument("--before", default=None, help="a commit to judge the same mutants at (its tests)")
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--out", default="results/mutation_score.jsonl")
@@ -185,7 +188,7 @@ def main() -> int:
     ap.add_argument("--report-only", action="store_true")
     a = ap.parse_args()
     root = sh("git", "rev-parse", "--show-toplevel").stdout.strip()
-    head = sh("git", "-C", root, "rev-parse", "--short", "HEAD").stdout.strip()
+    head = sh("git", "-C", root, "rev-parse", "--short", a.commit).stdout.strip()
     commits = ([sh("git", "-C", root, "rev-parse", "--short", a.before).stdout.strip()] if a.before else []) + [head]
     done = [json.loads(line) for line in open(a.out)] if os.path.exists(a.out) else []
     if a.report_only:
@@ -212,8 +215,9 @@ def main() -> int:
         for c in commits:                        # one coverage run per commit, kept in --work for a rerun
             cache = os.path.join(a.work, f"coverage_{c}.json")
             if not os.path.exists(cache):
-                with open(cache, "w") as f:
+                with open(cache + ".part", "w") as f:
                     json.dump([[m, line, sorted(t)] for (m, line), t in coverage_map(root, trees[c][0], covlib).items()], f)
+                os.replace(cache + ".part", cache)
             cmaps[c] = {(m, line): set(t) for m, line, t in json.load(open(cache))}
             print(f"{c}: {len(cmaps[c])} lines run by quick tests", flush=True)
         free = list(range(a.jobs))

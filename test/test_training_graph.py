@@ -1,5 +1,6 @@
-"""Training over the node graph: bridge, controller, policy, recorder and optimizer as processes;
-a separate client process starts the training; kills and restarts; bad input."""
+"""Training over the node graph: bridge (the controller in its loop), policy, recorder and optimizer
+as processes; a separate client process starts the training; kills and restarts; bad input. (The
+controller as a process of its own trains in test_graph_command's README graph example.)"""
 from __future__ import annotations
 
 import json
@@ -22,8 +23,7 @@ TIME_LIMIT = 4.0
 
 def _start_graph(start_node, out, iterations=3, **optimizer):
     common = {"task": TASK}
-    start_node("mujoco_bridge", seed=0, **common)
-    start_node("impedance_controller", **common)
+    start_node("mujoco_bridge", seed=0, in_loop_controller=True, **common)
     start_node("primitive_policy", use_sim_time=True, time_limit=TIME_LIMIT, **common)
     start_node("bag_recorder", output_dir=str(out), use_sim_time=True)
     params = {"objective": "time", "iterations": iterations, "trials_per_iteration": 2, "evaluation_trials": 0,
@@ -65,9 +65,9 @@ def test_training_started_by_a_separate_client_process_writes_bags_and_history(s
     for bag in bags:
         with AnyReader([bag]) as reader:
             topics = {c.topic for c in reader.connections}
-            n = sum(1 for _ in reader.messages())
+            n = sum(c.topic == "/joint_states" for c, _, _ in reader.messages())
         assert {"/joint_states", "/ee_pose", "/mujoco_bridge/hole_pose", "/primitive_policy/state"} <= topics
-        assert n > 1000                     # >= ~1 s of 1 kHz joint states
+        assert n >= 100                     # >= ~1 s of joint states at the in-loop controller's 100 Hz
     seeds = [t["seed"] for it in h["iterations"] for t in it["trials"]]
     assert seeds == [training_seed(0, i, t, 2) for i in (1, 2) for t in (0, 1)]
     assert all(t["termination"] and t["duration_s"] <= TIME_LIMIT + 0.2 for it in h["iterations"] for t in it["trials"])
@@ -87,7 +87,7 @@ def test_killed_optimizer_resumes_and_a_policy_that_stops_is_waited_for(start_no
     start_node("optimizer", **params)
     # the killed node's service lingers in DDS discovery until its lease ends; a request that
     # went to it is never answered, so ask again (what `primlafd training start` does)
-    answer = ros_client.call_retrying(Trigger, "/optimizer/start_training", timeout=10, attempts=4)
+    answer = ros_client.call_retrying(Trigger, "/optimizer/start_training", timeout=3, attempts=12)
     assert answer.success and json.loads(answer.message)["resumed"] is True
     # once the resumed optimizer has finished an iteration of its own, the policy stops (mid-trial
     # or between trials: down 12 s, longer than a trial) and comes back a little later. (Not

@@ -9,16 +9,12 @@ the 21 length scales of skopt's default ARD kernel (``kernel="ard"``) cannot be 
 fit drives most of them to their bounds and EI then proposes corners of the box. On a 21-D
 sphere with 30 evaluations (test_bo.py) ARD did no better than random search (best 1.23-1.60
 vs random 1.04-1.30, 4 seeds) while the isotropic kernel reached 0.38-0.60. It *maximises* J:
-skopt minimises, so it is told -J. The default preset's optimiser is :mod:`.trust_region`.
+skopt minimises, so it is told -J. The default preset's optimiser is :mod:`.trust_region`;
+scikit-optimize is imported when a :class:`BayesianOptimizer` is made (~2 s of a process's start).
 """
 from __future__ import annotations
 
 import math
-
-from skopt import Optimizer
-from skopt.learning import GaussianProcessRegressor
-from skopt.learning.gaussian_process.kernels import ConstantKernel, Matern
-from skopt.space import Real
 
 from primlafd_ros.core.learning.parameterisation import Parameterisation
 from primlafd_ros.core.params import TABLE_1_NAMES, PrimitiveParams
@@ -36,6 +32,8 @@ class BayesianOptimizer:
                  kernel: str = "isotropic", parameterisation: str = "linear", names=TABLE_1_NAMES):
         if kernel not in self.KERNELS:
             raise ValueError(f"unknown kernel {kernel!r}; use one of {', '.join(self.KERNELS)}")
+        from skopt import Optimizer
+        from skopt.space import Real
         self.space = space
         self.coords = Parameterisation(space, parameterisation, names)
         self._opt = Optimizer([Real(0.0, 1.0, name=n) for n in self.coords.names], base_estimator=_gp(kernel, seed),
@@ -55,6 +53,8 @@ class BayesianOptimizer:
 def _gp(kernel: str, seed: int):
     if kernel == "ard":
         return "GP"                      # skopt's own: Matern 5/2 with one length scale per dimension
+    from skopt.learning import GaussianProcessRegressor
+    from skopt.learning.gaussian_process.kernels import ConstantKernel, Matern
     k = ConstantKernel(1.0, (0.01, 1000.0)) * Matern(length_scale=1.0, length_scale_bounds=(0.01, 100.0), nu=2.5)
     return GaussianProcessRegressor(kernel=k, normalize_y=True, noise="gaussian", n_restarts_optimizer=2,
                                     random_state=int(seed))
