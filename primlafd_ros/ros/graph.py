@@ -90,6 +90,7 @@ class NodeProcess:
         self._log = open(self.log_path, "a") if self.log_path else subprocess.DEVNULL
         self.proc = subprocess.Popen(args, stdout=self._log, stderr=subprocess.STDOUT, env=env, cwd=cwd)
         self.pid = self.proc.pid
+        self._interrupted = False
 
     def alive(self) -> bool:
         return self.proc.poll() is None
@@ -100,10 +101,17 @@ class NodeProcess:
         self._log.flush()
         return self.log_path.read_text()
 
+    def interrupt(self) -> None:
+        """SIGINT, once: the node shuts down cleanly and its DDS participant goes (a second SIGINT
+        would cut that shutdown short)."""
+        if self.proc.poll() is None and not self._interrupted:
+            self.proc.send_signal(signal.SIGINT)
+            self._interrupted = True
+
     def stop(self, timeout: float = 10.0) -> int:
         """SIGINT (the node shuts down cleanly, DDS participants go), SIGKILL if it will not."""
+        self.interrupt()
         if self.proc.poll() is None:
-            self.proc.send_signal(signal.SIGINT)
             try:
                 self.proc.wait(timeout)
             except subprocess.TimeoutExpired:
@@ -115,7 +123,8 @@ class NodeProcess:
 
 
 class Graph:
-    """A set of node processes that are stopped together (reverse start order)."""
+    """A set of node processes that are stopped together: SIGINT to all at once, as Ctrl-C in a
+    terminal or ``ros2 launch`` gives them, then each waited for (SIGKILL if it will not end)."""
 
     def __init__(self, log_dir: str | Path | None = None, env: dict | None = None, cwd=None):
         self.log_dir, self.env, self.cwd = log_dir, env or ros_environment(), cwd
@@ -127,6 +136,8 @@ class Graph:
         return p
 
     def stop(self) -> None:
+        for p in reversed(self.nodes):
+            p.interrupt()
         for p in reversed(self.nodes):
             p.stop()
 

@@ -19,8 +19,17 @@ from primlafd_ros.core.tasks.library import TaskError
 STARTUP_ERRORS = (TaskError, GeometryError, ParameterError, FileNotFoundError)
 
 
+_STOPPING = []
+
+
 def _interrupt(*_):
+    _STOPPING.append(True)
     raise KeyboardInterrupt
+
+
+def _stopping() -> bool:
+    """A stop signal arrived: SIGTERM (ours), or SIGINT (rclpy's handler shuts the context down)."""
+    return bool(_STOPPING) or not rclpy.ok()
 
 
 def run(make_node: Callable[[], Node], name: str, args=None) -> None:
@@ -52,6 +61,11 @@ def run(make_node: Callable[[], Node], name: str, args=None) -> None:
     except STARTUP_ERRORS as exc:
         print(f"{name}: {exc}", file=sys.stderr)
         code = 2
+    except Exception:
+        # the signal can land inside a callback (a publish into the context being shut down, or
+        # the KeyboardInterrupt raised inside pybind11's argument conversion): part of the stop
+        if not _stopping():
+            raise
     finally:
         if node is not None:
             executor.remove_node(node)

@@ -13,6 +13,7 @@ from __future__ import annotations
 import threading
 
 import rclpy
+from rclpy.executors import ExternalShutdownException
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 
@@ -53,6 +54,8 @@ class SideNode:
         try:
             while not self._stop.is_set() and rclpy.ok(context=self.node.context):
                 executor.spin_once(timeout_sec=0.05)
+        except ExternalShutdownException:
+            pass                               # the process is stopping (SIGINT): so does this thread
         finally:
             executor.remove_node(self.node)
             executor.shutdown()
