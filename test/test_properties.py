@@ -203,3 +203,11 @@ def test_a_bag_cut_anywhere_is_refused_clearly_or_read_in_order_up_to_the_cut(wr
         return
     values = [m.decode().position[0] for m in msgs]
     assert values == [float(i) for i in range(len(values))]                # in order, none invented
+
+
+def test_the_mid_range_set_is_the_middle_of_every_table_1_range():
+    from primlafd_ros.core.params import TABLE_1, PrimitiveParams
+    mid = PrimitiveParams.mid_range().as_dict()
+    assert mid["insertion_depth"] == pytest.approx(0.025)          # Table 1: [0, 0.05] m
+    for spec in TABLE_1:
+        assert mid[spec.name] == pytest.approx((spec.low + spec.high) / 2), spec.name

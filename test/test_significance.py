@@ -93,3 +93,14 @@ def test_the_table_gives_each_cell_its_mean_sd_and_95_percent_interval_over_seed
     assert float(row["success_rate_ci95_low"]) == pytest.approx(rlo, abs=1e-4)
     assert float(row["success_rate_ci95_high"]) == pytest.approx(min(1.0, rhi), abs=1e-4)
     assert row["first_success_per_seed"] == "1 3 *" and row["runs_without_success"] == "1"
+
+
+def test_bootstrap_interval_is_the_level_s_central_percentiles():
+    """The bootstrap of a mean is ~normal with sd = sd(values, ddof 0) / sqrt(n): for 0..19 that is
+    1.289, so the 95 % interval is 9.5 -+ 2.53 and the 50 % one 9.5 -+ 0.87 (quantiles of 10,000
+    resamples: within 0.15)."""
+    v = np.arange(20.0)
+    sd = v.std() / np.sqrt(v.size)
+    for level, z in [(0.95, 1.959964), (0.5, 0.674490)]:
+        lo, hi = bootstrap_interval(v, level=level)
+        assert lo == pytest.approx(9.5 - z * sd, abs=0.15) and hi == pytest.approx(9.5 + z * sd, abs=0.15), level
