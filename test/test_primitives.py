@@ -334,8 +334,13 @@ def test_a_primitive_must_say_its_target_and_its_exit():
         def target(self, obs):
             return None
 
-    with pytest.raises(TypeError, match="abstract"):
-        NoExit()
+    class NoTarget(Primitive):
+        def exit(self, obs):
+            return None
+
+    for incomplete in (NoExit, NoTarget):
+        with pytest.raises(TypeError, match="abstract"):
+            incomplete()
 
 
 def test_the_alignment_turns_its_yaw_out_in_proportion_to_the_way_covered():
@@ -452,11 +457,26 @@ def test_the_support_direction_is_an_average_of_the_centres_of_pressure_and_poin
     assert close.toward_opening is None, "too close to the tip to say a direction"
 
 
-def test_an_observation_is_immutable():
+def test_an_observation_and_a_command_are_immutable():
     import dataclasses
+    from primlafd_ros.core.skills.primitives import Command
     o = Observation(position=np.zeros(3), rotation=np.eye(3), wrench=np.zeros(6))
     with pytest.raises(dataclasses.FrozenInstanceError):
         o.position = np.ones(3)
+    c = Command(*[np.zeros(3) if f.name == "position" else None for f in dataclasses.fields(Command)])
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        c.position = np.ones(3)
+
+
+def test_the_paper_s_speeds_and_an_alignment_over_a_point_face():
+    """The paper preset's eq. 4, 5 and 7 speeds (as the paper's FANUC ran them: 0.1, 0.02, 0.02
+    m/s), and an alignment made with no radius aims eq. 4's height above a point face."""
+    from primlafd_ros.core.skills.primitives import FreeSpaceAlignment
+    paper = PolicyConfig(paper_exits=True)
+    assert [paper.speed(p) for p in ("alignment", "contact", "insertion")] == [0.10, 0.02, 0.02]
+    assert paper.speed("alignment", learned=0.3) == 0.10, "the paper's speeds are not learned"
+    default = PolicyConfig()
+    np.testing.assert_allclose(FreeSpaceAlignment(default).goal, [0.0, 0.0, default.approach(0.0)])
 
 
 def test_the_paper_s_search_ignores_a_drop_at_a_stall_and_finds_one_away_from_it():
@@ -515,3 +535,17 @@ def test_a_centre_of_pressure_up_to_a_millimetre_outside_the_end_face_still_coun
     pol = InsertionPolicy(EXPERT, task, PolicyConfig(), sensor=sensor_mounting(task))
     edge_x = max(x for x, _ in task.peg)                     # the outline's +x edge (a rectangle)
     assert pol._face.contains(Point(edge_x + 0.0009, 0.0)) and not pol._face.contains(Point(edge_x + 0.0011, 0.0))
+
+
+def test_a_narrowed_search_keeps_the_starts_sweep_speed_up_to_the_frequency_cap():
+    """Narrowed to half its amplitude, eq. 6's sweep keeps A f (twice the frequency) unless that
+    passes MAX_SWEEP_FREQUENCY (a n1/T no faster than a tenth of 10 Hz), where it stops."""
+    from primlafd_ros.core.skills.primitives import MAX_SWEEP_FREQUENCY
+    s = LissajousSearch(EXPERT, PolicyConfig())
+    widest, f = max(s.a_x, s.a_y), s.f1
+    s.narrow(widest / 2, 0.0)
+    assert max(s.a_x, s.a_y) == pytest.approx(widest / 2)
+    assert s.f1 == pytest.approx(min(2 * f, max(f, MAX_SWEEP_FREQUENCY)))
+    slow = LissajousSearch(EXPERT.replace(search_frequency=0.01), PolicyConfig())   # far under the cap
+    slow.narrow(max(slow.a_x, slow.a_y) / 4, 0.0)
+    assert slow.f1 == pytest.approx(4 * 0.01)
