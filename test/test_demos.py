@@ -29,6 +29,20 @@ def test_each_demonstration_differs_and_misjudges_the_hole_by_a_few_mm():
     assert len({round(d.reach_time, 6) for d in demos}) == 50
 
 
+def test_the_person_takes_the_arm_as_it_is_and_turns_it_to_the_hole_s_yaw_on_the_way():
+    """The first command holds the arm's own orientation (yawed 0.3 rad off the hole, whatever
+    the person's own misjudged yaw); at the end of the reach the yaw is the hole's as they judge it."""
+    from primlafd_ros.core.skills.primitives import Observation, rot_z
+    hole = LIB["round"].nominal_hole_pose.matrix()
+    d = Demonstrator(LIB["round"], hole, seed=3)
+    start = hole[:3, :3] @ rot_z(0.3)
+    at = hole[:3, :3] @ [0.02, -0.01, 0.08] + hole[:3, 3]
+    first = d.step(Observation(position=at, rotation=start, wrench=np.zeros(6)), 0.0)
+    np.testing.assert_allclose(first.rotation, start, atol=1e-12)
+    last = d.step(Observation(position=at, rotation=start, wrench=np.zeros(6)), d.reach_time + 1e-3)
+    np.testing.assert_allclose(last.rotation, d.hole[:3, :3], atol=1e-9)
+
+
 @pytest.mark.slow
 def test_demonstrations_record_ingest_and_fit(tmp_path):
     import rclpy  # noqa: F401  (the ros extra pins it: broken, it fails; it never skips)
