@@ -549,3 +549,30 @@ def test_a_narrowed_search_keeps_the_starts_sweep_speed_up_to_the_frequency_cap(
     slow = LissajousSearch(EXPERT.replace(search_frequency=0.01), PolicyConfig())   # far under the cap
     slow.narrow(max(slow.a_x, slow.a_y) / 4, 0.0)
     assert slow.f1 == pytest.approx(4 * 0.01)
+
+
+def test_a_slide_that_feels_its_direction_ends_when_it_has_gone_its_length():
+    """1 mm at 2 mm/s toward the opening (the centre of pressure 3 mm off the tip): done at 0.5 s,
+    long before the 1.0 s a slide with no direction waits."""
+    s = LissajousSearch(EXPERT, PolicyConfig())
+    s.narrow(0.002, 0.001)
+    s.enter(tobs(0.0))
+    s.cop = np.array([0.003, 0.0])
+    ends = None
+    for k in range(1, 10):
+        goal = s.slide_target(tobs(0.1 * k))
+        if goal is None:
+            ends = k
+            break
+        moved = float(np.linalg.norm(goal[:2]))
+        assert moved == pytest.approx(min(0.001, 0.002 * 0.1 * k), abs=1e-12), k
+    assert ends is not None and ends * 0.1 == pytest.approx(0.5), ends
+
+
+def test_a_resumed_search_goes_on_from_the_point_it_left():
+    """resume: the sweep's clock does not count the time away (2 s here)."""
+    s = LissajousSearch(EXPERT, PolicyConfig(paper_exits=True))
+    s.enter(tobs(0.0))
+    left = s.target(tobs(1.3))[0]
+    s.resume(tobs(3.3))
+    np.testing.assert_allclose(s.target(tobs(3.3))[0], left, atol=1e-12)
