@@ -8,8 +8,8 @@ registry's 8.9) and the same one-replacement-per-operator filter as benchmarks/m
 uniform random sample of all those mutants (seeded) is drawn, and each one is applied in a scratch
 worktree of HEAD and of the --before commit and judged by the quick tier (`-m "not slow"`): killed
 when any selected test fails. The tests selected for a mutant are the quick test files whose tests
-executed the mutated lines at that commit (a coverage run of the quick tier with one context per
-test), or, where no test executed them in-process, every quick test file that names the module.
+executed the mutated lines at that commit (a coverage run of the quick tier with pytest-cov's
+context per test), or, where no test executed them in-process, every quick test file that names the module.
 A line run only in a subprocess, or only at import, is judged by the second rule.
 
 A mutant that does not apply at --before (its code changed since) is "n/a" there: the paired
@@ -27,7 +27,7 @@ import math
 import os
 import random
 import re
-import shutil
+import signal
 import sqlite3
 import subprocess
 import sys
@@ -84,10 +84,12 @@ def coverage_map(root: str, wt: str, covlib: str) -> dict:
     """(module path, line) -> the quick test files whose tests ran that line in-process."""
     rc = os.path.join(wt, ".mutscore_coveragerc")
     with open(rc, "w") as f:
-        f.write(f"[run]\ndynamic_context = test_function\nsource = {wt}/primlafd_ros\ndata_file = {wt}/.mutscore_coverage\n")
+        f.write(f"[run]\nsource = {wt}/primlafd_ros\ndata_file = {wt}/.mutscore_coverage\n")
     env = {**os.environ, "PYTHONPATH": f"{wt}:{covlib}", "OMP_NUM_THREADS": "1"}
-    subprocess.run([f"{root}/.venv/bin/python", "-m", "coverage", "run", f"--rcfile={rc}", "-m", "pytest", "-q",
-                    "-m", "not slow", "-p", "no:cacheprovider"], cwd=wt, env=env, capture_output=True, text=True)
+    # pytest-cov's per-test contexts name the test's node id ("test/test_x.py::test_y|run")
+    subprocess.run([f"{root}/.venv/bin/python", "-m", "pytest", "-q", "-m", "not slow", "-p", "no:cacheprovider",
+                    "--cov", f"--cov-config={rc}", "--cov-context=test", "--cov-report="], cwd=wt, env=env,
+                   capture_output=True, text=True)
     code = (f"import coverage, json, os, sys\nd = coverage.CoverageData(basename=sys.argv[1]); d.read()\n"
             f"out = {{}}\nfor fn in d.measured_files():\n"
             f"    rel = os.path.relpath(fn, sys.argv[2])\n"
@@ -98,7 +100,8 @@ def coverage_map(root: str, wt: str, covlib: str) -> dict:
     cmap = {}
     for rel, lines in raw.items():
         for line, contexts in lines.items():
-            files = {f"test/{part}.py" for c in contexts for part in c.split(".") if part.startswith("test_")}
+            files = {c.split("::")[0] for c in contexts if "::" in c}
+            files = {f for f in files if os.path.isfile(os.path.join(wt, f))}
             if files:
                 cmap[(rel, int(line))] = files
     return cmap
@@ -139,10 +142,12 @@ def judge(root: str, wt: str, patch: str, module: str, cmap: dict) -> dict:
             run = subprocess.run([f"{root}/.venv/bin/python", "-m", "pytest", "-q", "-x", "-m", "not slow",
                                   "-p", "no:cacheprovider", *tests], cwd=wt, capture_output=True, text=True,
                                  timeout=600, env={**os.environ, "PYTHONPATH": wt, "OMP_NUM_THREADS": "1"})
-            killed = run.returncode != 0
+            # 1: a test failed, 2: collection failed (an import the mutant broke); 4 or 5 (usage,
+            # nothing collected) would be this script's own error, never a kill
+            outcome = {0: "survived", 1: "killed", 2: "killed"}.get(run.returncode, f"error {run.returncode}")
         except subprocess.TimeoutExpired:
-            killed = True
-        return dict(outcome="killed" if killed else "survived", rule=rule, tests=tests)
+            outcome = "killed"
+        return dict(outcome=outcome, rule=rule, tests=tests)
     finally:
         sh("git", "-C", wt, "checkout", "-q", "--", "primlafd_ros")
 
@@ -158,13 +163,14 @@ def wilson(k: int, n: int) -> tuple[float, float]:
 
 def report(rows: list[dict], commits: list[str]) -> None:
     for c in commits:
-        judged = [r[c]["outcome"] for r in rows if r[c]["outcome"] != "n/a"]
+        judged = [r[c]["outcome"] for r in rows if r[c]["outcome"] in ("killed", "survived")]
         k = judged.count("killed")
         lo, hi = wilson(k, len(judged))
         print(f"{c}: {k} of {len(judged)} killed = {k / max(len(judged), 1):.1%} (95 % {lo:.1%}-{hi:.1%}); "
-              f"{sum(r[c]['outcome'] == 'n/a' for r in rows)} n/a")
+              f"{sum(r[c]['outcome'] == 'n/a' for r in rows)} n/a, "
+              f"{sum(r[c]['outcome'].startswith('error') for r in rows)} errors")
     if len(commits) == 2:
-        both = [r for r in rows if all(r[c]["outcome"] != "n/a" for c in commits)]
+        both = [r for r in rows if all(r[c]["outcome"] in ("killed", "survived") for c in commits)]
         a, b = commits
         gained = sum(r[a]["outcome"] == "survived" and r[b]["outcome"] == "killed" for r in both)
         lost = sum(r[a]["outcome"] == "killed" and r[b]["outcome"] == "survived" for r in both)
@@ -177,6 +183,7 @@ def report(rows: list[dict], commits: list[str]) -> None:
 
 
 def main() -> int:
+    signal.signal(signal.SIGTERM, lambda *_: sys.exit(1))     # stopped: the worktrees still go (finally)
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--sample", type=int, default=240)
     ap.add_argument("--seed", type=int, default=0)
@@ -201,7 +208,8 @@ def main() -> int:
         sh(f"{cosmic}/pip", "install", "-q", "cosmic-ray==8.9.0")
     covlib = os.path.join(a.work, "covlib")
     if not os.path.isdir(covlib):
-        sh(f"{root}/.venv/bin/python", "-m", "pip", "install", "-q", "--target", covlib, "coverage==7.18.0")
+        sh(f"{root}/.venv/bin/python", "-m", "pip", "install", "-q", "--target", covlib, "coverage==7.18.0",
+           "pytest-cov==7.1.0")
     trees = {c: [worktree(root, c) for _ in range(a.jobs)] for c in commits}
     try:
         mutants = enumerate_mutants(a.work, trees[head][0], cosmic)
