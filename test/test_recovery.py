@@ -308,3 +308,17 @@ def test_a_time_limit_inside_the_search_closes_the_search_s_record():
     assert [(r.name, r.reason) for r in pol.records] == [("alignment", "aligned"), ("contact", "contact"),
                                                          ("search", "time_limit")]
     assert pol.records[-1].t_exit == pytest.approx(3.0)
+
+
+def test_a_back_off_hands_back_only_once_risen_or_after_its_timeout():
+    """Retry 1: lift by recovery_lift; until the tip is within a fifth of max(lift, CLEAR_HEIGHT) of it, it
+    goes on (also after 1 s), done once risen, and at BACKOFF_TIMEOUT whatever the tip did."""
+    from primlafd_ros.core.skills.recovery import BACKOFF_TIMEOUT, Recovery
+    params = start("triangle", recovery_attempts=2.0)
+    rec = Recovery(params, PolicyConfig())
+    rec.enter(tobs(1.0, -0.002))
+    lift = rec.goal[2] - (-0.002)
+    assert lift == pytest.approx(params.recovery_lift) and not rec.giving_up
+    assert rec.exit(tobs(1.0, -0.002)) is None and rec.exit(tobs(2.0, -0.002)) is None
+    assert rec.exit(tobs(2.0, rec.goal[2] - 0.1 * lift)) == "retry"
+    assert rec.exit(tobs(1.0 + BACKOFF_TIMEOUT + 0.01, -0.002)) == "retry"

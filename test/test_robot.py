@@ -255,3 +255,13 @@ def test_a_shipped_arm_is_named_from_any_directory(tmp_path, monkeypatch):
     assert resolve_robot("ur5e.yaml").source == str(mine.resolve())
     with pytest.raises(RobotDescriptionError, match="no_such_arm"):
         resolve_robot("no_such_arm")
+
+
+def test_a_joint_missing_a_dh_key_is_refused_naming_the_joint_and_the_key(tmp_path):
+    for key in ("a", "alpha", "d", "theta_offset", "mass", "torque_limit", "range"):
+        d = yaml.safe_load(asset_path("lrmate200id.yaml").read_text())
+        del d["robot"]["joints"][2][key]
+        path = tmp_path / f"no_{key}.yaml"
+        path.write_text(yaml.safe_dump(d))
+        with pytest.raises(RobotDescriptionError, match=rf"joint 3 .*'{key}' missing"):
+            load_robot(path)

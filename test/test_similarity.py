@@ -110,3 +110,14 @@ def test_library_ranks_neighbours_sensibly():
 def test_bad_polygons_are_refused_naming_the_problem(bad, words):
     with pytest.raises(GeometryError, match=words):
         distance(bad, [[0, 0], [1, 0], [0, 1]])
+
+
+def test_the_clearance_of_square_pegs_in_a_square_hole():
+    """Twice the smallest gap: a 10 mm peg in a 12 mm hole has 2 mm; one that does not fit, none."""
+    from primlafd_ros.core.tasks.geometry import clearance
+
+    def square(side):
+        h = side / 2
+        return np.array([[-h, -h], [h, -h], [h, h], [-h, h]])
+    assert clearance(square(0.010), square(0.012)) == pytest.approx(0.002)
+    assert clearance(square(0.013), square(0.012)) == 0.0
