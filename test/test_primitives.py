@@ -576,3 +576,21 @@ def test_a_resumed_search_goes_on_from_the_point_it_left():
     left = s.target(tobs(1.3))[0]
     s.resume(tobs(3.3))
     np.testing.assert_allclose(s.target(tobs(3.3))[0], left, atol=1e-12)
+
+
+def test_aligned_means_at_the_goal_and_within_a_degree_of_yaw():
+    prim = FreeSpaceAlignment(PolicyConfig(paper_exits=True))
+    prim.enter(tobs(0.0, z=0.08, xy=(-0.04, 0.03)))
+    z = prim.goal[2]
+    assert prim.exit(tobs(1.0, z=z, yaw=math.radians(0.9))) == "aligned"
+    assert prim.exit(tobs(1.0, z=z, yaw=math.radians(1.1))) is None
+
+
+def test_narrowing_a_search_with_no_z_stiffness_keeps_its_press():
+    """gamma <= LIGHT_PRESS / k_z: with k_z = 0 (Table 1 allows it) no press is light enough to
+    matter, and gamma stays the start's (never negative: a target above the plate)."""
+    soft = EXPERT.replace(search_stiffness_z=0.0)
+    s = LissajousSearch(soft, PolicyConfig())
+    gamma = s.gamma
+    s.narrow(0.001, 0.0)
+    assert s.gamma == gamma >= 0
