@@ -59,3 +59,15 @@ def test_the_estimate_carries_the_simulations_error_exactly_and_a_far_one_is_ref
     far = estimate_from_error(nominal, np.array([0, 0, 0, 0, 0, math.radians(7)]))
     with pytest.raises(EstimateError, match="in yaw"):
         check_estimate(nominal, far)
+
+
+def test_the_pull_ramps_up_from_when_the_retraction_began_not_from_time_zero():
+    """Begun at t = 5 s with the tip held 20 mm in: the target rises extract_speed per second from
+    the tip (within the lead's bound), the same as a retraction begun at t = 0."""
+    cfg = RetractionConfig(extract_timeout=10.0)
+    tip = np.array([0.0, 0.0, -0.02])
+    late, early = Retraction(HOLE, START, cfg), Retraction(HOLE, START, cfg)
+    for k in range(6):
+        a, b = late.step(obs(tip), 5.0 + 0.1 * k), early.step(obs(tip), 0.1 * k)
+        np.testing.assert_allclose(a.position, b.position, atol=1e-12)
+        assert a.position[2] == pytest.approx(min(tip[2] + cfg.extract_speed * 0.1 * k, tip[2] + cfg.max_lead))
