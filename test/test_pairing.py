@@ -312,6 +312,11 @@ def test_seats_then_time_learns_a_faster_skill_that_keeps_every_seat_and_seats_a
             Training(cfg, TimeObjective(), world, out, initial_params=START).run()
             h = json.loads((out / "history.json").read_text())
             chosen = h["selected_iteration"]
+            n = h["start_iterations"]
+            start_time = {t["seed"]: t["duration_s"] for it in h["iterations"][:n] for t in it["trials"]}
+            for it in h["iterations"][n:]:           # the start's time on each pose, kept where time counts
+                kept = it["paired"].get("start_durations")
+                assert kept == ([start_time[t["seed"]] for t in it["trials"]] if objective != "seats" else None)
             if objective == "seats":
                 assert chosen == 1, seed                                  # nothing to win on seats alone
                 continue

@@ -265,3 +265,16 @@ def test_a_joint_missing_a_dh_key_is_refused_naming_the_joint_and_the_key(tmp_pa
         path.write_text(yaml.safe_dump(d))
         with pytest.raises(RobotDescriptionError, match=rf"joint 3 .*'{key}' missing"):
             load_robot(path)
+
+
+def test_a_urdf_joint_s_damping_is_read_and_none_given_is_none(tmp_path):
+    """<dynamics damping="2.5"/> on the first joint and a <dynamics> with friction only on the second:
+    2.5 and 0 (the third keeps its damping="0")."""
+    text = UR5E_URDF.read_text()
+    first = text.index('<dynamics damping="0" friction="0"/>')
+    second = text.index('<dynamics damping="0" friction="0"/>', first + 1)
+    text = (text[:first] + '<dynamics damping="2.5" friction="0"/>' + text[first + 36:second] + '<dynamics friction="0"/>'
+            + text[second + 36:])
+    path = tmp_path / "damped.urdf"
+    path.write_text(text)
+    assert [link.damping for link in load_robot(path).links[:3]] == [2.5, 0.0, 0.0]
