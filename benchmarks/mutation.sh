@@ -4,7 +4,7 @@
 #   bash benchmarks/mutation.sh primlafd_ros/core/control/safety.py test/test_controller.py test/test_safety.py
 # prints the session's report: every mutant killed or surviving (the survivors' diffs with -v).
 # One replacement per operator is kept (as mutmut's set: a binary operator to its inverse, a
-# comparison to its boundary and its opposite, numbers, not/and/or, booleans): filter below.
+# comparison to its boundary and its opposite, numbers, not/and/or, booleans): mutation_score.KEEP.
 # Any failure of the given quick tests kills a mutant (a collection or import error included).
 set -euo pipefail
 MODULE=$1; shift
@@ -31,16 +31,13 @@ name = "local"
 TOML
 cd "$WORK/wt"
 "$WORK/venv/bin/cosmic-ray" init "$WORK/session.toml" "$WORK/session.sqlite"
-"$WORK/venv/bin/python" - "$WORK/session.sqlite" <<'PY'
-import re, sqlite3, sys
-keep = re.compile(r"core/(NumberReplacer|AddNot|ReplaceOrWithAnd|ReplaceAndWithOr|ReplaceTrueWithFalse|ReplaceFalseWithTrue|"
-                  r"ReplaceBreakWithContinue|ReplaceContinueWithBreak|ZeroIterationForLoop|RemoveDecorator|"
-                  r"ReplaceUnaryOperator_.*_Delete|ReplaceBinaryOperator_(Add_Sub|Sub_Add|Mul_Div|Div_Mul|Pow_Mul|FloorDiv_Div|Mod_Mul)|"
-                  r"ReplaceComparisonOperator_(Gt_GtE|GtE_Gt|Lt_LtE|LtE_Lt|Gt_Lt|Lt_Gt|GtE_LtE|LtE_GtE|Eq_NotEq|NotEq_Eq|"
-                  r"Is_IsNot|IsNot_Is|In_NotIn|NotIn_In))$")
+"$WORK/venv/bin/python" - "$WORK/session.sqlite" "$ROOT/benchmarks" <<'PY'
+import sqlite3, sys
+sys.path.insert(0, sys.argv[2])
+from mutation_score import KEEP          # the one operator filter (mutation_score.py samples with it too)
 db = sqlite3.connect(sys.argv[1])
 for job, op in db.execute("select job_id, operator_name from mutation_specs").fetchall():
-    if not keep.match(op):
+    if not KEEP.match(op):
         db.execute("delete from mutation_specs where job_id=?", (job,))
         db.execute("delete from work_items where job_id=?", (job,))
 db.commit()

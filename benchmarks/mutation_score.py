@@ -34,6 +34,8 @@ import sys
 import tempfile
 import threading
 
+#: one replacement per operator (as mutmut's set: a binary operator to its inverse, a comparison to
+#: its boundary and its opposite, numbers, not/and/or, booleans); benchmarks/mutation.sh uses it too
 KEEP = re.compile(r"core/(NumberReplacer|AddNot|ReplaceOrWithAnd|ReplaceAndWithOr|ReplaceTrueWithFalse|ReplaceFalseWithTrue|"
                   r"ReplaceBreakWithContinue|ReplaceContinueWithBreak|ZeroIterationForLoop|RemoveDecorator|"
                   r"ReplaceUnaryOperator_.*_Delete|ReplaceBinaryOperator_(Add_Sub|Sub_Add|Mul_Div|Div_Mul|Pow_Mul|FloorDiv_Div|Mod_Mul)|"

@@ -66,13 +66,12 @@ def test_bridge_lockstep_reset_and_unknown_task(start_node, ros_client):
     # with the last good torque, and the node lives
     pub.publish(Float64MultiArray(data=[0.0] * 5 + [float("nan")]))
     pub.publish(Float64MultiArray(data=[0.0] * 5))
-    seen = {}
+    now = {}
 
     def both_refused():
-        seen.update(json.loads(ros_client.call(Trigger, "/mujoco_bridge/stats").message))
-        return seen["rejected"] >= stats["rejected"] + 2
+        now.update(json.loads(ros_client.call(Trigger, "/mujoco_bridge/stats").message))
+        return now["rejected"] >= stats["rejected"] + 2
     ros_client.spin_until(both_refused, 10, "the bridge's count of the two refused torques")
-    now = seen
     assert now["rejected"] == stats["rejected"] + 2 and now["brakes"] is False, now
     n_states = len(states)
     ros_client.spin_until(lambda: len(states) > n_states, 10, "a state after the refused torques")

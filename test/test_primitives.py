@@ -463,7 +463,7 @@ def test_an_observation_and_a_command_are_immutable():
     o = Observation(position=np.zeros(3), rotation=np.eye(3), wrench=np.zeros(6))
     with pytest.raises(dataclasses.FrozenInstanceError):
         o.position = np.ones(3)
-    c = Command(*[np.zeros(3) if f.name == "position" else None for f in dataclasses.fields(Command)])
+    c = Command(position=np.zeros(3), rotation=np.eye(3), stiffness=np.zeros(6))
     with pytest.raises(dataclasses.FrozenInstanceError):
         c.position = np.ones(3)
 

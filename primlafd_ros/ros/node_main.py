@@ -5,6 +5,7 @@ from __future__ import annotations
 import gc
 import signal
 import sys
+import threading
 from typing import Callable
 
 import rclpy
@@ -19,17 +20,17 @@ from primlafd_ros.core.tasks.library import TaskError
 STARTUP_ERRORS = (TaskError, GeometryError, ParameterError, FileNotFoundError)
 
 
-_STOPPING = []
+_SIGTERM = threading.Event()
 
 
 def _interrupt(*_):
-    _STOPPING.append(True)
+    _SIGTERM.set()
     raise KeyboardInterrupt
 
 
 def _stopping() -> bool:
     """A stop signal arrived: SIGTERM (ours), or SIGINT (rclpy's handler shuts the context down)."""
-    return bool(_STOPPING) or not rclpy.ok()
+    return _SIGTERM.is_set() or not rclpy.ok()
 
 
 def run(make_node: Callable[[], Node], name: str, args=None) -> None:
